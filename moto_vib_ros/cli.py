@@ -1,0 +1,133 @@
+"""``moto-vib``: the command-line front of the model core (and, later, replay/record/validate).
+
+Every error a user can cause ends as one line ``moto-vib: error: ...`` and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .frequency import default_grid, goodness_of_fit, peak, rider_responses
+from .model import ModelConfigError, load_model
+from .reference import ReferenceFileError, load_reference
+
+FRF_COLUMNS = ("freq_hz", "sth_mag", "sth_phase_deg", "am_mag", "am_phase_deg", "dpmi_mag", "dpmi_phase_deg")
+
+
+class CliError(Exception):
+    """A user error to report in one line."""
+
+
+def _grid(args: argparse.Namespace) -> np.ndarray:
+    if args.f_min <= 0 or args.f_max <= args.f_min or args.points < 2:
+        raise CliError(f"frequency grid: expected 0 < --f-min < --f-max and --points >= 2, got "
+                       f"{args.f_min}, {args.f_max}, {args.points}")
+    return default_grid(args.f_min, args.f_max, args.points) if args.log else np.linspace(
+        args.f_min, args.f_max, args.points)
+
+
+def cmd_frf(args: argparse.Namespace) -> int:
+    """Frequency responses STH, AM, DPMI of a model: frf.csv, figures, summary.json."""
+    from .figures import plot_response
+
+    model = load_model(args.model)
+    f = _grid(args)
+    resp = rider_responses(model, f)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    curves = {"sth": resp.sth, "am": resp.am, "dpmi": resp.dpmi}
+    with open(out / "frf.csv", "w", newline="") as fh:
+        fh.write(f"# moto-vib frf: model {model.name} ({args.model or 'default paper model'})\n")
+        w = csv.writer(fh)
+        w.writerow(FRF_COLUMNS)
+        cols = [f] + [x for q in ("sth", "am", "dpmi") for x in (curves[q].magnitude, curves[q].phase_deg)]
+        for row in zip(*cols, strict=True):
+            w.writerow([f"{v:.10g}" for v in row])
+    refs = [load_reference(p) for p in (args.reference or [])]
+    summary: dict[str, object] = {"model": model.name, "n_frequencies": int(f.size)}
+    for q, r in curves.items():
+        pf, pm = peak(r)
+        summary[q] = {"peak_hz": pf, "peak_magnitude": pm, "unit": r.unit}
+        fits = {}
+        for ref in refs:
+            c = ref.curves.get(q)
+            if c is not None and c.freq_hz.size >= 3:
+                model_at = np.abs(rider_responses(model, c.freq_hz).__getattribute__(q).value)
+                fits[ref.label] = goodness_of_fit(c.magnitude, model_at)
+        if fits:
+            summary[q]["goodness_of_fit_eq18"] = fits  # type: ignore[index]
+        plot_response(q, [(f"model: {model.name}", r)], refs, out / f"{q}.png")
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(f"wrote {out / 'frf.csv'} ({f.size} frequencies) and sth.png, am.png, dpmi.png")
+    for q in ("sth", "am", "dpmi"):
+        s = summary[q]
+        print(f"  {q.upper():4s} peak {s['peak_magnitude']:.4g} {s['unit']} at {s['peak_hz']:.3f} Hz")  # type: ignore[index]
+    return 0
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    """Simulate the road-driven model on a CSV of t, road_front[, road_rear] (m)."""
+    from .simulate import simulate
+    from .statespace import road_state_space
+
+    model = load_model(args.model)
+    try:
+        data = np.genfromtxt(args.input, delimiter=",", names=True, comments="#")
+    except (OSError, ValueError) as exc:
+        raise CliError(f"{args.input}: cannot read input CSV ({exc})") from None
+    names = data.dtype.names or ()
+    if "t" not in names or "road_front" not in names:
+        raise CliError(f"{args.input}: header {names}: expected columns t, road_front[, road_rear] (s, m)")
+    rear = data["road_rear"] if "road_rear" in names else data["road_front"]
+    u = np.column_stack([data["road_front"], rear])
+    ss = road_state_space(model)
+    res = simulate(ss, data["t"], u, outputs=args.outputs)
+    header = ",".join(("t",) + res.output_names)
+    np.savetxt(args.out, np.column_stack([res.t, res.y]), delimiter=",", header=header, comments="")
+    print(f"wrote {args.out}: {res.t.size} samples, outputs {', '.join(res.output_names)}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="moto-vib", description="9-DOF motorcycle-rider vibration model tools")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("frf", help="STH, AM, DPMI frequency responses: frf.csv and figures")
+    p.add_argument("--model", help="model YAML (default: the paper's model)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--reference", action="append", help="reference curve CSV (repeatable)")
+    p.add_argument("--f-min", type=float, default=0.1, help="lowest frequency [Hz] (default 0.1)")
+    p.add_argument("--f-max", type=float, default=20.0, help="highest frequency [Hz] (default 20)")
+    p.add_argument("--points", type=int, default=400, help="number of frequencies (default 400)")
+    p.add_argument("--log", action=argparse.BooleanOptionalAction, default=True, help="log-spaced grid")
+    p.set_defaults(func=cmd_frf)
+
+    p = sub.add_parser("simulate", help="time response to a road profile CSV (t, road_front[, road_rear])")
+    p.add_argument("input", help="CSV with columns t [s], road_front [m], optional road_rear [m]")
+    p.add_argument("--model", help="model YAML (default: the paper's model)")
+    p.add_argument("--out", required=True, help="output CSV")
+    p.add_argument("--outputs", nargs="+", default=["acc.seat", "acc.head", "seat_force"])
+    p.set_defaults(func=cmd_simulate)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (CliError, ModelConfigError, ReferenceFileError, KeyError, ValueError) as exc:
+        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+        print(f"moto-vib: error: {msg}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

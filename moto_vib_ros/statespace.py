@@ -1,0 +1,232 @@
+"""Continuous state-space forms of a model and their exact first-order-hold discretisation.
+
+Two realisations over one :class:`~moto_vib_ros.model.Model`:
+
+* :func:`road_state_space` - the full model driven by road **displacement** (eq. 1-2). The tyre
+  damper term ``Bc u'`` is realised without differentiating the road profile by the change of state
+  ``w = z' - M^-1 Bc u`` (a standard trick for input-derivative terms), giving 2n states
+  ``x = [z, w]``.
+* :func:`prescribed_motion_state_space` - some nodes follow a measured **acceleration** (seat IMU
+  driving the rider chain; axle IMUs driving the motorcycle from the wheels). The free nodes are
+  written relative to the quasi-static motion of the driven ones, ``z_f = y + R z_p`` with
+  ``R = -K_ff^-1 K_fp``, so the input is the acceleration itself and nothing is integrated twice
+  (drift-free; a constant accelerometer bias only gives a constant static deflection).
+
+Outputs (names ``disp.<node>``, ``vel.<node>``, ``acc.<node>``, ``seat_force``) are
+``y = C x + D u + E u'``; ``E`` is non-zero only for the accelerations of road-contacting nodes, where
+the tyre damper force ``c (u' - z')`` makes the road velocity appear directly. Under first-order hold
+``u'`` is the slope of the current sample interval, so those outputs are the exact left limits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import linalg
+
+from .model import Model, assemble
+
+
+@dataclass(frozen=True)
+class StateSpace:
+    """``x' = A x + B u``, ``y = C x + D u + E u'`` with named states, inputs and outputs (SI units)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    E: np.ndarray
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        return self.B.shape[1]
+
+    def output_index(self, names: Sequence[str] | None) -> np.ndarray:
+        if names is None:
+            return np.arange(len(self.output_names))
+        idx = []
+        for n in names:
+            if n not in self.output_names:
+                raise KeyError(f"unknown output {n!r}; outputs are {', '.join(self.output_names)}")
+            idx.append(self.output_names.index(n))
+        return np.array(idx, dtype=int)
+
+    def select_outputs(self, names: Sequence[str] | None) -> StateSpace:
+        """The same system with only the named outputs (in the order given)."""
+        idx = self.output_index(names)
+        return StateSpace(
+            self.A, self.B, self.C[idx], self.D[idx], self.E[idx],
+            self.state_names, self.input_names, tuple(self.output_names[i] for i in idx),
+        )
+
+    def rest_state(self, u0: np.ndarray) -> np.ndarray:
+        """Static equilibrium for a constant input ``u0``: ``A x + B u0 = 0``."""
+        return -np.linalg.solve(self.A, self.B @ np.asarray(u0, dtype=float))
+
+    def frequency_response(self, freq_hz: np.ndarray) -> np.ndarray:
+        """Complex output/input response ``(N, p, m)``: ``C (jwI - A)^-1 B + D + jw E``."""
+        s = 1j * 2 * np.pi * np.asarray(freq_hz, dtype=float)
+        eye = np.eye(self.n_states)
+        X = np.linalg.solve(s[:, None, None] * eye - self.A, np.broadcast_to(self.B, (s.size, *self.B.shape)))
+        return self.C @ X + self.D + s[:, None, None] * self.E
+
+
+def road_state_space(model: Model) -> StateSpace:
+    """The full model driven by road displacement ``u`` [m] (one column per model input)."""
+    mats = assemble(model)
+    n, m = mats.Bk.shape
+    Minv = np.diag(1.0 / np.diag(mats.M))
+    MinvBc = Minv @ mats.Bc
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ mats.K, -Minv @ mats.C]])
+    B = np.vstack([MinvBc, Minv @ (mats.Bk - mats.C @ MinvBc)])  # from w = z' - M^-1 Bc u
+    # Outputs: z = [I 0] x ; z' = [0 I] x + M^-1 Bc u ; z'' = A_lower x + B_lower u + M^-1 Bc u'
+    C_pos = np.hstack([np.eye(n), np.zeros((n, n))])
+    C_vel = np.hstack([np.zeros((n, n)), np.eye(n)])
+    C_acc = A[n:]
+    rider_idx = [model.node_index(r) for r in model.rider]
+    mass_row = np.zeros(n)
+    mass_row[rider_idx] = model.masses[rider_idx]
+    C = np.vstack([C_pos, C_vel, C_acc, mass_row @ C_acc])
+    D = np.vstack([np.zeros((n, m)), MinvBc, B[n:], mass_row @ B[n:]])
+    E = np.vstack([np.zeros((2 * n, m)), MinvBc, mass_row @ MinvBc])
+    nodes = model.node_names
+    outputs = [f"disp.{x}" for x in nodes] + [f"vel.{x}" for x in nodes] + [f"acc.{x}" for x in nodes]
+    outputs.append("seat_force")
+    states = [f"z.{x}" for x in nodes] + [f"w.{x}" for x in nodes]
+    return StateSpace(A, B, C, D, E, tuple(states), model.input_names, tuple(outputs))
+
+
+def free_nodes_for(model: Model, driven: Sequence[str]) -> tuple[str, ...]:
+    """Nodes whose motion the driven nodes fully determine: those not reaching a road input
+    except through a driven node (e.g. the rider chain when the seat is driven)."""
+    driven_set = set(driven)
+    for d in driven:
+        model.node_index(d)
+    adjacency: dict[str, set[str]] = {x: set() for x in model.node_names}
+    touches_road: set[str] = set()
+    for e in model.elements:
+        if e.b in adjacency:
+            adjacency[e.a].add(e.b)
+            adjacency[e.b].add(e.a)
+        else:
+            touches_road.add(e.a)
+    free: list[str] = []
+    seen: set[str] = set(driven_set)
+    for start in model.node_names:
+        if start in seen:
+            continue
+        component, stack, grounded, attached = [], [start], False, False
+        seen.add(start)
+        while stack:
+            node = stack.pop()
+            component.append(node)
+            grounded |= node in touches_road
+            for nb in adjacency[node]:
+                if nb in driven_set:
+                    attached = True
+                elif nb not in seen:
+                    seen.add(nb)
+                    stack.append(nb)
+        if attached and not grounded:
+            free.extend(component)
+    return tuple(x for x in model.node_names if x in free)
+
+
+def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_leak_hz: float = 0.02) -> StateSpace:
+    """Free nodes driven by the measured dynamic accelerations [m/s^2] of the ``driven`` nodes.
+
+    With ``z_f = y + R z_p``, ``R = -K_ff^-1 K_fp``:
+    ``M_ff y'' + C_ff y' + K_ff y = -M_ff R a_p - G v_p`` with ``G = C_ff R + C_fp``.
+    ``G`` vanishes when each free group hangs from one driven node (rider chain on the seat; the
+    paper's layout driven from both axles), so no velocity is needed and the realisation is exact.
+    Otherwise ``v_p`` comes from a leaky integrator ``v' = a - 2 pi f_leak v`` (drift-free; its
+    error is confined below ``velocity_leak_hz``). The absolute acceleration of a free node is
+    ``y'' + R a_p = M_ff^-1 (-K_ff y - C_ff y' - G v_p)``.
+    """
+    driven = tuple(driven)
+    free = free_nodes_for(model, driven)
+    if not free:
+        raise ValueError(f"driving {driven} leaves no node whose motion it determines")
+    mats = assemble(model)
+    fi = [model.node_index(x) for x in free]
+    pi = [model.node_index(x) for x in driven]
+    Mff, Cff, Kff = (mats.M[np.ix_(fi, fi)], mats.C[np.ix_(fi, fi)], mats.K[np.ix_(fi, fi)])
+    Cfp, Kfp = mats.C[np.ix_(fi, pi)], mats.K[np.ix_(fi, pi)]
+    R = -np.linalg.solve(Kff, Kfp)
+    G = Cff @ R + Cfp
+    nf, npd = len(fi), len(pi)
+    Minv = np.diag(1.0 / np.diag(Mff))
+    use_velocity = not np.allclose(G, 0.0, atol=1e-9 * max(1.0, np.abs(Cff).max()))
+    nv = npd if use_velocity else 0
+    ns = 2 * nf + nv
+    A = np.zeros((ns, ns))
+    B = np.zeros((ns, npd))
+    A[:nf, nf : 2 * nf] = np.eye(nf)
+    A[nf : 2 * nf, :nf] = -Minv @ Kff
+    A[nf : 2 * nf, nf : 2 * nf] = -Minv @ Cff
+    B[nf : 2 * nf] = -R  # -M^-1 M R a_p
+    if use_velocity:
+        A[nf : 2 * nf, 2 * nf :] = -Minv @ G
+        A[2 * nf :, 2 * nf :] = -2 * np.pi * velocity_leak_hz * np.eye(npd)
+        B[2 * nf :] = np.eye(npd)
+    acc_free = np.zeros((nf, ns))
+    acc_free[:, :nf] = -Minv @ Kff
+    acc_free[:, nf : 2 * nf] = -Minv @ Cff
+    if use_velocity:
+        acc_free[:, 2 * nf :] = -Minv @ G
+    # Output rows: relative disp/vel of free nodes, absolute acc of free and driven nodes, seat force.
+    C_rows = [np.hstack([np.eye(nf), np.zeros((nf, ns - nf))]), A[:nf], acc_free, np.zeros((npd, ns))]
+    D_rows = [np.zeros((nf, npd)), np.zeros((nf, npd)), np.zeros((nf, npd)), np.eye(npd)]
+    names = [f"rel_disp.{x}" for x in free] + [f"rel_vel.{x}" for x in free]
+    names += [f"acc.{x}" for x in free] + [f"acc.{x}" for x in driven]
+    order = list(free) + list(driven)
+    acc_C = np.vstack([acc_free, np.zeros((npd, ns))])
+    acc_D = np.vstack([np.zeros((nf, npd)), np.eye(npd)])
+    mass_row = np.array([model.masses[model.node_index(x)] if x in model.rider else 0.0 for x in order])
+    if np.any(mass_row):
+        C_rows.append(mass_row @ acc_C)
+        D_rows.append(mass_row @ acc_D)
+        names.append("seat_force")
+    C = np.vstack([np.atleast_2d(r) for r in C_rows])
+    D = np.vstack([np.atleast_2d(r) for r in D_rows])
+    states = [f"y.{x}" for x in free] + [f"ydot.{x}" for x in free] + [f"v.{x}" for x in driven][:nv]
+    return StateSpace(A, B, C, D, np.zeros_like(D), tuple(states), tuple(f"acc.{x}" for x in driven), tuple(names))
+
+
+@dataclass(frozen=True)
+class DiscreteFOH:
+    """Exact discretisation for inputs linear between samples (first-order hold), step ``dt`` [s].
+
+    ``x[k+1] = Ad x[k] + B0 u[k] + B1 u[k+1]`` (as ``scipy.signal.lsim`` with interpolation) and
+    ``y[k+1] = C x[k+1] + D u[k+1] + E (u[k+1] - u[k]) / dt``.
+    """
+
+    dt: float
+    Ad: np.ndarray
+    B0: np.ndarray
+    B1: np.ndarray
+
+
+def discretize_foh(ss: StateSpace, dt: float) -> DiscreteFOH:
+    """Van Loan's block exponential: expm([[A, B, 0], [0, 0, I], [0, 0, 0]] dt)."""
+    if not (dt > 0 and np.isfinite(dt)):
+        raise ValueError(f"dt: expected a finite step > 0 s, got {dt!r}")
+    n, m = ss.n_states, ss.n_inputs
+    blk = np.zeros((n + 2 * m, n + 2 * m))
+    blk[:n, :n] = ss.A * dt
+    blk[:n, n : n + m] = ss.B * dt
+    blk[n : n + m, n + m :] = np.eye(m)
+    E = linalg.expm(blk)
+    Ad = E[:n, :n]
+    gamma1 = E[:n, n : n + m]  # int_0^dt e^{A s} ds B
+    gamma2 = E[:n, n + m :]  # int_0^dt e^{A s} (dt - s) ds B / dt
+    return DiscreteFOH(dt, Ad, gamma1 - gamma2, gamma2)

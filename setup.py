@@ -1,0 +1,44 @@
+"""ament_python build of moto_vib_ros (also installable with pip for the PyPI ROS wheels)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "moto_vib_ros"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*")),
+        (f"share/{PACKAGE}/bags", glob("bags/*.csv")),
+    ],
+    python_requires=">=3.10",
+    install_requires=["numpy>=1.24", "scipy>=1.10", "PyYAML>=6", "matplotlib>=3.6"],
+    extras_require={
+        "bags": ["rosbags>=0.10", "mcap>=1.1"],
+        "ros": [
+            "ros-jazzy-rclpy[fastrtps]",
+            "ros-jazzy-sensor-msgs",
+            "ros-jazzy-geometry-msgs",
+            "ros-jazzy-std-msgs",
+            "ros-jazzy-diagnostic-msgs",
+            "ros-jazzy-rosgraph-msgs",
+        ],
+        "test": ["pytest>=7", "ruff>=0.5"],
+    },
+    zip_safe=True,
+    maintainer="moto_vib_ros developers",
+    maintainer_email="moto-vib@example.org",
+    description="Live 9-DOF motorcycle-rider vibration model node for ROS 2 Jazzy",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [
+            "moto-vib = moto_vib_ros.cli:main",
+        ],
+    },
+)
