@@ -89,7 +89,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     u = np.column_stack([data["road_front"], rear])
     ss = road_state_space(model)
     res = simulate(ss, data["t"], u, outputs=args.outputs)
-    header = ",".join(("t",) + res.output_names)
+    header = ",".join(("t", *res.output_names))
     np.savetxt(args.out, np.column_stack([res.t, res.y]), delimiter=",", header=header, comments="")
     print(f"wrote {args.out}: {res.t.size} samples, outputs {', '.join(res.output_names)}")
     return 0

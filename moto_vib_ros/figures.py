@@ -8,10 +8,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")  # files only: no display on the machines this runs on
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from .frequency import FrequencyResponse  # noqa: E402
-from .reference import Reference  # noqa: E402
+from .frequency import FrequencyResponse
+from .reference import Reference
 
 TITLES = {
     "sth": ("Seat-to-head transmissibility (eq. 12)", "|STH| [-]"),

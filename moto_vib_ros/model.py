@@ -198,7 +198,8 @@ def _require(source: str, mapping: Mapping[str, Any], key: str, where: str) -> A
     if not isinstance(mapping, Mapping):
         raise _fail(source, where, mapping, "a mapping")
     if key not in mapping:
-        raise ModelConfigError(f"{source}: field '{where}.{key}' is missing" if where else f"{source}: field '{key}' is missing")
+        full = f"{where}.{key}" if where else key
+        raise ModelConfigError(f"{source}: field '{full}' is missing")
     return mapping[key]
 
 

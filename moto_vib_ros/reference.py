@@ -64,7 +64,9 @@ def load_reference(path: str | Path, label: str | None = None) -> Reference:
     provenance = [ln.lstrip("#").strip() for ln in lines if ln.startswith("#")]
     numbered = [(i + 1, ln) for i, ln in enumerate(lines) if ln.strip() and not ln.startswith("#")]
     if not numbered:
-        raise ReferenceFileError(f"{src}: no header line; expected 'quantity,freq_hz,magnitude' or 'freq_hz,sth_mag,...'")
+        raise ReferenceFileError(
+            f"{src}: no header line; expected 'quantity,freq_hz,magnitude' or 'freq_hz,sth_mag,...'"
+        )
     reader = csv.reader([ln for _, ln in numbered])
     header = [h.strip() for h in next(reader)]
     rows = list(reader)
@@ -79,7 +81,9 @@ def load_reference(path: str | Path, label: str | None = None) -> Reference:
         for (lineno, _), row in zip(numbered[1:], rows, strict=True):
             q = row[iq].strip().lower()
             if q not in QUANTITIES:
-                raise ReferenceFileError(f"{src}: line {lineno}, column 'quantity': got {q!r}, expected one of {QUANTITIES}")
+                raise ReferenceFileError(
+                    f"{src}: line {lineno}, column 'quantity': got {q!r}, expected one of {QUANTITIES}"
+                )
             ph = _float(src, lineno, "phase_deg", row[ip]) if ip is not None and row[ip].strip() else None
             points.setdefault(q, []).append(
                 (_float(src, lineno, "freq_hz", row[if_]), _float(src, lineno, "magnitude", row[im]), ph)

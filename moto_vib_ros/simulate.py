@@ -96,7 +96,7 @@ def simulate(
     lam, V = np.linalg.eig(d.Ad)
     if np.linalg.cond(V) > 1e8:  # (nearly) defective: the modal form would lose accuracy
         return _simulate_direct(sel, d, t, u, x_init)
-    return _simulate_modal(sel, d, t, u, x_init, lam, V)
+    return _simulate_modal(sel, d, t, u, x_init, lam=lam, V=V)
 
 
 def _mode_groups(lam: np.ndarray) -> list[tuple[int, ...]]:
@@ -113,7 +113,7 @@ def _mode_groups(lam: np.ndarray) -> list[tuple[int, ...]]:
     return groups
 
 
-def _simulate_modal(ss: StateSpace, d: DiscreteFOH, t: np.ndarray, u: np.ndarray, x_init: np.ndarray,
+def _simulate_modal(ss: StateSpace, d: DiscreteFOH, t: np.ndarray, u: np.ndarray, x_init: np.ndarray, *,
                     lam: np.ndarray, V: np.ndarray) -> SimulationResult:
     """Real parallel form of the diagonalised FOH recursion.
 
@@ -149,7 +149,7 @@ def _simulate_modal(ss: StateSpace, d: DiscreteFOH, t: np.ndarray, u: np.ndarray
         yT[:, :span] += np.real(CV[:, list(group)] @ (powk * a0[list(group)]).T)
     G = [np.real(CV @ taps[lag]) for lag in range(3)]  # (p, ng*m) each
     # Chunks bound the memory of the filtered inputs R (ng*m rows); two columns of history carry lags.
-    chunk = 1 << 17
+    chunk = 1 << 14
     R = np.zeros((ng * m, chunk + 2))
     L = 0
     for start in range(0, N, chunk):
@@ -175,7 +175,7 @@ def _transient_length(r: float, n: int) -> int:
         return n
     if r == 0.0:
         return 1
-    return int(min(n, np.ceil(np.log(1e-18) / np.log(r)) + 1))
+    return min(n, int(np.ceil(np.log(1e-18) / np.log(r))) + 1)
 
 
 def _simulate_direct(ss: StateSpace, d: DiscreteFOH, t: np.ndarray, u: np.ndarray, x_init: np.ndarray
@@ -254,12 +254,12 @@ class StreamingSimulator:
         return self.ss.C @ x + self.ss.D @ u0
 
     def _matrix(self, dt: float) -> np.ndarray:
-        key = int(round(dt / self._res))
+        key = round(dt / self._res)
         W = self._cache.get(key)
         if W is not None:
             self._cache.move_to_end(key)
             return W
-        h = key * self._res
+        h = dt  # the first step of this length sets the matrix; later ones within dt_resolution share it
         d = discretize_foh(self.ss, h)
         C, D, E = self.ss.C, self.ss.D, self.ss.E
         W = np.vstack([

@@ -1,0 +1,18 @@
+"""Shared fixtures: the paper's model and its state-space forms."""
+
+from __future__ import annotations
+
+import pytest
+
+from moto_vib_ros.model import Model, load_model
+from moto_vib_ros.statespace import StateSpace, road_state_space
+
+
+@pytest.fixture(scope="session")
+def paper_model() -> Model:
+    return load_model()
+
+
+@pytest.fixture(scope="session")
+def road_ss(paper_model: Model) -> StateSpace:
+    return road_state_space(paper_model)

@@ -1,0 +1,74 @@
+"""``moto-vib frf`` end to end: the CSV reproduces the paper's values; figures and reference fit."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from moto_vib_ros.cli import FRF_COLUMNS, main
+from moto_vib_ros.model import package_share
+
+
+def _read_frf(path):
+    with open(path) as fh:
+        rows = [r for r in csv.reader(line for line in fh if not line.startswith("#"))]
+    assert tuple(rows[0]) == FRF_COLUMNS
+    return np.array(rows[1:], dtype=float)
+
+
+def test_frf_command_reproduces_paper(tmp_path):
+    ref = package_share() / "config" / "references" / "paper_text_experimental_points.csv"
+    run = subprocess.run(
+        [sys.executable, "-m", "moto_vib_ros", "frf", "--out", str(tmp_path), "--reference", str(ref),
+         "--f-min", "0.1", "--f-max", "20", "--points", "1991", "--no-log"],
+        capture_output=True, text=True, check=True,
+    )
+    assert "STH  peak 1.371" in run.stdout
+    data = _read_frf(tmp_path / "frf.csv")
+    f = data[:, 0]
+    at = {fi: i for i, fi in enumerate(np.round(f, 6))}
+    for fi, sth, am, dpmi in [(0.1, 1.000, 60.70, 38.14), (1.2, 1.073, None, None), (5.0, 1.323, 73.79, 2318.2),
+                              (20.0, 0.739, 14.58, 1832.6)]:
+        row = data[at[fi]]
+        assert row[1] == pytest.approx(sth, rel=0.005)
+        if am is not None:
+            assert row[3] == pytest.approx(am, rel=0.005)
+            assert row[5] == pytest.approx(dpmi, rel=0.005)
+    i = np.argmax(data[:, 1])
+    assert data[i, 1] == pytest.approx(1.371, rel=0.005) and f[i] == pytest.approx(3.98, abs=0.03)
+    i = np.argmax(data[:, 3])
+    assert data[i, 3] == pytest.approx(79.24, rel=0.005) and f[i] == pytest.approx(3.68, abs=0.03)
+    i = np.argmax(data[:, 5])
+    assert data[i, 5] == pytest.approx(2521.8, rel=0.005) and f[i] == pytest.approx(7.24, abs=0.03)
+    for q in ("sth", "am", "dpmi"):
+        png = tmp_path / f"{q}.png"
+        assert png.stat().st_size > 10_000 and png.read_bytes()[:4] == b"\x89PNG"
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["sth"]["peak_magnitude"] == pytest.approx(1.371, rel=0.005)
+
+
+def test_frf_reference_goodness_of_fit(tmp_path):
+    """A reference equal to the model at 3 points gives eps = 1; 10 % above it gives eq. 18 by hand."""
+    ref = tmp_path / "ref.csv"
+    ref.write_text("# synthetic reference for a test\nquantity,freq_hz,magnitude\n"
+                   "sth,1.0,1.0519\nsth,4.0,1.3710\nsth,10.0,0.9332\n"
+                   "am,1.0,69.97\nam,4.0,86.76\nam,10.0,42.54\n")
+    assert main(["frf", "--out", str(tmp_path / "o"), "--reference", str(ref), "--points", "50"]) == 0
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["sth"]["goodness_of_fit_eq18"]["ref"] == pytest.approx(1.0, abs=2e-4)
+    tc = np.array([63.61, 78.87, 38.67])  # model AM at 1, 4, 10 Hz (NOTES.md); reference = 1.1 tc
+    by_hand = 1 - np.sqrt(np.sum((0.1 * tc) ** 2) / (3 - 2)) / np.mean(1.1 * tc)
+    assert s["am"]["goodness_of_fit_eq18"]["ref"] == pytest.approx(by_hand, abs=2e-3)
+
+
+def test_bad_reference_file(tmp_path, capsys):
+    ref = tmp_path / "bad.csv"
+    ref.write_text("quantity,freq_hz,magnitude\nsth,abc,1.0\n")
+    assert main(["frf", "--out", str(tmp_path / "o"), "--reference", str(ref)]) == 2
+    err = capsys.readouterr().err
+    assert "line 2, column 'freq_hz': got 'abc', expected a number" in err

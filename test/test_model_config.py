@@ -1,0 +1,116 @@
+"""Model YAML: loading, editing by YAML, and one clear error per kind of bad file."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from moto_vib_ros.frequency import node_displacement_frf
+from moto_vib_ros.model import ModelConfigError, default_model_path, load_model, model_to_dict, save_model
+
+
+def _paper_dict() -> dict:
+    return yaml.safe_load(default_model_path().read_text())
+
+
+def _write(tmp_path: Path, data: dict | str, name: str = "bad.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(data if isinstance(data, str) else yaml.safe_dump(data, sort_keys=False))
+    return p
+
+
+def test_paper_model_contents(paper_model):
+    assert paper_model.node_names == (
+        "front_wheel", "rear_wheel", "chassis", "handlebar", "seat", "lower_torso", "viscera", "upper_torso", "head",
+    )
+    np.testing.assert_allclose(paper_model.masses, [12, 12, 69, 4, 2, 36, 5.5, 15, 4.17])
+    assert paper_model.element("lower_upper_torso").stiffness == 192000.0
+    assert paper_model.element("lower_upper_torso").damping == 909.1
+    assert len(paper_model.elements) == 10
+
+
+def test_roundtrip(tmp_path, paper_model):
+    p = save_model(paper_model, tmp_path / "copy.yaml")
+    again = load_model(p)
+    assert model_to_dict(again) == model_to_dict(paper_model)
+
+
+def test_edit_parameter_and_add_fork_element(tmp_path, paper_model):
+    data = _paper_dict()
+    data["elements"].append(
+        {"name": "fork_to_chassis", "between": ["handlebar", "chassis"], "stiffness": 30000.0, "damping": 800.0}
+    )
+    m = load_model(_write(tmp_path, data, "fork.yaml"))
+    f = np.array([2.0, 5.0])
+    # With the fork path the front road alone now moves the seat; as printed it cannot (erratum 3).
+    front_only = np.array([1.0, 0.0])
+    seat = m.node_index("seat")
+    assert np.all(np.abs(node_displacement_frf(m, f, front_only)[:, seat]) > 1e-3)
+    np.testing.assert_allclose(np.abs(node_displacement_frf(paper_model, f, front_only)[:, seat]), 0.0, atol=1e-14)
+
+
+def test_add_node(tmp_path):
+    data = _paper_dict()
+    data["nodes"].append({"name": "luggage", "mass": 10.0})
+    data["elements"].append({"name": "rack", "between": ["luggage", "chassis"], "stiffness": 5e4, "damping": 300})
+    m = load_model(_write(tmp_path, data, "luggage.yaml"))
+    assert m.node_names[-1] == "luggage" and m.masses.size == 10
+
+
+CASES = [
+    (lambda d: d["nodes"][2].__setitem__("mass", -69.0),
+     r"nodes\[2\]\.mass': got -69.0, expected a positive number"),
+    (lambda d: d["nodes"][2].__setitem__("mass", 0), r"nodes\[2\]\.mass': got 0, expected a positive number"),
+    (lambda d: d["nodes"][1].__setitem__("mass", float("nan")), r"nodes\[1\]\.mass': got nan, expected a finite"),
+    (lambda d: d["nodes"][1].__setitem__("mass", "heavy"), r"nodes\[1\]\.mass': got 'heavy', expected a number"),
+    (lambda d: d["elements"][4].__setitem__("stiffness", -1.0),
+     r"elements\[4\]\.stiffness': got -1.0, expected a number >= 0"),
+    (lambda d: d["elements"][4].__setitem__("damping", -5),
+     r"elements\[4\]\.damping': got -5, expected a number >= 0"),
+    (lambda d: d["elements"][3].__setitem__("between", ["front_wheel", "handle_bar"]),
+     r"elements\[3\]\.between\[1\]': got 'handle_bar', expected a node or input"),
+    (lambda d: d["elements"][0].pop("damping"), r"field 'elements\[0\]\.damping' is missing"),
+    (lambda d: d.pop("seat"), r"field 'seat' is missing"),
+    (lambda d: d.__setitem__("head", "skull"), r"field 'head': got 'skull', expected one of the nodes"),
+    (lambda d: d["rider"].append("pillion"), r"rider\[4\]': got 'pillion'"),
+    (lambda d: d["nodes"].append({"name": "loose", "mass": 1.0}),
+     r"node\(s\) loose are not connected to any road input"),
+    (lambda d: d["nodes"].append({"name": "seat", "mass": 1.0}),
+     r"field 'nodes': got \['seat'\], expected unique node names"),
+]
+
+
+@pytest.mark.parametrize(("mutate", "message"), CASES)
+def test_bad_config_errors(tmp_path, mutate, message):
+    data = _paper_dict()
+    mutate(data)
+    p = _write(tmp_path, data)
+    with pytest.raises(ModelConfigError, match=message) as exc:
+        load_model(p)
+    assert str(p) in str(exc.value)
+
+
+def test_not_yaml_and_missing_file(tmp_path):
+    p = _write(tmp_path, "nodes: [unclosed")
+    with pytest.raises(ModelConfigError, match="not valid YAML"):
+        load_model(p)
+    with pytest.raises(ModelConfigError, match="cannot read model file"):
+        load_model(tmp_path / "nope.yaml")
+    with pytest.raises(ModelConfigError, match="expected a mapping"):
+        load_model(_write(tmp_path, "- 1\n- 2\n", "list.yaml"))
+
+
+def test_cli_bad_config_no_traceback(tmp_path):
+    data = _paper_dict()
+    data["nodes"][0]["mass"] = -3
+    p = _write(tmp_path, data)
+    cmd = [sys.executable, "-m", "moto_vib_ros", "frf", "--model", str(p), "--out", str(tmp_path / "o")]
+    run = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    assert run.returncode == 2
+    assert "Traceback" not in run.stderr
+    assert "nodes[0].mass': got -3, expected a positive number" in run.stderr

@@ -1,0 +1,186 @@
+"""Time-domain engines against independent references: the FRF (steady-state sines), scipy.signal.lsim
+(random input), a fine uniform grid (irregular dt), and the full model (IMU-driven rider chain)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from moto_vib_ros.frequency import node_displacement_frf, seat_to_head_transmissibility
+from moto_vib_ros.simulate import StreamingSimulator, simulate
+from moto_vib_ros.statespace import prescribed_motion_state_space
+
+
+def _lsim_outputs(ss, t, u, x0):
+    _, y, _ = signal.lsim((ss.A, ss.B, ss.C, ss.D), u, t, X0=x0)
+    du = np.vstack([np.zeros((1, u.shape[1])), np.diff(u, axis=0)]) / (t[1] - t[0])
+    return y + du @ ss.E.T
+
+
+def _amp_phase(t, y, f):
+    """Least-squares amplitude and phase of the f-component: y ~ a sin(wt) + b cos(wt) + c."""
+    w = 2 * np.pi * f
+    X = np.column_stack([np.sin(w * t), np.cos(w * t), np.ones_like(t)])
+    a, b, _ = np.linalg.lstsq(X, y, rcond=None)[0]
+    return complex(a, b)  # phasor relative to sin(wt): a + j b  (y = Im[(a + jb) e^{jwt}])
+
+
+@pytest.mark.parametrize("f", [0.7, 2.0, 3.98, 7.24, 12.0, 19.0])
+def test_steady_state_sine_matches_frf(paper_model, road_ss, f):
+    fs = 1000.0
+    A = 0.015  # the paper's 15 mm rig amplitude
+    n_settle = int(np.ceil(6.0 * f)) / f  # >= 6 s of settling, whole periods
+    t = np.arange(0, n_settle + 10 / f * max(1, int(f)), 1 / fs)
+    u = A * np.sin(2 * np.pi * f * t)
+    res = simulate(road_ss, t, np.column_stack([u, u]), outputs=["acc.seat", "acc.head", "seat_force"], x0="zero")
+    tail = t >= n_settle
+    Z = node_displacement_frf(paper_model, [f])[0]
+    w = 2 * np.pi * f
+    idx = [paper_model.node_index(r) for r in paper_model.rider]
+    expected = {
+        "acc.seat": -(w**2) * A * Z[paper_model.node_index("seat")],
+        "acc.head": -(w**2) * A * Z[paper_model.node_index("head")],
+        "seat_force": -(w**2) * A * (Z[idx] @ paper_model.masses[idx]),
+    }
+    for name, ph in expected.items():
+        got = _amp_phase(t[tail], res[name][tail], f)
+        assert abs(got) == pytest.approx(abs(ph), rel=0.005), name
+        assert np.degrees(np.angle(got / ph)) == pytest.approx(0.0, abs=0.5), name
+
+
+@pytest.mark.parametrize(("fs", "seed"), [(1000.0, 1), (237.0, 2)])
+def test_batch_and_streaming_equal_lsim(road_ss, fs, seed):
+    rng = np.random.default_rng(seed)
+    n = 6000
+    t = np.arange(n) / fs
+    u = np.cumsum(rng.standard_normal((n, 2)), axis=0) * 1e-4 + rng.standard_normal((n, 2)) * 1e-5
+    x0 = rng.standard_normal(road_ss.n_states) * 1e-3
+    ref = _lsim_outputs(road_ss, t, u, x0)
+    scale = np.max(np.abs(ref), axis=0)
+    batch = simulate(road_ss, t, u, x0=x0)
+    assert np.max(np.abs(batch.y - ref) / scale) < 1e-9
+    st = StreamingSimulator(road_ss)
+    y = [st.reset(t[0], u[0], x0)] + [st.step(t[k], u[k]) for k in range(1, n)]
+    assert np.max(np.abs(np.array(y)[1:] - ref[1:]) / scale) < 1e-9  # sample 0 has no input slope yet
+    _, _, x_ref = signal.lsim((road_ss.A, road_ss.B, road_ss.C, road_ss.D), u, t, X0=x0)
+    np.testing.assert_allclose(batch.final_state, x_ref[-1], rtol=1e-9, atol=1e-12 * np.abs(x_ref).max())
+
+
+def test_batch_long_recording_crosses_chunks(road_ss):
+    """Longer than the engine's internal chunk: the chunk seams must be invisible."""
+    rng = np.random.default_rng(7)
+    n = 70_001
+    t = np.arange(n) / 500.0
+    u = signal.lfilter([1.0], [1.0, -0.99], rng.standard_normal((n, 2)), axis=0) * 1e-4
+    ref = _lsim_outputs(road_ss.select_outputs(["acc.head", "disp.chassis"]), t, u, np.zeros(road_ss.n_states))
+    got = simulate(road_ss, t, u, outputs=["acc.head", "disp.chassis"], x0="zero").y
+    assert np.max(np.abs(got - ref) / np.abs(ref).max(axis=0)) < 1e-9
+
+
+def test_irregular_dt_equals_fine_uniform_grid(road_ss):
+    """Irregular stamps on a 0.1 ms lattice: the exact FOH steps equal lsim on the 0.1 ms grid of the
+    same piecewise-linear input."""
+    rng = np.random.default_rng(3)
+    steps = rng.integers(5, 40, size=800) * 1e-4  # 0.5-4 ms jittered stamps
+    t_irr = np.concatenate([[0.0], np.cumsum(steps)])
+    u_irr = np.cumsum(rng.standard_normal((t_irr.size, 2)), axis=0) * 2e-4
+    fine = np.round(t_irr / 1e-4).astype(int)
+    t_fine = np.arange(fine[-1] + 1) * 1e-4
+    u_fine = np.column_stack([np.interp(t_fine, t_irr, u_irr[:, j]) for j in range(2)])
+    sel = road_ss.select_outputs(["acc.seat", "acc.head", "vel.chassis"])
+    ref = _lsim_outputs(sel, t_fine, u_fine, np.zeros(road_ss.n_states))
+    # The FOH slope term of acc outputs uses each irregular interval; compare the state-driven part
+    # on outputs without feedthrough (seat/head/chassis have none).
+    res = simulate(road_ss, t_irr, u_irr, outputs=["acc.seat", "acc.head", "vel.chassis"], x0="zero")
+    assert np.max(np.abs(res.y - ref[fine]) / np.abs(ref).max(axis=0)) < 1e-9
+
+
+def test_rest_state_is_static(road_ss):
+    t = np.arange(2000) / 1000.0
+    u = np.full((t.size, 2), 0.02)  # the bike parked on a 20 mm plate
+    res = simulate(road_ss, t, u)
+    assert np.max(np.abs(res["acc.head"])) < 1e-9
+    np.testing.assert_allclose(res["disp.head"], 0.02, rtol=1e-9)
+
+
+def test_seat_force_equals_buttocks_element_force(paper_model, road_ss):
+    """Eq. 14 (sum m_k a_k over the rider) equals the force k6 (z5 - z6) + c6 (v5 - v6) in element 6."""
+    rng = np.random.default_rng(11)
+    t = np.arange(5000) / 1000.0
+    u = signal.lfilter([1.0], [1.0, -0.98], rng.standard_normal((t.size, 2)), axis=0) * 1e-3
+    names = ["seat_force", "disp.seat", "disp.lower_torso", "vel.seat", "vel.lower_torso"]
+    res = simulate(road_ss, t, u, outputs=names)
+    el = paper_model.element("buttocks")
+    force = el.stiffness * (res["disp.seat"] - res["disp.lower_torso"]) + el.damping * (
+        res["vel.seat"] - res["vel.lower_torso"])
+    np.testing.assert_allclose(res["seat_force"], force, atol=1e-9 * np.abs(force).max())
+
+
+def test_prescribed_seat_frf_equals_sth(paper_model):
+    f = np.geomspace(0.1, 20, 200)
+    ss = prescribed_motion_state_space(paper_model, ["seat"])
+    H = ss.frequency_response(f)
+    i_head, i_seat = ss.output_names.index("acc.head"), ss.output_names.index("acc.seat")
+    np.testing.assert_allclose(H[:, i_head, 0] / H[:, i_seat, 0],
+                               seat_to_head_transmissibility(paper_model, f).value, rtol=1e-9)
+
+
+def test_imu_driven_rider_chain_matches_full_model(paper_model, road_ss):
+    """Seat acceleration from the full model, fed to the IMU-driven rider chain, gives the same head
+    acceleration and seat force (the two differ only by FOH of a different input signal)."""
+    rng = np.random.default_rng(5)
+    fs = 2000.0
+    t = np.arange(int(20 * fs)) / fs
+    b, a = signal.butter(4, 25.0, fs=fs)
+    road = signal.filtfilt(b, a, np.cumsum(rng.standard_normal(t.size)) * 2e-4)
+    full = simulate(road_ss, t, np.column_stack([road, road]), outputs=["acc.seat", "acc.head", "seat_force"])
+    imu = prescribed_motion_state_space(paper_model, ["seat"])
+    drive = simulate(imu, t, full["acc.seat"], outputs=["acc.head", "seat_force"], x0="zero")
+    keep = t > 2.0  # past the start-up transient of the zero initial state
+    for name in ("acc.head", "seat_force"):
+        err = np.sqrt(np.mean((drive[name][keep] - full[name][keep]) ** 2)) / np.sqrt(np.mean(full[name][keep] ** 2))
+        assert err < 2e-3, name
+
+
+@pytest.mark.parametrize(("fs", "seed"), [(1000.0, 9), (400.0, 10)])
+def test_axle_driven_matches_independent_plant(paper_model, fs, seed):
+    """Axle IMUs drive the motorcycle from the wheels. The "measured" wheel accelerations come from
+    an independent plant (exact steady state of an analytic multi-sine road, see plants.py)."""
+    from plants import MultiSine, steady_state_road_plant
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(12 * fs)) / fs
+    plant = steady_state_road_plant(paper_model, [MultiSine.random(rng), MultiSine.random(rng)], t)
+    axles = prescribed_motion_state_space(paper_model, ["front_wheel", "rear_wheel"])
+    got = simulate(axles, t, np.column_stack([plant["acc.front_wheel"], plant["acc.rear_wheel"]]),
+                   outputs=["acc.seat", "acc.head"], x0="zero")
+    keep = t > 2.0  # past the start-up transient
+    for name in ("acc.seat", "acc.head"):
+        err = np.sqrt(np.mean((got[name][keep] - plant[name][keep]) ** 2)) / np.sqrt(np.mean(plant[name][keep] ** 2))
+        assert err < 1e-2, name
+
+
+def test_prescribed_motion_is_drift_free(paper_model):
+    """A constant accelerometer bias (gravity left in, 0.05 m/s^2 offset) gives a bounded static
+    deflection, not a drifting displacement."""
+    imu = prescribed_motion_state_space(paper_model, ["seat"])
+    t = np.arange(0, 600, 0.01)  # 10 minutes at 100 Hz
+    res = simulate(imu, t, np.full(t.size, 0.05), outputs=["rel_disp.head", "acc.head"], x0="zero")
+    assert np.max(np.abs(res["rel_disp.head"])) < 1e-4
+    assert abs(res["acc.head"][-1] - 0.05) < 1e-9  # head follows the (biased) seat at DC
+    assert np.ptp(res["rel_disp.head"][t > 300]) < 1e-12
+
+
+def test_bad_time_inputs(road_ss):
+    t = np.arange(10) / 100.0
+    with pytest.raises(ValueError, match="expected shape"):
+        simulate(road_ss, t, np.zeros((10, 3)))
+    with pytest.raises(ValueError, match="NaN or Inf"):
+        simulate(road_ss, t, np.full((10, 2), np.nan))
+    with pytest.raises(ValueError, match="strictly increasing"):
+        simulate(road_ss, t[::-1], np.zeros((10, 2)))
+    st = StreamingSimulator(road_ss)
+    st.reset(0.0, [0, 0])
+    with pytest.raises(ValueError, match="expected a time after"):
+        st.step(0.0, [0, 0])
