@@ -1,0 +1,140 @@
+"""Input checks and signal conditioning for live streams, with a counted reason for every rejection.
+
+Nothing here raises on bad data: a sample is accepted, rejected with a reason, or marks an event
+(gap, time jump backwards) that the pipeline acts on. Reasons are the keys shown in /diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter, deque
+from dataclasses import dataclass, field
+from enum import Enum
+
+# Plausible-magnitude bounds (SI). A road height of 15 "m" is 15 mm sent as metres, 600 m/s^2 is
+# a unit or scaling error, not a ride.
+ROAD_LIMIT_M = 0.5
+ACCEL_LIMIT_M_S2 = 30.0 * 9.80665
+FORCE_LIMIT_N = 10000.0
+SPEED_LIMIT_M_S = 100.0
+
+
+class Verdict(Enum):
+    ACCEPT = "accept"
+    REJECT = "reject"
+    GAP = "gap"  # accepted, but after a gap: restart integration from rest
+    JUMP_BACK = "jump_back"  # accepted, time went backwards (looped replay): reset state
+
+
+@dataclass
+class StreamStats:
+    """Counters of one input stream for /diagnostics."""
+
+    accepted: int = 0
+    rejected: Counter = field(default_factory=Counter)
+    events: Counter = field(default_factory=Counter)
+    last_stamp: float | None = None
+    recent: deque = field(default_factory=lambda: deque(maxlen=512))
+
+    def rate_hz(self) -> float:
+        """Mean sample rate over the recent stamps [Hz] (0 when fewer than 2)."""
+        if len(self.recent) < 2:
+            return 0.0
+        span = self.recent[-1] - self.recent[0]
+        return (len(self.recent) - 1) / span if span > 0 else 0.0
+
+
+class InputGate:
+    """Validates (stamp, value) samples of one stream.
+
+    Parameters
+    ----------
+    name : stream name for messages.
+    limit : largest plausible ``|value|`` (after removing ``offset``).
+    offset : value at rest (9.80665 for an accelerometer reporting specific force).
+    gap_s : a stamp step longer than this restarts integration.
+    jump_back_s : a stamp earlier than the last by more than this is a time jump (replay loop);
+        smaller backward steps are out-of-order samples and are rejected.
+    """
+
+    def __init__(self, name: str, limit: float, offset: float = 0.0, gap_s: float = 0.5,
+                 jump_back_s: float = 1.0) -> None:
+        self.name = name
+        self.limit = float(limit)
+        self.offset = float(offset)
+        self.gap_s = float(gap_s)
+        self.jump_back_s = float(jump_back_s)
+        self.stats = StreamStats()
+
+    def check(self, stamp: float, value: float) -> Verdict:
+        st = self.stats
+        if not (math.isfinite(stamp) and math.isfinite(value)):
+            st.rejected["non_finite"] += 1
+            return Verdict.REJECT
+        if abs(value - self.offset) > self.limit:
+            st.rejected["out_of_range"] += 1
+            return Verdict.REJECT
+        verdict = Verdict.ACCEPT
+        last = st.last_stamp
+        if last is not None:
+            if stamp == last:
+                st.rejected["duplicate_stamp"] += 1
+                return Verdict.REJECT
+            if stamp < last:
+                if last - stamp <= self.jump_back_s:
+                    st.rejected["out_of_order"] += 1
+                    return Verdict.REJECT
+                st.events["time_jump_backwards"] += 1
+                st.recent.clear()
+                verdict = Verdict.JUMP_BACK
+            elif stamp - last > self.gap_s:
+                st.events["gap"] += 1
+                verdict = Verdict.GAP
+        st.accepted += 1
+        st.last_stamp = stamp
+        st.recent.append(stamp)
+        return verdict
+
+
+class RunningMean:
+    """Exponentially weighted mean with time constant ``tau_s`` on irregular stamps."""
+
+    def __init__(self, tau_s: float) -> None:
+        self.tau = float(tau_s)
+        self.value: float | None = None
+        self._t: float | None = None
+
+    def update(self, t: float, x: float) -> float:
+        if self.value is None or self._t is None or t <= self._t:
+            self.value = x if self.value is None else self.value
+            self._t = t
+            return self.value
+        a = 1.0 - math.exp(-(t - self._t) / self.tau)
+        self.value += a * (x - self.value)
+        self._t = t
+        return self.value
+
+    def reset(self) -> None:
+        self.value = None
+        self._t = None
+
+
+class RunningNrmse:
+    """Running normalised RMS error ``sqrt(E[r^2] / var(m))`` with exponential forgetting."""
+
+    def __init__(self, tau_s: float = 10.0) -> None:
+        self._r2 = RunningMean(tau_s)
+        self._m = RunningMean(tau_s)
+        self._m2 = RunningMean(tau_s)
+
+    def update(self, t: float, measured: float, residual: float) -> None:
+        self._r2.update(t, residual * residual)
+        self._m.update(t, measured)
+        self._m2.update(t, measured * measured)
+
+    @property
+    def value(self) -> float:
+        if self._r2.value is None or self._m.value is None or self._m2.value is None:
+            return 0.0
+        var = self._m2.value - self._m.value**2
+        return math.sqrt(self._r2.value / var) if var > 1e-18 else 0.0

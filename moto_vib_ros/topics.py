@@ -1,0 +1,55 @@
+"""The topic contract: input topics the node reads, output topics it publishes (README documents it)."""
+
+from __future__ import annotations
+
+# Inputs: SI units, z up, header.stamp is the sample time.
+ROAD_FRONT = "/road/front"  # geometry_msgs/msg/PointStamped, point.z [m]
+ROAD_REAR = "/road/rear"  # geometry_msgs/msg/PointStamped, point.z [m]; optional
+SPEED = "/vehicle/speed"  # geometry_msgs/msg/TwistStamped, twist.linear.x [m/s]; optional
+IMU_SEAT = "/imu/seat"  # sensor_msgs/msg/Imu, linear_acceleration.z: specific force (~ +9.81 at rest)
+IMU_HEAD = "/imu/head"
+IMU_FRONT_AXLE = "/imu/front_axle"
+IMU_REAR_AXLE = "/imu/rear_axle"
+SEAT_FORCE = "/seat/force"  # geometry_msgs/msg/WrenchStamped, wrench.force.z [N], static weight included
+
+INPUT_TYPES = {
+    ROAD_FRONT: "geometry_msgs/msg/PointStamped",
+    ROAD_REAR: "geometry_msgs/msg/PointStamped",
+    SPEED: "geometry_msgs/msg/TwistStamped",
+    IMU_SEAT: "sensor_msgs/msg/Imu",
+    IMU_HEAD: "sensor_msgs/msg/Imu",
+    IMU_FRONT_AXLE: "sensor_msgs/msg/Imu",
+    IMU_REAR_AXLE: "sensor_msgs/msg/Imu",
+    SEAT_FORCE: "geometry_msgs/msg/WrenchStamped",
+}
+
+# Outputs (prefix /moto_vib).
+PRED_SEAT_ACCEL = "/moto_vib/predicted/seat_accel"  # geometry_msgs/msg/AccelStamped, accel.linear.z [m/s^2]
+PRED_HEAD_ACCEL = "/moto_vib/predicted/head_accel"  # AccelStamped, dynamic part (gravity removed)
+PRED_SEAT_FORCE = "/moto_vib/predicted/seat_force"  # geometry_msgs/msg/WrenchStamped, wrench.force.z [N]
+RESID_SEAT_ACCEL = "/moto_vib/residual/seat_accel"  # AccelStamped: measured - predicted, at the measured stamp
+RESID_HEAD_ACCEL = "/moto_vib/residual/head_accel"
+RESID_SEAT_FORCE = "/moto_vib/residual/seat_force"  # WrenchStamped
+RESID_NRMSE = "/moto_vib/residual/nrmse"  # geometry_msgs/msg/Vector3Stamped: x seat, y head, z force [-]
+SPECTRUM_TOPICS = {
+    ("sth", "model"): "/moto_vib/sth/model",  # std_msgs/msg/Float64MultiArray, rows freq/mag/phase/coherence
+    ("sth", "measured"): "/moto_vib/sth/measured",
+    ("am", "model"): "/moto_vib/am/model",
+    ("am", "measured"): "/moto_vib/am/measured",
+}
+SUMMARY_TOPICS = {key: topic + "/peak" for key, topic in SPECTRUM_TOPICS.items()}  # PointStamped x=f, y=gain, z=coh
+DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/msg/DiagnosticArray
+CLOCK = "/clock"  # rosgraph_msgs/msg/Clock (replay)
+
+OUTPUT_TYPES = {
+    PRED_SEAT_ACCEL: "geometry_msgs/msg/AccelStamped",
+    PRED_HEAD_ACCEL: "geometry_msgs/msg/AccelStamped",
+    PRED_SEAT_FORCE: "geometry_msgs/msg/WrenchStamped",
+    RESID_SEAT_ACCEL: "geometry_msgs/msg/AccelStamped",
+    RESID_HEAD_ACCEL: "geometry_msgs/msg/AccelStamped",
+    RESID_SEAT_FORCE: "geometry_msgs/msg/WrenchStamped",
+    RESID_NRMSE: "geometry_msgs/msg/Vector3Stamped",
+    **{t: "std_msgs/msg/Float64MultiArray" for t in SPECTRUM_TOPICS.values()},
+    **{t: "geometry_msgs/msg/PointStamped" for t in SUMMARY_TOPICS.values()},
+    DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+}
