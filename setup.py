@@ -39,6 +39,7 @@ setup(
     entry_points={
         "console_scripts": [
             "moto-vib = moto_vib_ros.cli:main",
+            "moto_vib_node = moto_vib_ros.node:main",
         ],
     },
 )

@@ -41,6 +41,8 @@ from .statespace import StateSpace, prescribed_motion_state_space, road_state_sp
 
 MODES = ("road", "imu_seat", "imu_axles")
 NRMSE_RATE_HZ = 20.0  # running-NRMSE publications per second of stamp time
+HISTORY_S = 10.0  # predictions kept for residuals of measurements that arrive late
+MAX_PENDING = 50_000  # measured samples waiting for a prediction (the oldest go first, counted)
 
 
 @dataclass
@@ -224,8 +226,8 @@ class LivePipeline:
         self.means = {t: RunningMean(cfg.mean_tau_s) for t in (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)}
         self.pred_means = {k: RunningMean(cfg.mean_tau_s) for k in ("seat", "head", "force")}
         self.nrmse = {k: RunningNrmse(cfg.nrmse_tau_s) for k in ("seat", "head", "force")}
-        self.history: deque = deque()  # (t, seat, head, force) predictions, last ~2 s
-        self.pending_meas: deque = deque(maxlen=20000)  # measured samples ahead of the prediction
+        self.history: deque = deque()  # (t, seat, head, force) predictions, last HISTORY_S
+        self.pending_meas: deque = deque()  # measured samples ahead of the prediction
         centres = log_band_grid(cfg.spectrum_f_min_hz, cfg.spectrum_f_max_hz, cfg.spectrum_bins)
         self.resamplers = {n: GridResampler(cfg.spectrum_rate_hz) for n in
                            ("pred_seat", "pred_head", "pred_force", "meas_seat", "meas_head", "meas_force")}
@@ -240,8 +242,8 @@ class LivePipeline:
             est("sth", "measured", "meas_seat", "meas_head"),
             est("am", "measured", "meas_seat", "meas_force"),
         ]
-        self.counters: dict[str, int] = {"resets": 0, "gap_restarts": 0, "secondary_stale": 0, "predictions": 0,
-                                         "unmatched_measurements": 0, "nan_suppressed": 0}
+        self.counters: dict[str, int] = dict.fromkeys(
+            ("resets", "gap_restarts", "secondary_stale", "predictions", "unmatched_measurements", "nan_suppressed"), 0)
         self.speed: float | None = None
         self.latest_stamp = -math.inf
         self._next_spectrum = -math.inf
@@ -331,7 +333,7 @@ class LivePipeline:
             return
         self.counters["predictions"] += 1
         self.history.append((t, seat, head, force))
-        while self.history and self.history[0][0] < t - 2.0:
+        while self.history and self.history[0][0] < t - HISTORY_S:
             self.history.popleft()
         self._n_pred += 1
         if self._n_pred % self.config.publish_decimation == 0:
@@ -356,6 +358,9 @@ class LivePipeline:
         mean = self.means[topic].update(stamp, value)
         dyn = value - mean
         self._feed_measured_spectra(f"meas_{key}", stamp, dyn)
+        if len(self.pending_meas) >= MAX_PENDING:
+            self.pending_meas.popleft()
+            self.counters["unmatched_measurements"] += 1
         self.pending_meas.append((stamp, key, dyn))
         self._match_pending(out)
 

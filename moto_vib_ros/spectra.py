@@ -96,7 +96,7 @@ class RunningTransferEstimator:
             raise ValueError("RunningTransferEstimator: fs, window_s and forgetting_s must be > 0")
         self.fs = float(fs)
         self.centres = log_band_grid() if centres is None else np.asarray(centres, dtype=float)
-        self.nper = int(round(window_s * fs))
+        self.nper = round(window_s * fs)
         self.hop = self.nper // 2
         self.window = signal.get_window("hann", self.nper)
         freqs = np.fft.rfftfreq(self.nper, 1.0 / fs)

@@ -1,0 +1,333 @@
+"""rosbag2 bags (metadata.yaml v9 + MCAP, profile ros2, cdr) without a ROS install.
+
+* :class:`BagRecorder` - writes a rosbag2 MCAP directory that survives a SIGKILL: chunks are closed
+  and flushed to the OS at least every ``flush_period_s`` (default 0.5 s), files rotate by duration or
+  size, and ``metadata.yaml`` is rewritten at every rotation. (rosbags' own writer keeps up to 1 MiB
+  in memory and writes the summary and metadata only at close.)
+* :func:`recover_bag` - salvages a bag whose writer died: every complete chunk of a truncated MCAP
+  file is rewritten into a complete file, and ``metadata.yaml`` is rebuilt from the files.
+* :func:`read_messages` / :func:`message_counts` - read any rosbag2 bag with ``rosbags``.
+* :func:`serialize` - CDR bytes of a message built from rosbags' Jazzy type store.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+from mcap.writer import CompressionType, Writer
+from rosbags.typesys import Stores, get_typestore
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+BAG_VERSION = 9
+
+
+class BagError(ValueError):
+    """A bag that cannot be read or written, naming the path and what is wrong."""
+
+
+def serialize(msg: Any, msgtype: str) -> bytes:
+    return bytes(TYPESTORE.serialize_cdr(msg, msgtype))
+
+
+def deserialize(data: bytes, msgtype: str) -> Any:
+    return TYPESTORE.deserialize_cdr(data, msgtype)
+
+
+@dataclass
+class _FileStats:
+    path: str
+    start_ns: int | None = None
+    end_ns: int = 0
+    counts: dict[str, int] = field(default_factory=lambda: defaultdict(int))
+
+    def add(self, topic: str, t_ns: int) -> None:
+        self.start_ns = t_ns if self.start_ns is None else min(self.start_ns, t_ns)
+        self.end_ns = max(self.end_ns, t_ns)
+        self.counts[topic] += 1
+
+
+def _metadata(files: list[_FileStats], topics: dict[str, str], custom: dict[str, str] | None = None
+              ) -> dict[str, Any]:
+    starts = [f.start_ns for f in files if f.start_ns is not None]
+    start = min(starts) if starts else 0
+    end = max((f.end_ns for f in files), default=0)
+    totals: dict[str, int] = defaultdict(int)
+    for f in files:
+        for topic, n in f.counts.items():
+            totals[topic] += n
+    return {
+        "rosbag2_bagfile_information": {
+            "version": BAG_VERSION,
+            "storage_identifier": "mcap",
+            "relative_file_paths": [f.path for f in files],
+            "duration": {"nanoseconds": max(0, end - start)},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": sum(totals.values()),
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": topic,
+                        "type": msgtype,
+                        "serialization_format": "cdr",
+                        "offered_qos_profiles": [],
+                        "type_description_hash": TYPESTORE.hash_rihs01(msgtype),
+                    },
+                    "message_count": totals.get(topic, 0),
+                }
+                for topic, msgtype in topics.items()
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "files": [
+                {
+                    "path": f.path,
+                    "starting_time": {"nanoseconds_since_epoch": f.start_ns or 0},
+                    "duration": {"nanoseconds": max(0, f.end_ns - (f.start_ns or 0))},
+                    "message_count": sum(f.counts.values()),
+                }
+                for f in files
+            ],
+            "custom_data": {"writer": "moto_vib_ros", **(custom or {})},
+            "ros_distro": "jazzy",
+        }
+    }
+
+
+def _write_metadata(bag: Path, files: list[_FileStats], topics: dict[str, str],
+                    custom: dict[str, str] | None = None) -> None:
+    tmp = bag / "metadata.yaml.tmp"
+    tmp.write_text(yaml.safe_dump(_metadata(files, topics, custom), sort_keys=False))
+    tmp.replace(bag / "metadata.yaml")  # atomic: a reader never sees half a file
+
+
+class BagRecorder:
+    """Record serialized messages to a rosbag2 MCAP directory, crash-safe to ``flush_period_s``.
+
+    Parameters
+    ----------
+    path : the bag directory (must not exist yet).
+    split_duration_s : start a new file after this much message time (0 = never).
+    split_size_bytes : start a new file after this many bytes (0 = never).
+    flush_period_s : close the open chunk and flush to the OS at least this often (wall clock).
+    """
+
+    def __init__(self, path: str | Path, split_duration_s: float = 60.0, split_size_bytes: int = 256 * 2**20,
+                 flush_period_s: float = 0.5, compression: bool = True,
+                 custom_data: dict[str, str] | None = None) -> None:
+        self.path = Path(path)
+        if self.path.exists():
+            raise BagError(f"{self.path}: bag directory exists already; expected a new path")
+        self.path.mkdir(parents=True)
+        self.split_ns = int(split_duration_s * 1e9)
+        self.split_size = int(split_size_bytes)
+        self.flush_period = float(flush_period_s)
+        self.compression = CompressionType.ZSTD if compression else CompressionType.NONE
+        self.topics: dict[str, str] = {}
+        self.custom = dict(custom_data or {})
+        self.files: list[_FileStats] = []
+        self._writer: Writer | None = None
+        self._stream: Any = None
+        self._channels: dict[str, int] = {}
+        self._last_flush = time.monotonic()
+        self.messages_written = 0
+        self.closed = False
+        self._open_file()
+
+    def _open_file(self) -> None:
+        name = f"{self.path.name}_{len(self.files)}.mcap"
+        self._stream = open(self.path / name, "wb")
+        self._writer = Writer(self._stream, chunk_size=256 * 1024, compression=self.compression)
+        self._writer.start(profile="ros2", library="moto_vib_ros")
+        self._channels = {}
+        self.files.append(_FileStats(name))
+        for topic, msgtype in self.topics.items():
+            self._register(topic, msgtype)
+        _write_metadata(self.path, self.files, self.topics, self.custom)
+
+    def _register(self, topic: str, msgtype: str) -> None:
+        assert self._writer is not None
+        msgdef, _ = TYPESTORE.generate_msgdef(msgtype)
+        sid = self._writer.register_schema(name=msgtype, encoding="ros2msg", data=msgdef.encode())
+        self._channels[topic] = self._writer.register_channel(
+            topic=topic, message_encoding="cdr", schema_id=sid, metadata={"offered_qos_profiles": ""})
+
+    def add_topic(self, topic: str, msgtype: str) -> None:
+        if topic in self.topics:
+            if self.topics[topic] != msgtype:
+                raise BagError(f"{self.path}: topic {topic} is {self.topics[topic]}, not {msgtype}")
+            return
+        if msgtype not in TYPESTORE.types:
+            raise BagError(f"{self.path}: unknown message type {msgtype!r}")
+        self.topics[topic] = msgtype
+        self._register(topic, msgtype)
+        _write_metadata(self.path, self.files, self.topics, self.custom)
+
+    def write(self, topic: str, t_ns: int, data: bytes) -> None:
+        """Write one serialized message received (or stamped) at ``t_ns``."""
+        if self.closed or self._writer is None:
+            raise BagError(f"{self.path}: recorder is closed")
+        cur = self.files[-1]
+        if cur.start_ns is not None and (
+            (self.split_ns and t_ns - cur.start_ns >= self.split_ns)
+            or (self.split_size and self._stream.tell() >= self.split_size)
+        ):
+            self._close_file()
+            self._open_file()
+            cur = self.files[-1]
+        self._writer.add_message(channel_id=self._channels[topic], log_time=t_ns, data=data, publish_time=t_ns)
+        cur.add(topic, t_ns)
+        self.messages_written += 1
+        now = time.monotonic()
+        if now - self._last_flush >= self.flush_period:
+            self.flush()
+
+    def flush(self) -> None:
+        """Close the open chunk and hand everything to the OS (survives a SIGKILL of this process)."""
+        if self._writer is not None:
+            self._writer.flush()
+        self._last_flush = time.monotonic()
+
+    def _close_file(self) -> None:
+        if self._writer is not None:
+            self._writer.finish()
+            self._stream.close()
+            self._writer = None
+
+    def close(self) -> None:
+        if self.closed:
+            return
+        self._close_file()
+        _write_metadata(self.path, self.files, self.topics, self.custom)
+        self.closed = True
+
+    def __enter__(self) -> BagRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _salvage(path: Path) -> tuple[list[Schema], list[Channel], list[Message]]:
+    """Every record of ``path`` up to the first damaged one (a killed writer's partial chunk)."""
+    schemas, channels, messages = [], [], []
+    with open(path, "rb") as fh:
+        try:
+            for rec in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
+                if isinstance(rec, Schema):
+                    schemas.append(rec)
+                elif isinstance(rec, Channel):
+                    channels.append(rec)
+                elif isinstance(rec, Message):
+                    messages.append(rec)
+        except (McapError, EOFError, ValueError, KeyError, OSError, RuntimeError):
+            pass  # the tail after the last complete record is lost; everything before is kept
+    return schemas, channels, messages
+
+
+def _file_is_complete(path: Path) -> bool:
+    try:
+        with open(path, "rb") as fh:
+            return make_reader(fh).get_summary() is not None
+    except Exception:  # noqa: BLE001 - any failure to read a summary means "needs salvage"
+        return False
+
+
+def recover_bag(path: str | Path) -> dict[str, Any]:
+    """Make a bag whose writer died readable again; returns what was done per file."""
+    bag = Path(path)
+    files = sorted(bag.glob("*.mcap"), key=lambda p: (len(p.name), p.name))
+    if not files:
+        raise BagError(f"{bag}: no .mcap files to recover")
+    report: dict[str, Any] = {"files": {}}
+    custom: dict[str, str] = {}
+    try:
+        old = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        custom = {k: v for k, v in (old.get("custom_data") or {}).items() if k != "writer"}
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        pass
+    topics: dict[str, str] = {}
+    stats: list[_FileStats] = []
+    for f in files:
+        schemas, channels, messages = _salvage(f)
+        by_sid = {s.id: s for s in schemas}
+        complete = _file_is_complete(f)
+        if not complete:
+            tmp = f.with_suffix(".mcap.recovering")
+            with open(tmp, "wb") as fh:
+                w = Writer(fh, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
+                w.start(profile="ros2", library="moto_vib_ros recover")
+                sid_map = {s.id: w.register_schema(s.name, s.encoding, s.data) for s in schemas}
+                cid_map = {c.id: w.register_channel(c.topic, c.message_encoding, sid_map.get(c.schema_id, 0),
+                                                    dict(c.metadata)) for c in channels}
+                for m in messages:
+                    if m.channel_id in cid_map:
+                        w.add_message(cid_map[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
+                w.finish()
+            tmp.replace(f)
+        fs = _FileStats(f.name)
+        cid_topic = {c.id: c.topic for c in channels}
+        for c in channels:
+            s = by_sid.get(c.schema_id)
+            if s is not None:
+                topics.setdefault(c.topic, s.name)
+        for m in messages:
+            if m.channel_id in cid_topic:
+                fs.add(cid_topic[m.channel_id], m.log_time)
+        stats.append(fs)
+        report["files"][f.name] = {"complete": complete, "messages": sum(fs.counts.values())}
+    custom["recovered_by"] = "moto-vib recover"
+    _write_metadata(bag, stats, topics, custom)
+    report["message_count"] = sum(sum(s.counts.values()) for s in stats)
+    return report
+
+
+def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, str, int, Any]]:
+    """(topic, msgtype, log_time_ns, message) for every message of a rosbag2 bag, in time order."""
+    from rosbags.highlevel import AnyReader
+
+    bag = Path(path)
+    if not (bag / "metadata.yaml").exists():
+        raise BagError(f"{bag}: not a rosbag2 directory (no metadata.yaml); for a killed recording run "
+                       f"'moto-vib recover {bag}'")
+    wanted = set(topics) if topics is not None else None
+    try:
+        with AnyReader([bag], default_typestore=TYPESTORE) as reader:
+            conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            for conn, t_ns, raw in reader.messages(connections=conns):
+                yield conn.topic, conn.msgtype, t_ns, reader.deserialize(raw, conn.msgtype)
+    except Exception as exc:  # rosbags raises several types for damaged bags
+        if isinstance(exc, BagError):
+            raise
+        raise BagError(f"{bag}: cannot read bag ({exc}); for a killed recording run 'moto-vib recover {bag}'"
+                       ) from None
+
+
+def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, str, int, bytes]]:
+    """(topic, msgtype, log_time_ns, cdr bytes) of every message, in time order (for replay)."""
+    from rosbags.highlevel import AnyReader
+
+    wanted = set(topics) if topics is not None else None
+    with AnyReader([Path(path)], default_typestore=TYPESTORE) as reader:
+        conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+        for conn, t_ns, raw in reader.messages(connections=conns):
+            yield conn.topic, conn.msgtype, t_ns, bytes(raw)
+
+
+def message_counts(path: str | Path) -> dict[str, int]:
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([Path(path)], default_typestore=TYPESTORE) as reader:
+        counts: dict[str, int] = defaultdict(int)
+        for c in reader.connections:
+            counts[c.topic] += c.msgcount
+    return dict(counts)

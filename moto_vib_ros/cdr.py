@@ -1,0 +1,73 @@
+"""Fast CDR (XCDR1, little-endian) encode/decode for the node's fixed-layout hot-path messages.
+
+The node handles every sample of streams up to 5 kHz; building and serializing an rclpy message
+costs tens of microseconds, a precompiled ``struct`` a few. Only messages whose layout is a
+``std_msgs/Header`` followed by a fixed run of float64 are handled; everything else goes through
+the type support. Tests check every encoder and decoder against ``rosbags`` and ``rclpy``.
+
+Layout: 4-byte encapsulation ``00 01 00 00``; ``stamp.sec`` int32, ``stamp.nanosec`` uint32,
+``frame_id`` (uint32 length incl. NUL, bytes, NUL); float64 fields aligned to 8 bytes from the end
+of the encapsulation header.
+"""
+
+from __future__ import annotations
+
+import struct
+from functools import cache
+
+ENCAPSULATION = b"\x00\x01\x00\x00"
+
+# Number of float64 after the header, and the index of the contract's scalar among them.
+DOUBLES = {
+    "geometry_msgs/msg/PointStamped": 3,
+    "geometry_msgs/msg/Vector3Stamped": 3,
+    "geometry_msgs/msg/AccelStamped": 6,
+    "geometry_msgs/msg/WrenchStamped": 6,
+    "geometry_msgs/msg/TwistStamped": 6,
+    "sensor_msgs/msg/Imu": 4 + 9 + 3 + 9 + 3 + 9,
+}
+SCALAR_INDEX = {
+    "geometry_msgs/msg/PointStamped": 2,  # point.z
+    "geometry_msgs/msg/WrenchStamped": 2,  # wrench.force.z
+    "geometry_msgs/msg/TwistStamped": 0,  # twist.linear.x
+    "sensor_msgs/msg/Imu": 4 + 9 + 3 + 9 + 2,  # linear_acceleration.z
+}
+
+
+class CdrError(ValueError):
+    """Bytes that are not the expected message layout."""
+
+
+@cache
+def _encoder(msgtype: str, frame: str) -> tuple[struct.Struct, int]:
+    name = frame.encode()
+    n_str = len(name) + 1
+    used = 4 + 4 + 4 + n_str
+    pad = (-used) % 8
+    return struct.Struct(f"<4siiI{n_str}s{pad}x{DOUBLES[msgtype]}d"), n_str
+
+
+def encode(msgtype: str, frame: str, stamp_ns: int, doubles: tuple[float, ...]) -> bytes:
+    """CDR bytes of a header + float64 message (``doubles`` in field order)."""
+    st, _ = _encoder(msgtype, frame)
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return st.pack(ENCAPSULATION, sec, nsec, len(frame) + 1, frame.encode() + b"\x00", *doubles)
+
+
+_HEAD = struct.Struct("<4siII")
+
+
+def decode_scalar(msgtype: str, data: bytes) -> tuple[float, float]:
+    """(stamp [s], the contract scalar) from CDR bytes of an input message."""
+    if len(data) < 16:
+        raise CdrError(f"{msgtype}: {len(data)} bytes is shorter than a header")
+    enc, sec, nsec, n_str = _HEAD.unpack_from(data)
+    if enc != ENCAPSULATION:
+        raise CdrError(f"{msgtype}: encapsulation {enc!r} is not little-endian CDR")
+    used = 16 + n_str - 4  # offsets below count from the end of the encapsulation header
+    start = 4 + used + ((-used) % 8)
+    offset = start + 8 * SCALAR_INDEX[msgtype]
+    if offset + 8 > len(data) or start + 8 * DOUBLES[msgtype] > len(data):
+        raise CdrError(f"{msgtype}: {len(data)} bytes is too short for its fields")
+    (value,) = struct.unpack_from("<d", data, offset)
+    return sec + nsec * 1e-9, value

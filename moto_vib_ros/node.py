@@ -1,0 +1,256 @@
+"""The live ROS 2 node: a thin adapter between topics and :class:`~moto_vib_ros.pipeline.LivePipeline`.
+
+Run: ``ros2 run moto_vib_ros moto_vib_node --ros-args --params-file config/moto_vib_node.yaml`` (or the
+``moto_vib_node`` console script with the PyPI wheels). Inputs are received raw, recorded byte for
+byte, then deserialized for the pipeline; every publication is recorded too.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections import deque
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.serialization import deserialize_message, serialize_message
+
+from . import topics as T
+from .bagio import BagRecorder
+from .cdr import CdrError, decode_scalar
+from .pipeline import MODES, LivePipeline, PipelineConfig
+from .rosconv import (
+    INPUT_CLASSES,
+    OUTPUT_CLASSES,
+    diagnostics_message,
+    input_value,
+    publication_bytes,
+    stamp_to_seconds,
+)
+
+MAX_DRAIN = 2000  # messages taken per wake-up and topic, so that no topic starves the others
+
+FLOAT_PARAMS: dict[str, tuple[float, float, float, str]] = {
+    # name: (default, min, max, description)
+    "spectrum_rate_hz": (200.0, 50.0, 2000.0, "grid rate of the running spectra [Hz]"),
+    "spectrum_f_min_hz": (0.5, 0.05, 10.0, "lowest spectrum bin [Hz]"),
+    "spectrum_f_max_hz": (20.0, 1.0, 200.0, "highest spectrum bin [Hz]"),
+    "spectrum_window_s": (8.0, 1.0, 120.0, "Welch block length [s]"),
+    "spectrum_forgetting_s": (60.0, 1.0, 3600.0, "time constant of the exponential forgetting [s]"),
+    "spectrum_period_s": (1.0, 0.05, 60.0, "spectrum publication period (stamp time) [s]"),
+    "nrmse_tau_s": (10.0, 0.5, 600.0, "time constant of the running NRMSE [s]"),
+    "mean_tau_s": (10.0, 0.5, 600.0, "time constant of the running mean removed from measured signals [s]"),
+    "gap_s": (0.5, 0.001, 60.0, "a stamp step longer than this restarts integration [s]"),
+    "sync_timeout_s": (0.1, 0.0, 10.0, "wait this long (stamp time) for the second driving input [s]"),
+    "record_split_duration_s": (60.0, 0.0, 86400.0, "new bag file after this much time (0 = never) [s]"),
+    "record_flush_period_s": (0.5, 0.05, 1.0, "flush recorded data to disk at least this often [s]"),
+    "diagnostics_period_s": (1.0, 0.1, 60.0, "/diagnostics period [s]"),
+    "stale_after_s": (2.0, 0.1, 60.0, "an input silent this long (wall time) is reported stale [s]"),
+}
+
+
+def _declare(node: Node) -> dict[str, Any]:
+    p: dict[str, Any] = {}
+    p["mode"] = node.declare_parameter("mode", "road", ParameterDescriptor(
+        description=f"input mode, one of {', '.join(MODES)}")).value
+    p["model"] = node.declare_parameter("model", "", ParameterDescriptor(
+        description="model YAML path ('' = the paper's model)")).value
+    p["record"] = node.declare_parameter("record", True, ParameterDescriptor(
+        description="record every input and output to an MCAP bag")).value
+    p["record_dir"] = node.declare_parameter("record_dir", "", ParameterDescriptor(
+        description="bag directory to create ('' = ./moto_vib_<date>)")).value
+    p["input_reliability"] = node.declare_parameter("input_reliability", "sensor_data", ParameterDescriptor(
+        description="QoS of input subscriptions: sensor_data (best effort) or reliable")).value
+    for name, (default, lo, hi, desc) in FLOAT_PARAMS.items():
+        p[name] = node.declare_parameter(name, default, ParameterDescriptor(
+            description=desc, floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])).value
+    for name, default, lo, hi, desc in (
+        ("spectrum_bins", 24, 4, 200, "number of log-spaced spectrum bins"),
+        ("publish_decimation", 1, 1, 1000, "publish every n-th prediction"),
+        ("record_split_size_mb", 256, 1, 100000, "new bag file after this size [MiB]"),
+        ("input_queue_depth", 1000, 1, 100000, "input subscription queue depth"),
+    ):
+        p[name] = node.declare_parameter(name, default, ParameterDescriptor(
+            description=desc, integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])).value
+    return p
+
+
+class MotoVibNode(Node):
+    """Subscribes to the input contract, publishes predictions, residuals, spectra and diagnostics."""
+
+    def __init__(self) -> None:
+        super().__init__("moto_vib")
+        p = self.params = _declare(self)
+        cfg = PipelineConfig(
+            mode=p["mode"], model_path=p["model"] or None,
+            spectrum_rate_hz=p["spectrum_rate_hz"], spectrum_f_min_hz=p["spectrum_f_min_hz"],
+            spectrum_f_max_hz=p["spectrum_f_max_hz"], spectrum_bins=p["spectrum_bins"],
+            spectrum_window_s=p["spectrum_window_s"], spectrum_forgetting_s=p["spectrum_forgetting_s"],
+            spectrum_period_s=p["spectrum_period_s"], nrmse_tau_s=p["nrmse_tau_s"], mean_tau_s=p["mean_tau_s"],
+            gap_s=p["gap_s"], sync_timeout_s=p["sync_timeout_s"], publish_decimation=p["publish_decimation"],
+        )
+        self.pipeline = LivePipeline(cfg)
+        self.recorder: BagRecorder | None = None
+        self.record_error = ""
+        if p["record"]:
+            path = p["record_dir"] or f"moto_vib_{time.strftime('%Y%m%d_%H%M%S')}"
+            self.recorder = BagRecorder(path, split_duration_s=p["record_split_duration_s"],
+                                        split_size_bytes=p["record_split_size_mb"] * 2**20,
+                                        flush_period_s=p["record_flush_period_s"])
+            for topic, cls in INPUT_CLASSES.items():
+                self.recorder.add_topic(topic, _type_name(cls))
+            for topic, msgtype in T.OUTPUT_TYPES.items():
+                self.recorder.add_topic(topic, msgtype)
+        in_qos = qos_profile_sensor_data if p["input_reliability"] == "sensor_data" else QoSProfile(
+            depth=p["input_queue_depth"], reliability=ReliabilityPolicy.RELIABLE)
+        in_qos = QoSProfile(depth=p["input_queue_depth"], history=HistoryPolicy.KEEP_LAST,
+                            reliability=in_qos.reliability, durability=in_qos.durability)
+        self._subs: dict[str, Any] = {}
+        for topic, cls in INPUT_CLASSES.items():
+            self._subs[topic] = self.create_subscription(cls, topic, partial(self._on_ready, topic, cls), in_qos,
+                                                         raw=True)
+        out_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        self._pubs: dict[str, Any] = {}
+        for topic, msgtype in T.OUTPUT_TYPES.items():
+            if topic == T.DIAGNOSTICS:
+                continue
+            kind = next(k for k, c in OUTPUT_CLASSES.items() if _type_name(c) == msgtype)
+            self._pubs[topic] = self.create_publisher(OUTPUT_CLASSES[kind], topic, out_qos)
+        self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, 10)
+        self._latency = deque(maxlen=5000)
+        self._last_wall: dict[str, float] = {}
+        self.internal_errors = 0
+        self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics)
+        self.get_logger().info(f"moto_vib: mode {cfg.mode}, model {self.pipeline.model.name}, recording to "
+                               f"{self.recorder.path if self.recorder else 'off'}")
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _record(self, topic: str, data: bytes, t_ns: int) -> None:
+        if self.recorder is None:
+            return
+        try:
+            self.recorder.write(topic, t_ns, data)
+        except Exception as exc:  # noqa: BLE001 - a full disk must not stop the node
+            self.record_error = str(exc)
+
+    def _on_ready(self, topic: str, cls: type, data: bytes) -> None:
+        """Executor callback: process this message, then drain the subscription's queue directly.
+
+        rclpy's executor rebuilds its wait set for every message (~1 ms here), which caps a node near
+        1.5 k messages/s; taking the backlog in one go lifts that to what the processing costs.
+        """
+        self._on_input(topic, cls, data)
+        sub = self._subs[topic]
+        for _ in range(MAX_DRAIN):
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is None:
+                break
+            self._on_input(topic, cls, taken[0])
+
+    def _on_input(self, topic: str, cls: type, data: bytes) -> None:
+        t_wall = time.perf_counter()
+        self._last_wall[topic] = time.monotonic()
+        t_ns = self._now_ns()
+        self._record(topic, data, t_ns)  # byte for byte, before anything can fail
+        try:
+            try:
+                stamp, value = decode_scalar(T.INPUT_TYPES[topic], data)
+            except CdrError:  # not the plain layout (e.g. big-endian): let the type support decide
+                msg = deserialize_message(data, cls)
+                stamp, value = stamp_to_seconds(msg.header.stamp), input_value(topic, msg)
+            pubs = self.pipeline.push(topic, stamp, value)
+            for pub in pubs:
+                out = publication_bytes(pub)
+                self._pubs[pub.topic].publish(out)
+                self._record(pub.topic, out, t_ns)
+            if pubs:
+                self._latency.append(time.perf_counter() - t_wall)
+        except Exception as exc:  # noqa: BLE001 - a bad message is counted, never fatal
+            self.internal_errors += 1
+            self.get_logger().warning(f"{topic}: message not processed ({exc})", throttle_duration_sec=5.0)
+
+    def node_diagnostics(self) -> dict[str, Any]:
+        lat = np.array(self._latency) * 1e3
+        now = time.monotonic()
+        stale = {t: now - w > self.params["stale_after_s"] for t, w in self._last_wall.items()}
+        rec: dict[str, Any] = {"state": "off"}
+        if self.recorder is not None:
+            rec = {"state": "error" if self.record_error else "recording", "path": str(self.recorder.path),
+                   "files": len(self.recorder.files), "messages": self.recorder.messages_written}
+            if self.record_error:
+                rec["error"] = self.record_error
+        return {
+            "latency_ms": {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99))}
+            if lat.size else {},
+            "stale": stale,
+            "recording": rec,
+            "internal_errors": self.internal_errors,
+        }
+
+    def _publish_diagnostics(self) -> None:
+        try:
+            msg = diagnostics_message(self.get_clock().now().to_msg(), self.pipeline.diagnostics(),
+                                      self.node_diagnostics())
+            self._diag_pub.publish(msg)
+            self._record(T.DIAGNOSTICS, serialize_message(msg), self._now_ns())
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().warning(f"diagnostics failed ({exc})", throttle_duration_sec=5.0)
+
+    def close(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+
+
+def _executor() -> Any:
+    """SingleThreadedExecutor; MOTO_VIB_EXECUTOR=events opts in to rclpy's experimental C++ events
+    executor (less overhead per callback, but here it did not stop on SIGINT with use_sim_time)."""
+    if os.environ.get("MOTO_VIB_EXECUTOR") == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+def _type_name(cls: type) -> str:
+    module = cls.__module__.split(".")[0]
+    return f"{module}/msg/{cls.__name__}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = MotoVibNode()
+        executor = _executor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception as exc:  # noqa: BLE001 - a bad parameter or model ends with one clear line
+        print(f"moto_vib_node: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    if node is not None and node.recorder is not None:
+        print(f"moto_vib_node: recorded {node.recorder.messages_written} messages to {Path(node.recorder.path)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
