@@ -13,13 +13,13 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*")),
-        (f"share/{PACKAGE}/bags", glob("bags/*.csv")),
+        (f"share/{PACKAGE}/config", [f for f in glob("config/*") if not f.endswith("references")]),
+        (f"share/{PACKAGE}/config/references", glob("config/references/*")),
+        *[(f"share/{PACKAGE}/{d}", glob(f"{d}/*")) for d in sorted(glob("bags/*")) if not d.endswith(".md")],
     ],
     python_requires=">=3.10",
-    install_requires=["numpy>=1.24", "scipy>=1.10", "PyYAML>=6", "matplotlib>=3.6"],
+    install_requires=["numpy>=1.24", "scipy>=1.10", "PyYAML>=6", "matplotlib>=3.6", "rosbags>=0.10", "mcap>=1.2"],
     extras_require={
-        "bags": ["rosbags>=0.10", "mcap>=1.1"],
         "ros": [
             "ros-jazzy-rclpy[fastrtps]",
             "ros-jazzy-sensor-msgs",

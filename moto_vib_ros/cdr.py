@@ -31,6 +31,7 @@ SCALAR_INDEX = {
     "geometry_msgs/msg/WrenchStamped": 2,  # wrench.force.z
     "geometry_msgs/msg/TwistStamped": 0,  # twist.linear.x
     "sensor_msgs/msg/Imu": 4 + 9 + 3 + 9 + 2,  # linear_acceleration.z
+    "geometry_msgs/msg/AccelStamped": 2,  # accel.linear.z (the node's predictions and residuals)
 }
 
 
@@ -57,8 +58,7 @@ def encode(msgtype: str, frame: str, stamp_ns: int, doubles: tuple[float, ...]) 
 _HEAD = struct.Struct("<4siII")
 
 
-def decode_scalar(msgtype: str, data: bytes) -> tuple[float, float]:
-    """(stamp [s], the contract scalar) from CDR bytes of an input message."""
+def _doubles_start(msgtype: str, data: bytes) -> tuple[float, int]:
     if len(data) < 16:
         raise CdrError(f"{msgtype}: {len(data)} bytes is shorter than a header")
     enc, sec, nsec, n_str = _HEAD.unpack_from(data)
@@ -66,8 +66,19 @@ def decode_scalar(msgtype: str, data: bytes) -> tuple[float, float]:
         raise CdrError(f"{msgtype}: encapsulation {enc!r} is not little-endian CDR")
     used = 16 + n_str - 4  # offsets below count from the end of the encapsulation header
     start = 4 + used + ((-used) % 8)
-    offset = start + 8 * SCALAR_INDEX[msgtype]
-    if offset + 8 > len(data) or start + 8 * DOUBLES[msgtype] > len(data):
+    if start + 8 * DOUBLES[msgtype] > len(data):
         raise CdrError(f"{msgtype}: {len(data)} bytes is too short for its fields")
-    (value,) = struct.unpack_from("<d", data, offset)
-    return sec + nsec * 1e-9, value
+    return sec + nsec * 1e-9, start
+
+
+def decode_scalar(msgtype: str, data: bytes) -> tuple[float, float]:
+    """(stamp [s], the contract scalar) from CDR bytes of an input or prediction message."""
+    stamp, start = _doubles_start(msgtype, data)
+    (value,) = struct.unpack_from("<d", data, start + 8 * SCALAR_INDEX[msgtype])
+    return stamp, value
+
+
+def decode_vector3(msgtype: str, data: bytes) -> tuple[float, tuple[float, float, float]]:
+    """(stamp [s], first three float64) of a PointStamped / Vector3Stamped."""
+    stamp, start = _doubles_start(msgtype, data)
+    return stamp, struct.unpack_from("<3d", data, start)

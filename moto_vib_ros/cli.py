@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .frequency import default_grid, goodness_of_fit, peak, rider_responses
+from .bagio import BagError
 from .model import ModelConfigError, load_model
 from .reference import ReferenceFileError, load_reference
 
@@ -95,6 +96,33 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    """Figures and tables of a recorded session."""
+    from .report import make_report
+
+    s = make_report(args.bag, args.out, load_model(args.model) if args.model else None)
+    print(f"wrote {Path(args.out) / 'report.md'}")
+    for k, c in s.get("running_spectra", {}).items():
+        err = c["max_rel_error"]
+        print(f"  running {k:13s}: {c['coherent_bins']}/{c['bins']} coherent bins, max rel. error vs analytic "
+              + ("-" if err is None else f"{err:.3f}"))
+    if "final_nrmse" in s:
+        n = s["final_nrmse"]
+        print(f"  running NRMSE: seat {n['seat']:.3f}, head {n['head']:.3f}, force {n['force']:.3f}")
+    return 0
+
+
+def cmd_recover(args: argparse.Namespace) -> int:
+    """Salvage a bag whose writer was killed."""
+    from .bagio import recover_bag
+
+    rep = recover_bag(args.bag)
+    for name, f in rep["files"].items():
+        print(f"  {name}: {'complete' if f['complete'] else 'salvaged'}, {f['messages']} messages")
+    print(f"recovered {args.bag}: {rep['message_count']} messages")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="moto-vib", description="9-DOF motorcycle-rider vibration model tools")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -115,15 +143,39 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="output CSV")
     p.add_argument("--outputs", nargs="+", default=["acc.seat", "acc.head", "seat_force"])
     p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("report", help="figures and tables of a bag recorded by the node")
+    p.add_argument("bag")
+    p.add_argument("--out", required=True)
+    p.add_argument("--model", help="model YAML the node ran (default: the paper's model)")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("recover", help="make a bag whose writer died readable again")
+    p.add_argument("bag")
+    p.set_defaults(func=cmd_recover)
+
+    # Commands with their own argument parsers (and, for replay, rclpy).
+    for name, helptext in (("replay", "publish a bag with its original timing and /clock (needs rclpy)"),
+                           ("make-samples", "write the SYNTHETIC sample bags")):
+        p = sub.add_parser(name, help=helptext, add_help=False)
+        p.add_argument("rest", nargs=argparse.REMAINDER)
+        p.set_defaults(func=None, delegate=name)
     return ap
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in ("replay", "make-samples"):
+        if argv[0] == "replay":
+            from .replay import main as delegate
+        else:
+            from .samples import main as delegate
+        return int(delegate(argv[1:]))
     args = ap.parse_args(argv)
     try:
         return int(args.func(args))
-    except (CliError, ModelConfigError, ReferenceFileError, KeyError, ValueError) as exc:
+    except (CliError, ModelConfigError, ReferenceFileError, BagError, KeyError, ValueError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
         print(f"moto-vib: error: {msg}", file=sys.stderr)
         return 2

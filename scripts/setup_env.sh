@@ -12,7 +12,7 @@ fi
 # Re-install when setup.py changed since the last install (new dependencies).
 if [ ! -f "$STAMP" ] || [ "$ROOT/setup.py" -nt "$STAMP" ]; then
   "$VENV/bin/python" -m pip install --quiet --upgrade pip
-  "$VENV/bin/python" -m pip install --quiet -e "$ROOT[ros,bags,test]"
+  "$VENV/bin/python" -m pip install --quiet -e "$ROOT[ros,test]"
   touch "$STAMP"
 fi
 export PATH="$VENV/bin:$PATH"

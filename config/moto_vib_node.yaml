@@ -1,0 +1,26 @@
+# Parameters of the moto_vib node: ros2 run moto_vib_ros moto_vib_node --ros-args --params-file THIS
+moto_vib:
+  ros__parameters:
+    mode: road                  # road | imu_seat | imu_axles
+    model: ""                   # model YAML; "" = the paper's model (config/paper_model.yaml)
+    record: true
+    record_dir: ""              # "" = ./moto_vib_<date>_<time>
+    record_split_duration_s: 60.0
+    record_split_size_mb: 256
+    record_flush_period_s: 0.5  # a SIGKILL loses at most this much
+    input_reliability: sensor_data
+    input_queue_depth: 1000
+    spectrum_rate_hz: 200.0
+    spectrum_f_min_hz: 0.5
+    spectrum_f_max_hz: 20.0
+    spectrum_bins: 24
+    spectrum_window_s: 8.0
+    spectrum_forgetting_s: 60.0
+    spectrum_period_s: 1.0
+    nrmse_tau_s: 10.0
+    mean_tau_s: 10.0
+    gap_s: 0.5
+    sync_timeout_s: 0.1
+    publish_decimation: 1
+    diagnostics_period_s: 1.0
+    stale_after_s: 2.0
