@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .frequency import default_grid, goodness_of_fit, peak, rider_responses
 from .bagio import BagError
+from .frequency import default_grid, goodness_of_fit, peak, rider_responses
 from .model import ModelConfigError, load_model
 from .reference import ReferenceFileError, load_reference
 

@@ -139,7 +139,8 @@ def _markdown(s: dict[str, Any]) -> str:
     for topic, st in s["streams"].items():
         lines.append(f"| `{topic}` | {st['samples']} | {st['rate_hz']:.1f} | {st['gaps']} |")
     lines += ["", "## Running spectra vs the analytic curves (bins with coherence > 0.9)", "",
-              "| estimate | coherent bins | max rel. error | median rel. error | eps (eq. 18) |", "|---|---|---|---|---|"]
+              "| estimate | coherent bins | max rel. error | median rel. error | eps (eq. 18) |",
+              "|---|---|---|---|---|"]
     for k, c in s.get("running_spectra", {}).items():
         fmt = (lambda x: "-" if x is None else f"{x:.3f}")  # noqa: E731
         lines.append(f"| {k} | {c['coherent_bins']}/{c['bins']} | {fmt(c['max_rel_error'])} | "
