@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
@@ -229,8 +228,8 @@ def _salvage(path: Path) -> tuple[list[Schema], list[Channel], list[Message]]:
                     channels.append(rec)
                 elif isinstance(rec, Message):
                     messages.append(rec)
-        except (McapError, EOFError, ValueError, KeyError, OSError, RuntimeError):
-            pass  # the tail after the last complete record is lost; everything before is kept
+        except Exception:  # noqa: BLE001 - whatever the damaged tail raises, everything before it is kept
+            pass
     return schemas, channels, messages
 
 

@@ -186,6 +186,7 @@ class _Driver:
     queue: deque = field(default_factory=deque)  # primary samples waiting for the secondary
     sec_hist: deque = field(default_factory=lambda: deque(maxlen=4096))
     sec_seen: bool = False
+    sec_absent: bool = False  # decided once no secondary sample came within sync_timeout_s
 
 
 class LivePipeline:
@@ -292,7 +293,14 @@ class LivePipeline:
     def _secondary_at(self, t: float) -> tuple[float | None, bool]:
         """(value, ready): the secondary input at ``t``; not ready while it may still arrive."""
         d = self.driver
-        if d.secondary is None or not d.sec_seen or not d.sec_hist:
+        if d.secondary is None:
+            return None, True
+        newest = d.queue[-1][0] if d.queue else t  # the primary has run this far ahead
+        if not d.sec_seen:  # absent (the paper's case: rear = front) once the primary ran sync_timeout ahead
+            if not d.sec_absent and d.queue and newest - d.queue[0][0] > self.config.sync_timeout_s:
+                d.sec_absent = True
+            return None, d.sec_absent
+        if not d.sec_hist:
             return None, True
         hist = d.sec_hist
         if hist[-1][0] >= t:
@@ -303,7 +311,7 @@ class LivePipeline:
                 return v0, True
             t1, v1 = hist[1]
             return v0 + (v1 - v0) * (t - t0) / (t1 - t0), True
-        if t - hist[-1][0] > self.config.sync_timeout_s:
+        if newest - hist[-1][0] > self.config.sync_timeout_s:
             self.counters["secondary_stale"] += 1
             return hist[-1][1], True
         return None, False

@@ -1,0 +1,71 @@
+"""The struct-packed CDR codecs against rosbags' serializer (a second, independent implementation)."""
+
+from __future__ import annotations
+
+import pytest
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.bagio import TYPESTORE, serialize
+from moto_vib_ros.cdr import CdrError, decode_scalar, decode_vector3, encode
+from moto_vib_ros.samples import message_for
+
+TY = TYPESTORE.types
+
+
+def _header(ns: int, frame: str):
+    return TY["std_msgs/msg/Header"](stamp=TY["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+                                     frame_id=frame)
+
+
+def _vec(x, y, z):
+    return TY["geometry_msgs/msg/Vector3"](x=x, y=y, z=z)
+
+
+@pytest.mark.parametrize("frame", ["", "a", "seat", "head123", "synthetic_imu_seat", "x" * 13])
+@pytest.mark.parametrize("ns", [0, 1_750_000_000_123_456_789, 5_000_000_001])
+def test_encode_matches_rosbags(frame, ns):
+    cases = {
+        "geometry_msgs/msg/AccelStamped": (
+            TY["geometry_msgs/msg/AccelStamped"](header=_header(ns, frame), accel=TY["geometry_msgs/msg/Accel"](
+                linear=_vec(0.0, 0.0, -3.25), angular=_vec(0.0, 0.0, 0.0))), (0.0, 0.0, -3.25, 0.0, 0.0, 0.0)),
+        "geometry_msgs/msg/WrenchStamped": (
+            TY["geometry_msgs/msg/WrenchStamped"](header=_header(ns, frame), wrench=TY["geometry_msgs/msg/Wrench"](
+                force=_vec(0.0, 0.0, 612.5), torque=_vec(0.0, 0.0, 0.0))), (0.0, 0.0, 612.5, 0.0, 0.0, 0.0)),
+        "geometry_msgs/msg/Vector3Stamped": (
+            TY["geometry_msgs/msg/Vector3Stamped"](header=_header(ns, frame), vector=_vec(0.1, 0.2, 0.3)),
+            (0.1, 0.2, 0.3)),
+        "geometry_msgs/msg/PointStamped": (
+            TY["geometry_msgs/msg/PointStamped"](header=_header(ns, frame),
+                                                 point=TY["geometry_msgs/msg/Point"](x=1.0, y=2.0, z=3.0)),
+            (1.0, 2.0, 3.0)),
+    }
+    for msgtype, (msg, doubles) in cases.items():
+        assert encode(msgtype, frame, ns, doubles) == serialize(msg, msgtype), msgtype
+
+
+@pytest.mark.parametrize("topic", list(T.INPUT_TYPES))
+@pytest.mark.parametrize("value", [0.0, -0.0123, 9.80665, 1234.5])
+def test_decode_inputs_match_rosbags(topic, value):
+    msgtype = T.INPUT_TYPES[topic]
+    t = 1_750_000_012.25
+    data = serialize(message_for(topic, t, value), msgtype)
+    stamp, got = decode_scalar(msgtype, data)
+    assert got == value
+    assert stamp == pytest.approx(t, abs=1e-6)  # float64 seconds near 1.75e9 resolve ~0.2 us
+
+
+def test_decode_vector3_and_accel():
+    data = encode("geometry_msgs/msg/Vector3Stamped", "", 2_000_000_000, (0.5, 1.5, 2.5))
+    assert decode_vector3("geometry_msgs/msg/Vector3Stamped", data) == (2.0, (0.5, 1.5, 2.5))
+    data = encode("geometry_msgs/msg/AccelStamped", "head", 3_000_000_000, (0, 0, 7.5, 0, 0, 0))
+    assert decode_scalar("geometry_msgs/msg/AccelStamped", data) == (3.0, 7.5)
+
+
+def test_malformed_bytes_raise_cdr_error():
+    good = serialize(message_for(T.IMU_SEAT, 1.0, 9.8), "sensor_msgs/msg/Imu")
+    with pytest.raises(CdrError, match="too short"):
+        decode_scalar("sensor_msgs/msg/Imu", good[:100])
+    with pytest.raises(CdrError, match="shorter than a header"):
+        decode_scalar("sensor_msgs/msg/Imu", b"\x00\x01")
+    with pytest.raises(CdrError, match="not little-endian"):
+        decode_scalar("sensor_msgs/msg/Imu", b"\x00\x00\x00\x00" + good[4:])

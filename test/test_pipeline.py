@@ -1,0 +1,209 @@
+"""The live pipeline without ROS: exact predictions, running spectra, and every kind of bad input."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.frequency import rider_responses
+from moto_vib_ros.pipeline import GridResampler, LivePipeline, PipelineConfig
+from moto_vib_ros.simulate import simulate
+from moto_vib_ros.statespace import prescribed_motion_state_space
+
+
+def _road(n: int, fs: float, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return signal.lfilter([1.0], [1.0, -0.995], rng.standard_normal(n)) * 2e-4  # SYNTHETIC road
+
+
+def _values(pubs, topic):
+    return np.array([(p.stamp, p.value) for p in pubs if p.topic == topic])
+
+
+def _assert_no_nan(pubs):
+    for p in pubs:
+        if p.kind == "spectrum":
+            e = p.value.estimate
+            assert np.all(np.isfinite(e.freq_hz)) and np.all(np.isfinite(e.coherence))
+        else:
+            assert np.all(np.isfinite(np.atleast_1d(p.value))), p
+
+
+def test_road_mode_equals_batch_with_rear_stream(paper_model):
+    """Front and rear at the same 500 Hz stamps, rear arriving after front: predictions equal the
+    batch engine on the same input."""
+    fs, n = 500.0, 5000
+    t = 100.0 + np.arange(n) / fs
+    front, rear = _road(n, fs, 1), _road(n, fs, 2)
+    p = LivePipeline()
+    pubs = []
+    for k in range(n):
+        pubs += p.push(T.ROAD_FRONT, t[k], front[k])
+        pubs += p.push(T.ROAD_REAR, t[k], rear[k])
+    ref = simulate(p.ss, t, np.column_stack([front, rear]), outputs=["acc.seat", "acc.head", "seat_force"])
+    for topic, col in ((T.PRED_SEAT_ACCEL, "acc.seat"), (T.PRED_HEAD_ACCEL, "acc.head"),
+                       (T.PRED_SEAT_FORCE, "seat_force")):
+        got = _values(pubs, topic)
+        np.testing.assert_array_equal(got[:, 0], t)
+        assert np.max(np.abs(got[:, 1] - ref[col])) <= 1e-9 * np.max(np.abs(ref[col]))
+    _assert_no_nan(pubs)
+
+
+def test_rear_at_its_own_rate_is_interpolated(paper_model):
+    """Rear at 200 Hz, front at 1 kHz: rear is linearly interpolated at the front stamps."""
+    t_f = np.arange(4000) / 1000.0
+    t_r = np.arange(800) / 200.0
+    front = 1e-3 * np.sin(2 * np.pi * 2 * t_f)
+    rear = 1e-3 * np.sin(2 * np.pi * 2 * t_r - 0.5)
+    events = sorted([(x, T.ROAD_FRONT, v) for x, v in zip(t_f, front, strict=True)]
+                    + [(x, T.ROAD_REAR, v) for x, v in zip(t_r, rear, strict=True)], key=lambda e: (e[0], e[1]))
+    p = LivePipeline()
+    pubs = [q for tt, topic, v in events for q in p.push(topic, tt, v)]
+    got = _values(pubs, T.PRED_HEAD_ACCEL)
+    keep = t_f <= t_r[-1]
+    u = np.column_stack([front[keep], np.interp(t_f[keep], t_r, rear)])
+    ref = simulate(p.ss, t_f[keep], u, outputs=["acc.head"])
+    np.testing.assert_allclose(got[: keep.sum(), 1], ref["acc.head"], rtol=0, atol=1e-9 * np.abs(ref.y).max())
+
+
+def test_imu_seat_mode_equals_prescribed_batch(paper_model):
+    fs, n = 400.0, 4000
+    t = np.arange(n) / fs
+    a_seat = signal.lfilter([1.0], [1.0, -0.9], np.random.default_rng(3).standard_normal(n))
+    p = LivePipeline(PipelineConfig(mode="imu_seat"))
+    pubs = [q for k in range(n) for q in p.push(T.IMU_SEAT, t[k], a_seat[k] + paper_model.gravity)]
+    ss = prescribed_motion_state_space(paper_model, ["seat"])
+    ref = simulate(ss, t, a_seat, outputs=["acc.head"])
+    got = _values(pubs, T.PRED_HEAD_ACCEL)
+    assert np.max(np.abs(got[:, 1] - ref["acc.head"])) <= 1e-9 * np.abs(ref.y).max()
+
+
+@pytest.mark.parametrize(("fs", "seed"), [(1000.0, 4), (333.0, 5)])
+def test_running_model_sth_converges_to_analytic(paper_model, fs, seed):
+    n = int(150 * fs)
+    t = np.arange(n) / fs
+    road = _road(n, fs, seed)
+    p = LivePipeline()
+    last = None
+    for k in range(n):
+        for q in p.push(T.ROAD_FRONT, t[k], road[k]):
+            if q.topic == T.SPECTRUM_TOPICS[("sth", "model")]:
+                last = q.value.estimate
+    assert last is not None and last.n_averages > 10
+    ref = rider_responses(paper_model, last.freq_hz).sth.magnitude
+    ok = last.coherence > 0.9
+    assert ok.sum() >= 20
+    assert np.max(np.abs(last.magnitude[ok] / ref[ok] - 1)) < 0.05
+
+
+def test_grid_resampler_is_interval_average():
+    r = GridResampler(100.0)
+    t = np.arange(0, 1.0, 1 / 730.0)  # irregular relative to the grid
+    v = 3.0 + 2.0 * t
+    out = [s for ti, vi in zip(t, v, strict=True) for s in r.push(ti, vi)]
+    ks = np.array([k for k, _ in out])
+    vals = np.array([x for _, x in out])
+    centres = (ks - 0.5) / 100.0  # a linear signal's interval average is its value mid-interval
+    np.testing.assert_allclose(vals[1:], 3.0 + 2.0 * centres[1:], rtol=1e-12)
+
+
+def _feed(p: LivePipeline, events):
+    pubs = []
+    for topic, stamp, value in events:
+        pubs += p.push(topic, stamp, value)
+    return pubs
+
+
+def test_bad_values_are_rejected_and_counted():
+    p = LivePipeline()
+    ev = [(T.ROAD_FRONT, 0.001 * k, 1e-3) for k in range(400)]
+    ev += [(T.ROAD_FRONT, 0.41, math.nan), (T.ROAD_FRONT, 0.411, math.inf), (T.ROAD_FRONT, math.nan, 0.0),
+           (T.ROAD_FRONT, 0.412, 15.0),  # 15 mm sent as metres
+           (T.IMU_SEAT, 0.05, 9.81 * 50),  # 50 g
+           (T.SEAT_FORCE, 0.05, -1e6),
+           (T.ROAD_FRONT, 0.399, 1e-3),  # duplicate stamp
+           (T.ROAD_FRONT, 0.35, 1e-3)]  # out of order (by less than the jump threshold)
+    pubs = _feed(p, ev)
+    d = p.diagnostics()["streams"]
+    assert d[T.ROAD_FRONT]["rejected"] == {"non_finite": 3, "out_of_range": 1, "duplicate_stamp": 1, "out_of_order": 1}
+    assert d[T.IMU_SEAT]["rejected"] == {"out_of_range": 1}
+    assert d[T.SEAT_FORCE]["rejected"] == {"out_of_range": 1}
+    assert len(_values(pubs, T.PRED_SEAT_ACCEL)) == 400  # every good sample, none of the bad
+    _assert_no_nan(pubs)
+
+
+def test_jump_backwards_resets_and_replays_identically():
+    """A looped replay (stamps jump back): the state resets, the second pass predicts the same."""
+    t = np.arange(2000) / 1000.0
+    road = _road(t.size, 1000.0, 6)
+    p = LivePipeline()
+    first = _values(_feed(p, [(T.ROAD_FRONT, a, b) for a, b in zip(t, road, strict=True)]), T.PRED_HEAD_ACCEL)
+    second = _values(_feed(p, [(T.ROAD_FRONT, a, b) for a, b in zip(t, road, strict=True)]), T.PRED_HEAD_ACCEL)
+    assert p.diagnostics()["counters"]["resets"] == 1
+    assert p.diagnostics()["streams"][T.ROAD_FRONT]["events"] == {"time_jump_backwards": 1}
+    np.testing.assert_array_equal(first, second)
+
+
+def test_gap_restarts_from_rest():
+    p = LivePipeline()
+    ev = [(T.ROAD_FRONT, 0.001 * k, 0.01) for k in range(500)]
+    ev += [(T.ROAD_FRONT, 2.0 + 0.001 * k, 0.03) for k in range(500)]  # 1.5 s gap, a new plateau
+    pubs = _feed(p, ev)
+    assert p.diagnostics()["streams"][T.ROAD_FRONT]["events"] == {"gap": 1}
+    assert p.diagnostics()["counters"]["gap_restarts"] == 1
+    head = _values(pubs, T.PRED_HEAD_ACCEL)
+    # Restarting at rest on the new plateau: no spurious transient from interpolating across the gap.
+    assert np.max(np.abs(head[500:, 1])) < 1e-9
+
+
+def test_stream_that_stops_and_imu_gravity_offset(paper_model):
+    """The rear stream stops: front samples go on (rear held, counted). An IMU reporting without
+    gravity (0 at rest instead of +9.81) still gives finite, mean-free residuals."""
+    p = LivePipeline()
+    pubs = []
+    for k in range(3000):
+        t = k / 1000.0
+        pubs += p.push(T.ROAD_FRONT, t, 1e-3 * np.sin(2 * np.pi * 3 * t))
+        if k < 1000:
+            pubs += p.push(T.ROAD_REAR, t, 1e-3 * np.sin(2 * np.pi * 3 * t))
+        pubs += p.push(T.IMU_HEAD, t + 0.0005, 0.2 * np.sin(2 * np.pi * 3 * t))  # no gravity in it
+    assert len(_values(pubs, T.PRED_HEAD_ACCEL)) >= 2899  # stale rear: held after sync_timeout_s
+    assert p.counters["secondary_stale"] > 0
+    resid = _values(pubs, T.RESID_HEAD_ACCEL)
+    assert resid.shape[0] > 2500
+    assert abs(np.mean(resid[-1000:, 1])) < 0.05  # the running mean took the offset out
+    _assert_no_nan(pubs)
+
+
+def test_random_fuzz_never_raises_or_publishes_nan():
+    rng = np.random.default_rng(123)
+    topics = list(T.INPUT_TYPES)
+    for mode in ("road", "imu_seat", "imu_axles"):
+        p = LivePipeline(PipelineConfig(mode=mode))
+        t = 0.0
+        pubs = []
+        for _ in range(6000):
+            topic = topics[rng.integers(len(topics))]
+            r = rng.random()
+            if r < 0.02:
+                stamp = t - rng.uniform(0, 3)  # backwards, small or large
+            elif r < 0.03:
+                stamp = t + rng.uniform(0.5, 5)  # gap
+            elif r < 0.04:
+                stamp = float(rng.choice([math.nan, math.inf, -math.inf]))
+            else:
+                stamp = t + rng.uniform(0, 0.004)
+            base = 9.80665 if "imu" in topic else (600.0 if "force" in topic else 0.0)
+            value = float(rng.choice([math.nan, math.inf, 1e9])) if rng.random() < 0.03 else base + rng.normal(0, 0.5)
+            if "road" in topic:
+                value = value * 1e-3 if math.isfinite(value) else value
+            pubs += p.push(topic, stamp, value)
+            if math.isfinite(stamp):
+                t = max(t, stamp)
+        _assert_no_nan(pubs)
+        d = p.diagnostics()
+        assert sum(sum(s["rejected"].values()) for s in d["streams"].values()) > 100
