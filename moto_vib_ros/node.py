@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import time
 from collections import deque
-from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +37,8 @@ from .rosconv import (
     stamp_to_seconds,
 )
 
-MAX_DRAIN = 2000  # messages taken per wake-up and topic, so that no topic starves the others
+POLL_BATCH = 64  # messages taken per topic and round, so that no topic runs far ahead of the others
+POLL_IDLE_S = 0.0005  # sleep when no input was waiting (adds at most this to the latency)
 
 FLOAT_PARAMS: dict[str, tuple[float, float, float, str]] = {
     # name: (default, min, max, description)
@@ -114,10 +115,15 @@ class MotoVibNode(Node):
             depth=p["input_queue_depth"], reliability=ReliabilityPolicy.RELIABLE)
         in_qos = QoSProfile(depth=p["input_queue_depth"], history=HistoryPolicy.KEEP_LAST,
                             reliability=in_qos.reliability, durability=in_qos.durability)
-        self._subs: dict[str, Any] = {}
+        # Inputs live on a helper node that no executor spins: the input thread takes their messages
+        # directly. rclpy's executor rebuilds its wait set for every message (~1-2 ms here), which
+        # caps a node near 500-1500 messages/s; polling the queues lifts that to what processing costs.
+        self._input_node = rclpy.create_node("moto_vib_inputs", context=self.context,
+                                             start_parameter_services=False)
+        self._subs: dict[str, tuple[Any, type]] = {}
         for topic, cls in INPUT_CLASSES.items():
-            self._subs[topic] = self.create_subscription(cls, topic, partial(self._on_ready, topic, cls), in_qos,
-                                                         raw=True)
+            sub = self._input_node.create_subscription(cls, topic, _never_called, in_qos, raw=True)
+            self._subs[topic] = (sub, cls)
         out_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
         self._pubs: dict[str, Any] = {}
         for topic, msgtype in T.OUTPUT_TYPES.items():
@@ -126,10 +132,13 @@ class MotoVibNode(Node):
             kind = next(k for k, c in OUTPUT_CLASSES.items() if _type_name(c) == msgtype)
             self._pubs[topic] = self.create_publisher(OUTPUT_CLASSES[kind], topic, out_qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, 10)
-        self._latency = deque(maxlen=5000)
+        self._latency = deque(maxlen=5000)  # receive -> last publication [s]
+        self._stamp_latency = deque(maxlen=5000)  # input stamp -> publication, wall clock [s]
         self._last_wall: dict[str, float] = {}
         self.internal_errors = 0
-        self.create_timer(p["diagnostics_period_s"], self._publish_diagnostics)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._input_loop, name="moto_vib_inputs", daemon=True)
+        self._thread.start()
         self.get_logger().info(f"moto_vib: mode {cfg.mode}, model {self.pipeline.model.name}, recording to "
                                f"{self.recorder.path if self.recorder else 'off'}")
 
@@ -144,20 +153,32 @@ class MotoVibNode(Node):
         except Exception as exc:  # noqa: BLE001 - a full disk must not stop the node
             self.record_error = str(exc)
 
-    def _on_ready(self, topic: str, cls: type, data: bytes) -> None:
-        """Executor callback: process this message, then drain the subscription's queue directly.
-
-        rclpy's executor rebuilds its wait set for every message (~1 ms here), which caps a node near
-        1.5 k messages/s; taking the backlog in one go lifts that to what the processing costs.
-        """
-        self._on_input(topic, cls, data)
-        sub = self._subs[topic]
-        for _ in range(MAX_DRAIN):
-            with sub.handle:
-                taken = sub.handle.take_message(sub.msg_type, sub.raw)
-            if taken is None:
-                break
-            self._on_input(topic, cls, taken[0])
+    def _input_loop(self) -> None:
+        """The one thread that touches the pipeline: inputs round-robin, then diagnostics when due."""
+        subs = list(self._subs.items())
+        period = self.params["diagnostics_period_s"]
+        next_diag = time.monotonic() + period
+        while not self._stop.is_set():
+            got = 0
+            try:
+                for topic, (sub, cls) in subs:
+                    for _ in range(POLL_BATCH):
+                        with sub.handle:
+                            taken = sub.handle.take_message(sub.msg_type, True)
+                        if taken is None:
+                            break
+                        self._on_input(topic, cls, taken[0])
+                        got += 1
+            except Exception as exc:  # noqa: BLE001 - the context is shutting down, or rmw failed
+                if self._stop.is_set() or not self.context.ok():
+                    return
+                self.get_logger().warning(f"input take failed ({exc})", throttle_duration_sec=5.0)
+            now = time.monotonic()
+            if now >= next_diag:
+                self._publish_diagnostics()
+                next_diag = now + period
+            if not got:
+                time.sleep(POLL_IDLE_S)
 
     def _on_input(self, topic: str, cls: type, data: bytes) -> None:
         t_wall = time.perf_counter()
@@ -177,12 +198,15 @@ class MotoVibNode(Node):
                 self._record(pub.topic, out, t_ns)
             if pubs:
                 self._latency.append(time.perf_counter() - t_wall)
+                # Meaningful when inputs are stamped with this machine's wall clock (live sensors).
+                self._stamp_latency.append(time.time() - stamp)
         except Exception as exc:  # noqa: BLE001 - a bad message is counted, never fatal
             self.internal_errors += 1
             self.get_logger().warning(f"{topic}: message not processed ({exc})", throttle_duration_sec=5.0)
 
     def node_diagnostics(self) -> dict[str, Any]:
         lat = np.array(self._latency) * 1e3
+        stamp_lat = np.array(self._stamp_latency) * 1e3
         now = time.monotonic()
         stale = {t: now - w > self.params["stale_after_s"] for t, w in self._last_wall.items()}
         rec: dict[str, Any] = {"state": "off"}
@@ -192,8 +216,10 @@ class MotoVibNode(Node):
             if self.record_error:
                 rec["error"] = self.record_error
         return {
-            "latency_ms": {"p50": float(np.percentile(lat, 50)), "p99": float(np.percentile(lat, 99))}
-            if lat.size else {},
+            "latency_ms": {"processing_p50": float(np.percentile(lat, 50)),
+                           "processing_p99": float(np.percentile(lat, 99)),
+                           "stamp_to_publish_p50": float(np.percentile(stamp_lat, 50)),
+                           "stamp_to_publish_p99": float(np.percentile(stamp_lat, 99))} if lat.size else {},
             "stale": stale,
             "recording": rec,
             "internal_errors": self.internal_errors,
@@ -209,8 +235,15 @@ class MotoVibNode(Node):
             self.get_logger().warning(f"diagnostics failed ({exc})", throttle_duration_sec=5.0)
 
     def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
         if self.recorder is not None:
             self.recorder.close()
+        self._input_node.destroy_node()
+
+
+def _never_called(_msg: Any) -> None:
+    """Input subscriptions are read by the input thread, never by an executor."""
 
 
 def _executor() -> Any:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from .statespace import DiscreteFOH, StateSpace, discretize_foh
+from .statespace import DiscreteFOH, ModalForm, StateSpace, discretize_foh, discretize_foh_modal
 
 
 @dataclass(frozen=True)
@@ -234,6 +234,7 @@ class StreamingSimulator:
         self._last_dt = float("nan")
         self._last_W = np.zeros((0, 0))
         self._t: float | None = None
+        self._modal = ModalForm.of(self.ss)
 
     @property
     def state(self) -> np.ndarray:
@@ -260,7 +261,9 @@ class StreamingSimulator:
             self._cache.move_to_end(key)
             return W
         h = dt  # the first step of this length sets the matrix; later ones within dt_resolution share it
-        d = discretize_foh(self.ss, h)
+        # Closed-form per mode (~20 us) rather than a matrix exponential (~0.5 ms): jittered stamps
+        # make nearly every step length new.
+        d = discretize_foh(self.ss, h) if self._modal is None else discretize_foh_modal(self._modal, h)
         C, D, E = self.ss.C, self.ss.D, self.ss.E
         W = np.vstack([
             np.hstack([d.Ad, d.B0, d.B1]),

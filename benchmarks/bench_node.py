@@ -1,0 +1,198 @@
+"""Live-node benchmark: drops, latency (input stamp -> prediction received), CPU and memory.
+
+Run: ``python benchmarks/bench_node.py [--seconds 60] [--rates 1000 5000] [--soak-minutes 0]``.
+A load process publishes ``/road/front`` (SYNTHETIC sine road) stamped with the wall clock; this
+process subscribes to ``/moto_vib/predicted/head_accel`` and measures ``receive time - stamp``.
+Baseline, measured in the same run: a bare rclpy relay node (subscribe, republish) with the same
+load, so the figures read as a ratio to what rclpy itself costs on this machine.
+DDS traffic stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import textwrap
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+LOAD = textwrap.dedent("""
+    import math, sys, time, rclpy
+    from geometry_msgs.msg import PointStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    rate, seconds = float(sys.argv[1]), float(sys.argv[2])
+    rclpy.init()
+    node = rclpy.create_node("bench_load")
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(PointStamped, "/road/front", qos)
+    while pub.get_subscription_count() == 0:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    m = PointStamped()
+    n_total = int(rate * seconds)
+    t0 = time.monotonic()
+    for k in range(n_total):
+        due = t0 + k / rate
+        while True:
+            d = due - time.monotonic()
+            if d <= 0:
+                break
+            time.sleep(min(d, 0.0005))
+        ns = time.time_ns()
+        m.header.stamp.sec, m.header.stamp.nanosec = ns // 1000000000, ns % 1000000000
+        m.point.z = 1e-3 * math.sin(2 * math.pi * 3.0 * k / rate)
+        pub.publish(m)
+    print(n_total, flush=True)
+    time.sleep(2.0)
+""")
+
+RELAY = textwrap.dedent("""
+    import rclpy
+    from geometry_msgs.msg import AccelStamped, PointStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    rclpy.init()
+    node = rclpy.create_node("bench_relay")
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(AccelStamped, "/moto_vib/predicted/head_accel", qos)
+    def cb(m):
+        out = AccelStamped(); out.header = m.header; out.accel.linear.z = m.point.z; pub.publish(out)
+    node.create_subscription(PointStamped, "/road/front", cb, qos)
+    try:
+        rclpy.spin(node)
+    except BaseException:
+        pass
+""")
+
+
+def _cpu_seconds(pid: int) -> float:
+    with open(f"/proc/{pid}/stat") as fh:
+        fields = fh.read().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _rss_mb(pid: int) -> float:
+    with open(f"/proc/{pid}/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: Path) -> dict[str, float]:
+    import rclpy
+    from geometry_msgs.msg import AccelStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    if kind == "node":
+        rec = tmp / f"bench_{int(rate)}_{time.time_ns()}"
+        target = subprocess.Popen([sys.executable, "-m", "moto_vib_ros.node", "--ros-args", "-p",
+                                   f"record_dir:={rec}", "-p", "input_reliability:=reliable"],
+                                  env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    else:
+        target = subprocess.Popen([sys.executable, "-c", RELAY], env=env, stdout=subprocess.DEVNULL,
+                                  stderr=subprocess.DEVNULL)
+    lat: list[float] = []
+    rss: list[float] = []
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    sub_node = rclpy.create_node("bench_probe", context=ctx)
+
+    def on_msg(m: AccelStamped) -> None:
+        lat.append(time.time_ns() - (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec))
+
+    sub_node.create_subscription(AccelStamped, "/moto_vib/predicted/head_accel", on_msg,
+                                 QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(sub_node)
+    stop = threading.Event()
+    spin = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
+    spin.start()
+    time.sleep(2.0)
+    load = subprocess.Popen([sys.executable, "-c", LOAD, str(rate), str(seconds)], env=env,
+                            stdout=subprocess.PIPE, text=True)
+    cpu0, t0 = None, None
+    while load.poll() is None:
+        if lat and cpu0 is None:
+            cpu0, t0 = _cpu_seconds(target.pid), time.monotonic()
+        rss.append(_rss_mb(target.pid))
+        time.sleep(0.5)
+    cpu1, t1 = _cpu_seconds(target.pid), time.monotonic()
+    sent = int(load.stdout.read().strip() or 0)
+    time.sleep(1.0)
+    stop.set()
+    spin.join()
+    target.send_signal(2)
+    try:
+        target.wait(timeout=30)
+    except subprocess.TimeoutExpired:
+        target.kill()
+    sub_node.destroy_node()
+    rclpy.shutdown(context=ctx)
+    node_lat: dict[str, float] = {}
+    if kind == "node":
+        from moto_vib_ros.bagio import read_messages
+
+        diags = [m for _, _, _, m in read_messages(rec, ["/diagnostics"])]
+        for st in diags[-1].status if diags else []:
+            if st.name == "moto_vib: model":
+                node_lat = {v.key.split(".", 1)[1]: float(v.value) for v in st.values
+                            if v.key.startswith("latency")}
+    a = np.array(lat) * 1e-6
+    cpu = 100 * (cpu1 - (cpu0 or cpu1)) / max(1e-9, t1 - (t0 or t1))
+    rss_a = np.array(rss)
+    half = rss_a[len(rss_a) // 2 :]
+    return {"sent": sent, "received": len(lat), "drops": sent - len(lat),
+            "p50_ms": float(np.percentile(a, 50)) if a.size else float("nan"),
+            "p99_ms": float(np.percentile(a, 99)) if a.size else float("nan"),
+            "cpu_percent": cpu, **{f"node_{k}": v for k, v in node_lat.items()},
+            "rss_mb_start": float(rss_a[1]) if rss_a.size > 1 else float("nan"),
+            "rss_mb_end": float(rss_a[-1]) if rss_a.size else float("nan"),
+            "rss_mb_slope_per_min": float(np.polyfit(np.arange(half.size) * 0.5 / 60, half, 1)[0])
+            if half.size > 4 else 0.0}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--seconds", type=float, default=60.0)
+    ap.add_argument("--rates", type=float, nargs="+", default=[1000.0, 5000.0])
+    ap.add_argument("--soak-minutes", type=float, default=0.0, help="extra soak run at the first rate")
+    args = ap.parse_args()
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(150 + os.getpid() % 50))
+    os.environ.update(env)
+    with tempfile.TemporaryDirectory() as td:
+        tmp = Path(td)
+        print(f"# live-node benchmark, {args.seconds:g} s per case; latency = receive time - input stamp")
+        print(f"{'case':28s} {'sent':>7s} {'drops':>6s} {'p50 ms':>8s} {'p99 ms':>8s} {'CPU %':>6s} {'RSS MB':>13s}")
+        for rate in args.rates:
+            res = {}
+            for kind in ("relay", "node"):
+                r = res[kind] = run_case(kind, rate, args.seconds, env, tmp)
+                label = f"{'moto_vib node' if kind == 'node' else 'bare rclpy relay (baseline)'} @{rate:g} Hz"
+                print(f"{label:28s} {r['sent']:7d} {r['drops']:6d} {r['p50_ms']:8.3f} {r['p99_ms']:8.3f} "
+                      f"{r['cpu_percent']:6.1f} {r['rss_mb_start']:6.1f}->{r['rss_mb_end']:<6.1f}")
+            n = res["node"]
+            if "node_stamp_to_publish_p99" in n:
+                print(f"  inside the node @{rate:g} Hz: input stamp -> publish "
+                      f"p50 {n['node_stamp_to_publish_p50']:.3f} ms, "
+                      f"p99 {n['node_stamp_to_publish_p99']:.3f} ms; processing p50 {n['node_processing_p50']:.3f} ms, "
+                      f"p99 {n['node_processing_p99']:.3f} ms (last 5000 samples)")
+            print(f"  ratio node/relay @{rate:g} Hz: p50 {res['node']['p50_ms'] / res['relay']['p50_ms']:.2f}x, "
+                  f"p99 {res['node']['p99_ms'] / res['relay']['p99_ms']:.2f}x, "
+                  f"CPU {res['node']['cpu_percent'] / max(res['relay']['cpu_percent'], 1e-9):.2f}x")
+        if args.soak_minutes > 0:
+            r = run_case("node", args.rates[0], args.soak_minutes * 60, env, tmp)
+            print(f"soak {args.soak_minutes:g} min @{args.rates[0]:g} Hz: drops {r['drops']}, "
+                  f"p99 {r['p99_ms']:.3f} ms, "
+                  f"RSS {r['rss_mb_start']:.1f} -> {r['rss_mb_end']:.1f} MB "
+                  f"(second-half slope {r['rss_mb_slope_per_min']:+.3f} MB/min)")
+
+
+if __name__ == "__main__":
+    main()

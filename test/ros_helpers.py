@@ -1,0 +1,57 @@
+"""Helpers for tests that run real ROS 2 processes (node, replay) on this machine only."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+
+def ros_available() -> bool:
+    try:
+        import rclpy  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+requires_ros = pytest.mark.skipif(not ros_available(), reason="rclpy (ros-jazzy wheels) not installed")
+
+
+def ros_env(tag: int) -> dict[str, str]:
+    """Environment for ROS processes: loopback discovery, a domain of this test's own."""
+    env = dict(os.environ)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["ROS_DOMAIN_ID"] = str(100 + (os.getpid() * 7 + tag) % 100)
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    return env
+
+
+def start_node(record_dir: Path, env: dict[str, str], *params: str) -> subprocess.Popen:
+    args = [sys.executable, "-m", "moto_vib_ros.node", "--ros-args", "-p", f"record_dir:={record_dir}"]
+    for p in params:
+        args += ["-p", p]
+    proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 30
+    while not (record_dir / "metadata.yaml").exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            out = proc.stdout.read() if proc.stdout else ""
+            raise RuntimeError(f"node did not start: {out}")
+        time.sleep(0.1)
+    return proc
+
+
+def stop_node(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float = 30.0) -> str:
+    proc.send_signal(sig)
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+        raise
+    return out or ""

@@ -1,0 +1,156 @@
+"""End to end with real processes: replay -> node -> recording (ROS 2 Jazzy from the PyPI wheels)."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import yaml
+from ros_helpers import requires_ros, ros_env, start_node, stop_node
+from scipy import signal as sps
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.bagio import read_messages, recover_bag
+from moto_vib_ros.dataset import load_bag
+from moto_vib_ros.frequency import rider_responses
+from moto_vib_ros.model import load_model
+from moto_vib_ros.samples import T0_S, write_input_bag
+from moto_vib_ros.simulate import simulate
+from moto_vib_ros.statespace import road_state_space
+
+pytestmark = requires_ros
+
+
+def _synthetic_ride(path, duration=30.0, seed=11):
+    """SYNTHETIC: random road at 500 Hz both wheels; IMUs and force from the model at 250 Hz + noise."""
+    rng = np.random.default_rng(seed)
+    model = load_model()
+    fs = 500.0
+    t = np.arange(0, duration, 1 / fs)
+    road = sps.lfilter([1.0], [1.0, -0.995], rng.standard_normal((t.size, 2)), axis=0) * 3e-4
+    res = simulate(road_state_space(model), t, road, outputs=["acc.seat", "acc.head", "seat_force"])
+    sub = slice(None, None, 2)
+    streams = {
+        T.ROAD_FRONT: (T0_S + t, road[:, 0]),
+        T.ROAD_REAR: (T0_S + t, road[:, 1]),
+        T.IMU_SEAT: (T0_S + t[sub], res["acc.seat"][sub] + model.gravity + rng.normal(0, 0.03, t[sub].size)),
+        T.IMU_HEAD: (T0_S + t[sub], res["acc.head"][sub] + model.gravity + rng.normal(0, 0.03, t[sub].size)),
+        T.SEAT_FORCE: (T0_S + t[sub], res["seat_force"][sub] + 595.0 + rng.normal(0, 2.0, t[sub].size)),
+    }
+    return write_input_bag(path, streams, "SYNTHETIC test ride")
+
+
+def test_replay_node_recording_end_to_end(tmp_path):
+    bag = _synthetic_ride(tmp_path / "ride")
+    env = ros_env(1)
+    rec = tmp_path / "recorded"
+    node = start_node(rec, env, "use_sim_time:=true", "spectrum_window_s:=4.0", "input_reliability:=reliable")
+    try:
+        rp = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(bag), "--rate", "1.0"],
+                            env=env, capture_output=True, text=True, timeout=120, check=False)
+        assert rp.returncode == 0, rp.stderr
+        time.sleep(1.0)
+    finally:
+        out = stop_node(node)
+    assert "recorded" in out, out
+    ride = load_bag(rec)
+    s = ride.streams
+    front, rear = s[T.ROAD_FRONT], s[T.ROAD_REAR]
+    assert front.t.size >= 0.99 * 15000, "the node lost more than 1 % of the road samples"
+    # The node's predictions equal the batch model on the inputs it received (the recorded ones).
+    common = np.intersect1d(front.t, rear.t)
+    u = np.column_stack([front.v[np.searchsorted(front.t, common)], rear.v[np.searchsorted(rear.t, common)]])
+    assert common.size == front.t.size
+    model = load_model()
+    ref = simulate(road_state_space(model), common, u, outputs=["acc.seat", "acc.head", "seat_force"])
+    for topic, col in ((T.PRED_SEAT_ACCEL, "acc.seat"), (T.PRED_HEAD_ACCEL, "acc.head"),
+                       (T.PRED_SEAT_FORCE, "seat_force")):
+        pred = s[topic]
+        np.testing.assert_allclose(pred.t, common, atol=1e-6)
+        rel = np.max(np.abs(pred.v - ref[col])) / np.max(np.abs(ref[col]))
+        assert rel < 1e-6, f"{topic}: {rel:.2e}"
+    # The running model-side STH converges to the analytic STH where coherence > 0.9.
+    rows = ride.spectra[T.SPECTRUM_TOPICS[("sth", "model")]][-1][1]
+    f, mag, _, coh = rows
+    ok = coh > 0.9
+    assert ok.sum() >= 12
+    analytic = rider_responses(model, f[ok]).sth.magnitude
+    assert np.max(np.abs(mag[ok] / analytic - 1)) < 0.05
+    # Residuals, NRMSE, diagnostics recorded; nothing non-finite anywhere.
+    for topic in (T.RESID_SEAT_ACCEL, T.RESID_HEAD_ACCEL, T.RESID_SEAT_FORCE):
+        assert s[topic].t.size > 1000 and np.all(np.isfinite(s[topic].v))
+    assert np.all(np.isfinite(ride.vector3[T.RESID_NRMSE][1]))
+    assert ride.vector3[T.RESID_NRMSE][1][-1, 1] < 0.1  # the model is the plant here: head NRMSE ~ noise
+    diags = [m for _, _, _, m in read_messages(rec, [T.DIAGNOSTICS])]
+    assert len(diags) >= 10
+    names = {st.name for st in diags[-1].status}
+    assert {"moto_vib: model", "moto_vib: recorder", f"moto_vib: input {T.ROAD_FRONT}"} <= names
+
+
+PUBLISHER = textwrap.dedent("""
+    import math, sys, time, rclpy
+    from geometry_msgs.msg import PointStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    rclpy.init()
+    node = rclpy.create_node("bad_input_publisher")
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(PointStamped, "/road/front", qos)
+    while pub.get_subscription_count() == 0:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    def send(t, z):
+        m = PointStamped()
+        m.header.stamp.sec, m.header.stamp.nanosec = int(t), int(round((t % 1) * 1e9)) % 1000000000
+        m.point.z = z
+        pub.publish(m)
+    t = 1000.0
+    k = 0
+    print("publishing", flush=True)
+    while True:
+        k += 1
+        t += 0.002
+        z = 1e-3 * math.sin(k * 0.05)
+        r = k % 50
+        if r == 7: z = float("nan")
+        elif r == 13: z = 15.0            # 15 mm sent as metres
+        elif r == 21: send(t, z)          # a duplicate stamp follows
+        elif r == 33: send(t - 0.01, z)   # out of order
+        if k % 3000 == 0: t -= 20.0       # a looped replay: stamps jump back
+        send(t, z)
+        time.sleep(0.002)
+""")
+
+
+def test_bad_input_then_sigkill_loses_at_most_one_second(tmp_path):
+    env = ros_env(2)
+    rec = tmp_path / "killed"
+    node = start_node(rec, env, "record_flush_period_s:=0.5", "record_split_duration_s:=3.0")
+    pub = subprocess.Popen([sys.executable, "-c", PUBLISHER], env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        assert pub.stdout.readline().strip() == "publishing"
+        time.sleep(8.0)
+        assert node.poll() is None, "the node died on bad input"
+        killed_at = time.time_ns()
+        stop_node(node, signal.SIGKILL)
+    finally:
+        pub.kill()
+        pub.wait()
+    report = recover_bag(rec)
+    assert report["message_count"] > 1000
+    meta = yaml.safe_load((rec / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert len(meta["files"]) >= 2  # rotated during the run
+    last = max(t for _, _, t, _ in read_messages(rec, [T.ROAD_FRONT]))
+    assert killed_at - last <= 1_000_000_000, f"lost {(killed_at - last) / 1e9:.2f} s of input"
+    ride = load_bag(rec)
+    for topic in (T.PRED_SEAT_ACCEL, T.PRED_HEAD_ACCEL, T.PRED_SEAT_FORCE):
+        assert np.all(np.isfinite(ride.streams[topic].v)) and np.max(np.abs(ride.streams[topic].v)) < 100
+    diag = [m for _, _, _, m in read_messages(rec, [T.DIAGNOSTICS])][-1]
+    road = next(st for st in diag.status if st.name == f"moto_vib: input {T.ROAD_FRONT}")
+    kv = {v.key: v.value for v in road.values}
+    for key in ("rejected.non_finite", "rejected.out_of_range", "rejected.duplicate_stamp", "rejected.out_of_order"):
+        assert int(kv.get(key, 0)) > 0, (key, kv)
+    assert road.level == 1  # WARN: a stream with rejections
