@@ -184,3 +184,14 @@ def test_bad_time_inputs(road_ss):
     st.reset(0.0, [0, 0])
     with pytest.raises(ValueError, match="expected a time after"):
         st.step(0.0, [0, 0])
+
+
+@pytest.mark.parametrize("dt", [1e-5, 2e-4, 1e-3, 1 / 237, 0.05])
+def test_modal_discretisation_equals_block_exponential(paper_model, road_ss, dt):
+    """The stepper's closed-form per-mode FOH (for jittered stamps) against Van Loan's expm."""
+    from moto_vib_ros.statespace import ModalForm, discretize_foh, discretize_foh_modal
+
+    for ss in (road_ss, prescribed_motion_state_space(paper_model, ["seat"])):
+        a, b = discretize_foh(ss, dt), discretize_foh_modal(ModalForm.of(ss), dt)
+        for x, y in ((a.Ad, b.Ad), (a.B0, b.B0), (a.B1, b.B1)):
+            assert np.max(np.abs(x - y)) <= 1e-11 * np.max(np.abs(x))
