@@ -20,7 +20,7 @@ moto_vib:
     nrmse_tau_s: 10.0
     mean_tau_s: 10.0
     gap_s: 0.5
-    sync_timeout_s: 0.1
+    sync_timeout_s: 0.25
     publish_decimation: 1
     diagnostics_period_s: 1.0
     stale_after_s: 2.0

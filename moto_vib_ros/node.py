@@ -37,7 +37,7 @@ from .rosconv import (
     stamp_to_seconds,
 )
 
-POLL_BATCH = 64  # messages taken per topic and round, so that no topic runs far ahead of the others
+POLL_BATCH = 8  # messages taken per topic and round: streams stay within a few samples of each other
 POLL_IDLE_S = 0.0005  # sleep when no input was waiting (adds at most this to the latency)
 
 FLOAT_PARAMS: dict[str, tuple[float, float, float, str]] = {
@@ -51,7 +51,7 @@ FLOAT_PARAMS: dict[str, tuple[float, float, float, str]] = {
     "nrmse_tau_s": (10.0, 0.5, 600.0, "time constant of the running NRMSE [s]"),
     "mean_tau_s": (10.0, 0.5, 600.0, "time constant of the running mean removed from measured signals [s]"),
     "gap_s": (0.5, 0.001, 60.0, "a stamp step longer than this restarts integration [s]"),
-    "sync_timeout_s": (0.1, 0.0, 10.0, "wait this long (stamp time) for the second driving input [s]"),
+    "sync_timeout_s": (0.25, 0.0, 10.0, "wait this long (stamp time) for the second driving input [s]"),
     "record_split_duration_s": (60.0, 0.0, 86400.0, "new bag file after this much time (0 = never) [s]"),
     "record_flush_period_s": (0.5, 0.05, 1.0, "flush recorded data to disk at least this often [s]"),
     "diagnostics_period_s": (1.0, 0.1, 60.0, "/diagnostics period [s]"),

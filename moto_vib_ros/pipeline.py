@@ -61,7 +61,7 @@ class PipelineConfig:
     nrmse_tau_s: float = 10.0
     mean_tau_s: float = 10.0  # running mean removed from measured IMU/force signals
     gap_s: float = 0.5
-    sync_timeout_s: float = 0.1
+    sync_timeout_s: float = 0.25
     publish_decimation: int = 1
 
     def validate(self) -> None:

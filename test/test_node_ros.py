@@ -72,7 +72,7 @@ def test_replay_node_recording_end_to_end(tmp_path):
         pred = s[topic]
         np.testing.assert_allclose(pred.t, common, atol=1e-6)
         rel = np.max(np.abs(pred.v - ref[col])) / np.max(np.abs(ref[col]))
-        assert rel < 1e-6, f"{topic}: {rel:.2e}"
+        assert rel < 1e-6, f"{topic}: {rel:.2e}; node output:\n{out}"
     # The running model-side STH converges to the analytic STH where coherence > 0.9.
     rows = ride.spectra[T.SPECTRUM_TOPICS[("sth", "model")]][-1][1]
     f, mag, _, coh = rows
