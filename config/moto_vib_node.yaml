@@ -24,3 +24,5 @@ moto_vib:
     publish_decimation: 1
     diagnostics_period_s: 1.0
     stale_after_s: 2.0
+    exposure_period_s: 1.0      # ISO 2631-1 running exposure publications
+    daily_exposure_h: 8.0       # daily exposure time for A(8) (EU Directive 2002/44/EC)

@@ -112,6 +112,56 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_exposure(args: argparse.Namespace) -> int:
+    """ISO 2631-1 whole-body vibration exposure of a ride."""
+    from .exposure import make_exposure_report
+
+    if args.daily_hours <= 0:
+        raise CliError(f"--daily-hours: got {args.daily_hours}, expected > 0")
+    res = make_exposure_report(args.bag, args.out, args.topic, args.daily_hours * 3600.0)
+    off = res["offline"]
+    print(f"wrote {Path(args.out) / 'exposure.json'}: a_w {off['aw_rms']:.4f} m/s^2, MTVV {off['mtvv']:.4f}, "
+          f"VDV {off['vdv']:.4f} m/s^1.75, A(8) {off['a8']:.4f} m/s^2")
+    for side in ("measured", "predicted"):
+        if f"live_{side}" in res:
+            print(f"  live node ({side}): A(8) {res[f'live_{side}']['a8']:.4f} m/s^2")
+    return 0
+
+
+def cmd_sensitivity(args: argparse.Namespace) -> int:
+    """Rank parameters by elasticity on a metric; optionally optimise some within bounds."""
+    from .model import save_model
+    from .sensitivity import Ride, elasticities, get_parameter, optimise
+
+    model = load_model(args.model)
+    ride = Ride(args.road_class, args.speed_kmh / 3.6, args.wheelbase_m)
+    rows = elasticities(model, args.metric, args.params, ride)
+    print(f"elasticity of {args.metric} ((dM/dp) p/M; +0.1 means +1 % of the parameter gives +0.1 % of the metric)")
+    for name, e, v in rows[: args.top]:
+        print(f"  {name:28s} {e:+9.4f}   (value {v:g})")
+    result: dict[str, object] = {"metric": args.metric, "elasticities": [
+        {"parameter": n, "elasticity": e, "value": v} for n, e, v in rows]}
+    if args.optimise:
+        lo, hi = args.bounds_factor
+        bounds = [(get_parameter(model, p) * lo, get_parameter(model, p) * hi) for p in args.optimise]
+        opt = optimise(model, args.metric, args.optimise, bounds, ride)
+        change = 100 * (opt.after / opt.before - 1)
+        print(f"optimised {args.metric}: {opt.before:.5g} -> {opt.after:.5g} ({change:+.1f} %)"
+              f"{'' if opt.success else ' (optimiser: ' + opt.message + ')'}")
+        for name, (b, a) in opt.parameters.items():
+            print(f"  {name:28s} {b:g} -> {a:g}")
+        result["optimisation"] = {"before": opt.before, "after": opt.after, "parameters": opt.parameters,
+                                  "bounds": dict(zip(args.optimise, bounds, strict=True)), "success": opt.success}
+        if args.out:
+            Path(args.out).mkdir(parents=True, exist_ok=True)
+            path = save_model(opt.model, Path(args.out) / "optimised_model.yaml")
+            print(f"wrote {path}")
+    if args.out:
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        (Path(args.out) / "sensitivity.json").write_text(json.dumps(result, indent=2))
+    return 0
+
+
 def cmd_recover(args: argparse.Namespace) -> int:
     """Salvage a bag whose writer was killed."""
     from .bagio import recover_bag
@@ -149,6 +199,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--model", help="model YAML the node ran (default: the paper's model)")
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("exposure", help="ISO 2631-1 whole-body vibration exposure of a ride (Wk, seat)")
+    p.add_argument("bag")
+    p.add_argument("--out", required=True)
+    p.add_argument("--topic", default="/imu/seat", help="seat acceleration topic (default /imu/seat)")
+    p.add_argument("--daily-hours", type=float, default=8.0, help="daily exposure time for A(8) [h]")
+    p.set_defaults(func=cmd_exposure)
+
+    from .sensitivity import METRICS
+
+    p = sub.add_parser("sensitivity", help="rank model parameters by elasticity on a metric; optimise some")
+    p.add_argument("--model", help="model YAML (default: the paper's model)")
+    p.add_argument("--metric", choices=METRICS, default="head_aw")
+    p.add_argument("--params", nargs="+", help="parameters (k:<element>, c:<element>, m:<node>; default all)")
+    p.add_argument("--road-class", default="C", help="ISO 8608 class for the *_aw metrics (default C)")
+    p.add_argument("--speed-kmh", type=float, default=23.56, help="speed for the *_aw metrics (default 23.56)")
+    p.add_argument("--wheelbase-m", type=float, default=0.0, help="rear input delay L/v (default 0, as the paper)")
+    p.add_argument("--top", type=int, default=15, help="rows to print")
+    p.add_argument("--optimise", nargs="+", help="parameters to optimise, e.g. k:seat_cushion c:seat_cushion")
+    p.add_argument("--bounds-factor", nargs=2, type=float, default=[0.5, 2.0], metavar=("LOW", "HIGH"),
+                   help="bounds as factors of the current values (default 0.5 2)")
+    p.add_argument("--out", help="folder for sensitivity.json (and optimised_model.yaml)")
+    p.set_defaults(func=cmd_sensitivity)
 
     p = sub.add_parser("recover", help="make a bag whose writer died readable again")
     p.add_argument("bag")

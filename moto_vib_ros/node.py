@@ -55,6 +55,8 @@ FLOAT_PARAMS: dict[str, tuple[float, float, float, str]] = {
     "record_split_duration_s": (60.0, 0.0, 86400.0, "new bag file after this much time (0 = never) [s]"),
     "record_flush_period_s": (0.5, 0.05, 1.0, "flush recorded data to disk at least this often [s]"),
     "diagnostics_period_s": (1.0, 0.1, 60.0, "/diagnostics period [s]"),
+    "exposure_period_s": (1.0, 0.1, 60.0, "ISO 2631-1 exposure publication period (stamp time) [s]"),
+    "daily_exposure_h": (8.0, 0.01, 24.0, "daily exposure time for A(8) and the daily VDV [h]"),
     "stale_after_s": (2.0, 0.1, 60.0, "an input silent this long (wall time) is reported stale [s]"),
 }
 
@@ -98,6 +100,7 @@ class MotoVibNode(Node):
             spectrum_window_s=p["spectrum_window_s"], spectrum_forgetting_s=p["spectrum_forgetting_s"],
             spectrum_period_s=p["spectrum_period_s"], nrmse_tau_s=p["nrmse_tau_s"], mean_tau_s=p["mean_tau_s"],
             gap_s=p["gap_s"], sync_timeout_s=p["sync_timeout_s"], publish_decimation=p["publish_decimation"],
+            exposure_period_s=p["exposure_period_s"], daily_exposure_h=p["daily_exposure_h"],
         )
         self.pipeline = LivePipeline(cfg)
         self.recorder: BagRecorder | None = None

@@ -34,6 +34,7 @@ from .conditioning import (
     RunningNrmse,
     Verdict,
 )
+from .iso2631 import EIGHT_HOURS_S, RunningExposure
 from .model import Model, load_model
 from .simulate import StreamingSimulator
 from .spectra import RunningTransferEstimator, TransferEstimate, log_band_grid
@@ -63,6 +64,8 @@ class PipelineConfig:
     gap_s: float = 0.5
     sync_timeout_s: float = 0.25
     publish_decimation: int = 1
+    exposure_period_s: float = 1.0  # ISO 2631-1 exposure publication period, in stamp time
+    daily_exposure_h: float = 8.0  # daily exposure time for A(8) and the daily VDV
 
     def validate(self) -> None:
         if self.mode not in MODES:
@@ -245,6 +248,10 @@ class LivePipeline:
         ]
         self.counters: dict[str, int] = dict.fromkeys(
             ("resets", "gap_restarts", "secondary_stale", "predictions", "unmatched_measurements", "nan_suppressed"), 0)
+        daily = cfg.daily_exposure_h * 3600.0 if cfg.daily_exposure_h > 0 else EIGHT_HOURS_S
+        self.exposure = {"measured": RunningExposure(daily_exposure_s=daily),
+                         "predicted": RunningExposure(daily_exposure_s=daily)}
+        self._next_exposure = -math.inf
         self.speed: float | None = None
         self.latest_stamp = -math.inf
         self._next_spectrum = -math.inf
@@ -266,6 +273,7 @@ class LivePipeline:
             self.latest_stamp = stamp
             self._next_spectrum = -math.inf
             self._next_nrmse = -math.inf
+            self._next_exposure = -math.inf
         self.latest_stamp = max(self.latest_stamp, stamp)
         if topic == T.SPEED:
             self.speed = value
@@ -285,6 +293,7 @@ class LivePipeline:
         if topic in self.measured_topics:
             self._measured(topic, stamp, value, verdict, out)
         self._maybe_spectra(out)
+        self._maybe_exposure(out)
         return out
 
     def _drive_value(self, topic: str, value: float) -> float:
@@ -356,11 +365,16 @@ class LivePipeline:
                         e.add(name, samples)
         if self.config.mode == "imu_seat":
             self._feed_measured_spectra("meas_seat", t, vp)
+            self.exposure["measured"].push(t, vp)
+        else:
+            self.exposure["predicted"].push(t, seat)
         self._match_pending(out)
 
     # -- measurements and residuals ----------------------------------------------------------------
     def _measured(self, topic: str, stamp: float, value: float, verdict: Verdict, out: list[Publication]) -> None:
         key = self.measured_topics[topic]
+        if key == "seat":
+            self.exposure["measured"].push(stamp, value - self.gravity)
         if verdict is Verdict.GAP:
             self.resamplers[f"meas_{key}"].reset()
         mean = self.means[topic].update(stamp, value)
@@ -420,6 +434,16 @@ class LivePipeline:
                                        (n["seat"].value, n["head"].value, n["force"].value)))
 
     # -- spectra -----------------------------------------------------------------------------------
+    def _maybe_exposure(self, out: list[Publication]) -> None:
+        t = self.latest_stamp
+        if t < self._next_exposure:
+            return
+        self._next_exposure = t + self.config.exposure_period_s
+        for side, ex in self.exposure.items():
+            ex.flush()
+            if ex.duration > 0:
+                out.append(Publication(T.EXPOSURE_TOPICS[side], t, "vector3", (ex.current_rms, ex.a8, ex.vdv)))
+
     def _maybe_spectra(self, out: list[Publication]) -> None:
         t = self.latest_stamp
         if t < self._next_spectrum:
@@ -469,6 +493,8 @@ class LivePipeline:
             e.restart()
         for m in (*self.means.values(), *self.pred_means.values()):
             m.reset()
+        for ex in self.exposure.values():
+            ex.restart_stream()
 
     # -- diagnostics -------------------------------------------------------------------------------
     def diagnostics(self) -> dict[str, Any]:
@@ -494,4 +520,7 @@ class LivePipeline:
             "spectrum_averages": {f"{e.quantity}/{e.side}": round(e.est.n_averages, 2) for e in self.estimators},
             "nrmse": {k: v.value for k, v in self.nrmse.items()},
             "speed_m_s": self.speed,
+            "exposure": {side: {"level": ex.level(), "a8": ex.a8, "vdv_day": ex.vdv_day, "aw_rms": ex.aw_rms,
+                                "mtvv": ex.mtvv, "duration_s": ex.duration}
+                         for side, ex in self.exposure.items() if ex.duration > 0},
         }

@@ -149,6 +149,13 @@ def diagnostics_message(now: Time, pipeline_diag: dict[str, Any], node_diag: dic
     values += [KeyValue(key="mode", value=pipeline_diag["mode"]), KeyValue(key="model", value=pipeline_diag["model"])]
     statuses.append(DiagnosticStatus(level=DiagnosticStatus.OK, name="moto_vib: model", message="running",
                                      hardware_id="moto_vib", values=values))
+    for side, ex in pipeline_diag.get("exposure", {}).items():
+        level = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)[ex["level"]]
+        text = ("below the action values", "at or above the EU action value (A(8) 0.5 m/s^2 or VDV 9.1)",
+                "at or above the EU limit value (A(8) 1.15 m/s^2 or VDV 21)")[ex["level"]]
+        statuses.append(DiagnosticStatus(level=level, name=f"moto_vib: exposure ({side} seat, ISO 2631-1 Wk)",
+                                         message=text, hardware_id="moto_vib",
+                                         values=[KeyValue(key=k, value=f"{v:.4g}") for k, v in ex.items()]))
     rec = node_diag.get("recording", {})
     level = DiagnosticStatus.OK if rec.get("state") in ("recording", "off") else DiagnosticStatus.ERROR
     statuses.append(DiagnosticStatus(level=level, name="moto_vib: recorder", message=str(rec.get("state", "off")),

@@ -38,6 +38,9 @@ SPECTRUM_TOPICS = {
     ("am", "measured"): "/moto_vib/am/measured",
 }
 SUMMARY_TOPICS = {key: topic + "/peak" for key, topic in SPECTRUM_TOPICS.items()}  # PointStamped x=f, y=gain, z=coh
+# ISO 2631-1 running exposure (Wk, seat vertical): x running 1 s r.m.s. a_w(t0) [m/s^2],
+# y daily exposure A(8) so far [m/s^2], z VDV so far [m/s^1.75]; geometry_msgs/msg/Vector3Stamped.
+EXPOSURE_TOPICS = {"measured": "/moto_vib/exposure/measured", "predicted": "/moto_vib/exposure/predicted"}
 DIAGNOSTICS = "/diagnostics"  # diagnostic_msgs/msg/DiagnosticArray
 CLOCK = "/clock"  # rosgraph_msgs/msg/Clock (replay)
 
@@ -51,5 +54,6 @@ OUTPUT_TYPES = {
     RESID_NRMSE: "geometry_msgs/msg/Vector3Stamped",
     **{t: "std_msgs/msg/Float64MultiArray" for t in SPECTRUM_TOPICS.values()},
     **{t: "geometry_msgs/msg/PointStamped" for t in SUMMARY_TOPICS.values()},
+    **{t: "geometry_msgs/msg/Vector3Stamped" for t in EXPOSURE_TOPICS.values()},
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
