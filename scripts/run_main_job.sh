@@ -2,7 +2,8 @@
 # The main job end to end, from a fresh machine (Python 3.11 + pip): sets up .venv, then
 #   1. the paper's frequency responses (STH, AM, DPMI) with figures,
 #   2. replay of a bundled SYNTHETIC bag -> the live node -> recorded MCAP bag,
-#   3. the session report (predicted vs measured, running STH/AM vs the analytic curves).
+#   3. the session report (predicted vs measured, running STH/AM vs the analytic curves) and the
+#      rider's ISO 2631-1 exposure.
 # Usage: scripts/run_main_job.sh [OUT_DIR] [BAG] ; RATE=2 speeds the replay up.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -33,4 +34,6 @@ tail -n 1 "$OUT/node.log"
 
 echo "== 3/3 report"
 python -m moto_vib_ros report "$OUT/session_bag" --out "$OUT/report"
-echo "main job done: $OUT/frf (frequency responses), $OUT/session_bag (recording), $OUT/report/report.md"
+python -m moto_vib_ros exposure "$OUT/session_bag" --out "$OUT/exposure"
+echo "main job done: $OUT/frf (frequency responses), $OUT/session_bag (recording), $OUT/report/report.md," \
+  "$OUT/exposure/report.md (ISO 2631-1)"
