@@ -162,6 +162,25 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Measured STH/AM/DPMI of a bag vs the model and reference curves."""
+    from .validate import make_validation_report
+
+    model = load_model(args.model)
+    refs = list(args.reference or [])
+    if not args.no_paper_reference:
+        from .model import package_share
+
+        refs.insert(0, str(package_share() / "config" / "references" / "paper_text_experimental_points.csv"))
+    res = make_validation_report(args.bag, args.out, model, refs)
+    print(f"wrote {Path(args.out) / 'validation.json'} and report.md")
+    for q, e in res["quantities"].items():
+        eps = e["eps_model_vs_measured"]
+        print(f"  {q.upper():4s} eps model vs measured {'-' if eps is None else f'{eps:.4f}'} "
+              f"({e['coherent_bins']} coherent bins)")
+    return 0
+
+
 def cmd_recover(args: argparse.Namespace) -> int:
     """Salvage a bag whose writer was killed."""
     from .bagio import recover_bag
@@ -222,6 +241,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bounds as factors of the current values (default 0.5 2)")
     p.add_argument("--out", help="folder for sensitivity.json (and optimised_model.yaml)")
     p.set_defaults(func=cmd_sensitivity)
+
+    p = sub.add_parser("validate", help="measured STH/AM/DPMI of a bag vs the model and reference curves")
+    p.add_argument("bag")
+    p.add_argument("--out", required=True)
+    p.add_argument("--model", help="model YAML (default: the paper's model)")
+    p.add_argument("--reference", action="append", help="reference curve CSV (repeatable)")
+    p.add_argument("--no-paper-reference", action="store_true", help="leave out the paper's stated points")
+    p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("recover", help="make a bag whose writer died readable again")
     p.add_argument("bag")
