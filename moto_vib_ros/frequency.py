@@ -89,36 +89,6 @@ def node_displacement_frf(
     return np.linalg.solve(impedance, force[..., None])[..., 0]
 
 
-def seat_to_head_transmissibility(
-    model: Model, freq_hz: Sequence[float] | np.ndarray, input_weights: np.ndarray | None = None
-) -> FrequencyResponse:
-    """STH = Z_head / Z_seat (eq. 12), complex; magnitude is dimensionless."""
-    f = _as_grid(freq_hz)
-    Z = node_displacement_frf(model, f, input_weights)
-    value = Z[:, model.node_index(model.head)] / Z[:, model.node_index(model.seat)]
-    return FrequencyResponse(f, value, "-", "STH")
-
-
-def apparent_mass(
-    model: Model, freq_hz: Sequence[float] | np.ndarray, input_weights: np.ndarray | None = None
-) -> FrequencyResponse:
-    """AM = sum_k m_k (jw)^2 Z_k / ((jw)^2 Z_seat) over the rider segments (eqs. 14-16) [kg]."""
-    f = _as_grid(freq_hz)
-    Z = node_displacement_frf(model, f, input_weights)
-    idx = [model.node_index(r) for r in model.rider]
-    masses = model.masses[idx]
-    value = (Z[:, idx] @ masses) / Z[:, model.node_index(model.seat)]  # (jw)^2 cancels
-    return FrequencyResponse(f, value, "kg", "AM")
-
-
-def driving_point_mechanical_impedance(
-    model: Model, freq_hz: Sequence[float] | np.ndarray, input_weights: np.ndarray | None = None
-) -> FrequencyResponse:
-    """DPMI = F / (jw Z_seat) = jw AM (eq. 17) [N s/m]."""
-    am = apparent_mass(model, freq_hz, input_weights)
-    return FrequencyResponse(am.freq_hz, 1j * 2 * np.pi * am.freq_hz * am.value, "N s/m", "DPMI")
-
-
 @dataclass(frozen=True)
 class RiderResponses:
     sth: FrequencyResponse
@@ -135,12 +105,33 @@ def rider_responses(
     z_seat = Z[:, model.node_index(model.seat)]
     idx = [model.node_index(r) for r in model.rider]
     sth = Z[:, model.node_index(model.head)] / z_seat
-    am = (Z[:, idx] @ model.masses[idx]) / z_seat
+    am = (Z[:, idx] @ model.masses[idx]) / z_seat  # (jw)^2 cancels
     return RiderResponses(
         FrequencyResponse(f, sth, "-", "STH"),
         FrequencyResponse(f, am, "kg", "AM"),
         FrequencyResponse(f, 1j * 2 * np.pi * f * am, "N s/m", "DPMI"),
     )
+
+
+def seat_to_head_transmissibility(
+    model: Model, freq_hz: Sequence[float] | np.ndarray, input_weights: np.ndarray | None = None
+) -> FrequencyResponse:
+    """STH = Z_head / Z_seat (eq. 12), complex; magnitude is dimensionless."""
+    return rider_responses(model, freq_hz, input_weights).sth
+
+
+def apparent_mass(
+    model: Model, freq_hz: Sequence[float] | np.ndarray, input_weights: np.ndarray | None = None
+) -> FrequencyResponse:
+    """AM = sum_k m_k (jw)^2 Z_k / ((jw)^2 Z_seat) over the rider segments (eqs. 14-16) [kg]."""
+    return rider_responses(model, freq_hz, input_weights).am
+
+
+def driving_point_mechanical_impedance(
+    model: Model, freq_hz: Sequence[float] | np.ndarray, input_weights: np.ndarray | None = None
+) -> FrequencyResponse:
+    """DPMI = F / (jw Z_seat) = jw AM (eq. 17) [N s/m]."""
+    return rider_responses(model, freq_hz, input_weights).dpmi
 
 
 def goodness_of_fit(measured: Sequence[float] | np.ndarray, computed: Sequence[float] | np.ndarray) -> float:
