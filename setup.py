@@ -35,7 +35,6 @@ setup(
     maintainer_email="moto-vib@example.org",
     description="Live 9-DOF motorcycle-rider vibration model node for ROS 2 Jazzy",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "moto-vib = moto_vib_ros.cli:main",

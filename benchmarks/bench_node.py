@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import struct
 import subprocess
 import sys
 import tempfile
@@ -23,9 +24,10 @@ from pathlib import Path
 import numpy as np
 
 LOAD = textwrap.dedent("""
-    import math, sys, time, rclpy
+    import math, struct, sys, time, rclpy
     from geometry_msgs.msg import PointStamped
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from moto_vib_ros.cdr import encode
     rate, seconds = float(sys.argv[1]), float(sys.argv[2])
     rclpy.init()
     node = rclpy.create_node("bench_load")
@@ -34,7 +36,6 @@ LOAD = textwrap.dedent("""
     while pub.get_subscription_count() == 0:
         time.sleep(0.05)
     time.sleep(1.0)
-    m = PointStamped()
     n_total = int(rate * seconds)
     t0 = time.monotonic()
     for k in range(n_total):
@@ -44,10 +45,9 @@ LOAD = textwrap.dedent("""
             if d <= 0:
                 break
             time.sleep(min(d, 0.0005))
-        ns = time.time_ns()
-        m.header.stamp.sec, m.header.stamp.nanosec = ns // 1000000000, ns % 1000000000
-        m.point.z = 1e-3 * math.sin(2 * math.pi * 3.0 * k / rate)
-        pub.publish(m)
+        # Pre-serialized CDR (struct-packed), published raw: the load costs little next to the node.
+        z = 1e-3 * math.sin(2 * math.pi * 3.0 * k / rate)
+        pub.publish(encode("geometry_msgs/msg/PointStamped", "", time.time_ns(), (0.0, 0.0, z)))
     print(n_total, flush=True)
     time.sleep(2.0)
 """)
@@ -104,11 +104,12 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
     rclpy.init(context=ctx)
     sub_node = rclpy.create_node("bench_probe", context=ctx)
 
-    def on_msg(m: AccelStamped) -> None:
-        lat.append(time.time_ns() - (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec))
+    def on_msg(data: bytes) -> None:  # raw: the stamp is read from the CDR bytes, no deserialization
+        sec, nsec = struct.unpack_from("<iI", data, 4)
+        lat.append(time.time_ns() - (sec * 1_000_000_000 + nsec))
 
     sub_node.create_subscription(AccelStamped, "/moto_vib/predicted/head_accel", on_msg,
-                                 QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
+                                 QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE), raw=True)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(sub_node)
     stop = threading.Event()

@@ -9,6 +9,7 @@ import textwrap
 import time
 
 import numpy as np
+import pytest
 import yaml
 from ros_helpers import requires_ros, ros_env, start_node, stop_node
 from scipy import signal as sps
@@ -89,6 +90,14 @@ def test_replay_node_recording_end_to_end(tmp_path):
     assert len(diags) >= 10
     names = {st.name for st in diags[-1].status}
     assert {"moto_vib: model", "moto_vib: recorder", f"moto_vib: input {T.ROAD_FRONT}"} <= names
+    assert any(n.startswith("moto_vib: exposure (measured seat") for n in names)
+    # The live ISO 2631-1 exposure equals the offline figure of the same recording within 1 %.
+    from moto_vib_ros.exposure import exposure_of_bag
+
+    offline, _, _ = exposure_of_bag(rec)
+    _, live = ride.vector3[T.EXPOSURE_TOPICS["measured"]]
+    assert live[-1, 1] == pytest.approx(offline["offline"]["a8"], rel=0.01)
+    assert live[-1, 2] == pytest.approx(offline["offline"]["vdv"], rel=0.01)
 
 
 PUBLISHER = textwrap.dedent("""
