@@ -91,13 +91,17 @@ def test_replay_node_recording_end_to_end(tmp_path):
     names = {st.name for st in diags[-1].status}
     assert {"moto_vib: model", "moto_vib: recorder", f"moto_vib: input {T.ROAD_FRONT}"} <= names
     assert any(n.startswith("moto_vib: exposure (measured seat") for n in names)
-    # The live ISO 2631-1 exposure equals the offline figure of the same recording within 1 %.
-    from moto_vib_ros.exposure import exposure_of_bag
+    # The live ISO 2631-1 exposure equals the offline figure of the same samples within 1 %
+    # (the last publication covers the seat samples up to its stamp).
+    from moto_vib_ros.iso2631 import summarise, weighted_acceleration
 
-    offline, _, _ = exposure_of_bag(rec)
-    _, live = ride.vector3[T.EXPOSURE_TOPICS["measured"]]
-    assert live[-1, 1] == pytest.approx(offline["offline"]["a8"], rel=0.01)
-    assert live[-1, 2] == pytest.approx(offline["offline"]["vdv"], rel=0.01)
+    t_pub, live = ride.vector3[T.EXPOSURE_TOPICS["measured"]]
+    seat = s[T.IMU_SEAT]
+    upto = seat.t <= t_pub[-1]
+    aw, _ = weighted_acceleration(seat.t[upto], seat.v[upto] - model.gravity)
+    offline = summarise(seat.t[upto], aw)
+    assert live[-1, 1] == pytest.approx(offline.a8, rel=0.01)
+    assert live[-1, 2] == pytest.approx(offline.vdv, rel=0.01)
 
 
 PUBLISHER = textwrap.dedent("""
