@@ -87,7 +87,6 @@ def _rss_mb(pid: int) -> float:
 def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: Path) -> dict[str, float]:
     import rclpy
     from geometry_msgs.msg import AccelStamped
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     if kind == "node":
@@ -108,12 +107,21 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
         sec, nsec = struct.unpack_from("<iI", data, 4)
         lat.append(time.time_ns() - (sec * 1_000_000_000 + nsec))
 
-    sub_node.create_subscription(AccelStamped, "/moto_vib/predicted/head_accel", on_msg,
-                                 QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE), raw=True)
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(sub_node)
+    sub = sub_node.create_subscription(AccelStamped, "/moto_vib/predicted/head_accel", on_msg,
+                                       QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE), raw=True)
     stop = threading.Event()
-    spin = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.05) for _ in iter(stop.is_set, True)])
+
+    def take_loop() -> None:
+        # The probe takes messages directly (as the node does): an rclpy executor caps near 1.5 k/s here.
+        while not stop.is_set():
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, True)
+            if taken is None:
+                time.sleep(0.0002)
+            else:
+                on_msg(taken[0])
+
+    spin = threading.Thread(target=take_loop)
     spin.start()
     time.sleep(2.0)
     load = subprocess.Popen([sys.executable, "-c", LOAD, str(rate), str(seconds)], env=env,
@@ -138,8 +146,9 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
     rclpy.shutdown(context=ctx)
     node_lat: dict[str, float] = {}
     if kind == "node":
-        from moto_vib_ros.bagio import read_messages
+        from moto_vib_ros.bagio import message_counts, read_messages
 
+        node_lat["received_inputs"] = float(message_counts(rec).get("/road/front", 0))
         diags = [m for _, _, _, m in read_messages(rec, ["/diagnostics"])]
         for st in diags[-1].status if diags else []:
             if st.name == "moto_vib: model":
@@ -179,6 +188,8 @@ def main() -> None:
                 print(f"{label:28s} {r['sent']:7d} {r['drops']:6d} {r['p50_ms']:8.3f} {r['p99_ms']:8.3f} "
                       f"{r['cpu_percent']:6.1f} {r['rss_mb_start']:6.1f}->{r['rss_mb_end']:<6.1f}")
             n = res["node"]
+            if "node_received_inputs" in n:
+                print(f"  the node received {int(n['node_received_inputs'])} of {n['sent']} inputs (recorded)")
             if "node_stamp_to_publish_p99" in n:
                 print(f"  inside the node @{rate:g} Hz: input stamp -> publish "
                       f"p50 {n['node_stamp_to_publish_p50']:.3f} ms, "
