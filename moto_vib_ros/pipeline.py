@@ -358,13 +358,9 @@ class LivePipeline:
             out.append(Publication(T.PRED_HEAD_ACCEL, t, "accel", head))
             out.append(Publication(T.PRED_SEAT_FORCE, t, "force", force))
         for name, v in (("pred_seat", seat), ("pred_head", head), ("pred_force", force)):
-            samples = self.resamplers[name].push(t, v)
-            if samples:
-                for e in self.estimators:
-                    if name in (e.x_name, e.y_name):
-                        e.add(name, samples)
+            self._feed_spectra(name, t, v)
         if self.config.mode == "imu_seat":
-            self._feed_measured_spectra("meas_seat", t, vp)
+            self._feed_spectra("meas_seat", t, vp)
             self.exposure["measured"].push(t, vp)
         else:
             self.exposure["predicted"].push(t, seat)
@@ -379,14 +375,15 @@ class LivePipeline:
             self.resamplers[f"meas_{key}"].reset()
         mean = self.means[topic].update(stamp, value)
         dyn = value - mean
-        self._feed_measured_spectra(f"meas_{key}", stamp, dyn)
+        self._feed_spectra(f"meas_{key}", stamp, dyn)
         if len(self.pending_meas) >= MAX_PENDING:
             self.pending_meas.popleft()
             self.counters["unmatched_measurements"] += 1
         self.pending_meas.append((stamp, key, dyn))
         self._match_pending(out)
 
-    def _feed_measured_spectra(self, name: str, t: float, v: float) -> None:
+    def _feed_spectra(self, name: str, t: float, v: float) -> None:
+        """Resample one signal onto the spectrum grid and hand it to the estimators that use it."""
         samples = self.resamplers[name].push(t, v)
         if samples:
             for e in self.estimators:
