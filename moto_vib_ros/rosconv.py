@@ -75,14 +75,16 @@ FAST_TYPES = {
 
 
 def publication_bytes(pub: Publication) -> bytes:
-    """Serialized CDR of a publication: struct-packed for the per-sample kinds, type support otherwise."""
+    """Serialized CDR of a publication: struct-packed for the per-sample kinds, type support for spectra."""
     kind = pub.kind
     if kind in {"accel", "force"}:
         v = float(pub.value)
         return encode(FAST_TYPES[kind], FRAMES.get(pub.topic, ""), round(pub.stamp * 1e9), (0.0, 0.0, v, 0.0, 0.0, 0.0))
     if kind in ("vector3", "point"):
         return encode(FAST_TYPES[kind], "", round(pub.stamp * 1e9), tuple(float(x) for x in pub.value))
-    return bytes(serialize_message(publication_message(pub)))
+    if kind == "spectrum":
+        return bytes(serialize_message(spectrum_message(pub.value)))
+    raise ValueError(f"unknown publication kind {pub.kind!r}")
 
 
 def spectrum_message(spec: Spectrum) -> Float64MultiArray:
@@ -97,32 +99,6 @@ def spectrum_message(spec: Spectrum) -> Float64MultiArray:
     rows = [est.freq_hz, est.magnitude, est.phase_deg, est.coherence]
     # NaN never leaves the node: a bin without input power reads 0 with coherence 0.
     msg.data = [float(v) if math.isfinite(v) else 0.0 for row in rows for v in row]
-    return msg
-
-
-def publication_message(pub: Publication) -> Any:
-    """The rclpy message for one pipeline publication."""
-    stamp = seconds_to_stamp(pub.stamp)
-    if pub.kind == "accel":
-        msg = AccelStamped()
-        msg.header.stamp, msg.header.frame_id = stamp, FRAMES.get(pub.topic, "")
-        msg.accel.linear.z = float(pub.value)
-    elif pub.kind == "force":
-        msg = WrenchStamped()
-        msg.header.stamp, msg.header.frame_id = stamp, FRAMES.get(pub.topic, "")
-        msg.wrench.force.z = float(pub.value)
-    elif pub.kind == "vector3":
-        msg = Vector3Stamped()
-        msg.header.stamp = stamp
-        msg.vector.x, msg.vector.y, msg.vector.z = (float(v) for v in pub.value)
-    elif pub.kind == "point":
-        msg = PointStamped()
-        msg.header.stamp = stamp
-        msg.point.x, msg.point.y, msg.point.z = (float(v) for v in pub.value)
-    elif pub.kind == "spectrum":
-        msg = spectrum_message(pub.value)
-    else:
-        raise ValueError(f"unknown publication kind {pub.kind!r}")
     return msg
 
 
