@@ -60,7 +60,7 @@ def cmd_frf(args: argparse.Namespace) -> int:
         for ref in refs:
             c = ref.curves.get(q)
             if c is not None and c.freq_hz.size >= 3:
-                model_at = np.abs(rider_responses(model, c.freq_hz).__getattribute__(q).value)
+                model_at = np.abs(getattr(rider_responses(model, c.freq_hz), q).value)
                 fits[ref.label] = goodness_of_fit(c.magnitude, model_at)
         if fits:
             summary[q]["goodness_of_fit_eq18"] = fits  # type: ignore[index]
