@@ -93,10 +93,10 @@ def simulate(
     if np.max(np.abs(dts - dt)) > 1e-9 * max(dt, 1e-300) + 1e-12:
         return _simulate_stepwise(sel, t, u, x_init)
     d = discretize_foh(ss, dt)
-    lam, V = np.linalg.eig(d.Ad)
-    if np.linalg.cond(V) > 1e8:  # (nearly) defective: the modal form would lose accuracy
+    modal = ModalForm.of(ss)  # the stepper's eigendecomposition: Ad = V diag(exp(lam dt)) V^-1
+    if modal is None:  # (nearly) defective: the modal form would lose accuracy
         return _simulate_direct(sel, d, t, u, x_init)
-    return _simulate_modal(sel, d, t, u, x_init, lam=lam, V=V)
+    return _simulate_modal(sel, d, t, u, x_init, lam=np.exp(modal.lam * dt), V=modal.V)
 
 
 def _mode_groups(lam: np.ndarray) -> list[tuple[int, ...]]:
