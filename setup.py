@@ -18,7 +18,7 @@ setup(
         *[(f"share/{PACKAGE}/{d}", glob(f"{d}/*")) for d in sorted(glob("bags/*")) if not d.endswith(".md")],
     ],
     python_requires=">=3.10",
-    install_requires=["numpy>=1.24", "scipy>=1.10", "PyYAML>=6", "matplotlib>=3.6", "rosbags>=0.10", "mcap>=1.2"],
+    install_requires=["numpy>=1.24", "scipy>=1.10", "PyYAML>=6", "matplotlib>=3.6", "rosbags>=0.10", "mcap>=1.2", "tqdm>=4.60"],
     extras_require={
         "ros": [
             "ros-jazzy-rclpy[fastrtps]",

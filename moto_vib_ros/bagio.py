@@ -330,3 +330,14 @@ def message_counts(path: str | Path) -> dict[str, int]:
         for c in reader.connections:
             counts[c.topic] += c.msgcount
     return dict(counts)
+
+
+def read_custom_data(path: str | Path) -> dict[str, str]:
+    """The bag's ``metadata.yaml`` ``custom_data`` (e.g. ``synthetic: 'true'``); empty if none."""
+    meta = Path(path) / "metadata.yaml"
+    try:
+        info = yaml.safe_load(meta.read_text()) or {}
+    except (OSError, yaml.YAMLError):
+        return {}
+    data = (info.get("rosbag2_bagfile_information") or {}).get("custom_data") or {}
+    return {str(k): str(v) for k, v in data.items()}

@@ -22,6 +22,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .effects import Effect, EffectConfigError, effects_from_list
+
 STANDARD_GRAVITY = 9.80665  # m/s^2, ISO 80000-3
 
 
@@ -75,6 +77,7 @@ class Model:
     gravity: float = STANDARD_GRAVITY
     source: str = ""
     extras: Mapping[str, Any] = field(default_factory=dict)
+    effects: tuple[Effect, ...] = ()  # what the linear netlist lacks (moto_vib_ros.effects), in order added
 
     @property
     def node_names(self) -> tuple[str, ...]:
@@ -114,6 +117,13 @@ class Model:
             for e in self.elements
         )
         return replace(self, elements=elements)
+
+    def with_effects(self, *effects: Effect) -> Model:
+        """A copy with ``effects`` appended (after the model's own)."""
+        return replace(self, effects=self.effects + tuple(effects))
+
+    def without_effects(self) -> Model:
+        return replace(self, effects=())
 
     def with_mass(self, name: str, mass: float) -> Model:
         """A copy with one node's mass changed."""
@@ -299,10 +309,15 @@ def model_from_dict(data: Mapping[str, Any], source: str = "<model>") -> Model:
         extras={k: v for k, v in data.items() if k not in _KNOWN_KEYS},
     )
     _check_connected(model, source)
-    return model
+    try:
+        effects = effects_from_list(data.get("effects"), source, elements=enames, nodes=names)
+    except EffectConfigError as exc:
+        raise ModelConfigError(str(exc)) from None
+    return replace(model, effects=effects)
 
 
-_KNOWN_KEYS = {"name", "source", "gravity_m_s2", "nodes", "inputs", "elements", "seat", "head", "rider"}
+_KNOWN_KEYS = {"name", "source", "gravity_m_s2", "nodes", "inputs", "elements", "seat", "head", "rider",
+               "effects"}
 
 
 def _check_connected(model: Model, source: str) -> None:
@@ -384,6 +399,8 @@ def model_to_dict(model: Model) -> dict[str, Any]:
         "head": model.head,
         "rider": list(model.rider),
     }
+    if model.effects:
+        data["effects"] = [e.to_dict() for e in model.effects]
     data.update(dict(model.extras))
     return data
 

@@ -80,14 +80,27 @@ class StateSpace:
         return self.C @ X + self.D + s[:, None, None] * self.E
 
 
-def road_state_space(model: Model) -> StateSpace:
-    """The full model driven by road displacement ``u`` [m] (one column per model input)."""
+NodeForce = tuple[str, np.ndarray]  # (input label, force per unit input on each node [N])
+
+
+def road_state_space(model: Model, node_forces: Sequence[NodeForce] = ()) -> StateSpace:
+    """The full model driven by road displacement ``u`` [m] (one column per model input).
+
+    ``node_forces`` appends force inputs ``force.<label>`` [N]: each a vector over the nodes saying
+    how one unit of that input pushes each node (an element's pair of equal and opposite forces, or
+    one node's exogenous force). They enter ``M z''`` directly, so no ``E`` term.
+    """
     mats = assemble(model)
     n, m = mats.Bk.shape
     Minv = np.diag(1.0 / np.diag(mats.M))
     MinvBc = Minv @ mats.Bc
+    F = np.column_stack([np.asarray(v, float) for _, v in node_forces]) if node_forces else np.zeros((n, 0))
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ mats.K, -Minv @ mats.C]])
     B = np.vstack([MinvBc, Minv @ (mats.Bk - mats.C @ MinvBc)])  # from w = z' - M^-1 Bc u
+    nf = F.shape[1]
+    MinvBc = np.hstack([MinvBc, np.zeros((n, nf))])  # force inputs do not enter the velocity change of state
+    B = np.hstack([B, np.vstack([np.zeros((n, nf)), Minv @ F])])
+    m += nf
     # Outputs: z = [I 0] x ; z' = [0 I] x + M^-1 Bc u ; z'' = A_lower x + B_lower u + M^-1 Bc u'
     C_pos = np.hstack([np.eye(n), np.zeros((n, n))])
     C_vel = np.hstack([np.zeros((n, n)), np.eye(n)])
@@ -102,7 +115,8 @@ def road_state_space(model: Model) -> StateSpace:
     outputs = [f"disp.{x}" for x in nodes] + [f"vel.{x}" for x in nodes] + [f"acc.{x}" for x in nodes]
     outputs.append("seat_force")
     states = [f"z.{x}" for x in nodes] + [f"w.{x}" for x in nodes]
-    return StateSpace(A, B, C, D, E, tuple(states), model.input_names, tuple(outputs))
+    inputs = model.input_names + tuple(f"force.{label}" for label, _ in node_forces)
+    return StateSpace(A, B, C, D, E, tuple(states), inputs, tuple(outputs))
 
 
 def free_nodes_for(model: Model, driven: Sequence[str]) -> tuple[str, ...]:
@@ -141,7 +155,8 @@ def free_nodes_for(model: Model, driven: Sequence[str]) -> tuple[str, ...]:
     return tuple(x for x in model.node_names if x in free)
 
 
-def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_leak_hz: float = 0.02) -> StateSpace:
+def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_leak_hz: float = 0.02,
+                                  node_forces: Sequence[NodeForce] = ()) -> StateSpace:
     """Free nodes driven by the measured dynamic accelerations [m/s^2] of the ``driven`` nodes.
 
     With ``z_f = y + R z_p``, ``R = -K_ff^-1 K_fp``:
@@ -150,7 +165,8 @@ def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_
     paper's layout driven from both axles), so no velocity is needed and the realisation is exact.
     Otherwise ``v_p`` comes from a leaky integrator ``v' = a - 2 pi f_leak v`` (drift-free; its
     error is confined below ``velocity_leak_hz``). The absolute acceleration of a free node is
-    ``y'' + R a_p = M_ff^-1 (-K_ff y - C_ff y' - G v_p)``.
+    ``y'' + R a_p = M_ff^-1 (-K_ff y - C_ff y' - G v_p)``. ``node_forces`` (as in
+    :func:`road_state_space`) add ``M_ff^-1 f_f`` to both; a force on a driven node changes nothing.
     """
     driven = tuple(driven)
     free = free_nodes_for(model, driven)
@@ -174,10 +190,15 @@ def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_
     A[nf : 2 * nf, :nf] = -Minv @ Kff
     A[nf : 2 * nf, nf : 2 * nf] = -Minv @ Cff
     B[nf : 2 * nf] = -R  # -M^-1 M R a_p
+    Ff = (np.column_stack([np.asarray(v, float)[fi] for _, v in node_forces]) if node_forces
+          else np.zeros((nf, 0)))
+    nfo = Ff.shape[1]
+    B = np.hstack([B, np.zeros((ns, nfo))])
+    B[nf : 2 * nf, npd:] = Minv @ Ff
     if use_velocity:
         A[nf : 2 * nf, 2 * nf :] = -Minv @ G
         A[2 * nf :, 2 * nf :] = -2 * np.pi * velocity_leak_hz * np.eye(npd)
-        B[2 * nf :] = np.eye(npd)
+        B[2 * nf :, :npd] = np.eye(npd)
     acc_free = np.zeros((nf, ns))
     acc_free[:, :nf] = -Minv @ Kff
     acc_free[:, nf : 2 * nf] = -Minv @ Cff
@@ -185,12 +206,14 @@ def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_
         acc_free[:, 2 * nf :] = -Minv @ G
     # Output rows: relative disp/vel of free nodes, absolute acc of free and driven nodes, seat force.
     C_rows = [np.hstack([np.eye(nf), np.zeros((nf, ns - nf))]), A[:nf], acc_free, np.zeros((npd, ns))]
-    D_rows = [np.zeros((nf, npd)), np.zeros((nf, npd)), np.zeros((nf, npd)), np.eye(npd)]
+    z_f = np.zeros((nf, nfo))
+    D_rows = [np.hstack([np.zeros((nf, npd)), z_f]), np.hstack([np.zeros((nf, npd)), z_f]),
+              np.hstack([np.zeros((nf, npd)), Minv @ Ff]), np.hstack([np.eye(npd), np.zeros((npd, nfo))])]
     names = [f"rel_disp.{x}" for x in free] + [f"rel_vel.{x}" for x in free]
     names += [f"acc.{x}" for x in free] + [f"acc.{x}" for x in driven]
     order = list(free) + list(driven)
     acc_C = np.vstack([acc_free, np.zeros((npd, ns))])
-    acc_D = np.vstack([np.zeros((nf, npd)), np.eye(npd)])
+    acc_D = np.vstack(D_rows[2:4])
     mass_row = np.array([model.masses[model.node_index(x)] if x in model.rider else 0.0 for x in order])
     if np.any(mass_row):
         C_rows.append(mass_row @ acc_C)
@@ -199,7 +222,8 @@ def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_
     C = np.vstack([np.atleast_2d(r) for r in C_rows])
     D = np.vstack([np.atleast_2d(r) for r in D_rows])
     states = [f"y.{x}" for x in free] + [f"ydot.{x}" for x in free] + [f"v.{x}" for x in driven][:nv]
-    return StateSpace(A, B, C, D, np.zeros_like(D), tuple(states), tuple(f"acc.{x}" for x in driven), tuple(names))
+    inputs = tuple(f"acc.{x}" for x in driven) + tuple(f"force.{label}" for label, _ in node_forces)
+    return StateSpace(A, B, C, D, np.zeros_like(D), tuple(states), inputs, tuple(names))
 
 
 @dataclass(frozen=True)
