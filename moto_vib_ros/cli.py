@@ -74,9 +74,8 @@ def cmd_frf(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    """Simulate the road-driven model on a CSV of t, road_front[, road_rear] (m)."""
-    from .simulate import simulate
-    from .statespace import road_state_space
+    """Simulate the road-driven model (with its effects) on a CSV of t, road_front[, road_rear] (m)."""
+    from .nonlinear import delayed_rear, simulate_model, wheelbase_delay
 
     model = load_model(args.model)
     try:
@@ -87,9 +86,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if "t" not in names or "road_front" not in names:
         raise CliError(f"{args.input}: header {names}: expected columns t, road_front[, road_rear] (s, m)")
     rear = data["road_rear"] if "road_rear" in names else data["road_front"]
+    wb = wheelbase_delay(model)
+    if "road_rear" not in names and wb is not None:
+        rear = delayed_rear(data["t"], data["road_front"], wb.delay_s)
     u = np.column_stack([data["road_front"], rear])
-    ss = road_state_space(model)
-    res = simulate(ss, data["t"], u, outputs=args.outputs)
+    res = simulate_model(model, data["t"], u, outputs=args.outputs)
     header = ",".join(("t", *res.output_names))
     np.savetxt(args.out, np.column_stack([res.t, res.y]), delimiter=",", header=header, comments="")
     print(f"wrote {args.out}: {res.t.size} samples, outputs {', '.join(res.output_names)}")
@@ -181,6 +182,25 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_diagnose(args: argparse.Namespace) -> int:
+    """Trace the residual of a ride to a physical effect; write diagnosis.json, report.md, the model."""
+    from .diagnose import make_diagnosis_report
+
+    model = load_model(args.model)
+    res = make_diagnosis_report(args.bag, args.out, model, args.model, show_progress=not args.quiet)
+    b, a = res["error_before"], res["error_after"]
+    print(f"wrote {Path(args.out) / 'diagnosis.json'}, report.md and {res['model']}")
+    print(f"  verdict: {res['verdict']}")
+    for e in res["effects"]:
+        print(f"  + {e['name']} {e['parameters']}")
+    print("  metric        before    after")
+    for k in ("seat_nrmse", "head_nrmse", "force_nrmse", "sth_eps", "am_eps"):
+        fb = "-" if b.get(k) is None else f"{b[k]:.4f}"
+        fa = "-" if a.get(k) is None else f"{a[k]:.4f}"
+        print(f"  {k:12s} {fb:>8s} {fa:>8s}")
+    return 0
+
+
 def cmd_recover(args: argparse.Namespace) -> int:
     """Salvage a bag whose writer was killed."""
     from .bagio import recover_bag
@@ -249,6 +269,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reference", action="append", help="reference curve CSV (repeatable)")
     p.add_argument("--no-paper-reference", action="store_true", help="leave out the paper's stated points")
     p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("diagnose", help="trace the model-measurement residual of a bag to a missing physical effect")
+    p.add_argument("bag")
+    p.add_argument("--out", required=True, help="folder for diagnosis.json, report.md, figures, augmented_model.yaml")
+    p.add_argument("--model", help="model YAML (default: the paper's model)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_diagnose)
 
     p = sub.add_parser("recover", help="make a bag whose writer died readable again")
     p.add_argument("bag")

@@ -67,7 +67,7 @@ TRAIN_FRACTION = 0.6
 FIT_SPAN_S = 60.0  # training seconds used inside the fits (each evaluation integrates this long)
 NONLINEAR_FIT_SPAN_S = 30.0  # ... and inside the nonlinear least squares of element effects
 CLASSIFY_SPAN_S = 240.0  # seconds used by the residual statistics
-MIN_GAIN = 0.05  # an effect must lower the held-out cost by 5 %
+MIN_GAIN = 0.1  # an effect must lower the held-out cost by 10 %
 MAX_EFFECTS = 3
 NOISE_FLOOR_RATIO = 1.5  # in-band residual PSD / white floor above the band: below it, noise
 MIN_SHARE = 0.2  # a component must carry this share of the residual power to name the class
@@ -321,7 +321,15 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
     bias = min(0.9, len(inputs) / nseg)
     g2c = np.clip((g2 - bias) / (1 - bias), 0, 1)
     power = float(np.sum(Srr[band]))
-    linear_share = float(np.sum(g2c[band] * Srr[band]) / power)
+    # Errors in variables: where an input is at its own (white) noise floor, the residual's coherence
+    # with it is the model carrying that noise, not a model error; count only bins 10x above the floor.
+    measured_input = np.ones(f.size, bool)
+    for x in inputs:
+        fx, Sxx = signal.welch(x, fs, nperseg=nperseg)
+        hi = (fx >= 25.0) & (fx <= 0.4 * fs)
+        if hi.any():
+            measured_input &= Sxx > 10 * np.median(Sxx[hi])
+    linear_share = float(np.sum((g2c * Srr)[band & measured_input]) / power)
     s_inc = (1 - g2c) * Srr
     # Narrowband: bins of the incoherent spectrum 10x above their +-1 Hz median
     med = np.array([np.median(s_inc[(f >= fi - 1.0) & (f <= fi + 1.0)]) for fi in f])
@@ -493,6 +501,13 @@ class Context:
         return self.split.fit.stop
 
 
+def _bandpass_gain(f: float, fs: float) -> float:
+    """Gain of :func:`_bandpass` (forward-backward, so the squared magnitude) at ``f`` [Hz]."""
+    sos = signal.butter(4, BAND_HZ, btype="bandpass", fs=fs, output="sos")
+    _, h = signal.sosfreqz(sos, worN=[f], fs=fs)
+    return float(np.abs(h[0]) ** 2)
+
+
 def _grid_then_refine(cost: Callable[[float], float], lo: float, hi: float, step: float) -> tuple[float, float]:
     grid = np.arange(lo, hi + 0.5 * step, step)
     vals = np.array([cost(x) for x in grid])
@@ -614,7 +629,8 @@ def fit_engine_harmonics(ctx: Context, peaks_hz: list[float]) -> list[Fit]:
             continue  # no path from this node to the outputs
 
         def solve(f: float, ss=ss) -> tuple[float, complex]:
-            H = ss.frequency_response(np.array([f]))[0, :, -1]  # outputs per newton
+            # outputs per newton, times the zero-phase band-pass gain the residual went through
+            H = ss.frequency_response(np.array([f]))[0, :, -1] * _bandpass_gain(f, d.fs)
             ph = np.exp(2j * np.pi * f * (tt - tt[0]))
             A = np.concatenate([np.column_stack([np.real(H[i] * ph), -np.imag(H[i] * ph)]) * w[k]
                                 for i, k in enumerate(keys)])
@@ -634,7 +650,8 @@ def fit_engine_harmonics(ctx: Context, peaks_hz: list[float]) -> list[Fit]:
             # F sin(w t + phi) = Re(-j F e^{j phi} e^{j w t}); the fit's phase is referred to tt[0]
             amp = complex(1j * a)
             phase = float(np.angle(amp) - 2 * np.pi * f * tt[0])
-            eff = EngineHarmonic(node, round(f, 6), round(abs(amp), 4), float(np.mod(phase, 2 * np.pi)))
+            # full precision: the phase refers to stamp time 0, so freq_hz * t is ~1e11 rad
+            eff = EngineHarmonic(node, f, float(abs(amp)), float(np.mod(phase, 2 * np.pi)))
             fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
     # The engine hangs in the frame: prefer the chassis when another node fits no better than 2 %.
     best: dict[float, Fit] = {}

@@ -105,7 +105,10 @@ class CoulombFriction(Effect):
 
 @dataclass(frozen=True)
 class EngineHarmonic(Effect):
-    """An exogenous force ``force_n sin(2 pi freq_hz t + phase_rad)`` at ``node`` (t in stamp seconds)."""
+    """An exogenous force ``force_n sin(2 pi freq_hz t + phase_rad)`` at ``node``.
+
+    ``t`` is the stamp time in seconds (since the epoch), so ``freq_hz`` must keep its full precision.
+    """
 
     name: ClassVar[str] = "engine_harmonic"
     node: str

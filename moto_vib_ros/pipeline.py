@@ -36,6 +36,7 @@ from .conditioning import (
 )
 from .iso2631 import EIGHT_HOURS_S, RunningExposure
 from .model import Model, load_model
+from .nonlinear import EffectRealisation, EffectStepper, linear_part, stamp_offsets, wheelbase_delay
 from .simulate import StreamingSimulator
 from .spectra import RunningTransferEstimator, TransferEstimate, log_band_grid
 from .statespace import StateSpace, prescribed_motion_state_space, road_state_space
@@ -201,24 +202,36 @@ class LivePipeline:
         self.model = model or load_model(cfg.model_path)
         g = self.model.gravity
         self.gravity = g
+        lin = linear_part(self.model)  # the effects' linear share (rider mass scale); the rest below
+        self.offsets = stamp_offsets(self.model)
+        self.wheelbase = wheelbase_delay(self.model) if cfg.mode == "road" else None
+        self.front_hist: deque = deque()  # (t, front) for the wheelbase delay
         if cfg.mode == "road":
-            ss: StateSpace = road_state_space(self.model)
+            ss: StateSpace = road_state_space(lin)
             self.driver = _Driver(T.ROAD_FRONT, T.ROAD_REAR)
             self.measured_topics = {T.IMU_SEAT: "seat", T.IMU_HEAD: "head", T.SEAT_FORCE: "force"}
         elif cfg.mode == "imu_seat":
-            ss = prescribed_motion_state_space(self.model, [self.model.seat])
+            ss = prescribed_motion_state_space(lin, [lin.seat])
             self.driver = _Driver(T.IMU_SEAT, None)
             self.measured_topics = {T.IMU_HEAD: "head", T.SEAT_FORCE: "force"}
         else:
             wheels = [i.wheel for i in self.model.inputs if i.wheel]
             if len(wheels) != 2:
                 raise ValueError("imu_axles mode: the model's inputs must name their front and rear wheels")
-            ss = prescribed_motion_state_space(self.model, wheels)
+            ss = prescribed_motion_state_space(lin, wheels)
             self.driver = _Driver(T.IMU_FRONT_AXLE, T.IMU_REAR_AXLE)
             self.measured_topics = {T.IMU_SEAT: "seat", T.IMU_HEAD: "head", T.SEAT_FORCE: "force"}
         self.ss = ss
-        outs = [f"acc.{self.model.seat}", f"acc.{self.model.head}", "seat_force"]
-        self.stepper = StreamingSimulator(ss, outputs=outs)
+        self._outs = [f"acc.{self.model.seat}", f"acc.{self.model.head}", "seat_force"]
+        self._realisation = {"road": "road", "imu_seat": "imu_seat"}.get(cfg.mode)
+        self._with_forces = False
+        if self._realisation is not None:
+            self._with_forces = not EffectRealisation(self.model, self._realisation, self._outs).is_linear
+        elif any(e.name in ("asymmetric_damping", "progressive_stiffness", "coulomb_friction", "engine_harmonic")
+                 for e in self.model.effects):
+            raise ValueError("imu_axles mode: element effects and engine harmonics are integrated in the road and "
+                             "imu_seat modes only; expected a model without them for imu_axles")
+        self.stepper = self._new_stepper()
         self.gates = {
             T.ROAD_FRONT: InputGate(T.ROAD_FRONT, ROAD_LIMIT_M, gap_s=cfg.gap_s),
             T.ROAD_REAR: InputGate(T.ROAD_REAR, ROAD_LIMIT_M, gap_s=cfg.gap_s),
@@ -264,6 +277,8 @@ class LivePipeline:
         gate = self.gates.get(topic)
         if gate is None:
             return []
+        if self.offsets:
+            stamp -= self.offsets.get(topic, 0.0)  # sensor_time_offset effect: the true sample time
         verdict = gate.check(stamp, value)
         if verdict is Verdict.REJECT:
             return []
@@ -333,7 +348,28 @@ class LivePipeline:
             if not ready:
                 break
             d.queue.popleft()
+            if vs is None and self.wheelbase is not None:
+                vs = self._delayed_front(t, vp)
             self._step(t, vp, vp if vs is None else vs, out)
+
+    def _new_stepper(self) -> StreamingSimulator | EffectStepper:
+        if self._with_forces:
+            return EffectStepper(self.model, self._realisation or "road", self._outs)
+        return StreamingSimulator(self.ss, outputs=self._outs)
+
+    def _delayed_front(self, t: float, front: float) -> float:
+        """Wheelbase delay: the rear meets the front profile ``L / v`` (or ``delay_s``) earlier."""
+        assert self.wheelbase is not None
+        h = self.front_hist
+        h.append((t, front))
+        tau = self.wheelbase.delay_at(self.speed)
+        target = t - tau
+        while len(h) > 2 and h[1][0] <= target:
+            h.popleft()  # the target stays between the two oldest samples
+        (t0, v0), (t1, v1) = h[0], h[1] if len(h) > 1 else h[0]
+        if target <= t0 or t1 <= t0:
+            return v0
+        return v0 + (v1 - v0) * (min(target, t1) - t0) / (t1 - t0)
 
     def _step(self, t: float, vp: float, vs: float, out: list[Publication]) -> None:
         u = [vp] if self.driver.secondary is None else [vp, vs]
@@ -465,7 +501,8 @@ class LivePipeline:
     def _restart_integration(self) -> None:
         """After a gap: start again from rest at the next driving sample."""
         self.counters["gap_restarts"] += 1
-        self.stepper = StreamingSimulator(self.ss, outputs=self.stepper.output_names)
+        self.stepper = self._new_stepper()
+        self.front_hist.clear()
         self.history.clear()
         for n in ("pred_seat", "pred_head", "pred_force"):
             self.resamplers[n].reset()
@@ -476,7 +513,8 @@ class LivePipeline:
     def _reset_all(self) -> None:
         """Time went backwards (a looped replay): every stream starts over; long-run spectra stay."""
         self.counters["resets"] += 1
-        self.stepper = StreamingSimulator(self.ss, outputs=self.stepper.output_names)
+        self.stepper = self._new_stepper()
+        self.front_hist.clear()
         self.history.clear()
         self.pending_meas.clear()
         d = self.driver
@@ -510,6 +548,7 @@ class LivePipeline:
         return {
             "mode": self.config.mode,
             "model": self.model.name,
+            "effects": [e.name for e in self.model.effects],
             "streams": streams,
             "counters": dict(self.counters),
             "pending_driver_samples": len(self.driver.queue),

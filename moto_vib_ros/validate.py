@@ -20,6 +20,7 @@ from . import topics as T
 from .dataset import Ride, load_bag
 from .frequency import FrequencyResponse, goodness_of_fit, rider_responses
 from .model import Model, load_model
+from .nonlinear import equivalent_linear_model, stamp_offsets
 from .reference import Reference, ReferenceCurve, load_reference
 from .spectra import TransferEstimate, h1_estimate, log_band_grid
 
@@ -69,6 +70,10 @@ def validate(bag: str | Path, model: Model | None = None, references: list[Refer
     references = references or []
     centres = log_band_grid(0.5, 20.0, 30) if centres is None else centres
     ride = load_bag(bag, [T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE])
+    for topic, off in stamp_offsets(model).items():  # sensor_time_offset effects: true time = stamp - offset
+        if topic in ride.streams:
+            ride.streams[topic].t = ride.streams[topic].t - off
+    model = equivalent_linear_model(model)  # curves are linear: effects enter by their linear equivalent
     meas = measured_curves(ride, centres)
     if not meas:
         raise ValueError(f"{bag}: needs /imu/seat with /imu/head (STH) and/or /seat/force (AM, DPMI)")

@@ -1,0 +1,220 @@
+"""`diagnose` on SYNTHETIC rides with one undeclared effect each (test/effect_plants.py).
+
+The code under test is given only the bag and the paper's model: it must name the effect, recover its
+parameter within 15 %, and at least halve the error. Rates differ per stream and per case (100-2000 Hz),
+noise is the issue's realistic level, amplitudes and seeds vary. Cases marked ``untuned`` were written
+after the method was settled and never used to adjust it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from effect_plants import PLANT_RATE_HZ, rk4_plant, shifted, steady_state_plant, write_ride
+from plants import MultiSine
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.diagnose import diagnose
+from moto_vib_ros.model import load_model
+from moto_vib_ros.pipeline import LivePipeline, PipelineConfig
+
+DURATION_S = 50.0
+
+
+def _road(seed: int, rms_m: float = 4e-3) -> MultiSine:
+    return MultiSine.random(np.random.default_rng(seed), f_lo=0.4, f_hi=22.0, n=90, rms_m=rms_m)
+
+
+def _rates(road: float, seat: float, head: float, force: float) -> dict[str, float]:
+    return {T.ROAD_FRONT: road, T.ROAD_REAR: road, T.IMU_SEAT: seat, T.IMU_HEAD: head, T.SEAT_FORCE: force}
+
+
+def _t() -> np.ndarray:
+    return np.arange(0.0, DURATION_S, 1.0 / PLANT_RATE_HZ)
+
+
+def _run(bag):
+    res, run = diagnose(bag, load_model())
+    return res, run
+
+
+def _check_cut(res, key: str, factor: float = 0.5) -> None:
+    b, a = res["error_before"][key], res["error_after"][key]
+    assert a <= factor * b, (key, b, a)
+
+
+def _param(res, name):
+    assert res["effects"], res["residual_class"]
+    assert res["effects"][0]["name"] == name, [e["name"] for e in res["effects"]]
+    return res["effects"][0]["parameters"]
+
+
+@pytest.mark.parametrize("speed,wheelbase,rates,seed", [
+    (8.0, 1.30, _rates(250, 500, 500, 200), 11),
+    pytest.param(14.0, 1.45, _rates(1000, 400, 100, 250), 12, id="untuned"),
+])
+def test_wheelbase_delay_is_found(tmp_path, speed, wheelbase, rates, seed):
+    model = load_model()
+    front = _road(seed)
+    tau = wheelbase / speed
+    t = _t()
+    out = steady_state_plant(model, front, shifted(front, tau), t)
+    bag = write_ride(tmp_path / "ride", model, out, t, front, None, rates, seed, speed=speed)
+    res, _ = _run(bag)
+    p = _param(res, "wheelbase_delay")
+    assert p["delay_s"] == pytest.approx(tau, rel=0.15)
+    assert p["wheelbase_m"] == pytest.approx(wheelbase, rel=0.15)
+    _check_cut(res, "seat_nrmse")
+    assert res["residual_class"]["before"]["road_to_seat"] == "linear_coherent"
+
+
+@pytest.mark.parametrize("topic,offset,rates,seed", [
+    (T.IMU_HEAD, 0.03, _rates(200, 400, 100, 250), 21),
+    pytest.param(T.SEAT_FORCE, -0.02, _rates(500, 2000, 1000, 500), 22, id="untuned"),
+])
+def test_sensor_time_offset_is_found(tmp_path, topic, offset, rates, seed):
+    model = load_model()
+    front = _road(seed)
+    rear = shifted(front, 0.15)
+    t = _t()
+    out = steady_state_plant(model, front, rear, t)
+    bag = write_ride(tmp_path / "ride", model, out, t, front, rear, rates, seed, stamp_offsets={topic: offset})
+    res, _ = _run(bag)
+    p = _param(res, "sensor_time_offset")
+    assert p["topic"] == topic
+    assert p["offset_s"] == pytest.approx(offset, rel=0.15)
+    _check_cut(res, {T.IMU_HEAD: "head_nrmse", T.SEAT_FORCE: "force_nrmse"}[topic])
+
+
+def test_rider_mass_scale_is_found(tmp_path):
+    model = load_model()
+    scale = 1.25
+    plant = model
+    for r in model.rider:
+        plant = plant.with_mass(r, model.masses[model.node_index(r)] * scale)
+    front = _road(31)
+    rear = shifted(front, 0.12)
+    t = _t()
+    out = steady_state_plant(plant, front, rear, t)
+    bag = write_ride(tmp_path / "ride", model, out, t, front, rear, _rates(500, 500, 250, 200), 31)
+    res, _ = _run(bag)
+    p = _param(res, "rider_mass_scale")
+    assert p["scale"] == pytest.approx(scale, rel=0.15)
+    _check_cut(res, "force_nrmse")
+
+
+def test_engine_harmonic_is_found(tmp_path):
+    model = load_model()
+    f, amp = 14.3, 80.0
+    front = _road(41)
+    rear = shifted(front, 0.2)
+    t = _t()
+    force = MultiSine(np.array([f]), np.array([amp]), np.array([0.7]))
+    out = steady_state_plant(model, front, rear, t, node_force=("chassis", force))
+    bag = write_ride(tmp_path / "ride", model, out, t, front, rear, _rates(200, 2000, 2000, 1000), 41)
+    res, _ = _run(bag)
+    p = _param(res, "engine_harmonic")
+    assert p["node"] == "chassis"
+    assert p["freq_hz"] == pytest.approx(f, rel=0.01)
+    assert p["force_n"] == pytest.approx(amp, rel=0.15)
+    _check_cut(res, "seat_nrmse")
+    assert res["residual_class"]["before"]["road_to_seat"] == "independent_excitation"
+
+
+def _element_ride(tmp_path, element, tension, seed, rates, rms_m=4e-3):
+    model = load_model()
+    front = _road(seed, rms_m)
+    rear = shifted(front, 0.16)
+    t = _t()
+    out = rk4_plant(model, front, rear, t, element, tension)
+    return write_ride(tmp_path / "ride", model, out, t, front, rear, rates, seed, warmup_s=1.0)
+
+
+def test_asymmetric_damping_is_found(tmp_path):
+    c_lin, cc, cr = 4000.0, 2000.0, 8000.0
+    bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: ((cc if v < 0 else cr) - c_lin) * v, 51,
+                        _rates(400, 400, 400, 400))
+    res, _ = _run(bag)
+    p = _param(res, "asymmetric_damping")
+    assert p["element"] == "rear_suspension"
+    assert p["c_compression"] == pytest.approx(cc, rel=0.15)
+    assert p["c_rebound"] == pytest.approx(cr, rel=0.15)
+    _check_cut(res, "seat_nrmse")
+
+
+def test_progressive_stiffness_is_found(tmp_path):
+    k, d0 = 60000.0, 0.0004
+    bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: k * e**3 / d0**2, 61, _rates(500, 1000, 500, 250))
+    res, _ = _run(bag)
+    p = _param(res, "progressive_stiffness")
+    assert p["element"] == "rear_suspension"
+    assert p["d0_m"] == pytest.approx(d0, rel=0.15)
+    _check_cut(res, "seat_nrmse")
+
+
+def test_coulomb_friction_is_found(tmp_path):
+    F = 120.0
+    bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: F * np.tanh(v / 0.002), 71,
+                        _rates(250, 500, 500, 500))
+    res, _ = _run(bag)
+    p = _param(res, "coulomb_friction")
+    assert p["element"] == "rear_suspension"
+    assert p["force_n"] == pytest.approx(F, rel=0.15)
+    _check_cut(res, "seat_nrmse")
+
+
+def test_clean_ride_adds_nothing(tmp_path):
+    model = load_model()
+    front = _road(81)
+    rear = shifted(front, 0.17)
+    t = _t()
+    out = steady_state_plant(model, front, rear, t)
+    bag = write_ride(tmp_path / "ride", model, out, t, front, rear, _rates(100, 200, 400, 100), 81)
+    res, _ = _run(bag)
+    assert res["effects"] == []
+    assert res["verdict"] == "no_significant_residual"
+    assert set(res["residual_class"]["before"].values()) == {"noise"}
+
+
+def test_effect_outside_the_library_is_not_explained(tmp_path):
+    """A rider's own broadband motion (a force on the upper torso, 1-4 Hz): no library effect."""
+    model = load_model()
+    rng = np.random.default_rng(91)
+    front = _road(91)
+    rear = shifted(front, 0.14)
+    t = _t()
+    fr = np.linspace(1.0, 4.0, 40)
+    force = MultiSine(fr, np.full(fr.size, 6.0), rng.uniform(0, 2 * np.pi, fr.size))
+    out = steady_state_plant(model, front, rear, t, node_force=("upper_torso", force))
+    bag = write_ride(tmp_path / "ride", model, out, t, front, rear, _rates(200, 400, 400, 250), 91)
+    res, _ = _run(bag)
+    assert res["verdict"] != "explained"
+    assert res["residual_class"]["before"]["seat_to_head"] == "independent_excitation"
+
+
+def test_augmented_model_improves_the_live_pipeline(tmp_path):
+    """Close the loop: the diagnosed model, run by the node's pipeline on the same ride, predicts better."""
+    model = load_model()
+    speed, wheelbase = 9.0, 1.25
+    front = _road(101)
+    t = _t()
+    out = steady_state_plant(model, front, shifted(front, wheelbase / speed), t)
+    bag = write_ride(tmp_path / "ride", model, out, t, front, None, _rates(200, 400, 400, 250), 101, speed=speed)
+    _, run = _run(bag)
+    from moto_vib_ros.dataset import load_bag
+
+    ride = load_bag(bag)
+    events = sorted((float(ti), topic, float(vi)) for topic, s in ride.streams.items()
+                    for ti, vi in zip(s.t, s.v, strict=True))
+
+    def live_nrmse(m):
+        p = LivePipeline(PipelineConfig(mode="road"), m)
+        last = None
+        for ti, topic, vi in events:
+            for pub in p.push(topic, ti, vi):
+                if pub.topic == T.RESID_NRMSE:
+                    last = pub.value
+        return np.asarray(last)
+
+    before, after = live_nrmse(model), live_nrmse(run.final_model)
+    assert np.all(after < 0.5 * before), (before, after)

@@ -1,0 +1,79 @@
+"""The effect library as model data, and its integration against an independent RK4 plant."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from effect_plants import PLANT_RATE_HZ, rk4_plant, shifted
+from plants import MultiSine
+from scipy import signal
+
+from moto_vib_ros.effects import AsymmetricDamping, CoulombFriction, ProgressiveStiffness, WheelbaseDelay
+from moto_vib_ros.model import ModelConfigError, load_model, model_from_dict, model_to_dict, save_model
+from moto_vib_ros.nonlinear import EffectStepper, simulate_model
+
+
+def test_effects_round_trip_through_yaml(tmp_path):
+    m = load_model().with_effects(WheelbaseDelay(0.19, 1.23), AsymmetricDamping("rear_suspension", 3000.0, 6000.0))
+    back = load_model(save_model(m, tmp_path / "m.yaml"))
+    assert back.effects == m.effects
+
+
+@pytest.mark.parametrize("effect,message", [
+    ({"effect": "tyre_wear"}, "expected one of wheelbase_delay"),
+    ({"effect": "coulomb_friction", "element": "swingarm", "force_n": 10}, "effects[0].element"),
+    ({"effect": "progressive_stiffness", "element": "neck", "d0_m": -0.01}, "a reference deflection > 0 m"),
+    ({"effect": "engine_harmonic", "node": "chassis", "freq_hz": 12.0}, "effects[0].force_n' is missing"),
+    ({"effect": "sensor_time_offset", "topic": "imu/seat", "offset_s": 0.01}, "starting with '/'"),
+])
+def test_bad_effects_name_the_field(effect, message):
+    data = model_to_dict(load_model())
+    data["effects"] = [effect]
+    with pytest.raises(ModelConfigError, match=message.replace("[", r"\[").replace("]", r"\]")):
+        model_from_dict(data, "bad.yaml")
+
+
+@pytest.mark.parametrize("effect,tension,rate,tol", [
+    (AsymmetricDamping("rear_suspension", 2000.0, 8000.0),
+     lambda e, v: ((2000.0 if v < 0 else 8000.0) - 4000.0) * v, 400.0, 0.2),
+    (ProgressiveStiffness("rear_suspension", 0.0004), lambda e, v: 60000.0 * e**3 / 0.0004**2, 1000.0, 0.2),
+    # the smooth sign's regularisation velocity differs (plant 2 mm/s, integrator F h / m): 30 %
+    (CoulombFriction("rear_suspension", 80.0), lambda e, v: 80.0 * np.tanh(v / 0.002), 1000.0, 0.3),
+])
+def test_element_effects_match_an_independent_rk4_plant(effect, tension, rate, tol):
+    """SYNTHETIC: FOH + fed-back forces at the sensor rate vs RK4 at 2 kHz in other coordinates."""
+    model = load_model()
+    rng = np.random.default_rng(5)
+    front = MultiSine.random(rng, f_lo=0.4, f_hi=18.0, n=60, rms_m=4e-3)
+    rear = shifted(front, 0.15)
+    t_fine = np.arange(0.0, 20.0, 1.0 / PLANT_RATE_HZ)
+    ref = rk4_plant(model, front, rear, t_fine, effect.element, tension)
+    factor = round(PLANT_RATE_HZ / rate)
+    t = t_fine[::factor]
+    res = simulate_model(model.with_effects(effect), t, np.column_stack([front(t), rear(t)]),
+                         ["acc.seat", "acc.head"])
+    lin = simulate_model(model, t, np.column_stack([front(t), rear(t)]), ["acc.seat", "acc.head"])
+    keep = t > 3.0  # both start from rest
+    sos = signal.butter(4, 20.0, fs=rate, output="sos")
+    for name, key in (("acc.seat", "seat"), ("acc.head", "head")):
+        truth = signal.sosfiltfilt(sos, ref[key][::factor])[keep]
+        err = np.std(signal.sosfiltfilt(sos, res[name])[keep] - truth) / np.std(truth)
+        effect_size = np.std(signal.sosfiltfilt(sos, lin[name])[keep] - truth) / np.std(truth)
+        assert effect_size > 0.02  # the effect is visible ...
+        assert err < tol * effect_size, (name, err, effect_size)  # ... and integrated to within tol of it
+
+
+def test_stepper_equals_batch_with_irregular_stamps():
+    model = load_model().with_effects(AsymmetricDamping("rear_suspension", 2500.0, 6000.0))
+    rng = np.random.default_rng(3)
+    road = MultiSine.random(rng, rms_m=3e-3)
+    t = np.cumsum(rng.uniform(0.8, 1.2, 3000) / 500.0)
+    u = np.column_stack([road(t), road(t - 0.18)])
+    st = EffectStepper(model, outputs=["acc.seat"], max_step_s=1 / 800)
+    y = np.array([st.reset(t[0], u[0])[0]] + [st.step(t[k], u[k])[0] for k in range(1, t.size)])
+    tu = np.arange(t[0], t[-1], 1 / 2000.0)
+    ref = simulate_model(model, tu, np.column_stack([np.interp(tu, t, u[:, 0]), np.interp(tu, t, u[:, 1])]),
+                         ["acc.seat"], max_step_s=1 / 2000.0)
+    yi = np.interp(tu, t, y)
+    keep = tu > tu[0] + 1.0
+    assert np.std(yi[keep] - ref["acc.seat"][keep]) < 0.02 * np.std(ref["acc.seat"][keep])
