@@ -130,7 +130,7 @@ def _element_ride(tmp_path, element, tension, seed, rates, rms_m=4e-3):
     return write_ride(tmp_path / "ride", model, out, t, front, rear, rates, seed, warmup_s=1.0)
 
 
-@pytest.mark.skip(reason="open in issue #4: element-effect recovery not yet within 15 % (Born screen + 8-evaluation refinement)")
+@pytest.mark.skip(reason="open in issue #4: element-effect recovery not yet within 15 %")
 def test_asymmetric_damping_is_found(tmp_path):
     c_lin, cc, cr = 4000.0, 2000.0, 8000.0
     bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: ((cc if v < 0 else cr) - c_lin) * v, 51,
