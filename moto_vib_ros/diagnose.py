@@ -174,6 +174,11 @@ class Split:
 Predictions = dict[str, np.ndarray]  # "road.seat", "rider.head", ... -> dynamic prediction on the grid
 
 
+def output_names(model: Model) -> dict[str, str]:
+    """``{'seat': 'acc.<seat node>', 'head': 'acc.<head node>', 'force': 'seat_force'}``."""
+    return {k: v.format(seat=model.seat, head=model.head) for k, v in MODEL_OUTPUT.items()}
+
+
 def road_inputs(model: Model, data: AlignedRide, stop: int) -> np.ndarray:
     """(N, 2) road displacements of the model's inputs: rear measured, delayed front, or the front."""
     off = stamp_offsets(model)
@@ -195,7 +200,7 @@ def predict(model: Model, data: AlignedRide, stop: int | None = None, paths: Seq
     t = data.t[:stop]
     off = stamp_offsets(model)
     out: Predictions = {}
-    names = {k: v.format(seat=model.seat, head=model.head) for k, v in MODEL_OUTPUT.items()}
+    names = output_names(model)
     if "road" in paths and data.has_road:
         res = simulate_model(model, t, road_inputs(model, data, stop), [names[k] for k in OUTPUTS])
         for k in OUTPUTS:
@@ -221,7 +226,6 @@ class Scorer:
 
     def __init__(self, data: AlignedRide) -> None:
         self.data = data
-        self._bp_cache: dict[int, np.ndarray] = {}
 
     def bp(self, x: np.ndarray) -> np.ndarray:
         return _bandpass(x, self.data.fs)
@@ -450,7 +454,7 @@ def element_dictionary(model: Model, data: AlignedRide, stop: int, realisation: 
     elements = path_elements(model, realisation) if elements is None else elements
     kin = _element_kinematics(model, data, stop, realisation, elements)
     t = data.t[:stop]
-    names = {k: v.format(seat=lin.seat, head=lin.head) for k, v in MODEL_OUTPUT.items()}
+    names = output_names(lin)
     out = []
     for name in elements:
         e, v = kin[name]
@@ -532,7 +536,7 @@ def fit_wheelbase_delay(ctx: Context) -> Fit | None:
     t = d.t[:stop]
     keys = [k for k in ctx.pred if k.startswith("road.")]
     lin = linear_part(ctx.model)
-    names = {k: v.format(seat=lin.seat, head=lin.head) for k, v in MODEL_OUTPUT.items()}
+    names = output_names(lin)
     u = road_inputs(ctx.model, d, stop)
     rear_only = simulate(road_state_space(lin), t, np.column_stack([np.zeros(stop), u[:, 0]]),
                          outputs=[names[k.split(".")[1]] for k in keys])
@@ -615,7 +619,7 @@ def fit_engine_harmonics(ctx: Context, peaks_hz: list[float]) -> list[Fit]:
     lin = equivalent_linear_model(ctx.model)
     rider = set(free_nodes_for(lin, [lin.seat])) | {lin.seat}
     keys = [k for k in ctx.pred if k.startswith("road.")]
-    names = {k: v.format(seat=lin.seat, head=lin.head) for k, v in MODEL_OUTPUT.items()}
+    names = output_names(lin)
     span = ctx.split.train
     tt = d.t[span]
     resid = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]] - ctx.pred[k])[span] for k in keys}
@@ -810,7 +814,7 @@ class Diagnosis:
         off = stamp_offsets(model)
         ride = Ride(self.data.path, {})
         for topic in (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE):
-            if topic in self.data._splines:
+            if topic in self._ride.streams:
                 s = self._ride.streams[topic]
                 ride.streams[topic] = replace(s, t=s.t - off.get(topic, 0.0))
         out: dict[str, float | None] = {"sth_eps": None, "am_eps": None}
@@ -897,9 +901,10 @@ class Diagnosis:
 
     def run(self, max_effects: int = MAX_EFFECTS) -> dict[str, Any]:
         ctx = self.context(self.base_model)
+        self.base_ctx = ctx
         self.progress("residual statistics")
         stats_before = self.classify(ctx)
-        before = self.errors(ctx)
+        before = current = self.errors(ctx)
         rounds: list[Round] = []
         model = self.base_model
         stats = stats_before
@@ -925,15 +930,16 @@ class Diagnosis:
                 bic1 = self.bic(c2, len(model.effects) + len(_effect_dict(fit.effect)))
                 if not (h2 < (1 - MIN_GAIN) * hc and bic1 < bic0):
                     break
-                rounds.append(Round(fit.effect, self.errors(ctx), self.errors(c2), hc, h2, bic0, bic1,
+                errors_after = self.errors(c2)
+                rounds.append(Round(fit.effect, current, errors_after, hc, h2, bic0, bic1,
                                     [{"name": f.effect.name, "parameters": _effect_dict(f.effect),
                                       "fit_cost": round(f.cost_fit, 6)} for f in fits[:8]]))
-                model, ctx = c2.model, c2
+                model, ctx, current = c2.model, c2, errors_after
                 self.progress("residual statistics")
                 stats = self.classify(ctx)
                 if all(s.residual_class == "noise" for s in stats.values()):
                     break
-        after = self.errors(ctx)
+        after = current
         if all(s.residual_class == "noise" for s in stats_before.values()):
             verdict = "no_significant_residual"
         elif rounds and all(s.residual_class == "noise" for s in stats.values()):
@@ -1017,7 +1023,7 @@ def _figures(run: Diagnosis, out: Path) -> list[str]:
 
     files = []
     d = run.data
-    before = run.context(run.base_model)
+    before = run.base_ctx
     after = run.final_ctx
     keys = list(before.pred)
     fig, axes = plt.subplots(len(keys), 1, figsize=(8, 2.4 * len(keys)), squeeze=False)
