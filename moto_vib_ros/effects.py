@@ -198,10 +198,3 @@ def effects_from_list(raw: Any, source: str, *, elements: Sequence[str], nodes: 
             raise EffectConfigError(f"{source}: field 'effects': more than one {once.name}; expected at most one")
     return out
 
-
-def effect_from_name(name: str, parameters: Mapping[str, Any]) -> Effect:
-    """Build an effect from its name and parameters (no model checks; for programmatic use)."""
-    cls = EFFECT_TYPES.get(name)
-    if cls is None:
-        raise EffectConfigError(f"effect: got {name!r}, expected one of {', '.join(EFFECT_TYPES)}")
-    return cls(**parameters)

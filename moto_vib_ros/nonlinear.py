@@ -27,6 +27,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .effects import (
+    ELEMENT_EFFECTS,
     AsymmetricDamping,
     CoulombFriction,
     Effect,
@@ -153,7 +154,7 @@ class EffectRealisation:
         self.laws: list[_ElementLaw] = []
         by_element: dict[str, list[Effect]] = {}
         for e in model.effects:
-            if isinstance(e, (AsymmetricDamping, ProgressiveStiffness, CoulombFriction)):
+            if isinstance(e, ELEMENT_EFFECTS):
                 by_element.setdefault(e.element, []).append(e)
         ends: list[tuple[str, str]] = []
         for name, effs in by_element.items():
@@ -413,6 +414,3 @@ def delayed_rear(t: np.ndarray, front: np.ndarray, delay_s: float | np.ndarray) 
     """The rear road: the front profile ``delay_s`` earlier (the first value before the recording)."""
     return np.interp(np.asarray(t) - delay_s, t, front)
 
-
-def effects_of(model: Model, kind: type[Effect]) -> list[Effect]:
-    return [e for e in model.effects if isinstance(e, kind)]

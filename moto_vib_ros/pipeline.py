@@ -34,6 +34,7 @@ from .conditioning import (
     RunningNrmse,
     Verdict,
 )
+from .effects import ELEMENT_EFFECTS, EngineHarmonic
 from .iso2631 import EIGHT_HOURS_S, RunningExposure
 from .model import Model, load_model
 from .nonlinear import EffectRealisation, EffectStepper, linear_part, stamp_offsets, wheelbase_delay
@@ -227,8 +228,7 @@ class LivePipeline:
         self._with_forces = False
         if self._realisation is not None:
             self._with_forces = not EffectRealisation(self.model, self._realisation, self._outs).is_linear
-        elif any(e.name in ("asymmetric_damping", "progressive_stiffness", "coulomb_friction", "engine_harmonic")
-                 for e in self.model.effects):
+        elif any(isinstance(e, (*ELEMENT_EFFECTS, EngineHarmonic)) for e in self.model.effects):
             raise ValueError("imu_axles mode: element effects and engine harmonics are integrated in the road and "
                              "imu_seat modes only; expected a model without them for imu_axles")
         self.stepper = self._new_stepper()
