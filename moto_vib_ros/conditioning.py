@@ -119,15 +119,82 @@ class RunningMean:
         self._t = None
 
 
-class RunningNrmse:
-    """Running normalised RMS error ``sqrt(E[r^2] / var(m))`` with exponential forgetting."""
+class StreamBandpass:
+    """Causal Butterworth band-pass of an irregularly stamped stream, several channels alike.
 
-    def __init__(self, tau_s: float = 10.0) -> None:
+    Designed (second-order sections, direct form II transposed) at the stream's rate, read as the
+    median of its last 32 stamp steps; re-designed, from rest, when that rate moves by > 20 %, and
+    restarted when time goes backwards. Returns ``None`` until the rate is known (16 steps).
+    """
+
+    def __init__(self, band_hz: tuple[float, float] = (0.5, 20.0), order: int = 4, channels: int = 2) -> None:
+        self.band = band_hz
+        self.order = order
+        self.channels = channels
+        self._steps: deque = deque(maxlen=32)
+        self._last: float | None = None
+        self._fs: float | None = None
+        self._sos: list[tuple[float, ...]] = []
+        self._z: list[list[float]] = []
+
+    def reset(self) -> None:
+        self._steps.clear()
+        self._last = None
+        self._fs = None
+
+    def _design(self, fs: float) -> None:
+        from scipy import signal
+
+        hi = min(self.band[1], 0.45 * fs)
+        self._sos = [tuple(row) for row in signal.butter(self.order, (self.band[0], hi), "bandpass", fs=fs,
+                                                         output="sos")]
+        self._z = [[0.0, 0.0] * len(self._sos) for _ in range(self.channels)]
+        self._fs = fs
+
+    def __call__(self, t: float, x: tuple[float, ...]) -> tuple[float, ...] | None:
+        if self._last is not None and t <= self._last:
+            self.reset()
+        if self._last is not None:
+            self._steps.append(t - self._last)
+        self._last = t
+        if len(self._steps) < 16:
+            return None
+        fs = 1.0 / sorted(self._steps)[len(self._steps) // 2]
+        if self._fs is None or abs(fs / self._fs - 1.0) > 0.2:
+            self._design(fs)
+        out = []
+        for c, xc in enumerate(x):
+            z = self._z[c]
+            v = xc
+            for i, (b0, b1, b2, _a0, a1, a2) in enumerate(self._sos):
+                y = b0 * v + z[2 * i]
+                z[2 * i] = b1 * v - a1 * y + z[2 * i + 1]
+                z[2 * i + 1] = b2 * v - a2 * y
+                v = y
+            out.append(v)
+        return tuple(out)
+
+
+class RunningNrmse:
+    """Running normalised RMS error ``sqrt(E[r^2] / var(m))`` over a band, with exponential forgetting.
+
+    Measured value and residual pass the same causal band-pass (default 0.5-20 Hz, the model's band,
+    as the offline NRMSE): out of band, a prediction carries its input sensor's noise (a
+    profilometer's white floor through the tyre), which is not a model error.
+    """
+
+    def __init__(self, tau_s: float = 10.0, band_hz: tuple[float, float] | None = (0.5, 20.0)) -> None:
         self._r2 = RunningMean(tau_s)
         self._m = RunningMean(tau_s)
         self._m2 = RunningMean(tau_s)
+        self._band = StreamBandpass(band_hz) if band_hz is not None else None
 
     def update(self, t: float, measured: float, residual: float) -> None:
+        if self._band is not None:
+            y = self._band(t, (measured, residual))
+            if y is None:
+                return
+            measured, residual = y
         self._r2.update(t, residual * residual)
         self._m.update(t, measured)
         self._m2.update(t, measured * measured)

@@ -67,10 +67,14 @@ TRAIN_FRACTION = 0.6
 FIT_SPAN_S = 60.0  # training seconds used inside the fits (each evaluation integrates this long)
 NONLINEAR_FIT_SPAN_S = 30.0  # ... and inside the nonlinear least squares of element effects
 CLASSIFY_SPAN_S = 240.0  # seconds used by the residual statistics
+CLASSIFY_SEGMENT_S = 8.0  # Welch segment of the residual spectra (0.125 Hz bins)
 MIN_GAIN = 0.1  # an effect must lower the held-out cost by 10 %
 MAX_EFFECTS = 3
-NOISE_FLOOR_RATIO = 1.5  # in-band residual PSD / white floor above the band: below it, noise
+NOISE_FLOOR_RATIO = 1.5  # in-band residual PSD / the PSD sensor noise alone leaves (mean): below it, noise
+ROAD_LOWPASS_HZ = 30.0  # zero-phase low-pass of road inputs (order 8: -0.01 dB at 20 Hz)
+FLOOR_BAND_LO_HZ = 25.0  # a stream's white noise floor is read above this
 MIN_SHARE = 0.2  # a component must carry this share of the residual power to name the class
+NONLINEAR_MIN_SHARE = 0.1  # held-out share beyond the linear dictionary that names a residual nonlinear
 OUTPUTS = ("seat", "head", "force")
 MEASURED = {"seat": T.IMU_SEAT, "head": T.IMU_HEAD, "force": T.SEAT_FORCE}
 PATHS = {"road_to_seat": ("road", "seat"), "seat_to_head": ("rider", "head"), "seat_to_force": ("rider", "force"),
@@ -125,13 +129,19 @@ class AlignedRide:
         for topic in used:
             s = ride.streams[topic]
             v = s.v.astype(float)
-            if s.rate_hz > 2.5 * fs:  # anti-alias before the coarser grid
+            if topic in (T.ROAD_FRONT, T.ROAD_REAR) and s.rate_hz > 2.2 * ROAD_LOWPASS_HZ:
+                # Errors in variables: the tyre damper differentiates the profilometer's white floor, and
+                # above the band that noise, not the road, would drive the model's element laws.
+                v = signal.sosfiltfilt(signal.butter(8, ROAD_LOWPASS_HZ, fs=s.rate_hz, output="sos"), v)
+            elif s.rate_hz > 2.5 * fs:  # anti-alias before the coarser grid
                 v = signal.sosfiltfilt(signal.butter(4, 0.4 * fs, fs=s.rate_hz, output="sos"), v)
             self.means[topic] = float(np.mean(v))
             self._splines[topic] = interpolate.CubicSpline(s.t, v - self.means[topic], extrapolate=True)
         sp = ride.streams.get(T.SPEED)
         self.speed = float(np.median(sp.v)) if sp is not None and sp.v.size else None
         self._cache: dict[tuple[str, float, int, int], np.ndarray] = {}
+        self._ride = ride
+        self._floors: dict[str, float | None] = {}
 
     def at(self, topic: str, offset_s: float = 0.0, span: slice | None = None) -> np.ndarray:
         span = span or slice(0, self.t.size)
@@ -143,11 +153,25 @@ class AlignedRide:
                 self._cache[key] = hit
         return hit
 
-    def floor_band(self, key: str) -> tuple[float, float] | None:
-        """The band above 0.5-20 Hz where a measured stream's white noise floor is read."""
-        nyq = 0.5 * min(self.rates[MEASURED[key]], self.fs)
-        hi = 0.8 * nyq
-        return (25.0, hi) if hi > 30.0 else None
+    def noise_density(self, topic: str) -> float | None:
+        """White noise floor of a stream [unit^2/Hz], read on its raw samples above the band.
+
+        The median one-sided PSD over 25 Hz .. 0.8 x the stream's Nyquist: the vehicle's response
+        falls off above the band, so what is left there is the sensor's own floor (an upper bound
+        where real vibration reaches that high). ``None`` when the stream is too slow to show it.
+        """
+        if topic in self._floors:
+            return self._floors[topic]
+        s = self._ride.streams[topic]
+        hi = 0.4 * s.rate_hz
+        floor = None
+        if hi > 30.0:
+            v = s.v.astype(float) - float(np.mean(s.v))
+            f, P = signal.welch(v, s.rate_hz, nperseg=min(v.size, int(2 * s.rate_hz)))
+            sel = (f >= FLOOR_BAND_LO_HZ) & (f <= hi)
+            floor = float(np.median(P[sel])) if sel.any() else None
+        self._floors[topic] = floor
+        return floor
 
 
 @dataclass
@@ -253,7 +277,7 @@ class ResidualStats:
     path: str
     residual_class: str
     nrmse: float
-    floor_ratio: float | None  # in-band residual PSD / white floor above the band
+    floor_ratio: float | None  # in-band residual PSD / the PSD sensor noise alone leaves, mean over bins
     linear_share: float  # multiple coherence with the inputs, bias corrected
     nonlinear_share: float  # held-out share explained by the nonlinear dictionary beyond the linear one
     narrowband_share: float  # incoherent spectral peaks
@@ -311,29 +335,75 @@ def _holdout_r2(target: np.ndarray, regressors: np.ndarray) -> float:
     return float(1.0 - np.mean((target[n:] - pred) ** 2) / max(np.mean(target[n:] ** 2), 1e-300))
 
 
+def noise_only_residual_psd(model: Model, data: AlignedRide, side: str, out: str
+                            ) -> Callable[[np.ndarray], np.ndarray] | None:
+    """The residual PSD if the model were right and only the sensors were noisy [unit^2/Hz].
+
+    Errors in variables: the output sensor's white floor plus each measured input's floor carried to
+    the output by the (equivalent linear) model, ``N_y + sum_i |H_i(f)|^2 N_i`` (independent noises).
+    A road-path prediction carries the profilometer's noise, a rider-path one the seat IMU's.
+    ``None`` when a floor cannot be read (a stream slower than 75 Hz).
+    """
+    n_out = data.noise_density(MEASURED[out])
+    if n_out is None:
+        return None
+    lin = equivalent_linear_model(model)
+    name = output_names(lin)[out]
+    if side == "road":
+        ss = road_state_space(lin).select_outputs([name])
+        topics = [T.ROAD_FRONT, T.ROAD_REAR] if data.has_rear else [T.ROAD_FRONT]
+        wb = wheelbase_delay(model)
+        tau = wb.delay_at(data.speed) if wb is not None and not data.has_rear else 0.0
+    else:
+        ss = prescribed_motion_state_space(lin, [lin.seat]).select_outputs([name])
+        topics, tau = [T.IMU_SEAT], 0.0
+    floors = [data.noise_density(tp) for tp in topics]
+    if any(n is None for n in floors):
+        return None
+
+    def psd(f: np.ndarray) -> np.ndarray:
+        H = ss.frequency_response(f)[:, 0, :]
+        if side == "road" and not data.has_rear:  # one profilometer feeds both wheels, the rear later
+            gains = [H[:, 0] + H[:, 1] * np.exp(-2j * np.pi * f * tau)]
+        else:
+            gains = [H[:, i] for i in range(len(topics))]
+        return n_out + sum(np.abs(h) ** 2 * n for h, n in zip(gains, floors, strict=True))
+
+    return psd
+
+
 def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs: float, nrmse: float,
-                      floor_band: tuple[float, float] | None, lin_dict: np.ndarray, nl_dict: np.ndarray
-                      ) -> ResidualStats:
+                      noise_psd: Callable[[np.ndarray], np.ndarray] | None, input_floors: list[float | None],
+                      lin_dict: np.ndarray, nl_dict: np.ndarray) -> ResidualStats:
     """Class of one path's residual (raw, on the analysis grid, warm-up removed).
 
+    ``noise_psd(f)`` is the residual PSD sensor noise alone would leave (see
+    :func:`noise_only_residual_psd`), ``input_floors`` the inputs' white floors [unit^2/Hz].
     ``lin_dict`` / ``nl_dict`` are (N, k) band-passed responses of the model to linear / nonlinear
-    functions of its predicted element motions (see :func:`element_dictionary`).
+    functions of its predicted element motions (see :func:`element_dictionary`). The shares are of
+    the in-band residual power above what noise alone explains.
     """
-    nperseg = int(8 * fs)
+    nperseg = int(CLASSIFY_SEGMENT_S * fs)
     f, Srr, g2, nseg = _multiple_coherence(resid, inputs, fs, nperseg)
     band = (f >= BAND_HZ[0]) & (f <= BAND_HZ[1])
     bias = min(0.9, len(inputs) / nseg)
     g2c = np.clip((g2 - bias) / (1 - bias), 0, 1)
     power = float(np.sum(Srr[band]))
-    # Errors in variables: where an input is at its own (white) noise floor, the residual's coherence
-    # with it is the model carrying that noise, not a model error; count only bins 10x above the floor.
+    floor_ratio = None
+    excess = power
+    if noise_psd is not None:
+        E = noise_psd(f[band])
+        # whitened: each bin against its own noise level, so an error where noise is low counts
+        floor_ratio = float(np.mean(Srr[band] / np.maximum(E, 1e-300)))
+        excess = max(float(np.sum(np.clip(Srr[band] - E, 0, None))), 1e-3 * power)
+    # Errors in variables: where an input is near its own white floor, the residual's coherence with
+    # it is the model carrying that noise, not a model error; count only bins 10x above the floor.
     measured_input = np.ones(f.size, bool)
-    for x in inputs:
-        fx, Sxx = signal.welch(x, fs, nperseg=nperseg)
-        hi = (fx >= 25.0) & (fx <= 0.4 * fs)
-        if hi.any():
-            measured_input &= Sxx > 10 * np.median(Sxx[hi])
-    linear_share = float(np.sum((g2c * Srr)[band & measured_input]) / power)
+    for x, floor in zip(inputs, input_floors, strict=True):
+        if floor is not None:
+            _, Sxx = signal.welch(x, fs, nperseg=nperseg)
+            measured_input &= Sxx > 10 * floor
+    linear_share = min(1.0, float(np.sum((g2c * Srr)[band & measured_input]) / excess))
     s_inc = (1 - g2c) * Srr
     # Narrowband: bins of the incoherent spectrum 10x above their +-1 Hz median
     med = np.array([np.median(s_inc[(f >= fi - 1.0) & (f <= fi + 1.0)]) for fi in f])
@@ -347,26 +417,25 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
             lo, hi = max(grp[0] - 2, 0), min(grp[-1] + 3, f.size)
             nb += float(np.sum(np.clip(s_inc[lo:hi] - med[lo:hi], 0, None)))
             peaks_hz.append(round(float(f[grp[np.argmax(s_inc[grp])]]), 3))
-    narrowband_share = nb / power
-    floor_ratio = None
-    if floor_band is not None:
-        fb = (f >= floor_band[0]) & (f <= floor_band[1])
-        floor = float(np.median(Srr[fb]))
-        floor_ratio = float(np.mean(Srr[band]) / max(floor, 1e-300))
+    narrowband_share = min(1.0, nb / excess)
     rb = _bandpass(resid, fs)
     lin_r2 = _holdout_r2(rb, lin_dict)
     full_r2 = _holdout_r2(rb, np.hstack([lin_dict, nl_dict])) if nl_dict.shape[1] else lin_r2
-    nonlinear_share = max(0.0, full_r2 - max(lin_r2, 0.0))
-    linear_share = max(linear_share, lin_r2)
+    # the dictionary's linear part only sets the baseline of the nonlinear share: on the rider path
+    # its regressors follow the (feedback-laden) seat, so the linear share stays the exogenous coherence
+    nonlinear_share = min(1.0, max(0.0, full_r2 - max(lin_r2, 0.0)) * power / excess)
     step = max(1, int(fs / (2 * BAND_HZ[1])))  # correlations at the band's Nyquist rate
     auto_out = _xcorr_outside(rb, None, 50, step)
     cross_out = max((_xcorr_outside(rb, _bandpass(x, fs), 50, step) for x in inputs), default=0.0)
     is_noise = nrmse < 0.01 or (floor_ratio is not None and floor_ratio < NOISE_FLOOR_RATIO)
     if is_noise:
         cls = "noise"
+    elif nonlinear_share >= NONLINEAR_MIN_SHARE:
+        # A nonlinear residual always has a linear-coherent part (its best linear approximation); a
+        # linear error has no share beyond it. So a significant increment names the class.
+        cls = "nonlinear"
     else:
-        shares = {"linear_coherent": linear_share, "nonlinear": nonlinear_share,
-                  "independent_excitation": narrowband_share}
+        shares = {"linear_coherent": linear_share, "independent_excitation": narrowband_share}
         best = max(shares, key=lambda k: shares[k])
         if shares[best] >= MIN_SHARE:
             cls = best
@@ -860,14 +929,17 @@ class Diagnosis:
             if realisation not in dicts:
                 keys = [k for k in ctx.pred if k.startswith(side + ".")]
                 dicts[realisation] = element_dictionary(ctx.model, d, stop, realisation, keys)
-            inputs = ([d.at(T.ROAD_FRONT, off.get(T.ROAD_FRONT, 0.0), slice(0, stop))[seg]]
-                      + ([d.at(T.ROAD_REAR, off.get(T.ROAD_REAR, 0.0), slice(0, stop))[seg]] if d.has_rear else [])
-                      if side == "road" else [d.at(T.IMU_SEAT, off.get(T.IMU_SEAT, 0.0), slice(0, stop))[seg]])
+            # Coherence is taken with the exogenous inputs: on the rider path the seat motion is partly
+            # the rider's own doing (feedback), so a rider-made residual is coherent with it but not
+            # with the road; the road is the instrument whenever it was measured.
+            exo = ([T.ROAD_FRONT] + ([T.ROAD_REAR] if d.has_rear else [])) if d.has_road else [T.IMU_SEAT]
+            inputs = [d.at(tp, off.get(tp, 0.0), slice(0, stop))[seg] for tp in exo]
+            floors = [d.noise_density(tp) for tp in exo]
             lin = [er.basis[b][key][seg] for er in dicts[realisation] for b in LINEAR_BASES]
             nl = [er.basis[b][key][seg] for er in dicts[realisation] for b in BASES if b not in LINEAR_BASES]
             resid = (ctx.meas[out] - ctx.pred[key])[seg]
             stats[path] = classify_residual(
-                path, resid, inputs, d.fs, nr[key], d.floor_band(out),
+                path, resid, inputs, d.fs, nr[key], noise_only_residual_psd(ctx.model, d, side, out), floors,
                 np.column_stack(lin) if lin else np.zeros((resid.size, 0)),
                 np.column_stack(nl) if nl else np.zeros((resid.size, 0)))
         self._dicts = dicts

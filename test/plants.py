@@ -32,6 +32,21 @@ class MultiSine:
         amps *= rms_m / np.sqrt(0.5 * np.sum(amps**2))
         return cls(f, amps, rng.uniform(0, 2 * np.pi, n))
 
+    @classmethod
+    def iso8608(cls, rng: np.random.Generator, road_class: str, speed_m_s: float, f_lo: float = 0.4,
+                f_hi: float = 22.0, n: int = 120) -> MultiSine:
+        """SYNTHETIC ISO 8608 road (waviness w = 2) met at ``speed_m_s``: temporal PSD ``Gd(f/v) / v``.
+
+        ``Gd(n) = Gd(n0) (n / n0)^-2`` with ``n0`` = 0.1 cycle/m and the class's geometric mean
+        ``Gd(n0)`` (A 16e-6 ... E 4096e-6 m^3); one line per log-spaced band ``df``, amplitude
+        ``sqrt(2 G(f) df)``. Written here again, independently of ``moto_vib_ros.samples``.
+        """
+        gd0 = {"A": 16e-6, "B": 64e-6, "C": 256e-6, "D": 1024e-6, "E": 4096e-6}[road_class]
+        edges = np.geomspace(f_lo, f_hi, n + 1)
+        f = np.sqrt(edges[:-1] * edges[1:]) * rng.uniform(0.99, 1.01, n)
+        G = gd0 * (f / speed_m_s / 0.1) ** -2 / speed_m_s
+        return cls(f, np.sqrt(2 * G * np.diff(edges)), rng.uniform(0, 2 * np.pi, n))
+
     def __call__(self, t: np.ndarray | float) -> np.ndarray:
         t = np.asarray(t, dtype=float)
         return np.sin(2 * np.pi * np.multiply.outer(t, self.freqs) + self.phases) @ self.amps

@@ -121,18 +121,18 @@ def test_engine_harmonic_is_found(tmp_path):
     assert res["residual_class"]["before"]["road_to_seat"] == "independent_excitation"
 
 
-def _element_ride(tmp_path, element, tension, seed, rates, rms_m=4e-3):
+def _element_ride(tmp_path, element, tension, seed, rates, road_class="C", speed=8.0):
+    """An ISO 8608 road at ``speed`` (both wheels, the rear 1.25 m later), RK4 plant with the effect."""
     model = load_model()
-    front = _road(seed, rms_m)
-    rear = shifted(front, 0.16)
+    front = MultiSine.iso8608(np.random.default_rng(seed), road_class, speed)
+    rear = shifted(front, 1.25 / speed)
     t = _t()
     out = rk4_plant(model, front, rear, t, element, tension)
     return write_ride(tmp_path / "ride", model, out, t, front, rear, rates, seed, warmup_s=1.0)
 
 
-@pytest.mark.skip(reason="open in issue #4: element-effect recovery not yet within 15 %")
 def test_asymmetric_damping_is_found(tmp_path):
-    c_lin, cc, cr = 4000.0, 2000.0, 8000.0
+    c_lin, cc, cr = 4000.0, 2000.0, 7000.0
     bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: ((cc if v < 0 else cr) - c_lin) * v, 51,
                         _rates(400, 400, 400, 400))
     res, _ = _run(bag)
@@ -143,9 +143,8 @@ def test_asymmetric_damping_is_found(tmp_path):
     _check_cut(res, "seat_nrmse")
 
 
-@pytest.mark.skip(reason="open in issue #4: element-effect recovery not yet within 15 %")
 def test_progressive_stiffness_is_found(tmp_path):
-    k, d0 = 60000.0, 0.0004
+    k, d0 = 60000.0, 0.0025
     bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: k * e**3 / d0**2, 61, _rates(500, 1000, 500, 250))
     res, _ = _run(bag)
     p = _param(res, "progressive_stiffness")
@@ -154,10 +153,9 @@ def test_progressive_stiffness_is_found(tmp_path):
     _check_cut(res, "seat_nrmse")
 
 
-@pytest.mark.skip(reason="open in issue #4: element-effect recovery not yet within 15 %")
 def test_coulomb_friction_is_found(tmp_path):
-    F = 120.0
-    bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: F * np.tanh(v / 0.002), 71,
+    F = 80.0  # a shock's seal friction; the plant's tanh is 5 mm/s wide (the code under test picks its own)
+    bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: F * np.tanh(v / 0.005), 71,
                         _rates(250, 500, 500, 500))
     res, _ = _run(bag)
     p = _param(res, "coulomb_friction")
@@ -166,7 +164,6 @@ def test_coulomb_friction_is_found(tmp_path):
     _check_cut(res, "seat_nrmse")
 
 
-@pytest.mark.skip(reason="open in issue #4: the noise class is not yet calibrated for a clean multisine ride")
 def test_clean_ride_adds_nothing(tmp_path):
     model = load_model()
     front = _road(81)
@@ -180,7 +177,6 @@ def test_clean_ride_adds_nothing(tmp_path):
     assert set(res["residual_class"]["before"].values()) == {"noise"}
 
 
-@pytest.mark.skip(reason="open in issue #4: not yet verified")
 def test_effect_outside_the_library_is_not_explained(tmp_path):
     """A rider's own broadband motion (a force on the upper torso, 1-4 Hz): no library effect."""
     model = load_model()
@@ -197,7 +193,6 @@ def test_effect_outside_the_library_is_not_explained(tmp_path):
     assert res["residual_class"]["before"]["seat_to_head"] == "independent_excitation"
 
 
-@pytest.mark.skip(reason="open in issue #4: not yet verified in the suite (shown on the sample bag)")
 def test_augmented_model_improves_the_live_pipeline(tmp_path):
     """Close the loop: the diagnosed model, run by the node's pipeline on the same ride, predicts better."""
     model = load_model()

@@ -207,3 +207,43 @@ def test_random_fuzz_never_raises_or_publishes_nan():
         _assert_no_nan(pubs)
         d = p.diagnostics()
         assert sum(sum(s["rejected"].values()) for s in d["streams"].values()) > 100
+
+
+def test_stream_bandpass_equals_scipy_on_a_uniform_stream():
+    """The per-sample biquads are scipy's sosfilt (second method), designed at the stream's rate."""
+    from moto_vib_ros.conditioning import StreamBandpass
+
+    fs = 250.0
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=2000)
+    t = np.arange(x.size) / fs
+    bp = StreamBandpass((0.5, 20.0), order=2, channels=1)
+    got = [bp(ti, (xi,)) for ti, xi in zip(t, x, strict=True)]
+    assert all(g is None for g in got[:16])
+    y = np.array([g[0] for g in got[16:]])
+    ref = signal.sosfilt(signal.butter(2, (0.5, 20.0), "bandpass", fs=fs, output="sos"), x[16:])
+    np.testing.assert_allclose(y, ref, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("fs", [100.0, 1000.0])
+def test_running_nrmse_counts_only_the_band(fs):
+    """A 60 Hz residual (out of band) leaves the NRMSE at the in-band error: 10 % of a 5 Hz sine."""
+    from moto_vib_ros.conditioning import RunningNrmse
+
+    t = np.arange(0, 40, 1 / fs) + 0.3 * rng_jitter(fs, 40)
+    m = np.sin(2 * np.pi * 5 * t)
+    r = 0.1 * np.sin(2 * np.pi * 5 * t + 1.0) + (2.0 * np.sin(2 * np.pi * 60 * t) if fs > 150 else 0.0)
+    nr = RunningNrmse(tau_s=5.0)
+    for ti, mi, ri in zip(t, m, r, strict=True):
+        nr.update(ti, mi, ri)
+    assert nr.value == pytest.approx(0.1, rel=0.05)  # order 4: the 60 Hz line is -38 dB
+    broadband = RunningNrmse(tau_s=5.0, band_hz=None)
+    for ti, mi, ri in zip(t, m, r, strict=True):
+        broadband.update(ti, mi, ri)
+    assert broadband.value > (2.0 if fs > 150 else 0.09)
+
+
+def rng_jitter(fs: float, duration: float) -> np.ndarray:
+    """Stamp jitter of +-50 % of a step (irregular stamps, still increasing)."""
+    n = round(duration * fs)
+    return np.random.default_rng(5).uniform(-0.5, 0.5, n) / fs
