@@ -4,7 +4,10 @@ The ride: an ISO 8608 class C road at 23.56 km/h, front profile only (the plant'
 wheelbase later), seat/head IMUs at 400 Hz, force at 250 Hz, realistic noise (moto_vib_ros.samples).
 Baseline measured in the same run: `validate` (Welch H1 curves) of the same bag, and loading the bag.
 
-    python benchmarks/bench_diagnose.py [--minutes 10]
+    python benchmarks/bench_diagnose.py [--minutes 10] [--cache DIR]
+
+The ride is written once (about 70 s for 10 minutes) and kept in ``--cache`` (default
+``benchmarks/.cache``) for later runs; writing it is not part of the measured figures.
 """
 
 from __future__ import annotations
@@ -24,12 +27,17 @@ from moto_vib_ros.validate import validate
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--cache", type=Path, default=Path(__file__).parent / ".cache")
     args = ap.parse_args()
     model = load_model()
-    with tempfile.TemporaryDirectory() as tmp:
+    cache = args.cache / f"iso_road_{args.minutes:g}min_seed7"
+    bag = cache / "iso8608_class_c"
+    if not (bag / "metadata.yaml").exists():
         t0 = time.perf_counter()
-        bag = make_iso_road(Path(tmp), model, seed=7, duration=60.0 * args.minutes)
-        print(f"SYNTHETIC ride: {args.minutes:.0f} min written in {time.perf_counter() - t0:.1f} s")
+        cache.mkdir(parents=True, exist_ok=True)
+        make_iso_road(cache, model, seed=7, duration=60.0 * args.minutes)
+        print(f"SYNTHETIC ride: {args.minutes:g} min written in {time.perf_counter() - t0:.1f} s to {bag}")
+    with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         load_bag(bag)
         t_load = time.perf_counter() - t0

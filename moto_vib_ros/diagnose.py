@@ -21,6 +21,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import sys
@@ -92,9 +93,14 @@ class DiagnosisError(ValueError):
 # Aligned data
 
 
+@functools.lru_cache(maxsize=8)
+def _band_sos(fs: float) -> np.ndarray:
+    return signal.butter(4, BAND_HZ, btype="bandpass", fs=fs, output="sos")
+
+
 def _bandpass(x: np.ndarray, fs: float) -> np.ndarray:
-    sos = signal.butter(4, BAND_HZ, btype="bandpass", fs=fs, output="sos")
-    return signal.sosfiltfilt(sos, x, axis=0)
+    """Zero-phase 0.5-20 Hz band-pass (Butterworth order 4, forward and back)."""
+    return signal.sosfiltfilt(_band_sos(fs), x, axis=0)
 
 
 class AlignedRide:

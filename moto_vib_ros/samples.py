@@ -25,7 +25,8 @@ import numpy as np
 from scipy import signal
 
 from . import topics as T
-from .bagio import TYPESTORE, BagRecorder, serialize
+from .bagio import TYPESTORE, BagRecorder
+from .cdr import DOUBLES, SCALAR_INDEX, encode
 from .model import Model, load_model
 from .simulate import simulate
 from .statespace import road_state_space
@@ -112,7 +113,7 @@ def message_for(topic: str, t: float, value: float):
     """A rosbags message carrying ``value`` where the topic contract puts it."""
     ty = TYPESTORE.types
     msgtype = T.INPUT_TYPES[topic]
-    frame = "synthetic_" + topic.strip("/").replace("/", "_")
+    frame = _frame(topic)
     vec = ty["geometry_msgs/msg/Vector3"]
     if msgtype == "geometry_msgs/msg/PointStamped":
         return ty[msgtype](header=_header(t, frame), point=ty["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=value))
@@ -135,6 +136,28 @@ def message_for(topic: str, t: float, value: float):
     raise ValueError(f"no message layout for {topic}")
 
 
+def _frame(topic: str) -> str:
+    return "synthetic_" + topic.strip("/").replace("/", "_")
+
+
+def _doubles_template(msgtype: str) -> tuple[list[float], int]:
+    """The float64 fields of :func:`message_for`'s layout, and where the contract's value goes."""
+    values = [0.0] * DOUBLES[msgtype]
+    if msgtype == "sensor_msgs/msg/Imu":
+        values[3] = 1.0  # orientation w
+        values[4] = -1.0  # orientation_covariance[0]: no orientation estimate (REP 145)
+        values[-1] = ACCEL_NOISE**2  # linear_acceleration_covariance[8]
+    return values, SCALAR_INDEX[msgtype]
+
+
+def encode_input(topic: str, t: float, value: float) -> bytes:
+    """CDR bytes of :func:`message_for` without building the message (fixed layout, ``struct``)."""
+    msgtype = T.INPUT_TYPES[topic]
+    values, idx = _doubles_template(msgtype)
+    values[idx] = value
+    return encode(msgtype, _frame(topic), round(t * 1e9), tuple(values))
+
+
 def write_input_bag(path: str | Path, streams: dict[str, tuple[np.ndarray, np.ndarray]],
                     description: str) -> Path:
     """Write ``{topic: (t [s], value)}`` as a rosbag2 MCAP bag of contract messages, time-ordered."""
@@ -147,7 +170,7 @@ def write_input_bag(path: str | Path, streams: dict[str, tuple[np.ndarray, np.nd
         for topic in streams:
             rec.add_topic(topic, T.INPUT_TYPES[topic])
         for t, topic, v in events:
-            rec.write(topic, round(t * 1e9), serialize(message_for(topic, t, v), T.INPUT_TYPES[topic]))
+            rec.write(topic, round(t * 1e9), encode_input(topic, t, v))
     return Path(path)
 
 

@@ -85,22 +85,26 @@ def rk4_plant(model: Model, front: MultiSine, rear: MultiSine, t: np.ndarray, el
         raise ValueError("rk4_plant: t must be on the plant grid")
     u = np.column_stack([front(th), rear(th)])
     du = np.column_stack([_derivative(front, th), _derivative(rear, th)])
-    road_force = u @ mats.Bk.T + du @ mats.Bc.T  # (len(th), n)
+    # x = [z, z']: x' = A x + b(t) + w g(e, v), with e = [z_up - z_lo] and v its rate
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv[:, None] * mats.K, -Minv[:, None] * mats.C]])
+    b = np.hstack([np.zeros((th.size, n)), (u @ mats.Bk.T + du @ mats.Bc.T) * Minv])
+    w = np.zeros(2 * n)
+    w[n + up] = -Minv[up]  # the tension pulls the upper end down ...
+    ce = np.zeros(2 * n)
+    ce[up] = 1.0
+    if lo is not None:
+        w[n + lo] = Minv[lo]  # ... and the lower end up
+        ce[lo] = -1.0
+        e_in = np.zeros(th.size)
+        v_in = np.zeros(th.size)
+    else:  # the lower end is the road
+        e_in, v_in = -u[:, j_in], -du[:, j_in]
+    cv = np.roll(ce, n)
 
     def rhs(x: np.ndarray, k: int) -> np.ndarray:
-        z, v = x[:n], x[n:]
-        f = road_force[k] - mats.K @ z - mats.C @ v
-        if lo is None:
-            e, ev = z[up] - u[k, j_in], v[up] - du[k, j_in]
-        else:
-            e, ev = z[up] - z[lo], v[up] - v[lo]
-        g = tension(e, ev)
-        f[up] -= g
-        if lo is not None:
-            f[lo] += g
-        return np.concatenate([v, f * Minv])
+        return A @ x + b[k] + w * tension(float(ce @ x + e_in[k]), float(cv @ x + v_in[k]))
 
-    x = np.concatenate([np.linalg.solve(mats.K, road_force[0] - 0.0), np.zeros(n)])
+    x = np.concatenate([np.linalg.solve(mats.K, (u[0] @ mats.Bk.T)), np.zeros(n)])
     acc = np.empty((t.size, n))
     for i in range(t.size):
         k = 2 * i

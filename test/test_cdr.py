@@ -69,3 +69,12 @@ def test_malformed_bytes_raise_cdr_error():
         decode_scalar("sensor_msgs/msg/Imu", b"\x00\x01")
     with pytest.raises(CdrError, match="not little-endian"):
         decode_scalar("sensor_msgs/msg/Imu", b"\x00\x00\x00\x00" + good[4:])
+
+
+@pytest.mark.parametrize("topic", list(T.INPUT_TYPES))
+def test_sample_bag_encoder_matches_rosbags(topic):
+    """The bag writer's struct encoder gives the bytes rosbags serializes for the same message."""
+    from moto_vib_ros.samples import encode_input
+
+    for t, value in ((1_750_000_012.25, 9.80665), (0.5, -0.0123)):
+        assert encode_input(topic, t, value) == serialize(message_for(topic, t, value), T.INPUT_TYPES[topic])
