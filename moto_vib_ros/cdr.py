@@ -15,6 +15,8 @@ from __future__ import annotations
 import struct
 from functools import cache
 
+import numpy as np
+
 ENCAPSULATION = b"\x00\x01\x00\x00"
 
 # Number of float64 after the header, and the index of the contract's scalar among them.
@@ -76,6 +78,43 @@ def decode_scalar(msgtype: str, data: bytes) -> tuple[float, float]:
     stamp, start = _doubles_start(msgtype, data)
     (value,) = struct.unpack_from("<d", data, start + 8 * SCALAR_INDEX[msgtype])
     return stamp, value
+
+
+def decode_scalars(msgtype: str, datas: list[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vectorised :func:`decode_scalar` of many messages of one type: (stamps [s], values, ok mask).
+
+    Messages of one length whose header layout agrees are read as one array; any other message is
+    decoded one by one, and ``ok`` is False where its bytes are not the expected layout.
+    """
+    n = len(datas)
+    stamps, values, ok = np.zeros(n), np.zeros(n), np.zeros(n, bool)
+    by_len: dict[int, list[int]] = {}
+    for i, d in enumerate(datas):
+        by_len.setdefault(len(d), []).append(i)
+    enc = np.frombuffer(ENCAPSULATION, np.uint8)
+    for length, idx_list in by_len.items():
+        idx = np.asarray(idx_list)
+        fast = np.zeros(idx.size, bool)
+        if length >= 16:
+            rows = np.frombuffer(b"".join(datas[i] for i in idx_list), np.uint8).reshape(idx.size, length)
+            n_str = rows[:, 12:16].copy().view("<u4")[:, 0]
+            common = int(np.bincount(n_str).argmax()) if n_str.max() < 1 << 16 else int(n_str[0])
+            used = 16 + common - 4
+            start = 4 + used + ((-used) % 8)
+            if start + 8 * DOUBLES[msgtype] <= length:
+                fast = np.all(rows[:, :4] == enc, axis=1) & (n_str == common)
+                r = rows[fast]
+                off = start + 8 * SCALAR_INDEX[msgtype]
+                stamps[idx[fast]] = r[:, 4:8].copy().view("<i4")[:, 0] + r[:, 8:12].copy().view("<u4")[:, 0] * 1e-9
+                values[idx[fast]] = r[:, off : off + 8].copy().view("<f8")[:, 0]
+                ok[idx[fast]] = True
+        for i in idx[~fast]:
+            try:
+                stamps[i], values[i] = decode_scalar(msgtype, datas[i])
+                ok[i] = True
+            except CdrError:
+                pass
+    return stamps, values, ok
 
 
 def decode_vector3(msgtype: str, data: bytes) -> tuple[float, tuple[float, float, float]]:

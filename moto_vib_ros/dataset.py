@@ -19,7 +19,7 @@ import numpy as np
 
 from . import topics as T
 from .bagio import read_raw
-from .cdr import SCALAR_INDEX, CdrError, decode_scalar, decode_vector3
+from .cdr import SCALAR_INDEX, CdrError, decode_scalars, decode_vector3
 
 
 @dataclass
@@ -70,7 +70,7 @@ def load_bag(path: str | Path, topics: list[str] | None = None) -> Ride:
     """Read a rosbag2 bag; scalar topics become :class:`Stream` (sorted by stamp, duplicates dropped)."""
     from .bagio import deserialize
 
-    raw: dict[str, tuple[str, list[float], list[float]]] = {}
+    raw: dict[str, tuple[str, list[bytes]]] = {}
     ride = Ride(str(path))
     spectrum_topics = set(T.SPECTRUM_TOPICS.values())
     vectors: dict[str, tuple[list[float], list[tuple[float, float, float]]]] = {}
@@ -90,15 +90,12 @@ def load_bag(path: str | Path, topics: list[str] | None = None) -> Ride:
                 continue
             if msgtype not in SCALAR_INDEX:
                 continue
-            stamp, value = decode_scalar(msgtype, data)
         except (CdrError, ValueError):
             continue  # a damaged message is skipped, not fatal
-        entry = raw.setdefault(topic, (msgtype, [], []))
-        entry[1].append(stamp)
-        entry[2].append(value)
-    for topic, (msgtype, ts, vs) in raw.items():
-        t = np.asarray(ts)
-        v = np.asarray(vs)
+        raw.setdefault(topic, (msgtype, []))[1].append(data)
+    for topic, (msgtype, datas) in raw.items():
+        t, v, ok = decode_scalars(msgtype, datas)  # a damaged message is skipped, not fatal
+        t, v = t[ok], v[ok]
         order = np.argsort(t, kind="stable")
         t, v = t[order], v[order]
         keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else np.zeros(0, bool)

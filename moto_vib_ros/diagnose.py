@@ -67,7 +67,7 @@ WARMUP_S = 4.0  # the model starts from rest; the first seconds are its transien
 TRAIN_FRACTION = 0.6
 FIT_SPAN_S = 60.0  # training seconds used inside the fits (each evaluation integrates this long)
 NONLINEAR_FIT_SPAN_S = 30.0  # ... and inside the nonlinear least squares of element effects
-CLASSIFY_SPAN_S = 240.0  # seconds used by the residual statistics
+CLASSIFY_SPAN_S = 120.0  # seconds used by the residual statistics (29 half-overlapping 8 s segments)
 CLASSIFY_SEGMENT_S = 8.0  # Welch segment of the residual spectra (0.125 Hz bins)
 MIN_GAIN = 0.1  # an effect must lower the held-out cost by 10 %
 MAX_EFFECTS = 3
@@ -791,7 +791,9 @@ def refine_element_effect(ctx: Context, effect: Effect) -> Fit:
     d = ctx.data
     span = slice(ctx.split.fit.start, min(ctx.split.fit.stop, ctx.split.fit.start + int(NONLINEAR_FIT_SPAN_S * d.fs)))
     stop = span.stop
-    keys = list(ctx.pred)
+    # a motorcycle element leaves the rider-path predictions (driven by the measured seat) unchanged
+    paths = ("road", "rider") if effect.element in path_elements(ctx.model, "imu_seat") else ("road",)  # type: ignore[attr-defined]
+    keys = [k for k in ctx.pred if k.split(".")[0] in paths]
     m_bp = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]][:stop])[span] for k in keys}
     w = {k: 1.0 / math.sqrt(np.mean(m_bp[k] ** 2)) for k in keys}
     sub = 4  # every 4th sample: the band ends at 20 Hz, well below the 100 Hz this leaves
@@ -820,7 +822,7 @@ def refine_element_effect(ctx: Context, effect: Effect) -> Fit:
     def residuals(z: np.ndarray) -> np.ndarray:
         model = ctx.model.with_effects(build(z * scale))
         try:
-            pred = predict(model, d, stop)
+            pred = predict(model, d, stop, paths)
         except (ValueError, np.linalg.LinAlgError):
             return np.full(sum(m_bp[k][::sub].size for k in keys), 1e3)
         parts = [(m_bp[k] - ctx.scorer.bp(pred[k])[span]) * w[k] for k in keys]
@@ -864,6 +866,7 @@ class Diagnosis:
         self.scorer = Scorer(self.data)
         self.base_model = model
         self.progress = progress or (lambda s: None)
+        self._dictionaries: dict[tuple[Any, ...], list[ElementResponses]] = {}
 
     def context(self, model: Model) -> Context:
         return Context(model, self.data, self.split, self.scorer, measured(model, self.data),
@@ -934,7 +937,12 @@ class Diagnosis:
             realisation = "road" if side == "road" else "imu_seat"
             if realisation not in dicts:
                 keys = [k for k in ctx.pred if k.startswith(side + ".")]
-                dicts[realisation] = element_dictionary(ctx.model, d, stop, realisation, keys)
+                # built on the linear part: the same for every model sharing it, offsets and delay
+                cache_key = (realisation, stop, tuple(keys), repr(linear_part(ctx.model)), repr(sorted(off.items())),
+                             repr(wheelbase_delay(ctx.model)))
+                if cache_key not in self._dictionaries:
+                    self._dictionaries[cache_key] = element_dictionary(ctx.model, d, stop, realisation, keys)
+                dicts[realisation] = self._dictionaries[cache_key]
             # Coherence is taken with the exogenous inputs: on the rider path the seat motion is partly
             # the rider's own doing (feedback), so a rider-made residual is coherent with it but not
             # with the road; the road is the instrument whenever it was measured.
@@ -970,9 +978,14 @@ class Diagnosis:
         self.progress("element effects")
         screened = screen_element_effects(ctx, [er for ers in self._dicts.values() for er in ers])
         best_other = min((f.cost_fit for f in fits), default=math.inf)
+        total = ctx.scorer.cost(ctx.meas, ctx.pred, ctx.split.fit)
+        best_gain = total - screened[0][0] if screened else 0.0
         for screened_cost, eff in screened[:2]:
-            if screened_cost > 1.2 * best_other:
-                continue  # its first-order fit cannot beat what is already found: not worth integrating
+            # Integrating is what costs: only first-order fits that promise the gain selection asks
+            # for, that could beat what is already found, and that are not far behind the best one.
+            if (screened_cost > (1 - MIN_GAIN) * total or screened_cost > 1.2 * best_other
+                    or total - screened_cost < 0.5 * best_gain):
+                continue
             self.progress(f"refine {eff.name} on {eff.element}")  # type: ignore[attr-defined]
             fits.append(refine_element_effect(ctx, eff))
         return fits

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -119,6 +119,22 @@ class _ElementLaw:
                 vs = max(COULOMB_V_MIN, eff.force_n * h / self.min_mass)
                 g += eff.force_n * math.tanh(v / vs)
         return g
+
+    def at_step(self, h: float) -> Callable[[float, float], float]:
+        """``tension(e, v)`` for a fixed sub-step ``h``, as one closure (the batch loop's hot path)."""
+        if len(self.effects) != 1:
+            return lambda e, v: self.tension(e, v, h)
+        eff = self.effects[0]
+        if isinstance(eff, AsymmetricDamping):
+            dc, dr = eff.c_compression - self.damping, eff.c_rebound - self.damping
+            return lambda e, v: (dc if v < 0 else dr) * v
+        if isinstance(eff, ProgressiveStiffness):
+            kp = self.stiffness / (eff.d0_m * eff.d0_m)
+            return lambda e, v: kp * e * e * e
+        if isinstance(eff, CoulombFriction):
+            f, vs = eff.force_n, max(COULOMB_V_MIN, eff.force_n * h / self.min_mass)
+            return lambda e, v: f * math.tanh(v / vs)
+        return lambda e, v: self.tension(e, v, h)
 
 
 class EffectRealisation:
@@ -275,35 +291,44 @@ def _simulate_feedback(real: EffectRealisation, t: np.ndarray, tf: np.ndarray, U
     d: DiscreteFOH = discretize_foh(ss, h) if modal is None else discretize_foh_modal(modal, h)
     cols = real.law_columns
     L = len(real.laws)
+    n = ss.n_states
     Bg = d.B0[:, cols] + d.B1[:, cols]  # the held tension acts over the whole step
     dU = np.vstack([np.zeros((1, U.shape[1])), np.diff(U, axis=0) / h])
     kin_u = U @ real.Kd.T + dU @ real.Ke.T  # (Nf, 2L): the inputs' part of e and de/dt
-    Kc, Ad = real.Kc, d.Ad
-    laws = real.laws
+    Kc = real.Kc
+    # One product per sub-step gives the next state and its element kinematics together:
+    # [x'; kin'] = [Ad; Kc Ad] x + [drive; Kc drive + kin_u'] + [Bg; Kc Bg] g
+    AK = np.vstack([d.Ad, Kc @ d.Ad])
+    BK = np.vstack([Bg, Kc @ Bg])
+    laws = [law.at_step(h) for law in real.laws]
     Nf = tf.size
     G = np.zeros((Nf, L))
-    X = np.empty((t.size, ss.n_states))
+    X = np.empty((t.size, n))
     x = x_init.copy()
-    chunk = 1 << 15
+    kin = (Kc @ x + kin_u[0]).tolist()
+    g = np.array([laws[i](kin[i], kin[L + i]) for i in range(L)])
+    chunk = 1 << 14
     for start in range(0, Nf, chunk):
         stop = min(Nf, start + chunk)
         drive = U[start:stop] @ d.B0.T
         drive[:-1] += U[start + 1 : stop] @ d.B1.T
         if stop < Nf:
             drive[-1] += U[stop] @ d.B1.T
+        nxt = np.minimum(np.arange(start + 1, stop + 1), Nf - 1)
+        P = np.hstack([drive, drive @ Kc.T + kin_u[nxt]])
         for k in range(start, stop):
-            kin = Kc @ x + kin_u[k]
-            if L == 1:
-                g = laws[0].tension(kin[0], kin[1], h)
-                G[k, 0] = g
-            else:
-                for i in range(L):
-                    G[k, i] = laws[i].tension(kin[i], kin[L + i], h)
+            G[k] = g
             if k % nsub == 0:
                 X[k // nsub] = x
             if k == Nf - 1:
                 break
-            x = Ad @ x + drive[k - start] + Bg @ G[k]
+            w = AK @ x
+            w += P[k - start]
+            w += BK @ g
+            x = w[:n]
+            kin = w[n:].tolist()
+            g = np.array([laws[i](kin[i], kin[L + i]) for i in range(L)]) if L > 1 else np.array(
+                [laws[0](kin[0], kin[1])])
     Ucoarse = U[::nsub].copy()
     Ucoarse[:, cols] = G[::nsub]
     dUc = dU[::nsub]  # the slope of the sub-step ending at each sample (left limit, as FOH outputs)

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.bagio import TYPESTORE, serialize
-from moto_vib_ros.cdr import CdrError, decode_scalar, decode_vector3, encode
+from moto_vib_ros.cdr import DOUBLES, CdrError, decode_scalar, decode_vector3, encode
 from moto_vib_ros.samples import message_for
 
 TY = TYPESTORE.types
@@ -78,3 +79,22 @@ def test_sample_bag_encoder_matches_rosbags(topic):
 
     for t, value in ((1_750_000_012.25, 9.80665), (0.5, -0.0123)):
         assert encode_input(topic, t, value) == serialize(message_for(topic, t, value), T.INPUT_TYPES[topic])
+
+
+def test_decode_scalars_equals_one_by_one_and_flags_bad_bytes():
+    """The vectorised decoder gives decode_scalar's stamps and values; damaged messages are flagged."""
+    from moto_vib_ros.cdr import decode_scalars
+    from moto_vib_ros.samples import encode_input
+
+    rng = np.random.default_rng(2)
+    for topic in T.INPUT_TYPES:
+        msgtype = T.INPUT_TYPES[topic]
+        ts, vs = 1.7e9 + np.sort(rng.uniform(0, 100, 50)), rng.normal(size=50)
+        datas = [encode_input(topic, t, v) for t, v in zip(ts, vs, strict=True)]
+        datas.append(encode(msgtype, "another_frame", 5_000_000_001, (0.0,) * DOUBLES[msgtype]))  # other layout
+        datas.append(datas[0][:20])  # truncated
+        datas.append(b"\x00\x00\x00\x00" + datas[1][4:])  # big-endian flag
+        stamps, values, ok = decode_scalars(msgtype, datas)
+        assert ok.tolist() == [True] * 51 + [False, False]
+        for i in range(51):
+            assert (stamps[i], values[i]) == decode_scalar(msgtype, datas[i])

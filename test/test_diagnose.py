@@ -35,6 +35,11 @@ def _t() -> np.ndarray:
 
 def _run(bag):
     res, run = diagnose(bag, load_model())
+    b, a = res["error_before"], res["error_after"]
+    print(f"\nDIAGNOSIS {bag.parent.name}: {res['verdict']}; "  # shown with pytest -s (README figures)
+          f"{[(e['name'], e['parameters']) for e in res['effects']]}; "
+          f"NRMSE seat/head/force {b['seat_nrmse']}/{b['head_nrmse']}/{b['force_nrmse']} -> "
+          f"{a['seat_nrmse']}/{a['head_nrmse']}/{a['force_nrmse']}; classes {res['residual_class']['before']}")
     return res, run
 
 
