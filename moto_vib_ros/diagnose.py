@@ -67,10 +67,12 @@ WARMUP_S = 4.0  # the model starts from rest; the first seconds are its transien
 TRAIN_FRACTION = 0.6
 FIT_SPAN_S = 60.0  # training seconds used inside the fits (each evaluation integrates this long)
 NONLINEAR_FIT_SPAN_S = 30.0  # ... and inside the nonlinear least squares of element effects
+QUICK_FIT_SPAN_S = 10.0  # ... and in the short integrated fits that rank element candidates
 CLASSIFY_SPAN_S = 120.0  # seconds used by the residual statistics (29 half-overlapping 8 s segments)
 CLASSIFY_SEGMENT_S = 8.0  # Welch segment of the residual spectra (0.125 Hz bins)
 MIN_GAIN = 0.1  # an effect must lower the held-out cost by 10 %
 MAX_EFFECTS = 3
+REFINE_CANDIDATES = 3  # distinct screened element effects integrated and refined per round
 NOISE_FLOOR_RATIO = 1.5  # in-band residual PSD / the PSD sensor noise alone leaves (mean): below it, noise
 ROAD_LOWPASS_HZ = 30.0  # zero-phase low-pass of road inputs (order 8: -0.01 dB at 20 Hz)
 FLOOR_BAND_LO_HZ = 25.0  # a stream's white noise floor is read above this
@@ -786,10 +788,15 @@ def span_len(span: slice) -> int:
     return int(span.stop - span.start)
 
 
-def refine_element_effect(ctx: Context, effect: Effect) -> Fit:
-    """Nonlinear least squares of the effect's parameters on the full integration (fit span)."""
+def refine_element_effect(ctx: Context, effect: Effect, span_s: float = NONLINEAR_FIT_SPAN_S, max_nfev: int = 8
+                          ) -> tuple[Effect, float]:
+    """Nonlinear least squares of the effect's parameters on the full integration.
+
+    Fitted on the first ``span_s`` seconds of the fit span; returns the effect and the cost over all
+    comparisons on that span (comparable between candidates refined on the same span).
+    """
     d = ctx.data
-    span = slice(ctx.split.fit.start, min(ctx.split.fit.stop, ctx.split.fit.start + int(NONLINEAR_FIT_SPAN_S * d.fs)))
+    span = slice(ctx.split.fit.start, min(ctx.split.fit.stop, ctx.split.fit.start + int(span_s * d.fs)))
     stop = span.stop
     # a motorcycle element leaves the rider-path predictions (driven by the measured seat) unchanged
     paths = ("road", "rider") if effect.element in path_elements(ctx.model, "imu_seat") else ("road",)  # type: ignore[attr-defined]
@@ -829,10 +836,14 @@ def refine_element_effect(ctx: Context, effect: Effect) -> Fit:
         r = np.concatenate([p[::sub] for p in parts])
         return np.nan_to_num(r, nan=1e3, posinf=1e3, neginf=-1e3) / math.sqrt(r.size)
 
-    res = optimize.least_squares(residuals, x0 / scale, method="trf", diff_step=1e-3, max_nfev=8,
+    res = optimize.least_squares(residuals, x0 / scale, method="trf", diff_step=1e-3, max_nfev=max_nfev,
                                  x_scale=1.0, xtol=1e-4, ftol=1e-5)
     eff = build(res.x * scale)
-    return Fit(eff, ctx.cost_of(ctx.model.with_effects(eff)))
+    try:
+        cost = ctx.scorer.cost(ctx.meas, predict(ctx.model.with_effects(eff), d, stop), span)
+    except (ValueError, np.linalg.LinAlgError):
+        cost = math.inf
+    return eff, cost
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -979,15 +990,27 @@ class Diagnosis:
         screened = screen_element_effects(ctx, [er for ers in self._dicts.values() for er in ers])
         best_other = min((f.cost_fit for f in fits), default=math.inf)
         total = ctx.scorer.cost(ctx.meas, ctx.pred, ctx.split.fit)
-        best_gain = total - screened[0][0] if screened else 0.0
-        for screened_cost, eff in screened[:2]:
+        seen: set[tuple[str, str]] = set()
+        promising = []
+        for screened_cost, eff in screened:  # best first; an element screened on both paths counts once
+            key = (eff.name, eff.element)  # type: ignore[attr-defined]
             # Integrating is what costs: only first-order fits that promise the gain selection asks
-            # for, that could beat what is already found, and that are not far behind the best one.
-            if (screened_cost > (1 - MIN_GAIN) * total or screened_cost > 1.2 * best_other
-                    or total - screened_cost < 0.5 * best_gain):
+            # for and could beat what is already found. First order underrates a strong nonlinearity
+            # (it ranks, it does not measure), so the best few distinct ones are integrated.
+            if key in seen or screened_cost > (1 - MIN_GAIN) * total or screened_cost > 1.2 * best_other:
                 continue
+            seen.add(key)
+            promising.append(eff)
+        # A short integrated fit of each ranks them (first order cannot); the best is refined in full.
+        quick = []
+        for eff in promising[:REFINE_CANDIDATES]:
+            self.progress(f"screen {eff.name} on {eff.element}")  # type: ignore[attr-defined]
+            quick.append(refine_element_effect(ctx, eff, QUICK_FIT_SPAN_S, max_nfev=4))
+        if quick:
+            eff = min(quick, key=lambda q: q[1])[0]
             self.progress(f"refine {eff.name} on {eff.element}")  # type: ignore[attr-defined]
-            fits.append(refine_element_effect(ctx, eff))
+            eff, _ = refine_element_effect(ctx, eff)
+            fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
         return fits
 
     def run(self, max_effects: int = MAX_EFFECTS) -> dict[str, Any]:

@@ -4,8 +4,12 @@ The linear netlist (with :class:`~moto_vib_ros.effects.RiderMassScale` applied) 
 space with extra force inputs (:func:`~moto_vib_ros.statespace.road_state_space` ``node_forces``):
 one per engine harmonic (an exogenous, known input) and one per element carrying an element effect.
 The element inputs are fed back: at each (sub)step the element's elongation ``e`` and rate ``de/dt``
-are read from the state, the extra tension ``g(e, de/dt)`` is evaluated and held over the step
-(zero-order hold), and the exact first-order-hold step of the linear part advances the state.
+are read from the state and the extra tension ``g(e, de/dt)`` is evaluated; one predictor-corrector
+pass per step (Heun-like) treats it as a first-order-hold input like the others: the step is taken
+with ``g`` held, ``g`` is evaluated at the predicted end state, and the step is corrected for the ramp
+from one to the other (``B1 (g_end - g)``). The linear part's step stays the exact FOH one. (A held
+``g`` alone lags by half a step: for a stiff progressive spring in the rider's tissue that cost 15 %
+of its ``d0``; the ramp takes it to 4 %, see test/test_effects.py.)
 Steps longer than ``max_step_s`` are split into sub-steps with the inputs interpolated linearly (which
 is what first-order hold assumes anyway, so the linear part stays exact).
 
@@ -14,7 +18,7 @@ Extra tension per effect (element ``k``, ``c`` from the netlist):
 * asymmetric damping: ``g = (c_dir - c) de/dt``, ``c_dir = c_compression`` if ``de/dt < 0`` else ``c_rebound``;
 * progressive stiffness: ``g = k e^3 / d0^2`` (so that the spring carries ``k e (1 + (e/d0)^2)``);
 * Coulomb friction: ``g = F tanh((de/dt) / v_s)``, a smooth sign with ``v_s`` the larger of 1 mm/s and
-  ``F h / m`` (``m`` the lighter end mass), so the held force cannot overshoot within one step.
+  ``F h / m`` (``m`` the lighter end mass), so the force cannot overshoot within one step.
 """
 
 from __future__ import annotations
@@ -50,7 +54,7 @@ from .statespace import (
     road_state_space,
 )
 
-DEFAULT_MAX_STEP_S = 1.0 / 800.0  # sub-step for element effects: 16 per period at 50 Hz
+DEFAULT_MAX_STEP_S = 1.0 / 400.0  # longest sub-step with element effects: 8 per period at 50 Hz
 COULOMB_V_MIN = 1e-3  # m/s, smallest regularisation velocity of the smooth sign
 REALISATIONS = ("road", "imu_seat")
 
@@ -101,12 +105,23 @@ class _ElementLaw:
     effects: tuple[Effect, ...]
 
     def stable_step(self) -> float:
-        """Longest sub-step [s] for which the held damping force cannot overshoot."""
-        extra = 0.0
+        """Longest sub-step [s] for which the extra force, held over it, stays stable and accurate.
+
+        Asymmetric damping: the extra damping ``dc`` cannot overshoot, ``h <= m / dc`` (``h dc / m`` = 1,
+        half the predictor-corrector's real-axis stability limit of 2).
+        Progressive stiffness: its tangent stiffness ``3 k (e/d0)^2`` is 12 k at ``e = 2 d0``; the
+        held spring force lags by ``h/2``, so ``h <= 0.25 / sqrt(12 k / m)`` (a quarter radian of that
+        stiffness's period per step). ``m`` is the lighter end's mass.
+        """
+        h = math.inf
         for e in self.effects:
             if isinstance(e, AsymmetricDamping):
-                extra = max(extra, abs(e.c_compression - self.damping), abs(e.c_rebound - self.damping))
-        return 0.5 * self.min_mass / extra if extra > 0 else math.inf
+                extra = max(abs(e.c_compression - self.damping), abs(e.c_rebound - self.damping))
+                if extra > 0:
+                    h = min(h, 1.0 * self.min_mass / extra)
+            elif isinstance(e, ProgressiveStiffness) and self.stiffness > 0:
+                h = min(h, 0.25 / math.sqrt(12.0 * self.stiffness / self.min_mass))
+        return h
 
     def tension(self, e: float, v: float, h: float) -> float:
         g = 0.0
@@ -300,6 +315,7 @@ def _simulate_feedback(real: EffectRealisation, t: np.ndarray, tf: np.ndarray, U
     # [x'; kin'] = [Ad; Kc Ad] x + [drive; Kc drive + kin_u'] + [Bg; Kc Bg] g
     AK = np.vstack([d.Ad, Kc @ d.Ad])
     BK = np.vstack([Bg, Kc @ Bg])
+    BK1 = np.vstack([d.B1[:, cols], Kc @ d.B1[:, cols]])
     laws = [law.at_step(h) for law in real.laws]
     Nf = tf.size
     G = np.zeros((Nf, L))
@@ -324,11 +340,13 @@ def _simulate_feedback(real: EffectRealisation, t: np.ndarray, tf: np.ndarray, U
                 break
             w = AK @ x
             w += P[k - start]
-            w += BK @ g
+            w += BK @ g  # predictor: the tension held over the step
+            kin = w[n:].tolist()
+            gp = np.array([laws[i](kin[i], kin[L + i]) for i in range(L)])
+            w += BK1 @ (gp - g)  # corrector: the tension ramps from g to its predicted end value (FOH)
             x = w[:n]
             kin = w[n:].tolist()
-            g = np.array([laws[i](kin[i], kin[L + i]) for i in range(L)]) if L > 1 else np.array(
-                [laws[0](kin[0], kin[1])])
+            g = np.array([laws[i](kin[i], kin[L + i]) for i in range(L)])
     Ucoarse = U[::nsub].copy()
     Ucoarse[:, cols] = G[::nsub]
     dUc = dU[::nsub]  # the slope of the sub-step ending at each sample (left limit, as FOH outputs)
@@ -351,7 +369,7 @@ class EffectStepper:
         self.output_names = self.ss.output_names
         self.max_step_s = float(max_step_s)
         self._modal = ModalForm.of(self.ss)
-        self._cache: OrderedDict[int, tuple[DiscreteFOH, np.ndarray]] = OrderedDict()
+        self._cache: OrderedDict[int, tuple[DiscreteFOH, np.ndarray, np.ndarray]] = OrderedDict()
         self._cache_size = cache_size
         self._res = dt_resolution
         self._x = np.zeros(self.ss.n_states)
@@ -397,7 +415,7 @@ class EffectStepper:
         self._g = self._tensions(self._x, U, zero, self.max_step_s)
         return self._outputs(self._x, U, zero)
 
-    def _discrete(self, h: float) -> tuple[DiscreteFOH, np.ndarray]:
+    def _discrete(self, h: float) -> tuple[DiscreteFOH, np.ndarray, np.ndarray]:
         key = round(h / self._res)
         hit = self._cache.get(key)
         if hit is not None:
@@ -405,7 +423,7 @@ class EffectStepper:
             return hit
         d = discretize_foh(self.ss, h) if self._modal is None else discretize_foh_modal(self._modal, h)
         cols = self.real.law_columns
-        entry = (d, d.B0[:, cols] + d.B1[:, cols])
+        entry = (d, d.B0[:, cols] + d.B1[:, cols], d.B1[:, cols])
         self._cache[key] = entry
         if len(self._cache) > self._cache_size:
             self._cache.popitem(last=False)
@@ -420,15 +438,18 @@ class EffectStepper:
         u = np.asarray(u, float).reshape(self.real.n_drive)
         nsub = self.real.substeps(dt, self.max_step_s)
         h = dt / nsub
-        d, Bg = self._discrete(h)
+        d, Bg, B1g = self._discrete(h)
         u_prev = self._U[: self.real.n_drive].copy()
         x, Ua = self._x, self._U
         dU = np.zeros_like(Ua)
         for j in range(1, nsub + 1):
             tj = self._t + j * h
             Ub = self._full(tj, u_prev + (u - u_prev) * (j / nsub))
-            x = d.Ad @ x + d.B0 @ Ua + d.B1 @ Ub + Bg @ self._g
+            x = d.Ad @ x + d.B0 @ Ua + d.B1 @ Ub + Bg @ self._g  # predictor: tension held
             dU = (Ub - Ua) / h
+            if self.real.laws:  # corrector: the tension ramps to its predicted end value (FOH)
+                g_end = self._tensions(x, Ub, dU, h)
+                x = x + B1g @ (g_end - self._g)
             self._g = self._tensions(x, Ub, dU, h)
             Ua = Ub
         self._x, self._U, self._t = x, Ua, float(t)

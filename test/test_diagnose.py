@@ -136,10 +136,14 @@ def _element_ride(tmp_path, element, tension, seed, rates, road_class="C", speed
     return write_ride(tmp_path / "ride", model, out, t, front, rear, rates, seed, warmup_s=1.0)
 
 
-def test_asymmetric_damping_is_found(tmp_path):
-    c_lin, cc, cr = 4000.0, 2000.0, 7000.0
-    bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: ((cc if v < 0 else cr) - c_lin) * v, 51,
-                        _rates(400, 400, 400, 400))
+@pytest.mark.parametrize("cc,cr,rates,road_class,speed,seed", [
+    (2000.0, 7000.0, _rates(400, 400, 400, 400), "C", 8.0, 51),
+    pytest.param(1500.0, 5500.0, _rates(1000, 2000, 200, 100), "B", 14.0, 52, id="untuned"),
+])
+def test_asymmetric_damping_is_found(tmp_path, cc, cr, rates, road_class, speed, seed):
+    c_lin = 4000.0
+    bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: ((cc if v < 0 else cr) - c_lin) * v, seed,
+                        rates, road_class, speed)
     res, _ = _run(bag)
     p = _param(res, "asymmetric_damping")
     assert p["element"] == "rear_suspension"
@@ -148,14 +152,18 @@ def test_asymmetric_damping_is_found(tmp_path):
     _check_cut(res, "seat_nrmse")
 
 
-def test_progressive_stiffness_is_found(tmp_path):
-    k, d0 = 60000.0, 0.0025
-    bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: k * e**3 / d0**2, 61, _rates(500, 1000, 500, 250))
+@pytest.mark.parametrize("element,k,d0,rates,road_class,speed,seed,key", [
+    ("rear_suspension", 60000.0, 0.0025, _rates(500, 1000, 500, 250), "C", 8.0, 61, "seat_nrmse"),
+    # the rider's tissue stiffening under the pelvis: on both paths, the rider one driven by the seat
+    pytest.param("buttocks", 49340.0, 0.0015, _rates(200, 250, 1000, 500), "D", 6.0, 62, "head_nrmse", id="untuned"),
+])
+def test_progressive_stiffness_is_found(tmp_path, element, k, d0, rates, road_class, speed, seed, key):
+    bag = _element_ride(tmp_path, element, lambda e, v: k * e**3 / d0**2, seed, rates, road_class, speed)
     res, _ = _run(bag)
     p = _param(res, "progressive_stiffness")
-    assert p["element"] == "rear_suspension"
+    assert p["element"] == element
     assert p["d0_m"] == pytest.approx(d0, rel=0.15)
-    _check_cut(res, "seat_nrmse")
+    _check_cut(res, key)
 
 
 def test_coulomb_friction_is_found(tmp_path):

@@ -35,8 +35,10 @@ def test_bad_effects_name_the_field(effect, message):
 
 @pytest.mark.parametrize("effect,tension,rate,tol", [
     (AsymmetricDamping("rear_suspension", 2000.0, 8000.0),
-     lambda e, v: ((2000.0 if v < 0 else 8000.0) - 4000.0) * v, 400.0, 0.2),
-    (ProgressiveStiffness("rear_suspension", 0.0004), lambda e, v: 60000.0 * e**3 / 0.0004**2, 1000.0, 0.2),
+     lambda e, v: ((2000.0 if v < 0 else 8000.0) - 4000.0) * v, 400.0, 0.15),  # measured 0.08
+    (ProgressiveStiffness("rear_suspension", 0.0004), lambda e, v: 60000.0 * e**3 / 0.0004**2, 1000.0, 0.05),
+    # stiff tissue on a 2 kg seat: a held tension alone was 0.52 of the effect off, the FOH ramp 0.03
+    (ProgressiveStiffness("buttocks", 0.0003), lambda e, v: 49340.0 * e**3 / 0.0003**2, 400.0, 0.1),
     # the smooth sign's regularisation velocity differs (plant 2 mm/s, integrator F h / m): 30 %
     (CoulombFriction("rear_suspension", 80.0), lambda e, v: 80.0 * np.tanh(v / 0.002), 1000.0, 0.3),
 ])
