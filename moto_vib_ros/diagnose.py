@@ -77,6 +77,7 @@ NOISE_FLOOR_RATIO = 1.5  # in-band residual PSD / the PSD sensor noise alone lea
 ROAD_LOWPASS_HZ = 30.0  # zero-phase low-pass of road inputs (order 8: -0.01 dB at 20 Hz)
 FLOOR_BAND_LO_HZ = 25.0  # a stream's white noise floor is read above this
 MIN_SHARE = 0.2  # a component must carry this share of the residual power to name the class
+HELD_OUT_STRUCTURE = 0.05  # held-out share of the whole residual power the nonlinear dictionary adds
 NONLINEAR_MIN_SHARE = 0.1  # held-out share beyond the linear dictionary that names a residual nonlinear
 OUTPUTS = ("seat", "head", "force")
 MEASURED = {"seat": T.IMU_SEAT, "head": T.IMU_HEAD, "force": T.SEAT_FORCE}
@@ -176,7 +177,8 @@ class AlignedRide:
         if hi > 30.0:
             v = s.v.astype(float) - float(np.mean(s.v))
             f, P = signal.welch(v, s.rate_hz, nperseg=min(v.size, int(2 * s.rate_hz)))
-            sel = (f >= FLOOR_BAND_LO_HZ) & (f <= hi)
+            # the top of the band: the vehicle's response (and its harmonics) has decayed most there
+            sel = (f >= max(FLOOR_BAND_LO_HZ, 0.75 * hi)) & (f <= hi)
             floor = float(np.median(P[sel])) if sel.any() else None
         self._floors[topic] = floor
         return floor
@@ -435,7 +437,10 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
     step = max(1, int(fs / (2 * BAND_HZ[1])))  # correlations at the band's Nyquist rate
     auto_out = _xcorr_outside(rb, None, 50, step)
     cross_out = max((_xcorr_outside(rb, _bandpass(x, fs), 50, step) for x in inputs), default=0.0)
-    is_noise = nrmse < 0.01 or (floor_ratio is not None and floor_ratio < NOISE_FLOOR_RATIO)
+    # Held-out explanation is evidence no noise floor estimate can argue with: a residual of which a
+    # function of the motion predicts a share on unseen data is not noise, whatever its level.
+    structured = max(0.0, full_r2 - max(lin_r2, 0.0)) >= HELD_OUT_STRUCTURE
+    is_noise = nrmse < 0.01 or (floor_ratio is not None and floor_ratio < NOISE_FLOOR_RATIO and not structured)
     if is_noise:
         cls = "noise"
     elif nonlinear_share >= NONLINEAR_MIN_SHARE:
