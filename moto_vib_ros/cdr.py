@@ -60,14 +60,19 @@ def encode(msgtype: str, frame: str, stamp_ns: int, doubles: tuple[float, ...]) 
 _HEAD = struct.Struct("<4siII")
 
 
+def _doubles_offset(n_str: int) -> int:
+    """Byte offset of the first float64 after a header whose ``frame_id`` takes ``n_str`` bytes."""
+    used = 16 + n_str - 4  # alignment counts from the end of the encapsulation header
+    return 4 + used + ((-used) % 8)
+
+
 def _doubles_start(msgtype: str, data: bytes) -> tuple[float, int]:
     if len(data) < 16:
         raise CdrError(f"{msgtype}: {len(data)} bytes is shorter than a header")
     enc, sec, nsec, n_str = _HEAD.unpack_from(data)
     if enc != ENCAPSULATION:
         raise CdrError(f"{msgtype}: encapsulation {enc!r} is not little-endian CDR")
-    used = 16 + n_str - 4  # offsets below count from the end of the encapsulation header
-    start = 4 + used + ((-used) % 8)
+    start = _doubles_offset(n_str)
     if start + 8 * DOUBLES[msgtype] > len(data):
         raise CdrError(f"{msgtype}: {len(data)} bytes is too short for its fields")
     return sec + nsec * 1e-9, start
@@ -99,8 +104,7 @@ def decode_scalars(msgtype: str, datas: list[bytes]) -> tuple[np.ndarray, np.nda
             rows = np.frombuffer(b"".join(datas[i] for i in idx_list), np.uint8).reshape(idx.size, length)
             n_str = rows[:, 12:16].copy().view("<u4")[:, 0]
             common = int(np.bincount(n_str).argmax()) if n_str.max() < 1 << 16 else int(n_str[0])
-            used = 16 + common - 4
-            start = 4 + used + ((-used) % 8)
+            start = _doubles_offset(common)
             if start + 8 * DOUBLES[msgtype] <= length:
                 fast = np.all(rows[:, :4] == enc, axis=1) & (n_str == common)
                 r = rows[fast]
