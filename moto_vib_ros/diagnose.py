@@ -315,8 +315,8 @@ def _xcorr_outside(r: np.ndarray, x: np.ndarray | None, lags: int, step: int) ->
 
 
 def _multiple_coherence(r: np.ndarray, xs: list[np.ndarray], fs: float, nperseg: int
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """(f, S_rr, gamma^2 of r on all xs jointly, number of segments)."""
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray]:
+    """(f, S_rr, gamma^2 of r on all xs jointly, number of segments, (F, k) input PSDs S_xx)."""
     f, Srr = signal.welch(r, fs, nperseg=nperseg)
     k = len(xs)
     Sxx = np.zeros((f.size, k, k), complex)
@@ -330,7 +330,7 @@ def _multiple_coherence(r: np.ndarray, xs: list[np.ndarray], fs: float, nperseg:
     explained = np.real(np.einsum("fi,fi->f", np.conj(Sxr), sol))
     gamma2 = np.clip(explained / np.maximum(Srr, 1e-300), 0, 1)
     nseg = max(1, 2 * r.size // nperseg - 1)
-    return f, Srr, gamma2, nseg
+    return f, Srr, gamma2, nseg, np.real(np.diagonal(Sxx, axis1=1, axis2=2))
 
 
 def _holdout_r2(target: np.ndarray, regressors: np.ndarray) -> float:
@@ -394,7 +394,7 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
     the in-band residual power above what noise alone explains.
     """
     nperseg = int(CLASSIFY_SEGMENT_S * fs)
-    f, Srr, g2, nseg = _multiple_coherence(resid, inputs, fs, nperseg)
+    f, Srr, g2, nseg, Sxx = _multiple_coherence(resid, inputs, fs, nperseg)
     band = (f >= BAND_HZ[0]) & (f <= BAND_HZ[1])
     bias = min(0.9, len(inputs) / nseg)
     g2c = np.clip((g2 - bias) / (1 - bias), 0, 1)
@@ -409,10 +409,9 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
     # Errors in variables: where an input is near its own white floor, the residual's coherence with
     # it is the model carrying that noise, not a model error; count only bins 10x above the floor.
     measured_input = np.ones(f.size, bool)
-    for x, floor in zip(inputs, input_floors, strict=True):
+    for i, floor in enumerate(input_floors):
         if floor is not None:
-            _, Sxx = signal.welch(x, fs, nperseg=nperseg)
-            measured_input &= Sxx > 10 * floor
+            measured_input &= Sxx[:, i] > 10 * floor
     linear_share = min(1.0, float(np.sum((g2c * Srr)[band & measured_input]) / excess))
     s_inc = (1 - g2c) * Srr
     # Narrowband: bins of the incoherent spectrum 10x above their +-1 Hz median
