@@ -124,21 +124,26 @@ class _ElementLaw:
         return h
 
     def tension(self, e: float, v: float, h: float) -> float:
-        g = 0.0
-        for eff in self.effects:
-            if isinstance(eff, AsymmetricDamping):
-                g += ((eff.c_compression if v < 0 else eff.c_rebound) - self.damping) * v
-            elif isinstance(eff, ProgressiveStiffness):
-                g += self.stiffness * e * e * e / (eff.d0_m * eff.d0_m)
-            elif isinstance(eff, CoulombFriction):
-                vs = max(COULOMB_V_MIN, eff.force_n * h / self.min_mass)
-                g += eff.force_n * math.tanh(v / vs)
-        return g
+        return self.at_step(h)(e, v)
 
     def at_step(self, h: float) -> Callable[[float, float], float]:
         """``tension(e, v)`` for a fixed sub-step ``h``, as one closure (the batch loop's hot path)."""
-        if len(self.effects) != 1:
-            return lambda e, v: self.tension(e, v, h)
+        parts = [self._effect_tension(eff, h) for eff in self.effects]
+        if len(parts) == 1:
+            return parts[0]
+        return lambda e, v: sum(part(e, v) for part in parts)
+
+    def _effect_tension(self, eff: Effect, h: float) -> Callable[[float, float], float]:
+        if isinstance(eff, AsymmetricDamping):
+            dc, dr = eff.c_compression - self.damping, eff.c_rebound - self.damping
+            return lambda e, v: (dc if v < 0 else dr) * v
+        if isinstance(eff, ProgressiveStiffness):
+            kp = self.stiffness / (eff.d0_m * eff.d0_m)
+            return lambda e, v: kp * e * e * e
+        if isinstance(eff, CoulombFriction):
+            f, vs = eff.force_n, max(COULOMB_V_MIN, eff.force_n * h / self.min_mass)
+            return lambda e, v: f * math.tanh(v / vs)
+        raise TypeError(f"{eff.name} is not an element effect")
         eff = self.effects[0]
         if isinstance(eff, AsymmetricDamping):
             dc, dr = eff.c_compression - self.damping, eff.c_rebound - self.damping
