@@ -1,7 +1,8 @@
 """Time-domain engines over one :class:`~moto_vib_ros.statespace.StateSpace`.
 
 * :class:`StreamingSimulator` - one sample in, outputs out; any and irregular ``dt`` (the exact
-  first-order-hold step for each distinct ``dt`` is computed once and cached).
+  first-order-hold step matrix of a ``dt`` that recurs is computed once and cached; a ``dt`` seen once
+  advances mode by mode).
 * :func:`simulate` - whole recordings at a uniform rate. The FOH recursion is diagonalised
   (``Ad = V diag(exp(lambda dt)) V^-1``) so that each mode is a first-order IIR filter run by
   ``scipy.signal.lfilter`` in compiled code; it is the same recursion as ``scipy.signal.lsim``
@@ -17,7 +18,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from .statespace import DiscreteFOH, ModalForm, StateSpace, discretize_foh, discretize_foh_modal
+from .statespace import (
+    DiscreteFOH,
+    ModalForm,
+    StateSpace,
+    advance_foh_modal,
+    discretize_foh,
+    discretize_foh_modal,
+)
 
 
 @dataclass(frozen=True)
@@ -202,8 +210,10 @@ class StreamingSimulator:
     """Sample-by-sample integration for a live node: ``step(t, u)`` returns the outputs at ``t``.
 
     One fused matrix product per sample: ``[x[k+1]; y[k+1]] = W(dt) [x[k]; u[k]; u[k+1]]``. ``W`` is
-    cached per distinct ``dt`` (quantised to ``dt_resolution`` seconds), so irregular stamps cost a
-    matrix exponential only the first time a step length is seen.
+    cached per distinct ``dt`` (quantised to ``dt_resolution`` seconds) from the second time that step
+    length occurs. A step length met for the first time advances the modes one by one
+    (:func:`~moto_vib_ros.statespace.advance_foh_modal`, the same recursion): wall-clock stamps jitter
+    by microseconds, so nearly every ``dt`` is new and building ``W`` for it would never pay.
 
     Parameters
     ----------
@@ -235,6 +245,7 @@ class StreamingSimulator:
         self._last_W = np.zeros((0, 0))
         self._t: float | None = None
         self._modal = ModalForm.of(self.ss)
+        self._seen: OrderedDict[int, None] = OrderedDict()  # step lengths met once (no W yet)
 
     @property
     def state(self) -> np.ndarray:
@@ -254,15 +265,21 @@ class StreamingSimulator:
         self._t = float(t0)
         return self.ss.C @ x + self.ss.D @ u0
 
-    def _matrix(self, dt: float) -> np.ndarray:
+    def _matrix(self, dt: float) -> np.ndarray | None:
+        """The cached ``W(dt)``; built when ``dt`` recurs, None the first time (no modal form: built at once)."""
         key = round(dt / self._res)
         W = self._cache.get(key)
         if W is not None:
             self._cache.move_to_end(key)
             return W
+        if self._modal is not None and key not in self._seen:
+            self._seen[key] = None
+            if len(self._seen) > 4 * self._cache_size:
+                self._seen.popitem(last=False)
+            return None
+        self._seen.pop(key, None)
         h = dt  # the first step of this length sets the matrix; later ones within dt_resolution share it
-        # Closed-form per mode (~20 us) rather than a matrix exponential (~0.5 ms): jittered stamps
-        # make nearly every step length new.
+        # Closed-form per mode (~20 us) rather than a matrix exponential (~0.5 ms).
         d = discretize_foh(self.ss, h) if self._modal is None else discretize_foh_modal(self._modal, h)
         C, D, E = self.ss.C, self.ss.D, self.ss.E
         W = np.vstack([
@@ -279,14 +296,21 @@ class StreamingSimulator:
         if self._t is None:
             return self.reset(t, u)
         dt = t - self._t
+        W = self._last_W
         if not abs(dt - self._last_dt) < self._half_res:  # fast path: a uniform stream reuses the last W
             if not dt > 0:
                 raise ValueError(f"t: expected a time after {self._t!r} s, got {t!r}")
-            self._last_W = self._matrix(dt)
-            self._last_dt = dt
+            W = self._matrix(dt)
         self._u_prev[:] = self._u_new
         self._u_new[:] = u
-        np.dot(self._last_W, self._buf, out=self._out)
-        self._x[:] = self._out_x
         self._t = t
+        if W is None:  # a step length met for the first time
+            assert self._modal is not None
+            self._x[:] = advance_foh_modal(self._modal, self._x, self._u_prev, self._u_new, dt)
+            ss = self.ss
+            return ss.C @ self._x + ss.D @ self._u_new + ss.E @ ((self._u_new - self._u_prev) / dt)
+        if W is not self._last_W:
+            self._last_W, self._last_dt = W, dt
+        np.dot(W, self._buf, out=self._out)
+        self._x[:] = self._out_x
         return self._out_y.copy()

@@ -274,13 +274,33 @@ class ModalForm:
         return cls(lam, V, Vinv @ ss.B, Vinv)
 
 
+def _foh_mode_weights(lam: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per mode: ``e^{lam h}``, and the weights of ``u[k]`` and ``u[k+1]``, ``h (phi1 - phi2)`` and ``h phi2``,
+    with ``phi1 = (e^z - 1)/z`` and ``phi2 = (e^z - 1 - z)/z^2`` at ``z = lam h``."""
+    z = lam * dt  # |z| >= 1e-5 for any stable model at any rate below 100 kHz
+    em1 = np.expm1(z)  # expm1 keeps phi1 = em1/z and phi2 = (em1 - z)/z^2 accurate for small |z|
+    w1 = dt * (em1 - z) / (z * z)
+    return em1 + 1.0, dt * em1 / z - w1, w1
+
+
 def discretize_foh_modal(modal: ModalForm, dt: float) -> DiscreteFOH:
     """The same FOH discretisation as :func:`discretize_foh`, per mode in closed form:
     ``e^{lam h}``, ``int_0^h e^{lam s} ds = h phi1(lam h)``, ``int_0^h e^{lam s}(h - s) ds / h = h phi2(lam h)``.
     """
-    z = modal.lam * dt  # |z| >= 1e-5 for any stable model at any rate below 100 kHz
-    em1 = np.expm1(z)  # expm1 keeps phi1 = em1/z and phi2 = (em1 - z)/z^2 accurate for small |z|
-    Ad = np.real((modal.V * (em1 + 1.0)) @ modal.Vinv)
-    gamma1 = np.real((modal.V * (dt * em1 / z)) @ modal.Vinv_B)
-    gamma2 = np.real((modal.V * (dt * (em1 - z) / (z * z))) @ modal.Vinv_B)
-    return DiscreteFOH(dt, Ad, gamma1 - gamma2, gamma2)
+    e, w0, w1 = _foh_mode_weights(modal.lam, dt)
+    Ad = np.real((modal.V * e) @ modal.Vinv)
+    B0 = np.real((modal.V * w0) @ modal.Vinv_B)
+    B1 = np.real((modal.V * w1) @ modal.Vinv_B)
+    return DiscreteFOH(dt, Ad, B0, B1)
+
+
+def advance_foh_modal(modal: ModalForm, x: np.ndarray, u0: np.ndarray, u1: np.ndarray, dt: float) -> np.ndarray:
+    """One FOH step ``Ad x + B0 u0 + B1 u1`` of :func:`discretize_foh_modal`, without forming its matrices.
+
+    Each mode advances on its own, ``xi' = e^{lam h} xi + w0 (V^-1 B u0) + w1 (V^-1 B u1)``: O(n m)
+    work instead of the O(n^2 (n + m)) of building ``Ad, B0, B1`` - for a step length met once (jittered
+    stamps), where caching the matrices cannot pay.
+    """
+    e, w0, w1 = _foh_mode_weights(modal.lam, dt)
+    xi = e * (modal.Vinv @ x) + w0 * (modal.Vinv_B @ u0) + w1 * (modal.Vinv_B @ u1)
+    return np.real(modal.V @ xi)

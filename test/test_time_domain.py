@@ -96,6 +96,31 @@ def test_irregular_dt_equals_fine_uniform_grid(road_ss):
     assert np.max(np.abs(res.y - ref[fine]) / np.abs(ref).max(axis=0)) < 1e-9
 
 
+def test_streaming_wall_clock_jitter_equals_block_exponential_steps(road_ss):
+    """Stamps jittered continuously (every dt new, as wall-clock stamps are), then a regular stretch: the
+    streaming steps (mode by mode for a new dt, cached W for a recurring one) equal Van Loan's expm
+    discretisation computed afresh for every step."""
+    from moto_vib_ros.statespace import discretize_foh
+
+    rng = np.random.default_rng(11)
+    sel = road_ss.select_outputs(["acc.seat", "acc.head", "seat_force"])
+    dt = np.concatenate([1e-3 + 3e-4 * rng.uniform(-1, 1, 400), np.full(200, 2.5e-3)])
+    t = 5.0 + np.concatenate([[0.0], np.cumsum(dt)])
+    u = np.cumsum(rng.standard_normal((t.size, 2)), axis=0) * 1e-4
+    st = StreamingSimulator(sel)
+    y = np.array([st.reset(t[0], u[0])] + [st.step(t[k], u[k]) for k in range(1, t.size)])
+    x = sel.rest_state(u[0])
+    ref = [sel.C @ x + sel.D @ u[0]]
+    for k in range(1, t.size):
+        h = t[k] - t[k - 1]
+        d = discretize_foh(sel, h)
+        x = d.Ad @ x + d.B0 @ u[k - 1] + d.B1 @ u[k]
+        ref.append(sel.C @ x + sel.D @ u[k] + sel.E @ (u[k] - u[k - 1]) / h)
+    ref = np.array(ref)
+    assert np.max(np.abs(y - ref) / np.abs(ref).max(axis=0)) < 1e-10
+    np.testing.assert_allclose(st.state, x, rtol=1e-9, atol=1e-12 * np.abs(x).max())
+
+
 def test_rest_state_is_static(road_ss):
     t = np.arange(2000) / 1000.0
     u = np.full((t.size, 2), 0.02)  # the bike parked on a 20 mm plate
