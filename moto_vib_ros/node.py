@@ -25,9 +25,9 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_
 from rclpy.serialization import deserialize_message, serialize_message
 
 from . import topics as T
-from .bagio import BagRecorder
 from .cdr import CdrError, decode_scalar
 from .pipeline import MODES, LivePipeline, PipelineConfig
+from .recorder_process import RecorderProcess
 from .rosconv import (
     INPUT_CLASSES,
     OUTPUT_CLASSES,
@@ -103,17 +103,15 @@ class MotoVibNode(Node):
             exposure_period_s=p["exposure_period_s"], daily_exposure_h=p["daily_exposure_h"],
         )
         self.pipeline = LivePipeline(cfg)
-        self.recorder: BagRecorder | None = None
+        self.recorder: RecorderProcess | None = None
         self.record_error = ""
         if p["record"]:
             path = p["record_dir"] or f"moto_vib_{time.strftime('%Y%m%d_%H%M%S')}"
-            self.recorder = BagRecorder(path, split_duration_s=p["record_split_duration_s"],
-                                        split_size_bytes=p["record_split_size_mb"] * 2**20,
-                                        flush_period_s=p["record_flush_period_s"])
-            for topic, cls in INPUT_CLASSES.items():
-                self.recorder.add_topic(topic, _type_name(cls))
-            for topic, msgtype in T.OUTPUT_TYPES.items():
-                self.recorder.add_topic(topic, msgtype)
+            topics = {topic: _type_name(cls) for topic, cls in INPUT_CLASSES.items()} | dict(T.OUTPUT_TYPES)
+            # A process of its own: MCAP writing costs more Python time per sample than the model.
+            self.recorder = RecorderProcess(path, topics, split_duration_s=p["record_split_duration_s"],
+                                            split_size_bytes=p["record_split_size_mb"] * 2**20,
+                                            flush_period_s=p["record_flush_period_s"])
         in_qos = qos_profile_sensor_data if p["input_reliability"] == "sensor_data" else QoSProfile(
             depth=p["input_queue_depth"], reliability=ReliabilityPolicy.RELIABLE)
         in_qos = QoSProfile(depth=p["input_queue_depth"], history=HistoryPolicy.KEEP_LAST,
@@ -176,6 +174,11 @@ class MotoVibNode(Node):
                 if self._stop.is_set() or not self.context.ok():
                     return
                 self.get_logger().warning(f"input take failed ({exc})", throttle_duration_sec=5.0)
+            if not got and self.recorder is not None:
+                try:
+                    self.recorder.flush_if_due()
+                except Exception as exc:  # noqa: BLE001 - reported in /diagnostics
+                    self.record_error = str(exc)
             now = time.monotonic()
             if now >= next_diag:
                 self._publish_diagnostics()

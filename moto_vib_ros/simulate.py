@@ -1,8 +1,8 @@
 """Time-domain engines over one :class:`~moto_vib_ros.statespace.StateSpace`.
 
 * :class:`StreamingSimulator` - one sample in, outputs out; any and irregular ``dt`` (the exact
-  first-order-hold step matrix of a ``dt`` that recurs is computed once and cached; a ``dt`` seen once
-  advances mode by mode).
+  first-order-hold step matrix of a ``dt`` that recurs is computed once and cached; jittered stamps
+  advance mode by mode).
 * :func:`simulate` - whole recordings at a uniform rate. The FOH recursion is diagonalised
   (``Ad = V diag(exp(lambda dt)) V^-1``) so that each mode is a first-order IIR filter run by
   ``scipy.signal.lfilter`` in compiled code; it is the same recursion as ``scipy.signal.lsim``
@@ -210,8 +210,8 @@ class StreamingSimulator:
     """Sample-by-sample integration for a live node: ``step(t, u)`` returns the outputs at ``t``.
 
     One fused matrix product per sample: ``[x[k+1]; y[k+1]] = W(dt) [x[k]; u[k]; u[k+1]]``. ``W`` is
-    cached per distinct ``dt`` (quantised to ``dt_resolution`` seconds) from the second time that step
-    length occurs. A step length met for the first time advances the modes one by one
+    cached per distinct ``dt`` (quantised to ``dt_resolution`` seconds) once that step length recurs
+    while few distinct lengths are about. Otherwise the modes advance one by one
     (:func:`~moto_vib_ros.statespace.advance_foh_modal`, the same recursion): wall-clock stamps jitter
     by microseconds, so nearly every ``dt`` is new and building ``W`` for it would never pay.
 
@@ -245,7 +245,8 @@ class StreamingSimulator:
         self._last_W = np.zeros((0, 0))
         self._t: float | None = None
         self._modal = ModalForm.of(self.ss)
-        self._seen: OrderedDict[int, None] = OrderedDict()  # step lengths met once (no W yet)
+        self._seen: OrderedDict[int, int] = OrderedDict()  # recent step lengths -> step index last met
+        self._steps = 0
 
     @property
     def state(self) -> np.ndarray:
@@ -266,18 +267,25 @@ class StreamingSimulator:
         return self.ss.C @ x + self.ss.D @ u0
 
     def _matrix(self, dt: float) -> np.ndarray | None:
-        """The cached ``W(dt)``; built when ``dt`` recurs, None the first time (no modal form: built at once)."""
+        """The cached ``W(dt)``, or None: then the step advances mode by mode.
+
+        ``W`` is built for a step length that recurs while few distinct lengths are about (a uniform
+        or lattice-stamped stream); wall-clock jitter makes hundreds, and caching them would thrash.
+        """
         key = round(dt / self._res)
         W = self._cache.get(key)
         if W is not None:
             self._cache.move_to_end(key)
             return W
-        if self._modal is not None and key not in self._seen:
-            self._seen[key] = None
-            if len(self._seen) > 4 * self._cache_size:
-                self._seen.popitem(last=False)
-            return None
-        self._seen.pop(key, None)
+        if self._modal is not None:
+            seen = self._seen
+            recurring = key in seen
+            seen[key] = self._steps
+            seen.move_to_end(key)
+            while next(iter(seen.values())) < self._steps - 4 * self._cache_size:
+                seen.popitem(last=False)  # forget lengths not met in the last few cache sizes of steps
+            if not recurring or len(seen) > self._cache_size:
+                return None
         h = dt  # the first step of this length sets the matrix; later ones within dt_resolution share it
         # Closed-form per mode (~20 us) rather than a matrix exponential (~0.5 ms).
         d = discretize_foh(self.ss, h) if self._modal is None else discretize_foh_modal(self._modal, h)
@@ -296,6 +304,7 @@ class StreamingSimulator:
         if self._t is None:
             return self.reset(t, u)
         dt = t - self._t
+        self._steps += 1
         W = self._last_W
         if not abs(dt - self._last_dt) < self._half_res:  # fast path: a uniform stream reuses the last W
             if not dt > 0:
@@ -304,7 +313,7 @@ class StreamingSimulator:
         self._u_prev[:] = self._u_new
         self._u_new[:] = u
         self._t = t
-        if W is None:  # a step length met for the first time
+        if W is None:  # a step length without a cached W
             assert self._modal is not None
             self._x[:] = advance_foh_modal(self._modal, self._x, self._u_prev, self._u_new, dt)
             ss = self.ss

@@ -98,13 +98,13 @@ def test_irregular_dt_equals_fine_uniform_grid(road_ss):
 
 def test_streaming_wall_clock_jitter_equals_block_exponential_steps(road_ss):
     """Stamps jittered continuously (every dt new, as wall-clock stamps are), then a regular stretch: the
-    streaming steps (mode by mode for a new dt, cached W for a recurring one) equal Van Loan's expm
-    discretisation computed afresh for every step."""
+    streaming steps (mode by mode while stamps jitter, the cached W once one dt recurs alone) equal
+    Van Loan's expm discretisation computed afresh for every step."""
     from moto_vib_ros.statespace import discretize_foh
 
     rng = np.random.default_rng(11)
     sel = road_ss.select_outputs(["acc.seat", "acc.head", "seat_force"])
-    dt = np.concatenate([1e-3 + 3e-4 * rng.uniform(-1, 1, 400), np.full(200, 2.5e-3)])
+    dt = np.concatenate([1e-3 + 3e-4 * rng.uniform(-1, 1, 400), np.full(1500, 2.5e-3)])
     t = 5.0 + np.concatenate([[0.0], np.cumsum(dt)])
     u = np.cumsum(rng.standard_normal((t.size, 2)), axis=0) * 1e-4
     st = StreamingSimulator(sel)
@@ -118,6 +118,7 @@ def test_streaming_wall_clock_jitter_equals_block_exponential_steps(road_ss):
         ref.append(sel.C @ x + sel.D @ u[k] + sel.E @ (u[k] - u[k - 1]) / h)
     ref = np.array(ref)
     assert np.max(np.abs(y - ref) / np.abs(ref).max(axis=0)) < 1e-10
+    assert len(st._cache) >= 1  # white box: the regular stretch did reach the cached-W path
     np.testing.assert_allclose(st.state, x, rtol=1e-9, atol=1e-12 * np.abs(x).max())
 
 

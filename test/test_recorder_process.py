@@ -1,0 +1,124 @@
+"""The node's recorder process: same bag as BagRecorder, and what a SIGKILL of either process loses."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.bagio import BagError, message_counts, read_messages, recover_bag, serialize
+from moto_vib_ros.recorder_process import RecorderProcess
+from moto_vib_ros.samples import message_for
+
+TOPICS = {T.ROAD_FRONT: T.INPUT_TYPES[T.ROAD_FRONT], T.SEAT_FORCE: T.INPUT_TYPES[T.SEAT_FORCE]}
+
+
+def _msg(topic: str, t: float, v: float) -> bytes:
+    return serialize(message_for(topic, t, v), T.INPUT_TYPES[topic])
+
+
+def test_every_message_reaches_the_bag_in_order(tmp_path):
+    bag = tmp_path / "bag"
+    rec = RecorderProcess(bag, TOPICS, split_duration_s=1.0)
+    assert (bag / "metadata.yaml").exists()  # the child opened the bag before the constructor returned
+    for k in range(3000):
+        t = k / 1000
+        rec.write(T.ROAD_FRONT, round(t * 1e9), _msg(T.ROAD_FRONT, t, k * 1e-6))
+        if k % 3 == 0:
+            rec.write(T.SEAT_FORCE, round(t * 1e9), _msg(T.SEAT_FORCE, t, 700.0 + k))
+    rec.close()
+    assert rec.messages_written == 4000 and rec.error == "" and len(rec.files) == 3
+    assert message_counts(bag) == {T.ROAD_FRONT: 3000, T.SEAT_FORCE: 1000}
+    road = [(t, m.point.z) for _, _, t, m in read_messages(bag, [T.ROAD_FRONT])]
+    assert [t for t, _ in road] == [round(k / 1000 * 1e9) for k in range(3000)]
+    assert road[-1][1] == pytest.approx(2999e-6)
+    with pytest.raises(BagError, match="closed"):
+        rec.write(T.ROAD_FRONT, 0, b"")
+
+
+def test_refuses_an_existing_directory(tmp_path):
+    (tmp_path / "x").mkdir()
+    with pytest.raises(BagError, match="exists already"):
+        RecorderProcess(tmp_path / "x", TOPICS)
+
+
+def test_a_dead_recorder_is_reported_not_hidden(tmp_path):
+    rec = RecorderProcess(tmp_path / "bag", TOPICS)
+    rec._proc.kill()
+    rec._proc.wait()
+    with pytest.raises(BagError, match="recorder process is gone"):
+        for k in range(2000):  # the next hand-over (within send_period_s) finds the socket closed
+            rec.write(T.ROAD_FRONT, k, _msg(T.ROAD_FRONT, k / 1000, 0.0))
+            time.sleep(0.0005)
+    rec.close(timeout=5.0)
+
+
+WRITER = textwrap.dedent("""
+    import sys, time
+    from moto_vib_ros.recorder_process import RecorderProcess
+    from moto_vib_ros.bagio import serialize
+    from moto_vib_ros.samples import message_for
+    rec = RecorderProcess(sys.argv[1], {"/road/front": "geometry_msgs/msg/PointStamped"},
+                          split_duration_s=2.0, flush_period_s=0.5)
+    print(rec._proc.pid, flush=True)
+    while True:
+        t = time.time()
+        rec.write("/road/front", time.time_ns(), serialize(message_for("/road/front", t, 0.001),
+                  "geometry_msgs/msg/PointStamped"))
+        time.sleep(0.001)
+""")
+
+
+def _start_writer(bag) -> tuple[subprocess.Popen, int]:
+    proc = subprocess.Popen([sys.executable, "-c", WRITER, str(bag)], stdout=subprocess.PIPE, text=True)
+    child = int(proc.stdout.readline())
+    time.sleep(3.0)  # crosses a file rotation
+    return proc, child
+
+
+def _wait_gone(pid: int, timeout: float) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+def test_node_killed_recorder_finishes_the_bag(tmp_path):
+    """SIGKILL of the writing process alone: the recorder writes what it was sent and closes the bag."""
+    bag = tmp_path / "killed"
+    proc, child = _start_writer(bag)
+    killed_at = time.time_ns()
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    assert _wait_gone(child, 10.0), "the recorder did not finish after its node died"
+    report = recover_bag(bag)
+    assert all(f["complete"] for f in report["files"].values()), report  # closed properly, nothing to salvage
+    last = max(t for _, _, t, _ in read_messages(bag))
+    print(f"RECORDER node killed: bag closed by the recorder, last {(killed_at - last) / 1e9:.3f} s lost")
+    assert killed_at - last <= 200_000_000, f"lost {(killed_at - last) / 1e9:.3f} s"  # ~send_period_s
+
+
+def test_both_killed_loses_at_most_one_second(tmp_path):
+    bag = tmp_path / "killed"
+    proc, child = _start_writer(bag)
+    killed_at = time.time_ns()
+    os.kill(child, signal.SIGKILL)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    assert _wait_gone(child, 10.0)
+    report = recover_bag(bag)
+    assert report["message_count"] > 1000 and len(report["files"]) >= 2
+    last = max(t for _, _, t, _ in read_messages(bag))
+    lost = (killed_at - last) / 1e9
+    print(f"RECORDER both killed: salvaged {report['message_count']} messages, last {lost:.3f} s lost")
+    assert killed_at - last <= 1_000_000_000, f"lost {(killed_at - last) / 1e9:.2f} s"
