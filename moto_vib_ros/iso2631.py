@@ -19,7 +19,6 @@ the 0.4 Hz high-pass to round-off at kHz rates).
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -203,6 +202,9 @@ def weighted_acceleration(t: np.ndarray, a: np.ndarray, weighting: Weighting | s
     return signal.sosfilt(weighting_sos(fs, weighting), np.asarray(a, dtype=float)), fs
 
 
+FLUSH_BATCH = 256  # samples filtered per sosfilt call (~50 us each, whatever the length)
+
+
 class RunningExposure:
     """Live ISO 2631-1 exposure of one acceleration stream (dynamic part, gravity removed).
 
@@ -231,8 +233,8 @@ class RunningExposure:
         self.duration = 0.0
         self.peak = 0.0
         self.mtvv = 0.0
-        self._window: deque = deque()  # (t, a_w^2 dt) over the last tau
-        self._window_sum = 0.0
+        self._window_t = np.zeros(0)  # stamps and a_w^2 dt of the last tau
+        self._window_e = np.zeros(0)
         self.current_rms = 0.0  # running 1 s r.m.s.
 
     def restart_stream(self) -> None:
@@ -241,8 +243,7 @@ class RunningExposure:
         self._t_last = None
         if self._zi is not None:
             self._zi = np.zeros_like(self._zi)
-        self._window.clear()
-        self._window_sum = 0.0
+        self._window_t, self._window_e = np.zeros(0), np.zeros(0)
 
     def push(self, t: float, a: float) -> None:
         self._pending_t.append(t)
@@ -252,33 +253,39 @@ class RunningExposure:
             self._sos = weighting_sos(fs, self.weighting)
             self._zi = np.zeros((self._sos.shape[0], 2))
             self._dt0 = 1.0 / fs
-        if self._sos is not None and len(self._pending_t) >= 32:
+        if self._sos is not None and len(self._pending_t) >= FLUSH_BATCH:
             self.flush()
 
     def flush(self) -> None:
+        """Filter the pending samples and add them to the dose and the running 1 s r.m.s. (vectorised)."""
         if self._sos is None or not self._pending_t:
             return
         aw, self._zi = signal.sosfilt(self._sos, np.asarray(self._pending_a), zi=self._zi)
-        for t, x in zip(self._pending_t, aw, strict=True):
-            dt = self._dt0 if self._t_last is None else t - self._t_last
-            if not 0 < dt <= 10 * self._dt0:  # a gap or a time jump: count this sample for one step only
-                dt = self._dt0
-            self._t_last = t
-            e = x * x * dt
-            self.energy += e
-            self.dose4 += x**4 * dt
-            self.duration += dt
-            self.peak = max(self.peak, abs(float(x)))
-            self._window.append((t, e))
-            self._window_sum += e
-            while self._window and self._window[0][0] <= t - self.tau:
-                self._window_sum -= self._window.popleft()[1]
-            span = min(self.duration, self.tau)
-            self.current_rms = math.sqrt(max(self._window_sum, 0.0) / span) if span > 0 else 0.0
-            if self.duration >= self.tau - 1e-9:
-                self.mtvv = max(self.mtvv, self.current_rms)
+        t = np.asarray(self._pending_t)
         self._pending_t.clear()
         self._pending_a.clear()
+        dt = np.diff(t, prepend=math.nan if self._t_last is None else self._t_last)
+        dt[~((dt > 0) & (dt <= 10 * self._dt0))] = self._dt0  # a gap or a time jump: one nominal step
+        self._t_last = float(t[-1])
+        e = aw * aw * dt
+        self.energy += float(e.sum())
+        self.dose4 += float((e * aw * aw).sum())
+        duration = self.duration + np.cumsum(dt)
+        self.duration = float(duration[-1])
+        self.peak = max(self.peak, float(np.abs(aw).max()))
+        # Running r.m.s. over (t - tau, t]: differences of one cumulative sum over the kept window + batch.
+        all_t = np.concatenate([self._window_t, t])
+        all_e = np.concatenate([self._window_e, e])
+        cum = np.concatenate([[0.0], np.cumsum(all_e)])
+        first = np.searchsorted(all_t, t - self.tau, side="right")
+        in_window = cum[self._window_t.size + 1 + np.arange(t.size)] - cum[first]
+        span = np.minimum(duration, self.tau)
+        rms = np.sqrt(np.maximum(in_window, 0.0) / np.where(span > 0, span, 1.0)) * (span > 0)
+        self.current_rms = float(rms[-1])
+        full = duration >= self.tau - 1e-9
+        if full.any():
+            self.mtvv = max(self.mtvv, float(rms[full].max()))
+        self._window_t, self._window_e = all_t[first[-1]:], all_e[first[-1]:]
 
     @property
     def aw_rms(self) -> float:
