@@ -19,7 +19,7 @@ import math
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -87,9 +87,10 @@ class Spectrum:
     estimate: TransferEstimate
 
 
-@dataclass(frozen=True)
-class Publication:
-    """One message to publish: ``kind`` is 'accel' | 'force' | 'vector3' | 'point' | 'spectrum'."""
+class Publication(NamedTuple):
+    """One message to publish: ``kind`` is 'accel' | 'force' | 'vector3' | 'point' | 'spectrum'.
+
+    A named tuple: three or more are made per input sample (a frozen dataclass costs 5x to build)."""
 
     topic: str
     stamp: float

@@ -21,8 +21,8 @@ from scipy import signal
 from .statespace import (
     DiscreteFOH,
     ModalForm,
+    ModalStepper,
     StateSpace,
-    advance_foh_modal,
     discretize_foh,
     discretize_foh_modal,
 )
@@ -212,7 +212,7 @@ class StreamingSimulator:
     One fused matrix product per sample: ``[x[k+1]; y[k+1]] = W(dt) [x[k]; u[k]; u[k+1]]``. ``W`` is
     cached per distinct ``dt`` (quantised to ``dt_resolution`` seconds) once that step length recurs
     while few distinct lengths are about. Otherwise the modes advance one by one
-    (:func:`~moto_vib_ros.statespace.advance_foh_modal`, the same recursion): wall-clock stamps jitter
+    (:class:`~moto_vib_ros.statespace.ModalStepper`, the same recursion): wall-clock stamps jitter
     by microseconds, so nearly every ``dt`` is new and building ``W`` for it would never pay.
 
     Parameters
@@ -245,6 +245,8 @@ class StreamingSimulator:
         self._last_W = np.zeros((0, 0))
         self._t: float | None = None
         self._modal = ModalForm.of(self.ss)
+        self._modal_stepper = None if self._modal is None else ModalStepper(self._modal, self.ss.C)
+        self._E_zero = not np.any(self.ss.E)
         self._seen: OrderedDict[int, int] = OrderedDict()  # recent step lengths -> step index last met
         self._steps = 0
 
@@ -314,10 +316,12 @@ class StreamingSimulator:
         self._u_new[:] = u
         self._t = t
         if W is None:  # a step length without a cached W
-            assert self._modal is not None
-            self._x[:] = advance_foh_modal(self._modal, self._x, self._u_prev, self._u_new, dt)
-            ss = self.ss
-            return ss.C @ self._x + ss.D @ self._u_new + ss.E @ ((self._u_new - self._u_prev) / dt)
+            assert self._modal_stepper is not None
+            x_cx = self._modal_stepper.advance(self._buf, dt)
+            n = self._n
+            self._x[:] = x_cx[:n]
+            y = x_cx[n:] + self.ss.D @ self._u_new
+            return y if self._E_zero else y + self.ss.E @ ((self._u_new - self._u_prev) / dt)
         if W is not self._last_W:
             self._last_W, self._last_dt = W, dt
         np.dot(W, self._buf, out=self._out)

@@ -274,13 +274,19 @@ class ModalForm:
         return cls(lam, V, Vinv @ ss.B, Vinv)
 
 
-def _foh_mode_weights(lam: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per mode: ``e^{lam h}``, and the weights of ``u[k]`` and ``u[k+1]``, ``h (phi1 - phi2)`` and ``h phi2``,
-    with ``phi1 = (e^z - 1)/z`` and ``phi2 = (e^z - 1 - z)/z^2`` at ``z = lam h``."""
+def _foh_mode_weights(lam: np.ndarray, dt: float, out: np.ndarray | None = None) -> np.ndarray:
+    """Rows ``e^{lam h}`` and the weights of ``u[k]`` and ``u[k+1]``, ``h (phi1 - phi2)`` and ``h phi2``,
+    with ``phi1 = (e^z - 1)/z`` and ``phi2 = (phi1 - 1)/z`` at ``z = lam h`` (``out``: a (3, n) complex array)."""
+    w = np.empty((3, lam.size), dtype=complex) if out is None else out
     z = lam * dt  # |z| >= 1e-5 for any stable model at any rate below 100 kHz
-    em1 = np.expm1(z)  # expm1 keeps phi1 = em1/z and phi2 = (em1 - z)/z^2 accurate for small |z|
-    w1 = dt * (em1 - z) / (z * z)
-    return em1 + 1.0, dt * em1 / z - w1, w1
+    em1 = np.expm1(z)  # expm1 keeps phi1 and phi2 accurate for small |z|
+    phi1 = em1 / z
+    np.add(em1, 1.0, out=w[0])
+    np.subtract(phi1, 1.0, out=w[2])
+    w[2] *= dt / z
+    np.multiply(phi1, dt, out=w[1])
+    w[1] -= w[2]
+    return w
 
 
 def discretize_foh_modal(modal: ModalForm, dt: float) -> DiscreteFOH:
@@ -294,13 +300,27 @@ def discretize_foh_modal(modal: ModalForm, dt: float) -> DiscreteFOH:
     return DiscreteFOH(dt, Ad, B0, B1)
 
 
-def advance_foh_modal(modal: ModalForm, x: np.ndarray, u0: np.ndarray, u1: np.ndarray, dt: float) -> np.ndarray:
-    """One FOH step ``Ad x + B0 u0 + B1 u1`` of :func:`discretize_foh_modal`, without forming its matrices.
+class ModalStepper:
+    """FOH steps of any length mode by mode, without forming ``Ad, B0, B1`` (the recursion of
+    :func:`discretize_foh_modal`): ``xi' = e^{lam h} xi + w0 (V^-1 B u0) + w1 (V^-1 B u1)``.
 
-    Each mode advances on its own, ``xi' = e^{lam h} xi + w0 (V^-1 B u0) + w1 (V^-1 B u1)``: O(n m)
-    work instead of the O(n^2 (n + m)) of building ``Ad, B0, B1`` - for a step length met once (jittered
-    stamps), where caching the matrices cannot pay.
+    O(n (n + m)) work a step instead of the O(n^2 (n + m)) of building the matrices - for step lengths
+    met once (jittered stamps), where caching them cannot pay. One stacked product brings the state and
+    both inputs into modal coordinates, another brings the new state and ``C x`` back.
     """
-    e, w0, w1 = _foh_mode_weights(modal.lam, dt)
-    xi = e * (modal.Vinv @ x) + w0 * (modal.Vinv_B @ u0) + w1 * (modal.Vinv_B @ u1)
-    return np.real(modal.V @ xi)
+
+    def __init__(self, modal: ModalForm, C: np.ndarray) -> None:
+        n, m = modal.Vinv_B.shape
+        self.n, self.lam = n, modal.lam
+        self._to_modal = np.zeros((3 * n, n + 2 * m), dtype=complex)  # [x; u0; u1] -> [xi; bu0; bu1]
+        self._to_modal[:n, :n] = modal.Vinv
+        self._to_modal[n : 2 * n, n : n + m] = modal.Vinv_B
+        self._to_modal[2 * n :, n + m :] = modal.Vinv_B
+        self._from_modal = np.vstack([modal.V, C @ modal.V])  # xi -> [x; C x]
+        self._w = np.empty((3, n), dtype=complex)
+
+    def advance(self, x_u0_u1: np.ndarray, dt: float) -> np.ndarray:
+        """``[Ad x + B0 u0 + B1 u1; C (...)]`` for the stacked ``[x; u0; u1]`` and step ``dt`` [s]."""
+        w = _foh_mode_weights(self.lam, dt, self._w)
+        terms = w * (self._to_modal @ x_u0_u1).reshape(3, self.n)
+        return (self._from_modal @ terms.sum(axis=0)).real
