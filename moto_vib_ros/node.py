@@ -132,11 +132,15 @@ class MotoVibNode(Node):
                 continue
             kind = next(k for k, c in OUTPUT_CLASSES.items() if _type_name(c) == msgtype)
             self._pubs[topic] = self.create_publisher(OUTPUT_CLASSES[kind], topic, out_qos)
+        # The sample path publishes pre-serialized bytes straight to rcl (rclpy's publish() only adds checks).
+        self._publish_raw = {topic: pub.handle.publish_raw for topic, pub in self._pubs.items()}
+        self._clock_handle = self.get_clock().handle
         self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, 10)
         self._latency = deque(maxlen=5000)  # receive -> last publication [s]
         self._stamp_latency = deque(maxlen=5000)  # input stamp -> publication, wall clock [s]
         self._last_wall: dict[str, float] = {}
         self.internal_errors = 0
+        self._secondary_checked = False  # whether the secondary driving input has publishers, asked once
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._input_loop, name="moto_vib_inputs", daemon=True)
         self._thread.start()
@@ -144,7 +148,7 @@ class MotoVibNode(Node):
                                f"{self.recorder.path if self.recorder else 'off'}")
 
     def _now_ns(self) -> int:
-        return self.get_clock().now().nanoseconds
+        return self._clock_handle.get_now().nanoseconds  # rcl's clock (sim time aware), no Time object
 
     def _record(self, topic: str, data: bytes, t_ns: int) -> None:
         if self.recorder is None:
@@ -197,10 +201,15 @@ class MotoVibNode(Node):
             except CdrError:  # not the plain layout (e.g. big-endian): let the type support decide
                 msg = deserialize_message(data, cls)
                 stamp, value = stamp_to_seconds(msg.header.stamp), input_value(topic, msg)
+            if not self._secondary_checked and topic == self.pipeline.driver.primary:
+                self._secondary_checked = True
+                sec = self.pipeline.driver.secondary
+                if sec is not None and self._subs[sec][0].get_publisher_count() == 0:
+                    self.pipeline.secondary_absent()  # no one to wait for
             pubs = self.pipeline.push(topic, stamp, value)
             for pub in pubs:
                 out = publication_bytes(pub)
-                self._pubs[pub.topic].publish(out)
+                self._publish_raw[pub.topic](out)
                 self._record(pub.topic, out, t_ns)
             if pubs:
                 self._latency.append(time.perf_counter() - t_wall)

@@ -312,6 +312,13 @@ class LivePipeline:
         self._maybe_exposure(out)
         return out
 
+    def secondary_absent(self) -> None:
+        """Nobody publishes the secondary driving input (``/road/rear``, ``/imu/rear_axle``): drive without
+        waiting ``sync_timeout_s`` for it (rear = front, as the paper does); a sample that comes later is used."""
+        d = self.driver
+        if d.secondary is not None and not d.sec_seen:
+            d.sec_absent = True
+
     def _drive_value(self, topic: str, value: float) -> float:
         return value if topic in (T.ROAD_FRONT, T.ROAD_REAR) else value - self.gravity  # specific force -> accel
 

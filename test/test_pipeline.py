@@ -53,6 +53,41 @@ def test_road_mode_equals_batch_with_rear_stream(paper_model):
     _assert_no_nan(pubs)
 
 
+def test_front_only_without_rear_publisher_predicts_at_once(paper_model):
+    """Told that nobody publishes /road/rear, the pipeline predicts from the first front sample (no
+    sync_timeout_s wait), with the same values as one that waited (rear = front, eq. 2); a rear stream
+    that starts later is used from its first sample."""
+    fs, n = 1000.0, 2000
+    t = 50.0 + np.arange(n) / fs
+    front = _road(n, fs, 3)
+    waited, told, front_only = LivePipeline(), LivePipeline(), LivePipeline()
+    told.secondary_absent()
+    front_only.secondary_absent()
+    first = told.push(T.ROAD_FRONT, t[0], front[0])
+    assert [q.topic for q in first if q.kind == "accel"] == [T.PRED_SEAT_ACCEL, T.PRED_HEAD_ACCEL]
+    assert waited.push(T.ROAD_FRONT, t[0], front[0]) == []  # waits for a rear sample
+    pubs_w, pubs_t = [], list(first)
+    for k in range(1, n):
+        pubs_w += waited.push(T.ROAD_FRONT, t[k], front[k])
+        pubs_t += told.push(T.ROAD_FRONT, t[k], front[k])
+        front_only.push(T.ROAD_FRONT, t[k], front[k])
+    a, b = _values(pubs_w, T.PRED_HEAD_ACCEL), _values(pubs_t, T.PRED_HEAD_ACCEL)
+    assert b.shape[0] == n and a.shape[0] > n - 5
+    np.testing.assert_array_equal(a[:, 1], b[: a.shape[0], 1])
+    ref = simulate(told.ss, t, np.column_stack([front, front]), outputs=["acc.head"])
+    assert np.max(np.abs(b[:, 1] - ref["acc.head"])) <= 1e-9 * np.max(np.abs(ref["acc.head"]))
+    late, late_front_only = [], []
+    for k in range(n, n + 1000):  # now a rear stream appears, 2 ms behind its front samples
+        tk = 50.0 + k / fs
+        late += told.push(T.ROAD_FRONT, tk, 0.0)
+        late += told.push(T.ROAD_REAR, tk - 0.002, 1e-3)
+        late_front_only += front_only.push(T.ROAD_FRONT, tk, 0.0)
+    assert told.diagnostics()["streams"][T.ROAD_REAR]["accepted"] == 1000
+    with_rear = _values(late, T.PRED_HEAD_ACCEL)  # the last 2 front samples wait for their rear
+    step = with_rear[:, 1] - _values(late_front_only, T.PRED_HEAD_ACCEL)[: with_rear.shape[0], 1]
+    assert np.max(np.abs(step)) > 0.05  # the 1 mm rear step reached the rider's head [m/s^2]
+
+
 def test_rear_at_its_own_rate_is_interpolated(paper_model):
     """Rear at 200 Hz, front at 1 kHz: rear is linearly interpolated at the front stamps."""
     t_f = np.arange(4000) / 1000.0
