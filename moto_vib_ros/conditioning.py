@@ -205,3 +205,32 @@ class RunningNrmse:
             return 0.0
         var = self._m2.value - self._m.value**2
         return math.sqrt(self._r2.value / var) if var > 1e-18 else 0.0
+
+
+class LatencyHistogram:
+    """Latencies since start in log-spaced bins (2 % wide, 1 us to 100 s): percentiles at flat memory."""
+
+    RATIO = 1.02
+    LOWEST_S = 1e-6
+
+    def __init__(self) -> None:
+        self._log_ratio = math.log(self.RATIO)
+        self.counts = [0] * (int(math.log(1e8) / self._log_ratio) + 2)
+        self.n = 0
+        self.max_s = 0.0
+
+    def add(self, seconds: float) -> None:
+        i = int(math.log(seconds / self.LOWEST_S) / self._log_ratio) + 1 if seconds > self.LOWEST_S else 0
+        self.counts[min(i, len(self.counts) - 1)] += 1
+        self.n += 1
+        self.max_s = max(self.max_s, seconds)
+
+    def percentile(self, q: float) -> float:
+        """Upper edge [s] of the bin holding the ``q``-th percentile (at most 2 % above it)."""
+        rank = math.ceil(q / 100.0 * self.n)
+        seen = 0
+        for i, c in enumerate(self.counts):
+            seen += c
+            if seen >= rank:
+                return min(self.LOWEST_S * self.RATIO**i, self.max_s)
+        return self.max_s

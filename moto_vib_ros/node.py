@@ -26,6 +26,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from . import topics as T
 from .cdr import CdrError, decode_scalar
+from .conditioning import LatencyHistogram
 from .pipeline import MODES, LivePipeline, PipelineConfig
 from .recorder_process import RecorderProcess
 from .rosconv import (
@@ -138,6 +139,7 @@ class MotoVibNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, 10)
         self._latency = deque(maxlen=5000)  # receive -> last publication [s]
         self._stamp_latency = deque(maxlen=5000)  # input stamp -> publication, wall clock [s]
+        self._stamp_latency_all = LatencyHistogram()
         self._last_wall: dict[str, float] = {}
         self.internal_errors = 0
         self._secondary_checked = False  # whether the secondary driving input has publishers, asked once
@@ -214,7 +216,10 @@ class MotoVibNode(Node):
             if pubs:
                 self._latency.append(time.perf_counter() - t_wall)
                 # Meaningful when inputs are stamped with this machine's wall clock (live sensors).
-                self._stamp_latency.append(time.time() - stamp)
+                lag = time.time() - stamp
+                self._stamp_latency.append(lag)
+                if lag > 0:
+                    self._stamp_latency_all.add(lag)
         except Exception as exc:  # noqa: BLE001 - a bad message is counted, never fatal
             self.internal_errors += 1
             self.get_logger().warning(f"{topic}: message not processed ({exc})", throttle_duration_sec=5.0)
@@ -234,11 +239,20 @@ class MotoVibNode(Node):
             "latency_ms": {"processing_p50": float(np.percentile(lat, 50)),
                            "processing_p99": float(np.percentile(lat, 99)),
                            "stamp_to_publish_p50": float(np.percentile(stamp_lat, 50)),
-                           "stamp_to_publish_p99": float(np.percentile(stamp_lat, 99))} if lat.size else {},
+                           "stamp_to_publish_p99": float(np.percentile(stamp_lat, 99)),
+                           **self._since_start()} if lat.size else {},
             "stale": stale,
             "recording": rec,
             "internal_errors": self.internal_errors,
         }
+
+    def _since_start(self) -> dict[str, float]:
+        h = self._stamp_latency_all
+        if not h.n:
+            return {}
+        return {f"stamp_to_publish_{name}_since_start": 1e3 * h.percentile(q)
+                for name, q in (("p50", 50), ("p99", 99), ("p999", 99.9))} | {
+                "stamp_to_publish_max_since_start": 1e3 * h.max_s, "samples_since_start": float(h.n)}
 
     def _publish_diagnostics(self) -> None:
         try:

@@ -282,3 +282,17 @@ def rng_jitter(fs: float, duration: float) -> np.ndarray:
     """Stamp jitter of +-50 % of a step (irregular stamps, still increasing)."""
     n = round(duration * fs)
     return np.random.default_rng(5).uniform(-0.5, 0.5, n) / fs
+
+
+def test_latency_histogram_percentiles_within_its_bin_width():
+    """The node's since-start latency percentiles (flat memory) against numpy on the same samples."""
+    from moto_vib_ros.conditioning import LatencyHistogram
+
+    x = np.random.default_rng(1).lognormal(np.log(1e-3), 1.2, 50_000)  # 1 ms median, a long tail [s]
+    h = LatencyHistogram()
+    for v in x:
+        h.add(float(v))
+    for q in (50.0, 99.0, 99.9):
+        exact = np.percentile(x, q, method="inverted_cdf")  # the nearest-rank percentile the bins count
+        assert 1.0 <= h.percentile(q) / exact <= LatencyHistogram.RATIO + 1e-9
+    assert h.percentile(100.0) == h.max_s == x.max() and h.n == x.size
