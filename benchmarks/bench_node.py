@@ -3,9 +3,14 @@
 Run: ``python benchmarks/bench_node.py [--seconds 60] [--rates 1000 5000] [--soak-minutes 0]``.
 A load process publishes ``/road/front`` (SYNTHETIC sine road) stamped with the wall clock; this
 process subscribes to ``/moto_vib/predicted/head_accel`` and measures ``receive time - stamp``.
-Baseline, measured in the same run: a bare rclpy relay node (subscribe, republish) with the same
-load, so the figures read as a ratio to what rclpy itself costs on this machine.
-DDS traffic stays on loopback (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST).
+Baselines, measured in the same run under the same load:
+
+* ``take-loop relay`` - takes each input and republishes it, with the node's own input strategy
+  (a thread polling the subscription); what rclpy, DDS and this machine cost without the science;
+* ``executor relay`` - the same with a plain rclpy subscription callback (``rclpy.spin``).
+
+The machine's steal time (CPU taken by the hypervisor, from /proc/stat) is printed per case: on a
+shared 2-core VM it is often the largest term. DDS traffic stays on loopback.
 """
 
 from __future__ import annotations
@@ -70,6 +75,45 @@ RELAY = textwrap.dedent("""
 """)
 
 
+TAKE_RELAY = textwrap.dedent("""
+    import struct, time, rclpy
+    from geometry_msgs.msg import AccelStamped, PointStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from moto_vib_ros.cdr import encode
+    rclpy.init()
+    node = rclpy.create_node("bench_take_relay")
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(AccelStamped, "/moto_vib/predicted/head_accel", qos)
+    sub = node.create_subscription(PointStamped, "/road/front", lambda m: None, qos, raw=True)
+    try:
+        while rclpy.ok():
+            with sub.handle:
+                taken = sub.handle.take_message(sub.msg_type, True)
+            if taken is None:
+                time.sleep(0.0005)  # as the node's input thread
+                continue
+            sec, nsec = struct.unpack_from("<iI", taken[0], 4)
+            pub.publish(encode("geometry_msgs/msg/AccelStamped", "", sec * 1_000_000_000 + nsec, (0.0,) * 6))
+    except BaseException:
+        pass
+""")
+
+
+def _steal_and_total() -> tuple[int, int]:
+    """Machine-wide (steal, total) CPU ticks from /proc/stat."""
+    with open("/proc/stat") as fh:
+        fields = [int(x) for x in fh.readline().split()[1:]]
+    return fields[7] if len(fields) > 7 else 0, sum(fields[:8])
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children") as fh:
+            return [int(x) for x in fh.read().split()]
+    except OSError:
+        return []
+
+
 def _cpu_seconds(pid: int) -> float:
     with open(f"/proc/{pid}/stat") as fh:
         fields = fh.read().rsplit(")", 1)[1].split()
@@ -84,19 +128,21 @@ def _rss_mb(pid: int) -> float:
     return float("nan")
 
 
-def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: Path) -> dict[str, float]:
+def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: Path,
+             realtime_priority: int = 0) -> dict[str, float]:
     import rclpy
     from geometry_msgs.msg import AccelStamped
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    if kind == "node":
+    if kind.startswith("node"):
         rec = tmp / f"bench_{int(rate)}_{time.time_ns()}"
         target = subprocess.Popen([sys.executable, "-m", "moto_vib_ros.node", "--ros-args", "-p",
-                                   f"record_dir:={rec}", "-p", "input_reliability:=reliable"],
+                                   f"record_dir:={rec}", "-p", "input_reliability:=reliable",
+                                   "-p", f"realtime_priority:={realtime_priority}"],
                                   env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     else:
-        target = subprocess.Popen([sys.executable, "-c", RELAY], env=env, stdout=subprocess.DEVNULL,
-                                  stderr=subprocess.DEVNULL)
+        target = subprocess.Popen([sys.executable, "-c", RELAY if kind == "relay" else TAKE_RELAY], env=env,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     lat: list[float] = []
     rss: list[float] = []
     ctx = rclpy.Context()
@@ -126,13 +172,25 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
     time.sleep(2.0)
     load = subprocess.Popen([sys.executable, "-c", LOAD, str(rate), str(seconds)], env=env,
                             stdout=subprocess.PIPE, text=True)
-    cpu0, t0 = None, None
+    cpu0, t0, steal0 = None, None, (0, 0)
+    kids: list[int] = []
+
+    def cpu_all() -> float:  # the target and its children (the node's recorder process)
+        total = _cpu_seconds(target.pid)
+        for k in kids:
+            try:
+                total += _cpu_seconds(k)
+            except OSError:
+                pass
+        return total
+
     while load.poll() is None:
         if lat and cpu0 is None:
-            cpu0, t0 = _cpu_seconds(target.pid), time.monotonic()
+            kids = _children(target.pid)
+            cpu0, t0, steal0 = cpu_all(), time.monotonic(), _steal_and_total()
         rss.append(_rss_mb(target.pid))
         time.sleep(0.5)
-    cpu1, t1 = _cpu_seconds(target.pid), time.monotonic()
+    cpu1, t1, steal1 = cpu_all(), time.monotonic(), _steal_and_total()
     sent = int(load.stdout.read().strip() or 0)
     time.sleep(1.0)
     stop.set()
@@ -145,20 +203,22 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
     sub_node.destroy_node()
     rclpy.shutdown(context=ctx)
     node_lat: dict[str, float] = {}
-    if kind == "node":
+    if kind.startswith("node"):
         from moto_vib_ros.bagio import message_counts, read_messages
 
         node_lat["received_inputs"] = float(message_counts(rec).get("/road/front", 0))
         diags = [m for _, _, _, m in read_messages(rec, ["/diagnostics"])]
         for st in diags[-1].status if diags else []:
             if st.name == "moto_vib: model":
-                node_lat = {v.key.split(".", 1)[1]: float(v.value) for v in st.values
+                node_lat |= {v.key.split(".", 1)[1]: float(v.value) for v in st.values
                             if v.key.startswith("latency")}
     a = np.array(lat) * 1e-6
     cpu = 100 * (cpu1 - (cpu0 or cpu1)) / max(1e-9, t1 - (t0 or t1))
     rss_a = np.array(rss)
     half = rss_a[len(rss_a) // 2 :]
+    d_steal, d_total = steal1[0] - steal0[0], steal1[1] - steal0[1]
     return {"sent": sent, "received": len(lat), "drops": sent - len(lat),
+            "steal_percent": 100.0 * d_steal / d_total if d_total > 0 else float("nan"),
             "p50_ms": float(np.percentile(a, 50)) if a.size else float("nan"),
             "p99_ms": float(np.percentile(a, 99)) if a.size else float("nan"),
             "cpu_percent": cpu, **{f"node_{k}": v for k, v in node_lat.items()},
@@ -173,35 +233,47 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--rates", type=float, nargs="+", default=[1000.0, 5000.0])
     ap.add_argument("--soak-minutes", type=float, default=0.0, help="extra soak run at the first rate")
+    ap.add_argument("--realtime-priority", type=int, default=0,
+                    help="also run the node with this SCHED_FIFO priority (its realtime_priority parameter)")
     args = ap.parse_args()
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", ROS_DOMAIN_ID=str(150 + os.getpid() % 50))
     os.environ.update(env)
     with tempfile.TemporaryDirectory() as td:
         tmp = Path(td)
         print(f"# live-node benchmark, {args.seconds:g} s per case; latency = receive time - input stamp")
-        print(f"{'case':28s} {'sent':>7s} {'drops':>6s} {'p50 ms':>8s} {'p99 ms':>8s} {'CPU %':>6s} {'RSS MB':>13s}")
+        print(f"{'case':34s} {'sent':>7s} {'drops':>6s} {'p50 ms':>8s} {'p99 ms':>8s} {'CPU %':>6s} "
+              f"{'steal %':>7s} {'RSS MB':>13s}")
+        labels = {"take": "take-loop relay (baseline)", "relay": "executor relay (baseline)",
+                  "node": "moto_vib node", "node_rt": f"moto_vib node, SCHED_FIFO {args.realtime_priority}"}
+        kinds = ("take", "relay", "node") + (("node_rt",) if args.realtime_priority > 0 else ())
         for rate in args.rates:
             res = {}
-            for kind in ("relay", "node"):
-                r = res[kind] = run_case(kind, rate, args.seconds, env, tmp)
-                label = f"{'moto_vib node' if kind == 'node' else 'bare rclpy relay (baseline)'} @{rate:g} Hz"
-                print(f"{label:28s} {r['sent']:7d} {r['drops']:6d} {r['p50_ms']:8.3f} {r['p99_ms']:8.3f} "
-                      f"{r['cpu_percent']:6.1f} {r['rss_mb_start']:6.1f}->{r['rss_mb_end']:<6.1f}")
-            n = res["node"]
-            if "node_received_inputs" in n:
-                print(f"  the node received {int(n['node_received_inputs'])} of {n['sent']} inputs (recorded)")
-            if "node_stamp_to_publish_p99" in n:
-                print(f"  inside the node @{rate:g} Hz: input stamp -> publish "
-                      f"p50 {n['node_stamp_to_publish_p50']:.3f} ms, "
-                      f"p99 {n['node_stamp_to_publish_p99']:.3f} ms; processing p50 {n['node_processing_p50']:.3f} ms, "
-                      f"p99 {n['node_processing_p99']:.3f} ms (last 5000 samples)")
-            print(f"  ratio node/relay @{rate:g} Hz: p50 {res['node']['p50_ms'] / res['relay']['p50_ms']:.2f}x, "
-                  f"p99 {res['node']['p99_ms'] / res['relay']['p99_ms']:.2f}x, "
-                  f"CPU {res['node']['cpu_percent'] / max(res['relay']['cpu_percent'], 1e-9):.2f}x")
+            for kind in kinds:
+                r = res[kind] = run_case(kind, rate, args.seconds, env, tmp,
+                                         args.realtime_priority if kind == "node_rt" else 0)
+                label = f"{labels[kind]} @{rate:g} Hz"
+                print(f"{label:34s} {r['sent']:7d} {r['drops']:6d} {r['p50_ms']:8.3f} {r['p99_ms']:8.3f} "
+                      f"{r['cpu_percent']:6.1f} {r['steal_percent']:7.1f} "
+                      f"{r['rss_mb_start']:6.1f}->{r['rss_mb_end']:<6.1f}", flush=True)
+            for node_kind in kinds[2:]:
+                n = res[node_kind]
+                print(f"  {labels[node_kind]} @{rate:g} Hz: received {int(n.get('node_received_inputs', 0))} of "
+                      f"{n['sent']} inputs (recorded)")
+                if "node_stamp_to_publish_p99_since_start" in n:
+                    print(f"    inside the node, input stamp -> publish, whole run: "
+                          f"p50 {n['node_stamp_to_publish_p50_since_start']:.3f} ms, "
+                          f"p99 {n['node_stamp_to_publish_p99_since_start']:.3f} ms, "
+                          f"p99.9 {n['node_stamp_to_publish_p999_since_start']:.3f} ms; processing p50 "
+                          f"{n['node_processing_p50']:.3f} ms, p99 {n['node_processing_p99']:.3f} ms (last 5000)")
+                for base in ("take", "relay"):
+                    b, name = res[base], labels[base].split(" (")[0]
+                    print(f"    ratio to the {name}: p50 {n['p50_ms'] / b['p50_ms']:.2f}x, "
+                          f"p99 {n['p99_ms'] / b['p99_ms']:.2f}x, "
+                          f"CPU {n['cpu_percent'] / max(b['cpu_percent'], 1e-9):.2f}x")
         if args.soak_minutes > 0:
             r = run_case("node", args.rates[0], args.soak_minutes * 60, env, tmp)
             print(f"soak {args.soak_minutes:g} min @{args.rates[0]:g} Hz: drops {r['drops']}, "
-                  f"p99 {r['p99_ms']:.3f} ms, "
+                  f"p99 {r['p99_ms']:.3f} ms, steal {r['steal_percent']:.1f} %, "
                   f"RSS {r['rss_mb_start']:.1f} -> {r['rss_mb_end']:.1f} MB "
                   f"(second-half slope {r['rss_mb_slope_per_min']:+.3f} MB/min)")
 

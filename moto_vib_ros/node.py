@@ -82,6 +82,7 @@ def _declare(node: Node) -> dict[str, Any]:
         ("publish_decimation", 1, 1, 1000, "publish every n-th prediction"),
         ("record_split_size_mb", 256, 1, 100000, "new bag file after this size [MiB]"),
         ("input_queue_depth", 1000, 1, 100000, "input subscription queue depth"),
+        ("realtime_priority", 0, 0, 99, "SCHED_FIFO priority of the input thread (0 = normal scheduling)"),
     ):
         p[name] = node.declare_parameter(name, default, ParameterDescriptor(
             description=desc, integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])).value
@@ -142,6 +143,7 @@ class MotoVibNode(Node):
         self._stamp_latency_all = LatencyHistogram()
         self._last_wall: dict[str, float] = {}
         self.internal_errors = 0
+        self.scheduling = "normal"
         self._secondary_checked = False  # whether the secondary driving input has publishers, asked once
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._input_loop, name="moto_vib_inputs", daemon=True)
@@ -160,8 +162,22 @@ class MotoVibNode(Node):
         except Exception as exc:  # noqa: BLE001 - a full disk must not stop the node
             self.record_error = str(exc)
 
+    def _set_realtime_priority(self) -> None:
+        """SCHED_FIFO for this thread only: other processes on the machine no longer preempt the samples."""
+        prio = self.params["realtime_priority"]
+        if prio <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))  # 0: the calling thread
+            self.scheduling = f"SCHED_FIFO {prio}"
+        except (OSError, AttributeError) as exc:
+            self.scheduling = f"normal (SCHED_FIFO {prio} refused: {exc})"
+            self.get_logger().warning(f"realtime_priority {prio}: not permitted ({exc}); expected CAP_SYS_NICE or an "
+                                      "rtprio limit (ulimit -r); running with normal scheduling")
+
     def _input_loop(self) -> None:
         """The one thread that touches the pipeline: inputs round-robin, then diagnostics when due."""
+        self._set_realtime_priority()
         subs = list(self._subs.items())
         period = self.params["diagnostics_period_s"]
         next_diag = time.monotonic() + period
@@ -242,6 +258,7 @@ class MotoVibNode(Node):
                            "stamp_to_publish_p99": float(np.percentile(stamp_lat, 99)),
                            **self._since_start()} if lat.size else {},
             "stale": stale,
+            "scheduling": self.scheduling,
             "recording": rec,
             "internal_errors": self.internal_errors,
         }
