@@ -40,6 +40,7 @@ from .rosconv import (
 
 POLL_BATCH = 8  # messages taken per topic and round: streams stay within a few samples of each other
 POLL_IDLE_S = 0.0005  # sleep when no input was waiting (adds at most this to the latency)
+POLL_REFRESH_S = 0.2  # how often the set of polled topics (those with a publisher) is renewed
 
 FLOAT_PARAMS: dict[str, tuple[float, float, float, str]] = {
     # name: (default, min, max, description)
@@ -179,12 +180,15 @@ class MotoVibNode(Node):
         """The one thread that touches the pipeline: inputs round-robin, then diagnostics when due."""
         self._set_realtime_priority()
         subs = list(self._subs.items())
+        polled = subs  # topics with a publisher, or with a message since the last refresh
+        took: set[str] = set()
         period = self.params["diagnostics_period_s"]
-        next_diag = time.monotonic() + period
+        now = time.monotonic()
+        next_diag, next_refresh = now + period, now
         while not self._stop.is_set():
             got = 0
             try:
-                for topic, (sub, cls) in subs:
+                for topic, (sub, cls) in polled:
                     for _ in range(POLL_BATCH):
                         with sub.handle:
                             taken = sub.handle.take_message(sub.msg_type, True)
@@ -192,16 +196,22 @@ class MotoVibNode(Node):
                             break
                         self._on_input(topic, cls, taken[0])
                         got += 1
+                        took.add(topic)
+                now = time.monotonic()
+                if now >= next_refresh:  # an empty take costs ~2 us; most of the 8 topics have no publisher
+                    polled = [(t, h) for t, h in subs if t in took or h[0].get_publisher_count() > 0]
+                    took.clear()
+                    next_refresh = now + POLL_REFRESH_S
             except Exception as exc:  # noqa: BLE001 - the context is shutting down, or rmw failed
                 if self._stop.is_set() or not self.context.ok():
                     return
                 self.get_logger().warning(f"input take failed ({exc})", throttle_duration_sec=5.0)
+                now = time.monotonic()
             if not got and self.recorder is not None:
                 try:
                     self.recorder.flush_if_due()
                 except Exception as exc:  # noqa: BLE001 - reported in /diagnostics
                     self.record_error = str(exc)
-            now = time.monotonic()
             if now >= next_diag:
                 self._publish_diagnostics()
                 next_diag = now + period
