@@ -121,10 +121,13 @@ def _cpu_seconds(pid: int) -> float:
 
 
 def _rss_mb(pid: int) -> float:
-    with open(f"/proc/{pid}/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        return 0.0
     return float("nan")
 
 
@@ -188,7 +191,8 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
         if lat and cpu0 is None:
             kids = _children(target.pid)
             cpu0, t0, steal0 = cpu_all(), time.monotonic(), _steal_and_total()
-        rss.append(_rss_mb(target.pid))
+        if cpu0 is not None:  # from the first output on, with the recorder process
+            rss.append(_rss_mb(target.pid) + sum(_rss_mb(k) for k in kids))
         time.sleep(0.5)
     cpu1, t1, steal1 = cpu_all(), time.monotonic(), _steal_and_total()
     sent = int(load.stdout.read().strip() or 0)
@@ -222,7 +226,7 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
             "p50_ms": float(np.percentile(a, 50)) if a.size else float("nan"),
             "p99_ms": float(np.percentile(a, 99)) if a.size else float("nan"),
             "cpu_percent": cpu, **{f"node_{k}": v for k, v in node_lat.items()},
-            "rss_mb_start": float(rss_a[1]) if rss_a.size > 1 else float("nan"),
+            "rss_mb_start": float(rss_a[0]) if rss_a.size else float("nan"),
             "rss_mb_end": float(rss_a[-1]) if rss_a.size else float("nan"),
             "rss_mb_slope_per_min": float(np.polyfit(np.arange(half.size) * 0.5 / 60, half, 1)[0])
             if half.size > 4 else 0.0}
