@@ -258,7 +258,8 @@ class MotoVibNode(Node):
         rec: dict[str, Any] = {"state": "off"}
         if self.recorder is not None:
             rec = {"state": "error" if self.record_error else "recording", "path": str(self.recorder.path),
-                   "files": len(self.recorder.files), "messages": self.recorder.messages_written}
+                   "files": len(self.recorder.files), "messages": self.recorder.messages_written,
+                   "messages_lost": self.recorder.messages_lost}
             if self.record_error:
                 rec["error"] = self.record_error
         return {

@@ -71,6 +71,7 @@ class RecorderProcess:
         self._buffer: list[tuple[int, int, bytes]] = []
         self._last_send = time.monotonic()
         self.messages_written = 0  # acknowledged by the child
+        self.messages_lost = 0  # handed over after the child died
         self.n_files = 0
         self.error = ""
         self.closed = False
@@ -105,15 +106,18 @@ class RecorderProcess:
         while self._conn.poll(0):
             if self._receive() is None:
                 break
-        if not self._buffer or self.error:
-            if self.error:
-                raise BagError(self.error)
+        if self.error:  # nothing can record them any more: count them, keep memory flat
+            self.messages_lost += len(self._buffer)
+            self._buffer.clear()
+            raise BagError(self.error)
+        if not self._buffer:
             return
         batch, self._buffer = self._buffer, []
         try:
             self._conn.send(batch)
         except OSError as exc:
             self.error = f"{self.path}: the recorder process is gone ({exc}; exit code {self._proc.poll()})"
+            self.messages_lost += len(batch)
             raise BagError(self.error) from exc
 
     def _receive(self) -> tuple[Any, ...] | None:

@@ -56,6 +56,11 @@ def test_a_dead_recorder_is_reported_not_hidden(tmp_path):
         for k in range(2000):  # the next hand-over (within send_period_s) finds the socket closed
             rec.write(T.ROAD_FRONT, k, _msg(T.ROAD_FRONT, k / 1000, 0.0))
             time.sleep(0.0005)
+    for k in range(5000):  # later writes are counted as lost, not kept in memory
+        with pytest.raises(BagError):
+            rec.write(T.ROAD_FRONT, k, b"x")
+            rec.flush()
+    assert rec.messages_lost >= 5000 and len(rec._buffer) == 0
     rec.close(timeout=5.0)
 
 
