@@ -232,10 +232,29 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
             if half.size > 4 else 0.0}
 
 
+def _print_case(label: str, r: dict[str, float]) -> None:
+    print(f"{label:40s} {r['sent']:7d} {r['drops']:6d} {r['p50_ms']:8.3f} {r['p99_ms']:8.3f} "
+          f"{r['cpu_percent']:6.1f} {r['steal_percent']:7.1f} {r['rss_mb_start']:6.1f}->{r['rss_mb_end']:<6.1f}",
+          flush=True)
+
+
+def _print_node_details(label: str, n: dict[str, float]) -> None:
+    print(f"  {label}: received {int(n.get('node_received_inputs', 0))} of {n['sent']} inputs (recorded)")
+    if "node_stamp_to_publish_p99_since_start" in n:
+        print(f"    inside the node, input stamp -> publish, whole run: "
+              f"p50 {n['node_stamp_to_publish_p50_since_start']:.3f} ms, "
+              f"p99 {n['node_stamp_to_publish_p99_since_start']:.3f} ms, "
+              f"p99.9 {n['node_stamp_to_publish_p999_since_start']:.3f} ms; processing p50 "
+              f"{n['node_processing_p50']:.3f} ms, p99 {n['node_processing_p99']:.3f} ms (last 5000)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--rates", type=float, nargs="+", default=[1000.0, 5000.0])
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="run the cases this many times in turn; ratios are taken within each round, whose "
+                         "cases are minutes apart (the machine's steal time changes over tens of minutes)")
     ap.add_argument("--soak-minutes", type=float, default=0.0, help="extra soak run at the first rate")
     ap.add_argument("--realtime-priority", type=int, default=0,
                     help="also run the node with this SCHED_FIFO priority (its realtime_priority parameter)")
@@ -244,42 +263,40 @@ def main() -> None:
     os.environ.update(env)
     with tempfile.TemporaryDirectory() as td:
         tmp = Path(td)
-        print(f"# live-node benchmark, {args.seconds:g} s per case; latency = receive time - input stamp")
-        print(f"{'case':34s} {'sent':>7s} {'drops':>6s} {'p50 ms':>8s} {'p99 ms':>8s} {'CPU %':>6s} "
+        print(f"# live-node benchmark, {args.seconds:g} s per case, {args.repeats} round(s); "
+              "latency = receive time - input stamp")
+        print(f"{'case':40s} {'sent':>7s} {'drops':>6s} {'p50 ms':>8s} {'p99 ms':>8s} {'CPU %':>6s} "
               f"{'steal %':>7s} {'RSS MB':>13s}")
         labels = {"take": "take-loop relay (baseline)", "relay": "executor relay (baseline)",
                   "node": "moto_vib node", "node_rt": f"moto_vib node, SCHED_FIFO {args.realtime_priority}"}
         kinds = ("take", "relay", "node") + (("node_rt",) if args.realtime_priority > 0 else ())
         for rate in args.rates:
-            res = {}
-            for kind in kinds:
-                r = res[kind] = run_case(kind, rate, args.seconds, env, tmp,
+            rounds = []
+            for rep in range(args.repeats):
+                res = {}
+                for kind in kinds:
+                    res[kind] = run_case(kind, rate, args.seconds, env, tmp,
                                          args.realtime_priority if kind == "node_rt" else 0)
-                label = f"{labels[kind]} @{rate:g} Hz"
-                print(f"{label:34s} {r['sent']:7d} {r['drops']:6d} {r['p50_ms']:8.3f} {r['p99_ms']:8.3f} "
-                      f"{r['cpu_percent']:6.1f} {r['steal_percent']:7.1f} "
-                      f"{r['rss_mb_start']:6.1f}->{r['rss_mb_end']:<6.1f}", flush=True)
+                    _print_case(f"{labels[kind]} @{rate:g} Hz" + (f" #{rep + 1}" if args.repeats > 1 else ""),
+                                res[kind])
+                for node_kind in kinds[2:]:
+                    _print_node_details(f"{labels[node_kind]} @{rate:g} Hz", res[node_kind])
+                rounds.append(res)
             for node_kind in kinds[2:]:
-                n = res[node_kind]
-                print(f"  {labels[node_kind]} @{rate:g} Hz: received {int(n.get('node_received_inputs', 0))} of "
-                      f"{n['sent']} inputs (recorded)")
-                if "node_stamp_to_publish_p99_since_start" in n:
-                    print(f"    inside the node, input stamp -> publish, whole run: "
-                          f"p50 {n['node_stamp_to_publish_p50_since_start']:.3f} ms, "
-                          f"p99 {n['node_stamp_to_publish_p99_since_start']:.3f} ms, "
-                          f"p99.9 {n['node_stamp_to_publish_p999_since_start']:.3f} ms; processing p50 "
-                          f"{n['node_processing_p50']:.3f} ms, p99 {n['node_processing_p99']:.3f} ms (last 5000)")
                 for base in ("take", "relay"):
-                    b, name = res[base], labels[base].split(" (")[0]
-                    print(f"    ratio to the {name}: p50 {n['p50_ms'] / b['p50_ms']:.2f}x, "
-                          f"p99 {n['p99_ms'] / b['p99_ms']:.2f}x, "
-                          f"CPU {n['cpu_percent'] / max(b['cpu_percent'], 1e-9):.2f}x")
+                    ratio = {q: [r[node_kind][q] / r[base][q] for r in rounds if r[base][q] > 0]
+                             for q in ("p50_ms", "p99_ms", "cpu_percent")}
+                    med = {q: float(np.median(v)) if v else float("nan") for q, v in ratio.items()}
+                    print(f"  {labels[node_kind]} / {labels[base].split(' (')[0]} @{rate:g} Hz "
+                          f"(median of {len(rounds)} round(s)): p50 {med['p50_ms']:.2f}x, "
+                          f"p99 {med['p99_ms']:.2f}x, CPU {med['cpu_percent']:.2f}x")
         if args.soak_minutes > 0:
             r = run_case("node", args.rates[0], args.soak_minutes * 60, env, tmp)
             print(f"soak {args.soak_minutes:g} min @{args.rates[0]:g} Hz: drops {r['drops']}, "
                   f"p99 {r['p99_ms']:.3f} ms, steal {r['steal_percent']:.1f} %, "
                   f"RSS {r['rss_mb_start']:.1f} -> {r['rss_mb_end']:.1f} MB "
                   f"(second-half slope {r['rss_mb_slope_per_min']:+.3f} MB/min)")
+            _print_node_details(f"soak @{args.rates[0]:g} Hz", r)
 
 
 if __name__ == "__main__":

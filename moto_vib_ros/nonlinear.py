@@ -24,7 +24,6 @@ Extra tension per effect (element ``k``, ``c`` from the netlist):
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -42,10 +41,11 @@ from .effects import (
     WheelbaseDelay,
 )
 from .model import Model
-from .simulate import SimulationResult, _initial_state, simulate
+from .simulate import SimulationResult, StepLengthCache, _initial_state, simulate
 from .statespace import (
     DiscreteFOH,
     ModalForm,
+    ModalStepper,
     StateSpace,
     discretize_foh,
     discretize_foh_modal,
@@ -368,15 +368,16 @@ class EffectStepper:
 
     def __init__(self, model: Model, realisation: str = "road", outputs: Sequence[str] | None = None,
                  max_step_s: float = DEFAULT_MAX_STEP_S, cache_size: int = 64,
-                 dt_resolution: float = 1e-7) -> None:
+                 dt_resolution: float = 1e-9) -> None:
         self.real = EffectRealisation(model, realisation, outputs)
         self.ss: StateSpace = self.real.ss
         self.output_names = self.ss.output_names
         self.max_step_s = float(max_step_s)
-        self._modal = ModalForm.of(self.ss)
-        self._cache: OrderedDict[int, tuple[DiscreteFOH, np.ndarray, np.ndarray]] = OrderedDict()
-        self._cache_size = cache_size
-        self._res = dt_resolution
+        modal = ModalForm.of(self.ss)
+        # A sub-step length that recurs has its matrices cached; jittered ones step mode by mode.
+        self._modal = None if modal is None else ModalStepper(modal, np.zeros((0, self.ss.n_states)))
+        self._discrete = StepLengthCache(self._discretize, cache_size, dt_resolution, always_build=modal is None)
+        self._modal_form = modal
         self._x = np.zeros(self.ss.n_states)
         self._U = np.zeros(self.ss.n_inputs)
         self._g = np.zeros(len(self.real.laws))
@@ -420,19 +421,34 @@ class EffectStepper:
         self._g = self._tensions(self._x, U, zero, self.max_step_s)
         return self._outputs(self._x, U, zero)
 
-    def _discrete(self, h: float) -> tuple[DiscreteFOH, np.ndarray, np.ndarray]:
-        key = round(h / self._res)
-        hit = self._cache.get(key)
-        if hit is not None:
-            self._cache.move_to_end(key)
-            return hit
-        d = discretize_foh(self.ss, h) if self._modal is None else discretize_foh_modal(self._modal, h)
+    def _discretize(self, h: float) -> tuple[DiscreteFOH, np.ndarray, np.ndarray]:
+        m = self._modal_form
+        d = discretize_foh(self.ss, h) if m is None else discretize_foh_modal(m, h)
         cols = self.real.law_columns
-        entry = (d, d.B0[:, cols] + d.B1[:, cols], d.B1[:, cols])
-        self._cache[key] = entry
-        if len(self._cache) > self._cache_size:
-            self._cache.popitem(last=False)
-        return entry
+        return d, d.B0[:, cols] + d.B1[:, cols], d.B1[:, cols]
+
+    def _substep(self, x: np.ndarray, Ua: np.ndarray, Ub: np.ndarray, dU: np.ndarray, h: float,
+                 d: tuple[DiscreteFOH, np.ndarray, np.ndarray] | None) -> np.ndarray:
+        """One FOH sub-step with the tension held at ``self._g``, then the corrector (tension ramped to
+        its predicted end value): cached matrices ``d``, or mode by mode when None."""
+        laws = self.real.laws
+        if d is not None:
+            D, Bg, B1g = d
+            x = D.Ad @ x + D.B0 @ Ua + D.B1 @ Ub + Bg @ self._g  # predictor: tension held
+            if laws:  # corrector: the tension ramps to its predicted end value (FOH)
+                x = x + B1g @ (self._tensions(x, Ub, dU, h) - self._g)
+        else:
+            assert self._modal is not None
+            cols = self.real.law_columns
+            Ua_g, Ub_g = Ua.copy(), Ub.copy()
+            Ua_g[cols] = Ub_g[cols] = self._g
+            x = self._modal.advance(np.concatenate([x, Ua_g, Ub_g]), h)
+            if laws:
+                dg = np.zeros_like(Ub)
+                dg[cols] = self._tensions(x, Ub, dU, h) - self._g
+                x = x + self._modal.end_input_response(dg)
+        self._g = self._tensions(x, Ub, dU, h)
+        return x
 
     def step(self, t: float, u: Sequence[float] | np.ndarray) -> np.ndarray:
         if self._t is None:
@@ -443,19 +459,13 @@ class EffectStepper:
         u = np.asarray(u, float).reshape(self.real.n_drive)
         nsub = self.real.substeps(dt, self.max_step_s)
         h = dt / nsub
-        d, Bg, B1g = self._discrete(h)
+        d = self._discrete.get(h)
         u_prev = self._U[: self.real.n_drive].copy()
         x, Ua = self._x, self._U
-        dU = np.zeros_like(Ua)
         for j in range(1, nsub + 1):
-            tj = self._t + j * h
-            Ub = self._full(tj, u_prev + (u - u_prev) * (j / nsub))
-            x = d.Ad @ x + d.B0 @ Ua + d.B1 @ Ub + Bg @ self._g  # predictor: tension held
+            Ub = self._full(self._t + j * h, u_prev + (u - u_prev) * (j / nsub))
             dU = (Ub - Ua) / h
-            if self.real.laws:  # corrector: the tension ramps to its predicted end value (FOH)
-                g_end = self._tensions(x, Ub, dU, h)
-                x = x + B1g @ (g_end - self._g)
-            self._g = self._tensions(x, Ub, dU, h)
+            x = self._substep(x, Ua, Ub, dU, h, d)
             Ua = Ub
         self._x, self._U, self._t = x, Ua, float(t)
         return self._outputs(x, Ua, dU)

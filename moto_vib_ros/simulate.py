@@ -12,8 +12,9 @@
 from __future__ import annotations
 
 from collections import OrderedDict
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Generic, TypeVar
 
 import numpy as np
 from scipy import signal
@@ -206,6 +207,54 @@ def _simulate_stepwise(ss: StateSpace, t: np.ndarray, u: np.ndarray, x_init: np.
     return SimulationResult(t, y, ss.output_names, stepper.state.copy())
 
 
+Entry = TypeVar("Entry")
+
+
+class StepLengthCache(Generic[Entry]):
+    """Discretisations per step length (quantised to ``resolution`` s) for the streaming steppers.
+
+    An entry is built only for a length that recurs while few distinct lengths are about (uniform or
+    lattice-stamped streams); wall-clock jitter makes hundreds, each met about once, and building for
+    them would thrash: :meth:`get` then returns None and the caller steps mode by mode. With
+    ``always_build`` (no modal form to fall back on) every length is built.
+    """
+
+    def __init__(self, build: Callable[[float], Entry], size: int = 256, resolution: float = 1e-9,
+                 always_build: bool = False) -> None:
+        self._build = build
+        self.size = int(size)
+        self.resolution = float(resolution)
+        self.always_build = always_build
+        self._entries: OrderedDict[int, Entry] = OrderedDict()
+        self._seen: OrderedDict[int, int] = OrderedDict()  # recent lengths -> call index last met
+        self._calls = 0
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def get(self, dt: float) -> Entry | None:
+        key = round(dt / self.resolution)
+        entry = self._entries.get(key)
+        if entry is not None:
+            self._entries.move_to_end(key)
+            return entry
+        if not self.always_build:
+            self._calls += 1
+            seen = self._seen
+            recurring = key in seen
+            seen[key] = self._calls
+            seen.move_to_end(key)
+            while next(iter(seen.values())) < self._calls - 4 * self.size:
+                seen.popitem(last=False)  # forget lengths not met in the last few cache sizes of steps
+            if not recurring or len(seen) > self.size:
+                return None
+        entry = self._build(dt)  # the first step of this length sets it; later ones within resolution share it
+        self._entries[key] = entry
+        if len(self._entries) > self.size:
+            self._entries.popitem(last=False)
+        return entry
+
+
 class StreamingSimulator:
     """Sample-by-sample integration for a live node: ``step(t, u)`` returns the outputs at ``t``.
 
@@ -232,10 +281,7 @@ class StreamingSimulator:
         self.output_names = self.ss.output_names
         self._n = ss.n_states
         self._m = ss.n_inputs
-        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
-        self._cache_size = int(cache_size)
-        self._res = float(dt_resolution)
-        self._half_res = 0.5 * self._res
+        self._half_res = 0.5 * float(dt_resolution)
         self._buf = np.zeros(self._n + 2 * self._m)
         n, m = self._n, self._m
         self._x, self._u_prev, self._u_new = self._buf[:n], self._buf[n : n + m], self._buf[n + m :]
@@ -244,11 +290,12 @@ class StreamingSimulator:
         self._last_dt = float("nan")
         self._last_W = np.zeros((0, 0))
         self._t: float | None = None
-        self._modal = ModalForm.of(self.ss)
-        self._modal_stepper = None if self._modal is None else ModalStepper(self._modal, self.ss.C)
+        modal = ModalForm.of(self.ss)
+        self._modal_stepper = None if modal is None else ModalStepper(modal, self.ss.C)
         self._E_zero = not np.any(self.ss.E)
-        self._seen: OrderedDict[int, int] = OrderedDict()  # recent step lengths -> step index last met
-        self._steps = 0
+        self._cache = StepLengthCache(self._step_matrix, cache_size, dt_resolution, always_build=modal is None)
+        self._discretize = (lambda h: discretize_foh(self.ss, h)) if modal is None else (
+            lambda h: discretize_foh_modal(modal, h))
 
     @property
     def state(self) -> np.ndarray:
@@ -268,50 +315,25 @@ class StreamingSimulator:
         self._t = float(t0)
         return self.ss.C @ x + self.ss.D @ u0
 
-    def _matrix(self, dt: float) -> np.ndarray | None:
-        """The cached ``W(dt)``, or None: then the step advances mode by mode.
-
-        ``W`` is built for a step length that recurs while few distinct lengths are about (a uniform
-        or lattice-stamped stream); wall-clock jitter makes hundreds, and caching them would thrash.
-        """
-        key = round(dt / self._res)
-        W = self._cache.get(key)
-        if W is not None:
-            self._cache.move_to_end(key)
-            return W
-        if self._modal is not None:
-            seen = self._seen
-            recurring = key in seen
-            seen[key] = self._steps
-            seen.move_to_end(key)
-            while next(iter(seen.values())) < self._steps - 4 * self._cache_size:
-                seen.popitem(last=False)  # forget lengths not met in the last few cache sizes of steps
-            if not recurring or len(seen) > self._cache_size:
-                return None
-        h = dt  # the first step of this length sets the matrix; later ones within dt_resolution share it
-        # Closed-form per mode (~20 us) rather than a matrix exponential (~0.5 ms).
-        d = discretize_foh(self.ss, h) if self._modal is None else discretize_foh_modal(self._modal, h)
+    def _step_matrix(self, h: float) -> np.ndarray:
+        """``W(h)``, from the closed form per mode (~20 us) rather than a matrix exponential (~0.5 ms)."""
+        d = self._discretize(h)
         C, D, E = self.ss.C, self.ss.D, self.ss.E
-        W = np.vstack([
+        return np.vstack([
             np.hstack([d.Ad, d.B0, d.B1]),
             np.hstack([C @ d.Ad, C @ d.B0 - E / h, C @ d.B1 + D + E / h]),
         ])
-        self._cache[key] = W
-        if len(self._cache) > self._cache_size:
-            self._cache.popitem(last=False)
-        return W
 
     def step(self, t: float, u: Sequence[float] | np.ndarray) -> np.ndarray:
         """Advance to time ``t`` [s] (> the previous time) with input ``u``; returns the outputs."""
         if self._t is None:
             return self.reset(t, u)
         dt = t - self._t
-        self._steps += 1
         W = self._last_W
         if not abs(dt - self._last_dt) < self._half_res:  # fast path: a uniform stream reuses the last W
             if not dt > 0:
                 raise ValueError(f"t: expected a time after {self._t!r} s, got {t!r}")
-            W = self._matrix(dt)
+            W = self._cache.get(dt)
         self._u_prev[:] = self._u_new
         self._u_new[:] = u
         self._t = t

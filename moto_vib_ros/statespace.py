@@ -317,6 +317,7 @@ class ModalStepper:
         self._to_modal[n : 2 * n, n : n + m] = modal.Vinv_B
         self._to_modal[2 * n :, n + m :] = modal.Vinv_B
         self._from_modal = np.vstack([modal.V, C @ modal.V])  # xi -> [x; C x]
+        self._V, self._Vinv_B = modal.V, modal.Vinv_B
         self._w = np.empty((3, n), dtype=complex)
 
     def advance(self, x_u0_u1: np.ndarray, dt: float) -> np.ndarray:
@@ -324,3 +325,7 @@ class ModalStepper:
         w = _foh_mode_weights(self.lam, dt, self._w)
         terms = w * (self._to_modal @ x_u0_u1).reshape(3, self.n)
         return (self._from_modal @ terms.sum(axis=0)).real
+
+    def end_input_response(self, du1: np.ndarray) -> np.ndarray:
+        """``B1 du1`` of the last :meth:`advance`'s step: what changing its end input by ``du1`` adds to x."""
+        return (self._V @ (self._w[2] * (self._Vinv_B @ du1))).real

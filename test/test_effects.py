@@ -65,6 +65,28 @@ def test_element_effects_match_an_independent_rk4_plant(effect, tension, rate, t
         assert err < tol * effect_size, (name, err, effect_size)  # ... and integrated to within tol of it
 
 
+def test_stepper_modal_steps_equal_cached_matrices_under_jitter():
+    """Wall-clock jitter (every sub-step length new): the stepper advances mode by mode; forced to build
+    the FOH matrices for every length instead, it gives the same outputs (two implementations of one
+    recursion, predictor and corrector included)."""
+    model = load_model().with_effects(AsymmetricDamping("rear_suspension", 2500.0, 6000.0),
+                                      ProgressiveStiffness("buttocks", 1.5e-3))
+    rng = np.random.default_rng(8)
+    t = 10.0 + np.cumsum(rng.uniform(0.7, 1.3, 1500) / 400.0)
+    road = MultiSine.random(rng, rms_m=3e-3)
+    u = np.column_stack([road(t), road(t - 0.18)])
+    modal = EffectStepper(model, outputs=["acc.seat", "acc.head", "seat_force"])
+    matrices = EffectStepper(model, outputs=["acc.seat", "acc.head", "seat_force"])
+    matrices._discrete.always_build = True  # white box: the other path of the same step
+    ya = np.array([modal.reset(t[0], u[0])] + [modal.step(t[k], u[k]) for k in range(1, t.size)])
+    yb = np.array([matrices.reset(t[0], u[0])] + [matrices.step(t[k], u[k]) for k in range(1, t.size)])
+    assert len(modal._discrete) == 0 and len(matrices._discrete) > 0
+    rel = np.abs(ya - yb) / np.abs(yb).max(axis=0)
+    # Rounding-level but where the progressive law's contact onset magnifies a 1e-13 state difference
+    # (one sample reaches 7e-8, 1 % of them 2e-9); it decays afterwards instead of growing.
+    assert np.median(rel) < 1e-11 and rel.max() < 1e-6 and rel[-100:].max() < 1e-10
+
+
 def test_stepper_equals_batch_with_irregular_stamps():
     model = load_model().with_effects(AsymmetricDamping("rear_suspension", 2500.0, 6000.0))
     rng = np.random.default_rng(3)
