@@ -141,7 +141,8 @@ PUBLISHER = textwrap.dedent("""
 def test_bad_input_then_sigkill_loses_at_most_one_second(tmp_path):
     env = ros_env(2)
     rec = tmp_path / "killed"
-    node = start_node(rec, env, "record_flush_period_s:=0.5", "record_split_duration_s:=3.0")
+    node = start_node(rec, env, "record_flush_period_s:=0.5", "record_split_duration_s:=3.0",
+                      "realtime_priority:=1")  # granted (root) or refused: either way the node goes on
     pub = subprocess.Popen([sys.executable, "-c", PUBLISHER], env=env, stdout=subprocess.PIPE, text=True)
     try:
         assert pub.stdout.readline().strip() == "publishing"
@@ -167,3 +168,5 @@ def test_bad_input_then_sigkill_loses_at_most_one_second(tmp_path):
     for key in ("rejected.non_finite", "rejected.out_of_range", "rejected.duplicate_stamp", "rejected.out_of_order"):
         assert int(kv.get(key, 0)) > 0, (key, kv)
     assert road.level == 1  # WARN: a stream with rejections
+    model_kv = {v.key: v.value for v in next(st for st in diag.status if st.name == "moto_vib: model").values}
+    assert model_kv["scheduling"] == "SCHED_FIFO 1" or model_kv["scheduling"].startswith("normal (SCHED_FIFO 1 refused")
