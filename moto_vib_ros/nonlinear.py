@@ -144,17 +144,6 @@ class _ElementLaw:
             f, vs = eff.force_n, max(COULOMB_V_MIN, eff.force_n * h / self.min_mass)
             return lambda e, v: f * math.tanh(v / vs)
         raise TypeError(f"{eff.name} is not an element effect")
-        eff = self.effects[0]
-        if isinstance(eff, AsymmetricDamping):
-            dc, dr = eff.c_compression - self.damping, eff.c_rebound - self.damping
-            return lambda e, v: (dc if v < 0 else dr) * v
-        if isinstance(eff, ProgressiveStiffness):
-            kp = self.stiffness / (eff.d0_m * eff.d0_m)
-            return lambda e, v: kp * e * e * e
-        if isinstance(eff, CoulombFriction):
-            f, vs = eff.force_n, max(COULOMB_V_MIN, eff.force_n * h / self.min_mass)
-            return lambda e, v: f * math.tanh(v / vs)
-        return lambda e, v: self.tension(e, v, h)
 
 
 class EffectRealisation:
