@@ -47,8 +47,7 @@ from .statespace import (
     ModalForm,
     ModalStepper,
     StateSpace,
-    discretize_foh,
-    discretize_foh_modal,
+    discretize_foh_by,
     free_nodes_for,
     prescribed_motion_state_space,
     road_state_space,
@@ -297,7 +296,7 @@ def _simulate_feedback(real: EffectRealisation, t: np.ndarray, tf: np.ndarray, U
     ss = real.ss
     h = float(tf[1] - tf[0])
     modal = ModalForm.of(ss)
-    d: DiscreteFOH = discretize_foh(ss, h) if modal is None else discretize_foh_modal(modal, h)
+    d: DiscreteFOH = discretize_foh_by(ss, h, modal)
     cols = real.law_columns
     L = len(real.laws)
     n = ss.n_states
@@ -364,9 +363,9 @@ class EffectStepper:
         self.max_step_s = float(max_step_s)
         modal = ModalForm.of(self.ss)
         # A sub-step length that recurs has its matrices cached; jittered ones step mode by mode.
-        self._modal = None if modal is None else ModalStepper(modal, np.zeros((0, self.ss.n_states)))
+        self._modal = modal
+        self._modal_stepper = None if modal is None else ModalStepper(modal, np.zeros((0, self.ss.n_states)))
         self._discrete = StepLengthCache(self._discretize, cache_size, dt_resolution, always_build=modal is None)
-        self._modal_form = modal
         self._x = np.zeros(self.ss.n_states)
         self._U = np.zeros(self.ss.n_inputs)
         self._g = np.zeros(len(self.real.laws))
@@ -411,8 +410,7 @@ class EffectStepper:
         return self._outputs(self._x, U, zero)
 
     def _discretize(self, h: float) -> tuple[DiscreteFOH, np.ndarray, np.ndarray]:
-        m = self._modal_form
-        d = discretize_foh(self.ss, h) if m is None else discretize_foh_modal(m, h)
+        d = discretize_foh_by(self.ss, h, self._modal)
         cols = self.real.law_columns
         return d, d.B0[:, cols] + d.B1[:, cols], d.B1[:, cols]
 
@@ -427,15 +425,15 @@ class EffectStepper:
             if laws:  # corrector: the tension ramps to its predicted end value (FOH)
                 x = x + B1g @ (self._tensions(x, Ub, dU, h) - self._g)
         else:
-            assert self._modal is not None
+            assert self._modal_stepper is not None
             cols = self.real.law_columns
             Ua_g, Ub_g = Ua.copy(), Ub.copy()
             Ua_g[cols] = Ub_g[cols] = self._g
-            x = self._modal.advance(np.concatenate([x, Ua_g, Ub_g]), h)
+            x = self._modal_stepper.advance(np.concatenate([x, Ua_g, Ub_g]), h)
             if laws:
                 dg = np.zeros_like(Ub)
                 dg[cols] = self._tensions(x, Ub, dU, h) - self._g
-                x = x + self._modal.end_input_response(dg)
+                x = x + self._modal_stepper.end_input_response(dg)
         self._g = self._tensions(x, Ub, dU, h)
         return x
 

@@ -25,7 +25,7 @@ from .statespace import (
     ModalStepper,
     StateSpace,
     discretize_foh,
-    discretize_foh_modal,
+    discretize_foh_by,
 )
 
 
@@ -294,8 +294,7 @@ class StreamingSimulator:
         self._modal_stepper = None if modal is None else ModalStepper(modal, self.ss.C)
         self._E_zero = not np.any(self.ss.E)
         self._cache = StepLengthCache(self._step_matrix, cache_size, dt_resolution, always_build=modal is None)
-        self._discretize = (lambda h: discretize_foh(self.ss, h)) if modal is None else (
-            lambda h: discretize_foh_modal(modal, h))
+        self._modal = modal
 
     @property
     def state(self) -> np.ndarray:
@@ -317,7 +316,7 @@ class StreamingSimulator:
 
     def _step_matrix(self, h: float) -> np.ndarray:
         """``W(h)``, from the closed form per mode (~20 us) rather than a matrix exponential (~0.5 ms)."""
-        d = self._discretize(h)
+        d = discretize_foh_by(self.ss, h, self._modal)
         C, D, E = self.ss.C, self.ss.D, self.ss.E
         return np.vstack([
             np.hstack([d.Ad, d.B0, d.B1]),

@@ -300,6 +300,12 @@ def discretize_foh_modal(modal: ModalForm, dt: float) -> DiscreteFOH:
     return DiscreteFOH(dt, Ad, B0, B1)
 
 
+def discretize_foh_by(ss: StateSpace, dt: float, modal: ModalForm | None) -> DiscreteFOH:
+    """The FOH step of ``ss``: per mode in closed form when ``modal`` exists (~20 us), else Van Loan's
+    block exponential (~0.5 ms; a (nearly) defective ``A`` has no usable modal form)."""
+    return discretize_foh(ss, dt) if modal is None else discretize_foh_modal(modal, dt)
+
+
 class ModalStepper:
     """FOH steps of any length mode by mode, without forming ``Ad, B0, B1`` (the recursion of
     :func:`discretize_foh_modal`): ``xi' = e^{lam h} xi + w0 (V^-1 B u0) + w1 (V^-1 B u1)``.
