@@ -122,11 +122,8 @@ class _ElementLaw:
                 h = min(h, 0.25 / math.sqrt(12.0 * self.stiffness / self.min_mass))
         return h
 
-    def tension(self, e: float, v: float, h: float) -> float:
-        return self.at_step(h)(e, v)
-
     def at_step(self, h: float) -> Callable[[float, float], float]:
-        """``tension(e, v)`` for a fixed sub-step ``h``, as one closure (the batch loop's hot path)."""
+        """``tension(e, v)`` for a fixed sub-step ``h``, as one closure (built once per step length)."""
         parts = [self._effect_tension(eff, h) for eff in self.effects]
         if len(parts) == 1:
             return parts[0]
@@ -387,13 +384,15 @@ class EffectStepper:
             U[nd + i] = float(hmc.force(t))
         return U
 
-    def _tensions(self, x: np.ndarray, U: np.ndarray, dU: np.ndarray, h: float) -> np.ndarray:
+    def _tensions(self, x: np.ndarray, U: np.ndarray, dU: np.ndarray,
+                  laws: list[Callable[[float, float], float]]) -> np.ndarray:
+        """The extra tensions for state ``x``; ``laws``: each element's law at this sub-step length."""
         r = self.real
-        L = len(r.laws)
+        L = len(laws)
         if not L:
             return self._g
-        kin = r.Kc @ x + r.Kd @ U + r.Ke @ dU
-        return np.array([law.tension(kin[i], kin[L + i], h) for i, law in enumerate(r.laws)])
+        kin = (r.Kc @ x + r.Kd @ U + r.Ke @ dU).tolist()
+        return np.array([law(kin[i], kin[L + i]) for i, law in enumerate(laws)])
 
     def _outputs(self, x: np.ndarray, U: np.ndarray, dU: np.ndarray) -> np.ndarray:
         U = U.copy()
@@ -406,7 +405,7 @@ class EffectStepper:
         self._U = U
         self._t = float(t0)
         zero = np.zeros_like(U)
-        self._g = self._tensions(self._x, U, zero, self.max_step_s)
+        self._g = self._tensions(self._x, U, zero, [law.at_step(self.max_step_s) for law in self.real.laws])
         return self._outputs(self._x, U, zero)
 
     def _discretize(self, h: float) -> tuple[DiscreteFOH, np.ndarray, np.ndarray]:
@@ -415,15 +414,15 @@ class EffectStepper:
         return d, d.B0[:, cols] + d.B1[:, cols], d.B1[:, cols]
 
     def _substep(self, x: np.ndarray, Ua: np.ndarray, Ub: np.ndarray, dU: np.ndarray, h: float,
-                 d: tuple[DiscreteFOH, np.ndarray, np.ndarray] | None) -> np.ndarray:
+                 d: tuple[DiscreteFOH, np.ndarray, np.ndarray] | None,
+                 laws: list[Callable[[float, float], float]]) -> np.ndarray:
         """One FOH sub-step with the tension held at ``self._g``, then the corrector (tension ramped to
         its predicted end value): cached matrices ``d``, or mode by mode when None."""
-        laws = self.real.laws
         if d is not None:
             D, Bg, B1g = d
             x = D.Ad @ x + D.B0 @ Ua + D.B1 @ Ub + Bg @ self._g  # predictor: tension held
             if laws:  # corrector: the tension ramps to its predicted end value (FOH)
-                x = x + B1g @ (self._tensions(x, Ub, dU, h) - self._g)
+                x = x + B1g @ (self._tensions(x, Ub, dU, laws) - self._g)
         else:
             assert self._modal_stepper is not None
             cols = self.real.law_columns
@@ -432,9 +431,9 @@ class EffectStepper:
             x = self._modal_stepper.advance(np.concatenate([x, Ua_g, Ub_g]), h)
             if laws:
                 dg = np.zeros_like(Ub)
-                dg[cols] = self._tensions(x, Ub, dU, h) - self._g
+                dg[cols] = self._tensions(x, Ub, dU, laws) - self._g
                 x = x + self._modal_stepper.end_input_response(dg)
-        self._g = self._tensions(x, Ub, dU, h)
+        self._g = self._tensions(x, Ub, dU, laws)
         return x
 
     def step(self, t: float, u: Sequence[float] | np.ndarray) -> np.ndarray:
@@ -447,12 +446,13 @@ class EffectStepper:
         nsub = self.real.substeps(dt, self.max_step_s)
         h = dt / nsub
         d = self._discrete.get(h)
+        laws = [law.at_step(h) for law in self.real.laws]  # once a sample: every sub-step has length h
         u_prev = self._U[: self.real.n_drive].copy()
         x, Ua = self._x, self._U
         for j in range(1, nsub + 1):
             Ub = self._full(self._t + j * h, u_prev + (u - u_prev) * (j / nsub))
             dU = (Ub - Ua) / h
-            x = self._substep(x, Ua, Ub, dU, h, d)
+            x = self._substep(x, Ua, Ub, dU, h, d, laws)
             Ua = Ub
         self._x, self._U, self._t = x, Ua, float(t)
         return self._outputs(x, Ua, dU)
