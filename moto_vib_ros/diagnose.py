@@ -581,6 +581,11 @@ class Context:
         stop = span.stop
         return self.scorer.cost(measured(model, self.data, stop), predict(model, self.data, stop), span)
 
+    @functools.cached_property
+    def fit_cost(self) -> float:
+        """The current model's cost over all comparisons on the fit span (what a candidate must beat)."""
+        return self.scorer.cost(self.meas, self.pred, self.split.fit)
+
     @property
     def fit_stop(self) -> int:
         return self.split.fit.stop
@@ -756,7 +761,7 @@ def screen_element_effects(ctx: Context, dictionaries: list[ElementResponses]) -
     first-order fit achieves on the comparisons of the element's path (comparable with other fits).
     """
     span = ctx.split.fit
-    total = ctx.scorer.cost(ctx.meas, ctx.pred, span)
+    total = ctx.fit_cost
     out = []
     for er in dictionaries:
         keys = list(er.basis["v"])
@@ -792,12 +797,13 @@ def span_len(span: slice) -> int:
     return int(span.stop - span.start)
 
 
-def refine_element_effect(ctx: Context, effect: Effect, span_s: float = NONLINEAR_FIT_SPAN_S, max_nfev: int = 8
-                          ) -> tuple[Effect, float]:
+def refine_element_effect(ctx: Context, effect: Effect, span_s: float = NONLINEAR_FIT_SPAN_S, max_nfev: int = 8,
+                          with_cost: bool = True) -> tuple[Effect, float]:
     """Nonlinear least squares of the effect's parameters on the full integration.
 
     Fitted on the first ``span_s`` seconds of the fit span; returns the effect and the cost over all
-    comparisons on that span (comparable between candidates refined on the same span).
+    comparisons on that span (comparable between candidates refined on the same span; NaN without
+    ``with_cost``, which saves one integration of the span).
     """
     d = ctx.data
     span = slice(ctx.split.fit.start, min(ctx.split.fit.stop, ctx.split.fit.start + int(span_s * d.fs)))
@@ -843,6 +849,8 @@ def refine_element_effect(ctx: Context, effect: Effect, span_s: float = NONLINEA
     res = optimize.least_squares(residuals, x0 / scale, method="trf", diff_step=1e-3, max_nfev=max_nfev,
                                  x_scale=1.0, xtol=1e-4, ftol=1e-5)
     eff = build(res.x * scale)
+    if not with_cost:
+        return eff, math.nan
     try:
         cost = ctx.scorer.cost(ctx.meas, predict(ctx.model.with_effects(eff), d, stop), span)
     except (ValueError, np.linalg.LinAlgError):
@@ -993,7 +1001,7 @@ class Diagnosis:
         self.progress("element effects")
         screened = screen_element_effects(ctx, [er for ers in self._dicts.values() for er in ers])
         best_other = min((f.cost_fit for f in fits), default=math.inf)
-        total = ctx.scorer.cost(ctx.meas, ctx.pred, ctx.split.fit)
+        total = ctx.fit_cost
         seen: set[tuple[str, str]] = set()
         promising = []
         for screened_cost, eff in screened:  # best first; an element screened on both paths counts once
@@ -1013,7 +1021,7 @@ class Diagnosis:
         if quick:
             eff = min(quick, key=lambda q: q[1])[0]
             self.progress(f"refine {eff.name} on {eff.element}")  # type: ignore[attr-defined]
-            eff, _ = refine_element_effect(ctx, eff)
+            eff, _ = refine_element_effect(ctx, eff, with_cost=False)  # scored below on the whole fit span
             fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
         return fits
 
