@@ -6,7 +6,8 @@ process subscribes to ``/moto_vib/predicted/head_accel`` and measures ``receive 
 Baselines, measured in the same run under the same load:
 
 * ``take-loop relay`` - takes each input and republishes it, with the node's own input strategy
-  (a thread polling the subscription); what rclpy, DDS and this machine cost without the science;
+  (take until empty, then block in an rcl wait set); what rclpy, DDS and this machine cost without
+  the science;
 * ``executor relay`` - the same with a plain rclpy subscription callback (``rclpy.spin``).
 
 The machine's steal time (CPU taken by the hypervisor, from /proc/stat) is printed per case: on a
@@ -76,8 +77,9 @@ RELAY = textwrap.dedent("""
 
 
 TAKE_RELAY = textwrap.dedent("""
-    import struct, time, rclpy
+    import struct, rclpy
     from geometry_msgs.msg import AccelStamped, PointStamped
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from moto_vib_ros.cdr import encode
     rclpy.init()
@@ -85,13 +87,16 @@ TAKE_RELAY = textwrap.dedent("""
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     pub = node.create_publisher(AccelStamped, "/moto_vib/predicted/head_accel", qos)
     sub = node.create_subscription(PointStamped, "/road/front", lambda m: None, qos, raw=True)
+    wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
     try:
         while rclpy.ok():
             with sub.handle:
                 taken = sub.handle.take_message(sub.msg_type, True)
-            if taken is None:
-                time.sleep(0.0005)  # as the node's input thread
-                continue
+                if taken is None:  # as the node's input thread: block in a wait set until a message arrives
+                    wait_set.clear_entities()
+                    wait_set.add_subscription(sub.handle)
+                    wait_set.wait(50_000_000)
+                    continue
             sec, nsec = struct.unpack_from("<iI", taken[0], 4)
             pub.publish(encode("geometry_msgs/msg/AccelStamped", "", sec * 1_000_000_000 + nsec, (0.0,) * 6))
     except BaseException:
@@ -162,13 +167,18 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
 
     def take_loop() -> None:
         # The probe takes messages directly (as the node does): an rclpy executor caps near 1.5 k/s here.
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+        wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, ctx.handle)
         while not stop.is_set():
             with sub.handle:
                 taken = sub.handle.take_message(sub.msg_type, True)
-            if taken is None:
-                time.sleep(0.0002)
-            else:
-                on_msg(taken[0])
+                if taken is None:
+                    wait_set.clear_entities()
+                    wait_set.add_subscription(sub.handle)
+                    wait_set.wait(50_000_000)
+                    continue
+            on_msg(taken[0])
 
     spin = threading.Thread(target=take_loop)
     spin.start()

@@ -12,6 +12,7 @@ import sys
 import threading
 import time
 from collections import deque
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message, serialize_message
@@ -39,7 +42,7 @@ from .rosconv import (
 )
 
 POLL_BATCH = 8  # messages taken per topic and round: streams stay within a few samples of each other
-POLL_IDLE_S = 0.0005  # sleep when no input was waiting (adds at most this to the latency)
+WAIT_MAX_S = 0.05  # longest idle wait: stale-input, diagnostics and recorder deadlines are checked this often
 POLL_REFRESH_S = 0.2  # how often the set of polled topics (those with a publisher) is renewed
 
 FLOAT_PARAMS: dict[str, tuple[float, float, float, str]] = {
@@ -147,6 +150,8 @@ class MotoVibNode(Node):
         self.scheduling = "normal"
         self._secondary_checked = False  # whether the secondary driving input has publishers, asked once
         self._stop = threading.Event()
+        self._wake = GuardCondition(None, None, context=self.context)  # ends the input thread's wait
+        self.context.on_shutdown(self._wake.trigger)
         self._thread = threading.Thread(target=self._input_loop, name="moto_vib_inputs", daemon=True)
         self._thread.start()
         self.get_logger().info(f"moto_vib: mode {cfg.mode}, model {self.pipeline.model.name}, recording to "
@@ -177,46 +182,75 @@ class MotoVibNode(Node):
                                       "rtprio limit (ulimit -r); running with normal scheduling")
 
     def _input_loop(self) -> None:
-        """The one thread that touches the pipeline: inputs round-robin, then diagnostics when due."""
+        """The one thread that touches the pipeline: inputs round-robin, then diagnostics when due.
+
+        Idle, it blocks in an rcl wait set over every input and the stop guard, so a message is taken
+        as soon as it arrives (a sleeping poll added up to its period to every latency).
+        """
         self._set_realtime_priority()
         subs = list(self._subs.items())
+        by_pointer = {entry[0].handle.pointer: (topic, entry) for topic, entry in subs}
         polled = subs  # topics with a publisher, or with a message since the last refresh
         took: set[str] = set()
         period = self.params["diagnostics_period_s"]
         now = time.monotonic()
         next_diag, next_refresh = now + period, now
-        while not self._stop.is_set():
-            got = 0
-            try:
-                for topic, (sub, cls) in polled:
-                    for _ in range(POLL_BATCH):
-                        with sub.handle:
-                            taken = sub.handle.take_message(sub.msg_type, True)
-                        if taken is None:
-                            break
-                        self._on_input(topic, cls, taken[0])
-                        got += 1
-                        took.add(topic)
-                now = time.monotonic()
-                if now >= next_refresh:  # an empty take costs ~2 us; most of the 8 topics have no publisher
-                    polled = [(t, h) for t, h in subs if t in took or h[0].get_publisher_count() > 0]
-                    took.clear()
-                    next_refresh = now + POLL_REFRESH_S
-            except Exception as exc:  # noqa: BLE001 - the context is shutting down, or rmw failed
-                if self._stop.is_set() or not self.context.ok():
-                    return
-                self.get_logger().warning(f"input take failed ({exc})", throttle_duration_sec=5.0)
-                now = time.monotonic()
-            if not got and self.recorder is not None:
+        wait_set = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, self.context.handle)
+        with ExitStack() as held:
+            # Held for the thread's life: close() joins this thread before the subscriptions are destroyed.
+            for _, (sub, _cls) in subs:
+                held.enter_context(sub.handle)
+            held.enter_context(self._wake.handle)
+            while not self._stop.is_set():
+                got = 0
                 try:
-                    self.recorder.flush_if_due()
-                except Exception as exc:  # noqa: BLE001 - reported in /diagnostics
-                    self.record_error = str(exc)
-            if now >= next_diag:
-                self._publish_diagnostics()
-                next_diag = now + period
-            if not got:
-                time.sleep(POLL_IDLE_S)
+                    for topic, (sub, cls) in polled:
+                        for _ in range(POLL_BATCH):
+                            taken = sub.handle.take_message(sub.msg_type, True)
+                            if taken is None:
+                                break
+                            self._on_input(topic, cls, taken[0])
+                            got += 1
+                            took.add(topic)
+                    now = time.monotonic()
+                    if now >= next_refresh:  # an empty take costs ~2 us; most of the 8 topics have no publisher
+                        polled = [(t, h) for t, h in subs if t in took or h[0].get_publisher_count() > 0]
+                        took.clear()
+                        next_refresh = now + POLL_REFRESH_S
+                    if now >= next_diag:
+                        self._publish_diagnostics()
+                        next_diag = now + period
+                    if not got:
+                        self._idle_work()
+                        ready = self._wait(wait_set, subs, min(next_diag, next_refresh) - now)
+                        new = [by_pointer[p] for p in ready if p in by_pointer]
+                        polled = polled + [e for e in new if e not in polled]  # a publisher we had not seen
+                except Exception as exc:  # noqa: BLE001 - the context is shutting down, or rmw failed
+                    if self._stop.is_set() or not self.context.ok():
+                        return
+                    self.get_logger().warning(f"input loop: {exc}", throttle_duration_sec=5.0)
+                    time.sleep(WAIT_MAX_S)
+
+    def _idle_work(self) -> None:
+        """What waits for a moment without input: the recorder's batch hand-over."""
+        if self.recorder is not None:
+            try:
+                self.recorder.flush_if_due()
+            except Exception as exc:  # noqa: BLE001 - reported in /diagnostics
+                self.record_error = str(exc)
+
+    def _wait(self, wait_set: Any, subs: list[tuple[str, tuple[Any, type]]], timeout_s: float) -> list[int]:
+        """Block until an input has a message, the stop guard fires, or ``timeout_s``; the ready inputs."""
+        if self.recorder is not None:
+            timeout_s = min(timeout_s, self.recorder.seconds_until_due())
+        timeout_ns = int(1e9 * min(max(timeout_s, 0.0), WAIT_MAX_S))
+        with self.context.handle:
+            wait_set.clear_entities()
+            for _, (sub, _cls) in subs:
+                wait_set.add_subscription(sub.handle)
+            wait_set.add_guard_condition(self._wake.handle)
+            wait_set.wait(timeout_ns)
+        return wait_set.get_ready_entities("subscription")
 
     def _on_input(self, topic: str, cls: type, data: bytes) -> None:
         t_wall = time.perf_counter()
@@ -258,7 +292,7 @@ class MotoVibNode(Node):
         rec: dict[str, Any] = {"state": "off"}
         if self.recorder is not None:
             rec = {"state": "error" if self.record_error else "recording", "path": str(self.recorder.path),
-                   "files": len(self.recorder.files), "messages": self.recorder.messages_written,
+                   "files": self.recorder.n_files, "messages": self.recorder.messages_written,
                    "messages_lost": self.recorder.messages_lost}
             if self.record_error:
                 rec["error"] = self.record_error
@@ -293,10 +327,12 @@ class MotoVibNode(Node):
 
     def close(self) -> None:
         self._stop.set()
+        self._wake.trigger()
         self._thread.join(timeout=5.0)
         if self.recorder is not None:
             self.recorder.close()
         self._input_node.destroy_node()
+        self._wake.destroy()
 
 
 def _never_called(_msg: Any) -> None:

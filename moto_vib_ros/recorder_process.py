@@ -21,6 +21,7 @@ falls behind, the node's send blocks until the socket drains.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import socket
@@ -82,11 +83,6 @@ class RecorderProcess:
         if reply is None or reply[0] != "ready":
             raise BagError(f"{self.path}: the recorder process failed to open the bag ({self.error or reply})")
 
-    @property
-    def files(self) -> list[int]:
-        """One entry per bag file written so far (its length is what diagnostics report)."""
-        return list(range(self.n_files))
-
     def write(self, topic: str, t_ns: int, data: bytes) -> None:
         """Queue one serialized message received (or stamped) at ``t_ns``; sent with the next batch."""
         if self.closed:
@@ -94,6 +90,12 @@ class RecorderProcess:
         self._buffer.append((self._topic_index[topic], t_ns, data))
         if len(self._buffer) >= SEND_BATCH or time.monotonic() - self._last_send >= self.send_period:
             self.flush()
+
+    def seconds_until_due(self) -> float:
+        """How long the buffered messages may still wait before ``flush_if_due`` hands them over [s]."""
+        if not self._buffer:
+            return math.inf
+        return max(0.0, self.send_period - (time.monotonic() - self._last_send))
 
     def flush_if_due(self) -> None:
         """Hand over a batch that has waited ``send_period_s`` (call it while the node is idle)."""

@@ -33,13 +33,29 @@ def test_every_message_reaches_the_bag_in_order(tmp_path):
         if k % 3 == 0:
             rec.write(T.SEAT_FORCE, round(t * 1e9), _msg(T.SEAT_FORCE, t, 700.0 + k))
     rec.close()
-    assert rec.messages_written == 4000 and rec.error == "" and len(rec.files) == 3
+    assert rec.messages_written == 4000 and rec.error == "" and rec.n_files == 3
     assert message_counts(bag) == {T.ROAD_FRONT: 3000, T.SEAT_FORCE: 1000}
     road = [(t, m.point.z) for _, _, t, m in read_messages(bag, [T.ROAD_FRONT])]
     assert [t for t, _ in road] == [round(k / 1000 * 1e9) for k in range(3000)]
     assert road[-1][1] == pytest.approx(2999e-6)
     with pytest.raises(BagError, match="closed"):
         rec.write(T.ROAD_FRONT, 0, b"")
+
+
+def test_the_idle_wait_deadline_is_the_batch_hand_over(tmp_path):
+    # The node's input thread waits at most seconds_until_due() while idle, then calls flush_if_due().
+    rec = RecorderProcess(tmp_path / "bag", TOPICS)
+    rec.flush()
+    assert rec.seconds_until_due() == float("inf")  # nothing buffered: no deadline
+    rec.write(T.ROAD_FRONT, 0, _msg(T.ROAD_FRONT, 0.0, 0.0))
+    left = rec.seconds_until_due()
+    assert 0.0 < left <= rec.send_period
+    time.sleep(left + 0.01)
+    assert rec.seconds_until_due() == 0.0
+    rec.flush_if_due()
+    assert rec.seconds_until_due() == float("inf")
+    rec.close()
+    assert message_counts(tmp_path / "bag")[T.ROAD_FRONT] == 1
 
 
 def test_refuses_an_existing_directory(tmp_path):
