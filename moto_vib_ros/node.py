@@ -151,7 +151,7 @@ class MotoVibNode(Node):
         self._secondary_checked = False  # whether the secondary driving input has publishers, asked once
         self._stop = threading.Event()
         self._wake = GuardCondition(None, None, context=self.context)  # ends the input thread's wait
-        self.context.on_shutdown(self._wake.trigger)
+        self.context.on_shutdown(self._end_wait)
         self._thread = threading.Thread(target=self._input_loop, name="moto_vib_inputs", daemon=True)
         self._thread.start()
         self.get_logger().info(f"moto_vib: mode {cfg.mode}, model {self.pipeline.model.name}, recording to "
@@ -325,9 +325,16 @@ class MotoVibNode(Node):
         except Exception as exc:  # noqa: BLE001
             self.get_logger().warning(f"diagnostics failed ({exc})", throttle_duration_sec=5.0)
 
+    def _end_wait(self) -> None:
+        """Wake the input thread (at close, or when the context shuts down first, e.g. on SIGINT)."""
+        try:
+            self._wake.trigger()
+        except _rclpy.InvalidHandle:  # close() destroyed it already
+            pass
+
     def close(self) -> None:
         self._stop.set()
-        self._wake.trigger()
+        self._end_wait()
         self._thread.join(timeout=5.0)
         if self.recorder is not None:
             self.recorder.close()

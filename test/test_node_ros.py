@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -58,6 +59,7 @@ def test_replay_node_recording_end_to_end(tmp_path):
     finally:
         out = stop_node(node)
     assert "recorded" in out, out
+    assert node.returncode == 0 and "Traceback" not in out, out  # SIGINT ends the input thread's wait cleanly
     ride = load_bag(rec)
     s = ride.streams
     front, rear = s[T.ROAD_FRONT], s[T.ROAD_REAR]
@@ -170,3 +172,37 @@ def test_bad_input_then_sigkill_loses_at_most_one_second(tmp_path):
     assert road.level == 1  # WARN: a stream with rejections
     model_kv = {v.key: v.value for v in next(st for st in diag.status if st.name == "moto_vib: model").values}
     assert model_kv["scheduling"] == "SCHED_FIFO 1" or model_kv["scheduling"].startswith("normal (SCHED_FIFO 1 refused")
+
+
+@pytest.mark.parametrize("context_first", [False, True])
+def test_the_input_thread_ends_whichever_closes_first(tmp_path, context_first):
+    # SIGINT shuts the context down before main() closes the node; a normal end closes the node first.
+    import rclpy
+
+    from moto_vib_ros.node import MotoVibNode
+
+    env = ros_env(5 + int(context_first))
+    ctx_args = ["moto_vib_test", "--ros-args", "-p", f"record_dir:={tmp_path / 'bag'}"]
+    old = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+    os.environ.update({k: env[k] for k in old})
+    try:
+        rclpy.init(args=ctx_args)
+        node = MotoVibNode()
+        time.sleep(0.3)  # the input thread is now blocked in its wait set
+        assert node._thread.is_alive()
+        if context_first:
+            rclpy.shutdown()
+        node.close()
+        assert not node._thread.is_alive()
+        node.destroy_node()
+        if not context_first:
+            rclpy.shutdown()  # the on-shutdown wake must not touch the destroyed guard condition
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        if rclpy.ok():
+            rclpy.shutdown()
+    assert (tmp_path / "bag" / "metadata.yaml").exists() and node.recorder is not None and node.recorder.closed
