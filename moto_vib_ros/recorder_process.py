@@ -37,6 +37,7 @@ from .bagio import BagError, BagRecorder
 SEND_PERIOD_S = 0.05  # batch hand-over period [s] (what a SIGKILL of the node alone can lose)
 SEND_BATCH = 1024  # hand over at least this often [messages]
 SOCKET_BUFFER_BYTES = 4 * 2**20
+RECORDER_NICE = 10  # throughput, not latency: the socket buffers absorb its lag; it must not delay the samples
 START_TIMEOUT_S = 30.0
 
 
@@ -211,6 +212,7 @@ def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the node decides when recording ends
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    os.nice(RECORDER_NICE)
     conn = Connection(int(args[0]))
     return _serve(conn, json.loads(args[1]))
 
