@@ -10,6 +10,7 @@ moto_vib:
     record_flush_period_s: 0.5  # a SIGKILL loses at most this much
     input_reliability: sensor_data
     input_queue_depth: 1000
+    output_queue_depth: 2000    # a reliable subscriber may fall this many messages behind without loss
     realtime_priority: 0        # SCHED_FIFO priority of the input thread (needs CAP_SYS_NICE); 0 = off
     spectrum_rate_hz: 200.0
     spectrum_f_min_hz: 0.5

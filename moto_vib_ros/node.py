@@ -7,6 +7,7 @@ byte, then deserialized for the pipeline; every publication is recorded too.
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 import threading
@@ -86,6 +87,8 @@ def _declare(node: Node) -> dict[str, Any]:
         ("publish_decimation", 1, 1, 1000, "publish every n-th prediction"),
         ("record_split_size_mb", 256, 1, 100000, "new bag file after this size [MiB]"),
         ("input_queue_depth", 1000, 1, 100000, "input subscription queue depth"),
+        ("output_queue_depth", 2000, 1, 100000,
+         "output history depth: how many messages a reliable subscriber may fall behind before it loses some"),
         ("realtime_priority", 0, 0, 99, "SCHED_FIFO priority of the input thread (0 = normal scheduling)"),
     ):
         p[name] = node.declare_parameter(name, default, ParameterDescriptor(
@@ -131,7 +134,8 @@ class MotoVibNode(Node):
         for topic, cls in INPUT_CLASSES.items():
             sub = self._input_node.create_subscription(cls, topic, _never_called, in_qos, raw=True)
             self._subs[topic] = (sub, cls)
-        out_qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+        # KEEP_LAST drops unacknowledged samples once the history is full: 2000 is 2 s at 1 kHz.
+        out_qos = QoSProfile(depth=p["output_queue_depth"], reliability=ReliabilityPolicy.RELIABLE)
         self._pubs: dict[str, Any] = {}
         for topic, msgtype in T.OUTPUT_TYPES.items():
             if topic == T.DIAGNOSTICS:
@@ -153,6 +157,11 @@ class MotoVibNode(Node):
         self._wake = GuardCondition(None, None, context=self.context)  # ends the input thread's wait
         self.context.on_shutdown(self._end_wait)
         self._thread = threading.Thread(target=self._input_loop, name="moto_vib_inputs", daemon=True)
+        # A full collection walks every object rclpy, numpy and scipy made (~90 k): a 35-45 ms stall with
+        # samples waiting, every few seconds. What exists now lives as long as the node; later garbage is
+        # still collected.
+        gc.collect()
+        gc.freeze()
         self._thread.start()
         self.get_logger().info(f"moto_vib: mode {cfg.mode}, model {self.pipeline.model.name}, recording to "
                                f"{self.recorder.path if self.recorder else 'off'}")
@@ -285,8 +294,8 @@ class MotoVibNode(Node):
             self.get_logger().warning(f"{topic}: message not processed ({exc})", throttle_duration_sec=5.0)
 
     def node_diagnostics(self) -> dict[str, Any]:
-        lat = np.array(self._latency) * 1e3
-        stamp_lat = np.array(self._stamp_latency) * 1e3
+        lat = np.fromiter(self._latency, float, len(self._latency)) * 1e3
+        stamp_lat = np.fromiter(self._stamp_latency, float, len(self._stamp_latency)) * 1e3
         now = time.monotonic()
         stale = {t: now - w > self.params["stale_after_s"] for t, w in self._last_wall.items()}
         rec: dict[str, Any] = {"state": "off"}
@@ -297,10 +306,7 @@ class MotoVibNode(Node):
             if self.record_error:
                 rec["error"] = self.record_error
         return {
-            "latency_ms": {"processing_p50": float(np.percentile(lat, 50)),
-                           "processing_p99": float(np.percentile(lat, 99)),
-                           "stamp_to_publish_p50": float(np.percentile(stamp_lat, 50)),
-                           "stamp_to_publish_p99": float(np.percentile(stamp_lat, 99)),
+            "latency_ms": {**_p50_p99("processing", lat), **_p50_p99("stamp_to_publish", stamp_lat),
                            **self._since_start()} if lat.size else {},
             "stale": stale,
             "scheduling": self.scheduling,
@@ -340,6 +346,11 @@ class MotoVibNode(Node):
             self.recorder.close()
         self._input_node.destroy_node()
         self._wake.destroy()
+
+
+def _p50_p99(name: str, values_ms: np.ndarray) -> dict[str, float]:
+    p50, p99 = np.percentile(values_ms, [50, 99])  # one partition for both
+    return {f"{name}_p50": float(p50), f"{name}_p99": float(p99)}
 
 
 def _never_called(_msg: Any) -> None:
