@@ -14,8 +14,9 @@ Crash safety (what a SIGKILL loses):
   ``flush_period_s`` is lost.
 
 The child ignores SIGINT and SIGTERM (a Ctrl-C reaches the whole process group): it stops when the
-node closes the socket, after writing everything it was sent. Back-pressure, not loss: when the child
-falls behind, the node's send blocks until the socket drains.
+node closes the socket, after writing everything it was sent. It runs at nice ``RECORDER_NICE``: its
+MCAP bursts must not delay the node's input thread. Back-pressure, not loss: when the child falls
+behind by more than the socket buffers hold, the node's send blocks until the socket drains.
 """
 
 from __future__ import annotations
