@@ -101,7 +101,7 @@ class RecorderProcess:
 
     def flush_if_due(self) -> None:
         """Hand over a batch that has waited ``send_period_s`` (call it while the node is idle)."""
-        if self._buffer and time.monotonic() - self._last_send >= self.send_period:
+        if self.seconds_until_due() == 0.0:
             self.flush()
 
     def flush(self) -> None:
