@@ -14,10 +14,10 @@ import tracemalloc
 import numpy as np
 from scipy import signal
 
-from moto_vib_ros.frequency import rider_responses
+from moto_vib_ros.dynamics.frequency import rider_responses
+from moto_vib_ros.dynamics.simulate import StreamingSimulator, simulate
+from moto_vib_ros.dynamics.statespace import road_state_space
 from moto_vib_ros.model import load_model
-from moto_vib_ros.simulate import StreamingSimulator, simulate
-from moto_vib_ros.statespace import road_state_space
 
 OUTPUTS = ["acc.seat", "acc.head", "seat_force"]
 
@@ -79,7 +79,7 @@ def main() -> None:
         print(f"streaming step ({label:15s}): {per * 1e6:8.2f} us/sample "
               f"({1 / (per * args.fs):.0f}x real time at {args.fs:g} Hz)")
     # baseline for the step: the same FOH update written as three separate matrix products
-    from moto_vib_ros.statespace import discretize_foh
+    from moto_vib_ros.dynamics.statespace import discretize_foh
 
     d = discretize_foh(ss, 1 / args.fs)
     x = np.zeros(ss.n_states)

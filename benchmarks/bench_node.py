@@ -33,7 +33,7 @@ LOAD = textwrap.dedent("""
     import math, struct, sys, time, rclpy
     from geometry_msgs.msg import PointStamped
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from moto_vib_ros.cdr import encode
+    from moto_vib_ros.recording.cdr import encode
     rate, seconds = float(sys.argv[1]), float(sys.argv[2])
     rclpy.init()
     node = rclpy.create_node("bench_load")
@@ -81,7 +81,7 @@ TAKE_RELAY = textwrap.dedent("""
     from geometry_msgs.msg import AccelStamped, PointStamped
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
-    from moto_vib_ros.cdr import encode
+    from moto_vib_ros.recording.cdr import encode
     rclpy.init()
     node = rclpy.create_node("bench_take_relay")
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -144,7 +144,7 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
 
     if kind.startswith("node"):
         rec = tmp / f"bench_{int(rate)}_{time.time_ns()}"
-        target = subprocess.Popen([sys.executable, "-m", "moto_vib_ros.node", "--ros-args", "-p",
+        target = subprocess.Popen([sys.executable, "-m", "moto_vib_ros.ros.node", "--ros-args", "-p",
                                    f"record_dir:={rec}", "-p", "input_reliability:=reliable",
                                    "-p", f"realtime_priority:={realtime_priority}"],
                                   env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -218,7 +218,7 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
     rclpy.shutdown(context=ctx)
     node_lat: dict[str, float] = {}
     if kind.startswith("node"):
-        from moto_vib_ros.bagio import message_counts, read_messages
+        from moto_vib_ros.recording.bagio import message_counts, read_messages
 
         node_lat["received_inputs"] = float(message_counts(rec).get("/road/front", 0))
         diags = [m for _, _, _, m in read_messages(rec, ["/diagnostics"])]

@@ -14,13 +14,13 @@ import argparse
 import numpy as np
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.dataset import load_bag
-from moto_vib_ros.exposure import exposure_of_bag
-from moto_vib_ros.frequency import rider_responses
+from moto_vib_ros.analysis.exposure import exposure_of_bag
+from moto_vib_ros.analysis.validate import validate
+from moto_vib_ros.dynamics.frequency import rider_responses
+from moto_vib_ros.dynamics.simulate import simulate
+from moto_vib_ros.dynamics.statespace import road_state_space
 from moto_vib_ros.model import load_model
-from moto_vib_ros.simulate import simulate
-from moto_vib_ros.statespace import road_state_space
-from moto_vib_ros.validate import validate
+from moto_vib_ros.recording.dataset import load_bag
 
 
 def main() -> None:

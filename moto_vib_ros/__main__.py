@@ -1,5 +1,5 @@
 import sys
 
-from .cli import main
+from moto_vib_ros.cli import main
 
 sys.exit(main())

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .bagio import BagError
-from .frequency import default_grid, goodness_of_fit, peak, rider_responses
-from .model import ModelConfigError, load_model
-from .reference import ReferenceFileError, load_reference
+from moto_vib_ros.analysis.reference import ReferenceFileError, load_reference
+from moto_vib_ros.dynamics.frequency import default_grid, goodness_of_fit, peak, rider_responses
+from moto_vib_ros.model import ModelConfigError, load_model
+from moto_vib_ros.recording.bagio import BagError
 
 FRF_COLUMNS = ("freq_hz", "sth_mag", "sth_phase_deg", "am_mag", "am_phase_deg", "dpmi_mag", "dpmi_phase_deg")
 
@@ -36,7 +36,7 @@ def _grid(args: argparse.Namespace) -> np.ndarray:
 
 def cmd_frf(args: argparse.Namespace) -> int:
     """Frequency responses STH, AM, DPMI of a model: frf.csv, figures, summary.json."""
-    from .figures import plot_response
+    from moto_vib_ros.analysis.figures import plot_response
 
     model = load_model(args.model)
     f = _grid(args)
@@ -52,7 +52,8 @@ def cmd_frf(args: argparse.Namespace) -> int:
         for row in zip(*cols, strict=True):
             w.writerow([f"{v:.10g}" for v in row])
     refs = [load_reference(p) for p in (args.reference or [])]
-    summary: dict[str, object] = {"model": model.name, "n_frequencies": int(f.size)}
+    summary: dict[str, object] = {"model": model.name, "n_frequencies": int(f.size),
+                                  "linearisation": list(resp.linearisation)}
     for q, r in curves.items():
         pf, pm = peak(r)
         summary[q] = {"peak_hz": pf, "peak_magnitude": pm, "unit": r.unit}
@@ -67,6 +68,8 @@ def cmd_frf(args: argparse.Namespace) -> int:
         plot_response(q, [(f"model: {model.name}", r)], refs, out / f"{q}.png")
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"wrote {out / 'frf.csv'} ({f.size} frequencies) and sth.png, am.png, dpmi.png")
+    for note in resp.linearisation:
+        print(f"  linearised: {note}")
     for q in ("sth", "am", "dpmi"):
         s = summary[q]
         print(f"  {q.upper():4s} peak {s['peak_magnitude']:.4g} {s['unit']} at {s['peak_hz']:.3f} Hz")  # type: ignore[index]
@@ -75,7 +78,7 @@ def cmd_frf(args: argparse.Namespace) -> int:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """Simulate the road-driven model (with its effects) on a CSV of t, road_front[, road_rear] (m)."""
-    from .nonlinear import delayed_rear, simulate_model, wheelbase_delay
+    from moto_vib_ros.dynamics.nonlinear import simulate_model
 
     model = load_model(args.model)
     try:
@@ -85,11 +88,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     names = data.dtype.names or ()
     if "t" not in names or "road_front" not in names:
         raise CliError(f"{args.input}: header {names}: expected columns t, road_front[, road_rear] (s, m)")
-    rear = data["road_rear"] if "road_rear" in names else data["road_front"]
-    wb = wheelbase_delay(model)
-    if "road_rear" not in names and wb is not None:
-        rear = delayed_rear(data["t"], data["road_front"], wb.delay_s)
-    u = np.column_stack([data["road_front"], rear])
+    # without a rear column the model's input stage gives the rear road (its wheelbase delay, or none)
+    u = np.column_stack([data["road_front"], data["road_rear"]]) if "road_rear" in names else data["road_front"]
     res = simulate_model(model, data["t"], u, outputs=args.outputs)
     header = ",".join(("t", *res.output_names))
     np.savetxt(args.out, np.column_stack([res.t, res.y]), delimiter=",", header=header, comments="")
@@ -99,7 +99,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 
 def cmd_report(args: argparse.Namespace) -> int:
     """Figures and tables of a recorded session."""
-    from .report import make_report
+    from moto_vib_ros.analysis.report import make_report
 
     s = make_report(args.bag, args.out, load_model(args.model) if args.model else None)
     print(f"wrote {Path(args.out) / 'report.md'}")
@@ -115,7 +115,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def cmd_exposure(args: argparse.Namespace) -> int:
     """ISO 2631-1 whole-body vibration exposure of a ride."""
-    from .exposure import make_exposure_report
+    from moto_vib_ros.analysis.exposure import make_exposure_report
 
     if args.daily_hours <= 0:
         raise CliError(f"--daily-hours: got {args.daily_hours}, expected > 0")
@@ -131,16 +131,20 @@ def cmd_exposure(args: argparse.Namespace) -> int:
 
 def cmd_sensitivity(args: argparse.Namespace) -> int:
     """Rank parameters by elasticity on a metric; optionally optimise some within bounds."""
-    from .model import save_model
-    from .sensitivity import Ride, elasticities, get_parameter, optimise
+    from moto_vib_ros.dynamics.frequency import rider_responses
+    from moto_vib_ros.dynamics.sensitivity import RoadExcitation, elasticities, get_parameter, optimise
+    from moto_vib_ros.model import save_model
 
     model = load_model(args.model)
-    ride = Ride(args.road_class, args.speed_kmh / 3.6, args.wheelbase_m)
+    ride = RoadExcitation(args.road_class, args.speed_kmh / 3.6, args.wheelbase_m)
+    for note in rider_responses(model, [1.0]).linearisation:
+        print(f"linearised: {note}")
     rows = elasticities(model, args.metric, args.params, ride)
     print(f"elasticity of {args.metric} ((dM/dp) p/M; +0.1 means +1 % of the parameter gives +0.1 % of the metric)")
     for name, e, v in rows[: args.top]:
         print(f"  {name:28s} {e:+9.4f}   (value {v:g})")
-    result: dict[str, object] = {"metric": args.metric, "elasticities": [
+    result: dict[str, object] = {"metric": args.metric,
+                                 "linearisation": list(rider_responses(model, [1.0]).linearisation), "elasticities": [
         {"parameter": n, "elasticity": e, "value": v} for n, e, v in rows]}
     if args.optimise:
         lo, hi = args.bounds_factor
@@ -165,12 +169,12 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Measured STH/AM/DPMI of a bag vs the model and reference curves."""
-    from .validate import make_validation_report
+    from moto_vib_ros.analysis.validate import make_validation_report
 
     model = load_model(args.model)
     refs = list(args.reference or [])
     if not args.no_paper_reference:
-        from .model import package_share
+        from moto_vib_ros.model import package_share
 
         refs.insert(0, str(package_share() / "config" / "references" / "paper_text_experimental_points.csv"))
     res = make_validation_report(args.bag, args.out, model, refs)
@@ -184,7 +188,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_diagnose(args: argparse.Namespace) -> int:
     """Trace the residual of a ride to a physical effect; write diagnosis.json, report.md, the model."""
-    from .diagnose import make_diagnosis_report
+    from moto_vib_ros.analysis.diagnose import make_diagnosis_report
 
     model = load_model(args.model)
     res = make_diagnosis_report(args.bag, args.out, model, args.model, show_progress=not args.quiet)
@@ -203,7 +207,7 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
 
 def cmd_recover(args: argparse.Namespace) -> int:
     """Salvage a bag whose writer was killed."""
-    from .bagio import recover_bag
+    from moto_vib_ros.recording.bagio import recover_bag
 
     rep = recover_bag(args.bag)
     for name, f in rep["files"].items():
@@ -246,7 +250,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--daily-hours", type=float, default=8.0, help="daily exposure time for A(8) [h]")
     p.set_defaults(func=cmd_exposure)
 
-    from .sensitivity import METRICS
+    from moto_vib_ros.dynamics.sensitivity import METRICS
 
     p = sub.add_parser("sensitivity", help="rank model parameters by elasticity on a metric; optimise some")
     p.add_argument("--model", help="model YAML (default: the paper's model)")
@@ -254,7 +258,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", nargs="+", help="parameters (k:<element>, c:<element>, m:<node>; default all)")
     p.add_argument("--road-class", default="C", help="ISO 8608 class for the *_aw metrics (default C)")
     p.add_argument("--speed-kmh", type=float, default=23.56, help="speed for the *_aw metrics (default 23.56)")
-    p.add_argument("--wheelbase-m", type=float, default=0.0, help="rear input delay L/v (default 0, as the paper)")
+    p.add_argument("--wheelbase-m", type=float, default=None,
+                   help="rear input delay L/v (default: the model's wheelbase_delay effect, else none, as the paper)")
     p.add_argument("--top", type=int, default=15, help="rows to print")
     p.add_argument("--optimise", nargs="+", help="parameters to optimise, e.g. k:seat_cushion c:seat_cushion")
     p.add_argument("--bounds-factor", nargs=2, type=float, default=[0.5, 2.0], metavar=("LOW", "HIGH"),
@@ -295,9 +300,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv and argv[0] in ("replay", "make-samples"):
         if argv[0] == "replay":
-            from .replay import main as delegate
+            from moto_vib_ros.ros.replay import main as delegate
         else:
-            from .samples import main as delegate
+            from moto_vib_ros.recording.samples import main as delegate
         return int(delegate(argv[1:]))
     args = ap.parse_args(argv)
     try:

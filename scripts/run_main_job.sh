@@ -21,7 +21,7 @@ python -m moto_vib_ros frf --out "$OUT/frf" --reference "$ROOT/config/references
 
 echo "== 2/3 replay $BAG -> node -> $OUT/session_bag"
 rm -rf "$OUT/session_bag"
-python -m moto_vib_ros.node --ros-args --params-file "$ROOT/config/moto_vib_node.yaml" \
+python -m moto_vib_ros.ros.node --ros-args --params-file "$ROOT/config/moto_vib_node.yaml" \
   -p record_dir:="$OUT/session_bag" -p use_sim_time:=true > "$OUT/node.log" 2>&1 &
 NODE=$!
 trap 'kill -INT $NODE 2>/dev/null || true' EXIT

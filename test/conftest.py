@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from moto_vib_ros.dynamics.statespace import StateSpace, road_state_space
 from moto_vib_ros.model import Model, load_model
-from moto_vib_ros.statespace import StateSpace, road_state_space
 
 
 @pytest.fixture(scope="session")

@@ -19,7 +19,7 @@ from scipy import signal
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.model import Model, assemble
-from moto_vib_ros.samples import T0_S, write_input_bag
+from moto_vib_ros.recording.samples import T0_S, write_input_bag
 
 PLANT_RATE_HZ = 2000.0
 ACCEL_NOISE, FORCE_NOISE, ROAD_NOISE = 0.03, 2.0, 0.2e-3  # the realistic sensor noise

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from moto_vib_ros.frequency import node_displacement_frf
+from moto_vib_ros.dynamics.frequency import node_displacement_frf
 from moto_vib_ros.model import Model
 
 
@@ -39,7 +39,7 @@ class MultiSine:
 
         ``Gd(n) = Gd(n0) (n / n0)^-2`` with ``n0`` = 0.1 cycle/m and the class's geometric mean
         ``Gd(n0)`` (A 16e-6 ... E 4096e-6 m^3); one line per log-spaced band ``df``, amplitude
-        ``sqrt(2 G(f) df)``. Written here again, independently of ``moto_vib_ros.samples``.
+        ``sqrt(2 G(f) df)``. Written here again, independently of ``moto_vib_ros.recording.samples``.
         """
         gd0 = {"A": 16e-6, "B": 64e-6, "C": 256e-6, "D": 1024e-6, "E": 4096e-6}[road_class]
         edges = np.geomspace(f_lo, f_hi, n + 1)

@@ -33,7 +33,7 @@ def ros_env(tag: int) -> dict[str, str]:
 
 
 def start_node(record_dir: Path, env: dict[str, str], *params: str) -> subprocess.Popen:
-    args = [sys.executable, "-m", "moto_vib_ros.node", "--ros-args", "-p", f"record_dir:={record_dir}"]
+    args = [sys.executable, "-m", "moto_vib_ros.ros.node", "--ros-args", "-p", f"record_dir:={record_dir}"]
     for p in params:
         args += ["-p", p]
     proc = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

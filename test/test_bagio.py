@@ -13,8 +13,8 @@ import pytest
 import yaml
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.bagio import BagError, BagRecorder, message_counts, read_messages, recover_bag, serialize
-from moto_vib_ros.samples import message_for
+from moto_vib_ros.recording.bagio import BagError, BagRecorder, message_counts, read_messages, recover_bag, serialize
+from moto_vib_ros.recording.samples import message_for
 
 
 def _point(t: float, z: float) -> bytes:
@@ -71,8 +71,8 @@ def test_truncated_file_is_salvaged(tmp_path):
 
 WRITER = textwrap.dedent("""
     import sys, time
-    from moto_vib_ros.bagio import BagRecorder, serialize
-    from moto_vib_ros.samples import message_for
+    from moto_vib_ros.recording.bagio import BagRecorder, serialize
+    from moto_vib_ros.recording.samples import message_for
     rec = BagRecorder(sys.argv[1], split_duration_s=2.0, flush_period_s=0.5)
     rec.add_topic("/road/front", "geometry_msgs/msg/PointStamped")
     print("ready", flush=True)

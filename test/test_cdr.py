@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.bagio import TYPESTORE, serialize
-from moto_vib_ros.cdr import DOUBLES, CdrError, decode_scalar, decode_vector3, encode
-from moto_vib_ros.samples import message_for
+from moto_vib_ros.recording.bagio import TYPESTORE, serialize
+from moto_vib_ros.recording.cdr import DOUBLES, CdrError, decode_scalar, decode_vector3, encode
+from moto_vib_ros.recording.samples import message_for
 
 TY = TYPESTORE.types
 
@@ -75,7 +75,7 @@ def test_malformed_bytes_raise_cdr_error():
 @pytest.mark.parametrize("topic", list(T.INPUT_TYPES))
 def test_sample_bag_encoder_matches_rosbags(topic):
     """The bag writer's struct encoder gives the bytes rosbags serializes for the same message."""
-    from moto_vib_ros.samples import encode_input
+    from moto_vib_ros.recording.samples import encode_input
 
     for t, value in ((1_750_000_012.25, 9.80665), (0.5, -0.0123)):
         assert encode_input(topic, t, value) == serialize(message_for(topic, t, value), T.INPUT_TYPES[topic])
@@ -83,8 +83,8 @@ def test_sample_bag_encoder_matches_rosbags(topic):
 
 def test_decode_scalars_equals_one_by_one_and_flags_bad_bytes():
     """The vectorised decoder gives decode_scalar's stamps and values; damaged messages are flagged."""
-    from moto_vib_ros.cdr import decode_scalars
-    from moto_vib_ros.samples import encode_input
+    from moto_vib_ros.recording.cdr import decode_scalars
+    from moto_vib_ros.recording.samples import encode_input
 
     rng = np.random.default_rng(2)
     for topic in T.INPUT_TYPES:

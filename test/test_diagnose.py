@@ -14,9 +14,9 @@ from effect_plants import PLANT_RATE_HZ, rk4_plant, shifted, steady_state_plant,
 from plants import MultiSine
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.diagnose import diagnose
+from moto_vib_ros.analysis.diagnose import diagnose
+from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
 from moto_vib_ros.model import load_model
-from moto_vib_ros.pipeline import LivePipeline, PipelineConfig
 
 DURATION_S = 50.0
 
@@ -34,7 +34,8 @@ def _t() -> np.ndarray:
 
 
 def _run(bag):
-    res, run = diagnose(bag, load_model())
+    run = diagnose(bag, load_model())
+    res = run.to_dict()
     b, a = res["error_before"], res["error_after"]
     print(f"\nDIAGNOSIS {bag.parent.name}: {res['verdict']}; "  # shown with pytest -s (README figures)
           f"{[(e['name'], e['parameters']) for e in res['effects']]}; "
@@ -215,7 +216,7 @@ def test_augmented_model_improves_the_live_pipeline(tmp_path):
     out = steady_state_plant(model, front, shifted(front, wheelbase / speed), t)
     bag = write_ride(tmp_path / "ride", model, out, t, front, None, _rates(200, 400, 400, 250), 101, speed=speed)
     _, run = _run(bag)
-    from moto_vib_ros.dataset import load_bag
+    from moto_vib_ros.recording.dataset import load_bag
 
     ride = load_bag(bag)
     events = sorted((float(ti), topic, float(vi)) for topic, s in ride.streams.items()

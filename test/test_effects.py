@@ -8,9 +8,9 @@ from effect_plants import PLANT_RATE_HZ, rk4_plant, shifted
 from plants import MultiSine
 from scipy import signal
 
-from moto_vib_ros.effects import AsymmetricDamping, CoulombFriction, ProgressiveStiffness, WheelbaseDelay
+from moto_vib_ros.dynamics.nonlinear import EffectStepper, simulate_model
 from moto_vib_ros.model import ModelConfigError, load_model, model_from_dict, model_to_dict, save_model
-from moto_vib_ros.nonlinear import EffectStepper, simulate_model
+from moto_vib_ros.model.effects import AsymmetricDamping, CoulombFriction, ProgressiveStiffness, WheelbaseDelay
 
 
 def test_effects_round_trip_through_yaml(tmp_path):

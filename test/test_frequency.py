@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from moto_vib_ros.frequency import (
+from moto_vib_ros.dynamics.frequency import (
     apparent_mass,
     driving_point_mechanical_impedance,
     goodness_of_fit,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from moto_vib_ros.iso2631 import (
+from moto_vib_ros.dsp.iso2631 import (
     ACTION_A8,
     LIMIT_A8,
     RunningExposure,
@@ -117,10 +117,10 @@ def test_running_exposure_equals_offline():
 def test_live_exposure_on_sample_bag_matches_offline():
     """The pipeline fed the sample bag (as the node is) ends with the offline ISO 2631-1 figures."""
     from moto_vib_ros import topics as T
-    from moto_vib_ros.dataset import load_bag
-    from moto_vib_ros.exposure import exposure_of_bag
+    from moto_vib_ros.analysis.exposure import exposure_of_bag
+    from moto_vib_ros.live.pipeline import LivePipeline
     from moto_vib_ros.model import package_share
-    from moto_vib_ros.pipeline import LivePipeline
+    from moto_vib_ros.recording.dataset import load_bag
 
     bag = package_share() / "bags" / "iso8608_class_c"
     ride = load_bag(bag, [T.ROAD_FRONT, T.IMU_SEAT])

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
-from moto_vib_ros.frequency import node_displacement_frf
+from moto_vib_ros.dynamics.frequency import node_displacement_frf
 from moto_vib_ros.model import ModelConfigError, default_model_path, load_model, model_to_dict, save_model
 
 

@@ -16,13 +16,13 @@ from ros_helpers import requires_ros, ros_env, start_node, stop_node
 from scipy import signal as sps
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.bagio import read_messages, recover_bag
-from moto_vib_ros.dataset import load_bag
-from moto_vib_ros.frequency import rider_responses
+from moto_vib_ros.dynamics.frequency import rider_responses
+from moto_vib_ros.dynamics.simulate import simulate
+from moto_vib_ros.dynamics.statespace import road_state_space
 from moto_vib_ros.model import load_model
-from moto_vib_ros.samples import T0_S, write_input_bag
-from moto_vib_ros.simulate import simulate
-from moto_vib_ros.statespace import road_state_space
+from moto_vib_ros.recording.bagio import read_messages, recover_bag
+from moto_vib_ros.recording.dataset import load_bag
+from moto_vib_ros.recording.samples import T0_S, write_input_bag
 
 pytestmark = requires_ros
 
@@ -95,7 +95,7 @@ def test_replay_node_recording_end_to_end(tmp_path):
     assert any(n.startswith("moto_vib: exposure (measured seat") for n in names)
     # The live ISO 2631-1 exposure equals the offline figure of the same samples within 1 %
     # (the last publication covers the seat samples up to its stamp).
-    from moto_vib_ros.iso2631 import summarise, weighted_acceleration
+    from moto_vib_ros.dsp.iso2631 import summarise, weighted_acceleration
 
     t_pub, live = ride.vector3[T.EXPOSURE_TOPICS["measured"]]
     seat = s[T.IMU_SEAT]
@@ -179,7 +179,7 @@ def test_the_input_thread_ends_whichever_closes_first(tmp_path, context_first):
     # SIGINT shuts the context down before main() closes the node; a normal end closes the node first.
     import rclpy
 
-    from moto_vib_ros.node import MotoVibNode
+    from moto_vib_ros.ros.node import MotoVibNode
 
     env = ros_env(5 + int(context_first))
     ctx_args = ["moto_vib_test", "--ros-args", "-p", f"record_dir:={tmp_path / 'bag'}"]

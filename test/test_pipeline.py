@@ -9,10 +9,10 @@ import pytest
 from scipy import signal
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.frequency import rider_responses
-from moto_vib_ros.pipeline import GridResampler, LivePipeline, PipelineConfig
-from moto_vib_ros.simulate import simulate
-from moto_vib_ros.statespace import prescribed_motion_state_space
+from moto_vib_ros.dynamics.frequency import rider_responses
+from moto_vib_ros.dynamics.simulate import simulate
+from moto_vib_ros.dynamics.statespace import prescribed_motion_state_space
+from moto_vib_ros.live.pipeline import GridResampler, LivePipeline, PipelineConfig
 
 
 def _road(n: int, fs: float, seed: int) -> np.ndarray:
@@ -27,7 +27,7 @@ def _values(pubs, topic):
 def _assert_no_nan(pubs):
     for p in pubs:
         if p.kind == "spectrum":
-            e = p.value.estimate
+            e = p.value
             assert np.all(np.isfinite(e.freq_hz)) and np.all(np.isfinite(e.coherence))
         else:
             assert np.all(np.isfinite(np.atleast_1d(p.value))), p
@@ -127,7 +127,7 @@ def test_running_model_sth_converges_to_analytic(paper_model, fs, seed):
     for k in range(n):
         for q in p.push(T.ROAD_FRONT, t[k], road[k]):
             if q.topic == T.SPECTRUM_TOPICS[("sth", "model")]:
-                last = q.value.estimate
+                last = q.value
     assert last is not None and last.n_averages > 10
     ref = rider_responses(paper_model, last.freq_hz).sth.magnitude
     ok = last.coherence > 0.9
@@ -246,7 +246,7 @@ def test_random_fuzz_never_raises_or_publishes_nan():
 
 def test_stream_bandpass_equals_scipy_on_a_uniform_stream():
     """The per-sample biquads are scipy's sosfilt (second method), designed at the stream's rate."""
-    from moto_vib_ros.conditioning import StreamBandpass
+    from moto_vib_ros.dsp.conditioning import StreamBandpass
 
     fs = 250.0
     rng = np.random.default_rng(3)
@@ -263,7 +263,7 @@ def test_stream_bandpass_equals_scipy_on_a_uniform_stream():
 @pytest.mark.parametrize("fs", [100.0, 1000.0])
 def test_running_nrmse_counts_only_the_band(fs):
     """A 60 Hz residual (out of band) leaves the NRMSE at the in-band error: 10 % of a 5 Hz sine."""
-    from moto_vib_ros.conditioning import RunningNrmse
+    from moto_vib_ros.dsp.conditioning import RunningNrmse
 
     t = np.arange(0, 40, 1 / fs) + 0.3 * rng_jitter(fs, 40)
     m = np.sin(2 * np.pi * 5 * t)
@@ -286,7 +286,7 @@ def rng_jitter(fs: float, duration: float) -> np.ndarray:
 
 def test_latency_histogram_percentiles_within_its_bin_width():
     """The node's since-start latency percentiles (flat memory) against numpy on the same samples."""
-    from moto_vib_ros.conditioning import LatencyHistogram
+    from moto_vib_ros.dsp.conditioning import LatencyHistogram
 
     x = np.random.default_rng(1).lognormal(np.log(1e-3), 1.2, 50_000)  # 1 ms median, a long tail [s]
     h = LatencyHistogram()

@@ -12,9 +12,9 @@ import time
 import pytest
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.bagio import BagError, message_counts, read_messages, recover_bag, serialize
-from moto_vib_ros.recorder_process import RecorderProcess
-from moto_vib_ros.samples import message_for
+from moto_vib_ros.recording.bagio import BagError, message_counts, read_messages, recover_bag, serialize
+from moto_vib_ros.recording.recorder_process import RecorderProcess
+from moto_vib_ros.recording.samples import message_for
 
 TOPICS = {T.ROAD_FRONT: T.INPUT_TYPES[T.ROAD_FRONT], T.SEAT_FORCE: T.INPUT_TYPES[T.SEAT_FORCE]}
 
@@ -82,9 +82,9 @@ def test_a_dead_recorder_is_reported_not_hidden(tmp_path):
 
 WRITER = textwrap.dedent("""
     import sys, time
-    from moto_vib_ros.recorder_process import RecorderProcess
-    from moto_vib_ros.bagio import serialize
-    from moto_vib_ros.samples import message_for
+    from moto_vib_ros.recording.recorder_process import RecorderProcess
+    from moto_vib_ros.recording.bagio import serialize
+    from moto_vib_ros.recording.samples import message_for
     rec = RecorderProcess(sys.argv[1], {"/road/front": "geometry_msgs/msg/PointStamped"},
                           split_duration_s=2.0, flush_period_s=0.5)
     print(rec._proc.pid, flush=True)

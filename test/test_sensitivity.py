@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from moto_vib_ros.frequency import rider_responses
-from moto_vib_ros.iso2631 import weighting_response
-from moto_vib_ros.sensitivity import (
-    Ride,
+from moto_vib_ros.dsp.iso2631 import weighting_response
+from moto_vib_ros.dynamics.frequency import rider_responses
+from moto_vib_ros.dynamics.sensitivity import (
+    RoadExcitation,
     elasticities,
     get_parameter,
     metric_and_gradient,
@@ -31,7 +31,7 @@ def _fd(model, metric, name, ride=None, rel=1e-4):
 
 @pytest.mark.parametrize("metric", ["sth_peak", "am_peak", "seat_aw", "head_aw"])
 def test_gradient_matches_finite_differences(paper_model, metric):
-    ride = Ride("B", 40 / 3.6, 1.23)
+    ride = RoadExcitation("B", 40 / 3.6, 1.23)
     value, grad = metric_and_gradient(paper_model, metric, PARAMS, ride)
     for name, g in zip(PARAMS, grad, strict=True):
         fd = _fd(paper_model, metric, name, ride)
@@ -58,10 +58,10 @@ def test_sth_is_insensitive_to_the_motorcycle(paper_model):
 
 def test_weighted_rms_metric_by_independent_quadrature(paper_model):
     """head_aw from the spectra equals a direct sum over a linear grid of |Wk w^2 H|^2 G."""
-    ride = Ride("C", 23.56 / 3.6, 0.0)
+    ride = RoadExcitation("C", 23.56 / 3.6, 0.0)
     value, _ = metric_and_gradient(paper_model, "head_aw", [], ride)
     f = np.linspace(0.5, 80, 20001)
-    from moto_vib_ros.frequency import node_displacement_frf
+    from moto_vib_ros.dynamics.frequency import node_displacement_frf
 
     z = node_displacement_frf(paper_model, f)[:, paper_model.node_index("head")]
     integrand = np.abs(weighting_response(f, "Wk")) ** 2 * (2 * np.pi * f) ** 4 * np.abs(z) ** 2 * ride.psd(f)
@@ -73,7 +73,7 @@ def test_weighted_rms_metric_by_independent_quadrature(paper_model):
 def test_optimisation_lowers_metric_within_bounds(paper_model):
     params = ["k:seat_cushion", "c:seat_cushion"]
     bounds = [(12000.0, 30000.0), (900.0, 2500.0)]
-    res = optimise(paper_model, "head_aw", params, bounds, Ride("C", 30 / 3.6, 1.23))
+    res = optimise(paper_model, "head_aw", params, bounds, RoadExcitation("C", 30 / 3.6, 1.23))
     assert res.after < res.before * 0.95
     for (name, (_, after)), (lo, hi) in zip(res.parameters.items(), bounds, strict=True):
         assert lo - 1e-9 <= after <= hi + 1e-9, name

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from moto_vib_ros.frequency import node_displacement_frf, seat_to_head_transmissibility
-from moto_vib_ros.simulate import StreamingSimulator, simulate
-from moto_vib_ros.statespace import prescribed_motion_state_space
+from moto_vib_ros.dynamics.frequency import node_displacement_frf, seat_to_head_transmissibility
+from moto_vib_ros.dynamics.simulate import StreamingSimulator, simulate
+from moto_vib_ros.dynamics.statespace import prescribed_motion_state_space
 
 
 def _lsim_outputs(ss, t, u, x0):
@@ -100,7 +100,7 @@ def test_streaming_wall_clock_jitter_equals_block_exponential_steps(road_ss):
     """Stamps jittered continuously (every dt new, as wall-clock stamps are), then a regular stretch: the
     streaming steps (mode by mode while stamps jitter, the cached W once one dt recurs alone) equal
     Van Loan's expm discretisation computed afresh for every step."""
-    from moto_vib_ros.statespace import discretize_foh
+    from moto_vib_ros.dynamics.statespace import discretize_foh
 
     rng = np.random.default_rng(11)
     sel = road_ss.select_outputs(["acc.seat", "acc.head", "seat_force"])
@@ -215,7 +215,7 @@ def test_bad_time_inputs(road_ss):
 @pytest.mark.parametrize("dt", [1e-5, 2e-4, 1e-3, 1 / 237, 0.05])
 def test_modal_discretisation_equals_block_exponential(paper_model, road_ss, dt):
     """The stepper's closed-form per-mode FOH (for jittered stamps) against Van Loan's expm."""
-    from moto_vib_ros.statespace import ModalForm, discretize_foh, discretize_foh_modal
+    from moto_vib_ros.dynamics.statespace import ModalForm, discretize_foh, discretize_foh_modal
 
     for ss in (road_ss, prescribed_motion_state_space(paper_model, ["seat"])):
         a, b = discretize_foh(ss, dt), discretize_foh_modal(ModalForm.of(ss), dt)

@@ -1,0 +1,109 @@
+"""The one stream aligner: a ride's streams, each at its own rate, on one uniform grid by ``header.stamp``.
+
+Values are dynamic: the mean is removed from every stream (an IMU's gravity and bias, the force pad's
+rider weight, a road's static offset - which moves the vehicle rigidly), so no gravity constant is
+assumed. Streams are anti-aliased before the grid (zero-phase Butterworth), road profiles low-passed at
+:data:`ROAD_LOWPASS_HZ` (errors in variables: the tyre damper differentiates a profilometer's white
+floor), and evaluated as cubic splines of their samples, so a stamp correction (``offset_s``, true
+time = stamp - offset) costs no resampling.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from scipy import interpolate, signal
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.model.realisation import InputTransform
+from moto_vib_ros.recording.dataset import Ride
+
+ROAD_LOWPASS_HZ = 30.0  # zero-phase low-pass of road inputs (order 8: -0.01 dB at 20 Hz)
+FLOOR_BAND_LO_HZ = 25.0  # a stream's white noise floor is read above this
+ROAD_TOPICS = (T.ROAD_FRONT, T.ROAD_REAR)
+
+
+class AlignmentError(ValueError):
+    """Streams that cannot be put on a common grid, saying what is missing."""
+
+
+class AlignedRide:
+    """``topics`` of ``ride`` on the grid ``t`` (rate ``fs``) over their common span, less ``margin_s``
+    at each end (room for stamp corrections). Topics with at most ``min_samples`` samples are left out
+    (:attr:`topics` says which are in); ``required`` must all be in."""
+
+    def __init__(self, ride: Ride, fs: float, topics: Sequence[str], *, required: Sequence[str] = (),
+                 min_overlap_s: float = 10.0, margin_s: float = 0.0, min_samples: int = 100) -> None:
+        self.path = ride.path
+        self.fs = float(fs)
+        missing = [t for t in required if t not in ride.streams or ride.streams[t].t.size <= min_samples]
+        if missing:
+            raise AlignmentError(f"{ride.path}: missing topic(s) {', '.join(missing)}; expected "
+                                 f"{', '.join(required)} with more than {min_samples} samples each")
+        used = [t for t in topics if t in ride.streams and ride.streams[t].t.size > min_samples]
+        if not used:
+            raise AlignmentError(f"{ride.path}: none of the topics {', '.join(topics)}")
+        self.topics = used
+        t0 = max(ride.streams[t].t[0] for t in used) + margin_s
+        t1 = min(ride.streams[t].t[-1] for t in used) - margin_s
+        if t1 - t0 < min_overlap_s:
+            raise AlignmentError(f"{ride.path}: the topics overlap for {max(t1 - t0, 0):.1f} s; expected at least "
+                                 f"{min_overlap_s:g} s")
+        self.t = np.arange(t0, t1, 1.0 / fs)
+        self.rates = {t: ride.streams[t].rate_hz for t in used}
+        self.means: dict[str, float] = {}
+        self._splines: dict[str, interpolate.CubicSpline] = {}
+        for topic in used:
+            s = ride.streams[topic]
+            v = s.v.astype(float)
+            if topic in ROAD_TOPICS and s.rate_hz > 2.2 * ROAD_LOWPASS_HZ:
+                v = signal.sosfiltfilt(signal.butter(8, ROAD_LOWPASS_HZ, fs=s.rate_hz, output="sos"), v)
+            elif s.rate_hz > 2.5 * fs:  # anti-alias before the coarser grid
+                v = signal.sosfiltfilt(signal.butter(4, 0.4 * fs, fs=s.rate_hz, output="sos"), v)
+            self.means[topic] = float(np.mean(v))
+            self._splines[topic] = interpolate.CubicSpline(s.t, v - self.means[topic], extrapolate=True)
+        sp = ride.streams.get(T.SPEED)
+        self.speed = float(np.median(sp.v)) if sp is not None and sp.v.size else None
+        self._cache: dict[tuple[str, float, int, int], np.ndarray] = {}
+        self._ride = ride
+        self._floors: dict[str, float | None] = {}
+
+    def has(self, topic: str) -> bool:
+        return topic in self._splines
+
+    def at(self, topic: str, offset_s: float = 0.0, span: slice | None = None) -> np.ndarray:
+        """``topic`` on ``t[span]`` with its stamps corrected by ``offset_s`` (true time = stamp - offset)."""
+        span = span or slice(0, self.t.size)
+        key = (topic, float(offset_s), span.start or 0, span.stop or self.t.size)
+        hit = self._cache.get(key)
+        if hit is None:
+            hit = self._splines[topic](self.t[span] + offset_s)
+            if len(self._cache) < 64:
+                self._cache[key] = hit
+        return hit
+
+    def true(self, topic: str, inputs: InputTransform, span: slice | None = None) -> np.ndarray:
+        """``topic`` at the true sample times the model's input stage gives its stamps."""
+        return self.at(topic, inputs.stamp_offset(topic), span)
+
+    def noise_density(self, topic: str) -> float | None:
+        """White noise floor of a stream [unit^2/Hz], read on its raw samples above the band.
+
+        The median one-sided PSD over 25 Hz .. 0.8 x the stream's Nyquist: the vehicle's response
+        falls off above the band, so what is left there is the sensor's own floor (an upper bound
+        where real vibration reaches that high). ``None`` when the stream is too slow to show it.
+        """
+        if topic in self._floors:
+            return self._floors[topic]
+        s = self._ride.streams[topic]
+        hi = 0.4 * s.rate_hz
+        floor = None
+        if hi > 30.0:
+            v = s.v.astype(float) - float(np.mean(s.v))
+            f, P = signal.welch(v, s.rate_hz, nperseg=min(v.size, int(2 * s.rate_hz)))
+            # the top of the band: the vehicle's response (and its harmonics) has decayed most there
+            sel = (f >= max(FLOOR_BAND_LO_HZ, 0.75 * hi)) & (f <= hi)
+            floor = float(np.median(P[sel])) if sel.any() else None
+        self._floors[topic] = floor
+        return floor

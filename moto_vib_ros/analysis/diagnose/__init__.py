@@ -1,0 +1,32 @@
+"""``moto-vib diagnose``: trace the residual between model and measurement to a physical effect.
+
+1. **Residual by path.** The model runs on the bag's measured inputs, streams aligned by
+   ``header.stamp`` on one grid (:class:`~moto_vib_ros.analysis.alignment.AlignedRide`): road -> seat,
+   head, force (the full model) and measured seat -> head, force (the rider chain, ``imu_seat``
+   realisation). Errors are NRMSE over the 0.5-20 Hz band (zero-phase band-pass of both signals) on a
+   held-out final part of the ride.
+2. **Characterise** each path's residual (:func:`classify_residual`): residual autocorrelation and
+   residual-input cross-correlation with 99 % bounds (as MATLAB ``resid``); multiple coherence with
+   the inputs (the linear-coherent share, bias corrected); a dictionary of nonlinear functions of the
+   predicted element motions (``e^3``, ``|v| v``, ``v [v > 0]``, ``sign v``) fed through the model,
+   fitted on one half and scored on the other (the nonlinear share); narrowband peaks of the
+   incoherent spectrum (independent excitation); and the level against the white floor above the
+   band (noise). Class: ``linear_coherent``, ``nonlinear``, ``independent_excitation`` or ``noise``.
+3. **Trace** it to an effect of :mod:`moto_vib_ros.model.effects`: every candidate is fitted
+   (``scipy.optimize``) on the training part; element effects are screened first by their
+   first-order (Born) regression and the best refined by nonlinear least squares on the full
+   integration. Forward selection adds the candidate with the best held-out error while it lowers
+   that error by ``MIN_GAIN`` and the Bayesian information criterion on the training part.
+4. **Report**: ``diagnosis.json``, ``report.md``, figures, and the augmented model YAML.
+
+Modules: :mod:`.residuals` (alignment, predictions per path, NRMSE), :mod:`.classify` (residual
+statistics), :mod:`.dictionary` (element dictionary), :mod:`.fitters` and :mod:`.element_fits`
+(candidate fits), :mod:`.selection` (the loop), :mod:`.result`, :mod:`.report`, :mod:`.figures`.
+"""
+
+from moto_vib_ros.analysis.diagnose.report import make_diagnosis_report
+from moto_vib_ros.analysis.diagnose.result import DiagnosisResult
+from moto_vib_ros.analysis.diagnose.selection import Diagnosis, diagnose
+from moto_vib_ros.analysis.diagnose.settings import DiagnosisError
+
+__all__ = ["Diagnosis", "DiagnosisError", "DiagnosisResult", "diagnose", "make_diagnosis_report"]

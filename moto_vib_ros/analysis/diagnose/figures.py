@@ -1,0 +1,89 @@
+"""Figures of a diagnosis (matplotlib lives in figure modules only)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only: no display on the machines this runs on
+import matplotlib.pyplot as plt
+import numpy as np
+from scipy import signal
+
+from moto_vib_ros.analysis.diagnose.result import DiagnosisResult
+from moto_vib_ros.analysis.diagnose.settings import BAND_HZ
+from moto_vib_ros.analysis.validate import measured_curves, model_magnitude
+from moto_vib_ros.dsp.spectra import log_band_grid
+
+
+def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
+    """Residual spectra, curves and the fitted effect's contribution before/after, as PNGs in ``out``."""
+    files = []
+    run = result.run
+    d = run.data
+    before = result.base_ctx
+    after = result.final_ctx
+    keys = list(before.pred)
+    fig, axes = plt.subplots(len(keys), 1, figsize=(8, 2.4 * len(keys)), squeeze=False)
+    hold = run.split.hold
+    for ax, k in zip(axes[:, 0], keys, strict=True):
+        out_k = k.split(".")[1]
+        for ctx, label in ((before, "before"), (after, "after")):
+            r = (ctx.meas[out_k] - ctx.pred[k])[hold]
+            f, S = signal.welch(r, d.fs, nperseg=int(8 * d.fs))
+            ax.semilogy(f, S, label=f"residual {label}")
+        f, S = signal.welch(before.meas[out_k][hold], d.fs, nperseg=int(8 * d.fs))
+        ax.semilogy(f, S, "k:", label="measured")
+        ax.set_xlim(0, 30)
+        ax.set_ylabel(f"{k} PSD")
+        ax.legend(fontsize=7)
+    axes[-1, 0].set_xlabel("frequency [Hz] (held-out part)")
+    fig.suptitle("Residual spectra before / after the fitted effects")
+    fig.tight_layout()
+    fig.savefig(out / "residual_spectra.png", dpi=110)
+    plt.close(fig)
+    files.append("residual_spectra.png")
+    # Curves before/after: STH and AM of the (equivalent linear) model vs measured
+    try:
+        curves = measured_curves(run.ride, log_band_grid(BAND_HZ[0], BAND_HZ[1], 30))
+    except ValueError:
+        curves = {}
+    if curves:
+        fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+        for ax, q in zip(axes, ("sth", "am"), strict=True):
+            est = curves.get(q)
+            if est is None:
+                continue
+            ff = np.geomspace(BAND_HZ[0], BAND_HZ[1], 200)
+            ax.plot(est.freq_hz, est.magnitude, "ko", ms=3, label="measured (H1)")
+            for m, label in ((result.model_in, "model before"), (result.final_model, "model after")):
+                ax.plot(ff, model_magnitude(m, q, ff), label=label)
+            ax.set_xscale("log")
+            ax.set_xlabel("frequency [Hz]")
+            ax.set_title(q.upper())
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(out / "curves_before_after.png", dpi=110)
+        plt.close(fig)
+        files.append("curves_before_after.png")
+    # Time series of the fitted effect's contribution
+    k = keys[0]
+    out_k = k.split(".")[1]
+    n = int(5 * d.fs)
+    sl = slice(hold.start, hold.start + n)
+    fig, ax = plt.subplots(figsize=(8, 3))
+    ax.plot(d.t[sl] - d.t[0], before.meas[out_k][sl], "k", lw=0.6, label="measured")
+    ax.plot(d.t[sl] - d.t[0], before.pred[k][sl], lw=0.8, label="model before")
+    ax.plot(d.t[sl] - d.t[0], after.pred[k][sl], lw=0.8, label="model after")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(k)
+    ax.set_title("Fitted effect: " + (", ".join(r.effect.name for r in result.rounds) or "none"))
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "fitted_effect.png", dpi=110)
+    plt.close(fig)
+    files.append("fitted_effect.png")
+    return files
+
+

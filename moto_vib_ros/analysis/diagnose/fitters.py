@@ -1,0 +1,220 @@
+"""Candidate fits of the input, linear and source effects: the fit context (current model, its
+predictions and cost), and one fitter per effect that the residual may call for."""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy import interpolate, optimize, signal
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose.residuals import (
+    Predictions,
+    RideData,
+    Scorer,
+    Split,
+    measured,
+    output_names,
+    predict,
+    road_inputs,
+)
+from moto_vib_ros.analysis.diagnose.settings import BAND_HZ, MEASURED
+from moto_vib_ros.dynamics.simulate import simulate
+from moto_vib_ros.dynamics.statespace import free_nodes_for, mode_state_space
+from moto_vib_ros.model import Model
+from moto_vib_ros.model.effects import Effect, EngineHarmonic, RiderMassScale, SensorTimeOffset, WheelbaseDelay
+from moto_vib_ros.model.realisation import InputTransform, equivalent_linear_model, linear_part
+
+
+@dataclass
+class Fit:
+    effect: Effect
+    cost_fit: float  # on the fit span of the training part
+
+
+@dataclass
+class Context:
+    model: Model
+    data: RideData
+    split: Split
+    scorer: Scorer
+    meas: dict[str, np.ndarray]
+    pred: Predictions  # of the current model on the whole grid
+
+    def cost_of(self, model: Model, span: slice | None = None) -> float:
+        span = span or self.split.fit
+        stop = span.stop
+        return self.scorer.cost(measured(model, self.data, stop), predict(model, self.data, stop), span)
+
+    @functools.cached_property
+    def fit_cost(self) -> float:
+        """The current model's cost over all comparisons on the fit span (what a candidate must beat)."""
+        return self.scorer.cost(self.meas, self.pred, self.split.fit)
+
+    @property
+    def fit_stop(self) -> int:
+        return self.split.fit.stop
+
+
+def _bandpass_gain(f: float, fs: float) -> float:
+    """Gain of :func:`_bandpass` (forward-backward, so the squared magnitude) at ``f`` [Hz]."""
+    sos = signal.butter(4, BAND_HZ, btype="bandpass", fs=fs, output="sos")
+    _, h = signal.sosfreqz(sos, worN=[f], fs=fs)
+    return float(np.abs(h[0]) ** 2)
+
+
+def _grid_then_refine(cost: Callable[[float], float], lo: float, hi: float, step: float) -> tuple[float, float]:
+    grid = np.arange(lo, hi + 0.5 * step, step)
+    vals = np.array([cost(x) for x in grid])
+    i = int(np.argmin(vals))
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
+    if b <= a:
+        return float(grid[i]), float(vals[i])
+    res = optimize.minimize_scalar(cost, bounds=(a, b), method="bounded", options={"xatol": step * 1e-2})
+    return (float(res.x), float(res.fun)) if res.fun <= vals[i] else (float(grid[i]), float(vals[i]))
+
+
+def fit_wheelbase_delay(ctx: Context) -> Fit | None:
+    d = ctx.data
+    if not d.has_road or d.has_rear or InputTransform(ctx.model).delays_rear:
+        return None
+    stop, span = ctx.fit_stop, ctx.split.fit
+    t = d.t[:stop]
+    keys = [k for k in ctx.pred if k.startswith("road.")]
+    lin = linear_part(ctx.model)
+    names = output_names(lin)
+    u = road_inputs(ctx.model, d, stop)
+    rear_only = simulate(mode_state_space(lin, "road"), t, np.column_stack([np.zeros(stop), u[:, 0]]),
+                         outputs=[names[k.split(".")[1]] for k in keys])
+    base = {k: ctx.pred[k][:stop] - rear_only.y[:, i] for i, k in enumerate(keys)}
+    meas_bp = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]][:stop])[span] for k in keys}
+    rear_bp = [ctx.scorer.bp(rear_only.y[:, i]) for i in range(len(keys))]
+    base_bp = {k: ctx.scorer.bp(base[k])[span] for k in keys}
+    splines = [interpolate.CubicSpline(t, r) for r in rear_bp]
+    tt = t[span]
+
+    def cost(tau: float) -> float:
+        c = 0.0
+        for i, k in enumerate(keys):
+            p = base_bp[k] + splines[i](np.clip(tt - tau, t[0], None))
+            c += float(np.mean((meas_bp[k] - p) ** 2) / np.mean(meas_bp[k] ** 2))
+        return c
+
+    tau, _ = _grid_then_refine(cost, 0.02, 1.5, 0.004)
+    wb = round(tau * d.speed, 4) if d.speed else None
+    eff = WheelbaseDelay(delay_s=round(tau, 5), wheelbase_m=wb)
+    return Fit(eff, ctx.cost_of(ctx.model.with_effects(replace(eff, wheelbase_m=None))))
+
+
+def fit_sensor_time_offsets(ctx: Context) -> list[Fit]:
+    """One offset per stream. A shifted stamp shifts a measured output, or (time invariance) the
+    predictions of the paths the stream drives: both are time shifts of band-passed signals."""
+    d = ctx.data
+    done = set(InputTransform(ctx.model).offsets(d.topics))
+    span = ctx.split.fit
+    t = d.t
+    tt = t[span]
+    bp_m = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]]) for k in ctx.pred}
+    bp_p = {k: ctx.scorer.bp(v) for k, v in ctx.pred.items()}
+    norm = {k: float(np.mean(bp_m[k][span] ** 2)) for k in ctx.pred}
+    spl_m = {k: interpolate.CubicSpline(t, v) for k, v in bp_m.items()}
+    spl_p = {k: interpolate.CubicSpline(t, v) for k, v in bp_p.items()}
+    fits = []
+    for topic in d.topics:
+        if topic in done or (topic == T.ROAD_FRONT and d.has_rear):
+            continue  # with a measured rear the front's share would need its own run: skipped
+        moves_meas = {k for k in ctx.pred if MEASURED[k.split(".")[1]] == topic}
+        moves_pred = {k for k in ctx.pred if (k.startswith("road.") and topic in (T.ROAD_FRONT, T.ROAD_REAR))
+                      or (k.startswith("rider.") and topic == T.IMU_SEAT)}
+        if not moves_meas and not moves_pred:
+            continue
+        fixed = sum(float(np.mean((bp_m[k][span] - bp_p[k][span]) ** 2)) / norm[k]
+                    for k in ctx.pred if k not in moves_meas | moves_pred)
+
+        def cost(delta: float, mm: set[str] = moves_meas, mp: set[str] = moves_pred, fixed: float = fixed) -> float:
+            c = fixed
+            for k in mm | mp:
+                m = spl_m[k](tt + delta) if k in mm else bp_m[k][span]
+                p = spl_p[k](tt + delta) if k in mp else bp_p[k][span]
+                c += float(np.mean((m - p) ** 2)) / norm[k]
+            return c
+
+        coarse, _ = _grid_then_refine(cost, -0.25, 0.25, 0.01)
+        delta, _ = _grid_then_refine(cost, coarse - 0.01, coarse + 0.01, 0.001)
+        eff = SensorTimeOffset(topic, round(delta, 5))
+        fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
+    return fits
+
+
+def fit_rider_mass_scale(ctx: Context) -> Fit | None:
+    if any(e.name == RiderMassScale.name for e in ctx.model.effects):
+        return None
+
+    def cost(s: float) -> float:
+        return ctx.cost_of(ctx.model.with_effects(RiderMassScale(s)))
+
+    res = optimize.minimize_scalar(cost, bounds=(0.5, 2.0), method="bounded", options={"xatol": 1e-3})
+    return Fit(RiderMassScale(round(float(res.x), 4)), float(res.fun))
+
+
+def fit_engine_harmonics(ctx: Context, peaks_hz: list[float]) -> list[Fit]:
+    """Sinusoidal forces at motorcycle nodes, at the residual's narrowband peaks (road path)."""
+    d = ctx.data
+    if not d.has_road or not peaks_hz:
+        return []
+    lin = equivalent_linear_model(ctx.model)
+    rider = set(free_nodes_for(lin, [lin.seat])) | {lin.seat}
+    keys = [k for k in ctx.pred if k.startswith("road.")]
+    names = output_names(lin)
+    span = ctx.split.train
+    tt = d.t[span]
+    resid = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]] - ctx.pred[k])[span] for k in keys}
+    w = {k: 1.0 / math.sqrt(np.mean(ctx.scorer.bp(ctx.meas[k.split(".")[1]])[span] ** 2)) for k in keys}
+    fits: list[tuple[EngineHarmonic, Fit]] = []
+    for node in (n for n in lin.node_names if n not in rider):
+        vec = np.zeros(len(lin.nodes))
+        vec[lin.node_index(node)] = 1.0
+        ss = mode_state_space(lin, "road", [("h", vec)]).select_outputs([names[k.split(".")[1]] for k in keys])
+        if np.max(np.abs(ss.frequency_response(np.array([5.0]))[0, :, -1])) < 1e-9:
+            continue  # no path from this node to the outputs
+
+        def solve(f: float, ss=ss) -> tuple[float, complex]:
+            # outputs per newton, times the zero-phase band-pass gain the residual went through
+            H = ss.frequency_response(np.array([f]))[0, :, -1] * _bandpass_gain(f, d.fs)
+            ph = np.exp(2j * np.pi * f * (tt - tt[0]))
+            A = np.concatenate([np.column_stack([np.real(H[i] * ph), -np.imag(H[i] * ph)]) * w[k]
+                                for i, k in enumerate(keys)])
+            b = np.concatenate([resid[k] * w[k] for k in keys])
+            coef, *_ = np.linalg.lstsq(A, b, rcond=None)
+            return float(np.sum((b - A @ coef) ** 2)), complex(coef[0], coef[1])
+
+        for f0 in peaks_hz:
+            fine = np.arange(f0 - 0.25, f0 + 0.25, 0.1 / (tt[-1] - tt[0]))
+            costs = [solve(f)[0] for f in fine]
+            i = int(np.argmin(costs))
+            res = optimize.minimize_scalar(lambda f: solve(f)[0], bounds=(fine[max(i - 1, 0)],
+                                           fine[min(i + 1, fine.size - 1)]), method="bounded",
+                                           options={"xatol": 1e-6})
+            f = float(res.x)
+            _, a = solve(f)
+            # F sin(w t + phi) = Re(-j F e^{j phi} e^{j w t}); the fit's phase is referred to tt[0]
+            amp = complex(1j * a)
+            phase = float(np.angle(amp) - 2 * np.pi * f * tt[0])
+            # full precision: the phase refers to stamp time 0, so freq_hz * t is ~1e11 rad
+            eff = EngineHarmonic(node, f, float(abs(amp)), float(np.mod(phase, 2 * np.pi)))
+            fits.append((eff, Fit(eff, ctx.cost_of(ctx.model.with_effects(eff)))))
+    # The engine hangs in the frame: prefer the chassis when another node fits no better than 2 %.
+    best: dict[float, tuple[EngineHarmonic, Fit]] = {}
+    for eff, fit in fits:
+        key = round(eff.freq_hz, 1)
+        cur = best.get(key)
+        if cur is None or fit.cost_fit < cur[1].cost_fit * (0.98 if cur[0].node == "chassis" else 1.0) or (
+                eff.node == "chassis" and fit.cost_fit < cur[1].cost_fit * 1.02):
+            best[key] = (eff, fit)
+    return [fit for _, fit in best.values()]
+
+

@@ -1,0 +1,67 @@
+"""``diagnosis.json``, ``report.md``, figures and ``augmented_model.yaml`` of one diagnosis."""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from moto_vib_ros.analysis.diagnose.figures import diagnosis_figures
+from moto_vib_ros.analysis.diagnose.selection import diagnose
+from moto_vib_ros.model import Model, save_model
+
+
+def make_diagnosis_report(bag: str | Path, out: str | Path, model: Model | None = None,
+                          model_path: str | None = None, show_progress: bool = True) -> dict[str, Any]:
+    """Run :func:`diagnose` and write ``diagnosis.json``, ``augmented_model.yaml``, ``report.md``, figures."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    bar = tqdm(total=None, desc="diagnose", unit="step", file=sys.stderr, disable=not show_progress,
+               bar_format="{desc}: {n} steps [{elapsed}] {postfix}")
+
+    def progress(msg: str) -> None:
+        bar.set_postfix_str(msg)
+        bar.update(1)
+
+    result = diagnose(bag, model, progress)
+    bar.close()
+    final = result.final_model
+    final = replace(final, name=f"{final.name}+diagnosed" if result.rounds else final.name,
+                    source=(final.source + f" | effects fitted by moto-vib diagnose on {bag}").strip(" |"))
+    model_file = save_model(final, out / "augmented_model.yaml")
+    doc = result.to_dict(model_in=model_path, model_out=str(model_file), figures=diagnosis_figures(result, out))
+    (out / "diagnosis.json").write_text(json.dumps(doc, indent=2))
+    (out / "report.md").write_text(markdown(doc))
+    return doc
+
+
+
+
+def markdown(res: dict[str, Any]) -> str:
+    def fmt(x: Any) -> str:
+        return "-" if x is None else f"{x:.4g}" if isinstance(x, float) else str(x)
+
+    lines = [f"# Diagnosis of `{res['bag']}`", ""]
+    if res.get("synthetic"):
+        lines += ["**SYNTHETIC data** (the bag's metadata says so).", ""]
+    lines += [f"Verdict: **{res['verdict']}**", "", "## Error before / after (held-out part, 0.5-20 Hz)", "",
+              "| metric | before | after |", "|---|---|---|"]
+    for k in ("seat_nrmse", "head_nrmse", "force_nrmse", "sth_eps", "am_eps"):
+        lines.append(f"| {k} | {fmt(res['error_before'].get(k))} | {fmt(res['error_after'].get(k))} |")
+    lines += ["", "## Effects added (forward selection)", ""]
+    if not res["effects"]:
+        lines.append("none")
+    for e in res["effects"]:
+        params = ", ".join(f"{k}={fmt(v)}" for k, v in e["parameters"].items())
+        lines.append(f"- `{e['name']}` ({params}): held-out cost {e['holdout_cost_before']:.4g} -> "
+                     f"{e['holdout_cost_after']:.4g}, BIC {e['bic_before']:.1f} -> {e['bic_after']:.1f}")
+    lines += ["", "## Residual class by path", "", "| path | before | after |", "|---|---|---|"]
+    for p, c in res["residual_class"]["before"].items():
+        lines.append(f"| {p} | {c} | {res['residual_class']['after'].get(p, '-')} |")
+    lines += ["", f"Augmented model: `{res['model']}` (load it with `--model`, or the node's `model` parameter).", ""]
+    lines += [f"![{f}]({f})" for f in res.get("figures", [])]
+    return "\n".join(lines) + "\n"

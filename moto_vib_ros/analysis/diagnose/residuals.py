@@ -1,0 +1,157 @@
+"""Residual by path: the model run on the ride's measured inputs, streams aligned by ``header.stamp`` on
+one grid, and the band-passed NRMSE of each comparison (road -> seat, head, force with the full model;
+measured seat -> head, force with the rider chain, ``imu_seat``)."""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.alignment import AlignedRide, AlignmentError
+from moto_vib_ros.analysis.diagnose.settings import (
+    ANALYSIS_RATE_HZ,
+    BAND_HZ,
+    FIT_SPAN_S,
+    MEASURED,
+    MODEL_OUTPUT,
+    OUTPUTS,
+    TRAIN_FRACTION,
+    WARMUP_S,
+    DiagnosisError,
+)
+from moto_vib_ros.dynamics.nonlinear import simulate_model
+from moto_vib_ros.model import Model
+from moto_vib_ros.model.realisation import InputTransform
+from moto_vib_ros.recording.dataset import Ride
+
+INPUT_TOPICS = (T.ROAD_FRONT, T.ROAD_REAR, T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)
+
+
+@functools.lru_cache(maxsize=8)
+def _band_sos(fs: float) -> np.ndarray:
+    return signal.butter(4, BAND_HZ, btype="bandpass", fs=fs, output="sos")
+
+
+def bandpass(x: np.ndarray, fs: float) -> np.ndarray:
+    """Zero-phase 0.5-20 Hz band-pass (Butterworth order 4, forward and back)."""
+    return signal.sosfiltfilt(_band_sos(fs), x, axis=0)
+
+
+class RideData(AlignedRide):
+    """The ride on the analysis grid (the shared aligner), and which comparisons it allows."""
+
+    def __init__(self, ride: Ride, fs: float = ANALYSIS_RATE_HZ) -> None:
+        try:
+            super().__init__(ride, fs, INPUT_TOPICS, min_overlap_s=30.0, margin_s=0.3)  # margin: stamp offsets
+        except AlignmentError as exc:
+            raise DiagnosisError(str(exc)) from None
+        self.has_road = T.ROAD_FRONT in self.topics
+        self.has_rear = T.ROAD_REAR in self.topics
+        self.measured = [k for k in OUTPUTS if MEASURED[k] in self.topics]
+        if not self.measured:
+            raise DiagnosisError(f"{ride.path}: no measured output; expected /imu/seat, /imu/head or /seat/force")
+        if not self.has_road and "seat" not in self.measured:
+            raise DiagnosisError(f"{ride.path}: no model input; expected /road/front or /imu/seat")
+
+
+def span_len(span: slice) -> int:
+    return int(span.stop - span.start)
+
+
+@dataclass
+class Split:
+    """Index ranges of the grid: warm-up, training part, held-out part."""
+
+    warm: int
+    train: slice
+    hold: slice
+    fit: slice  # the training samples the nonlinear fits integrate (from index 0)
+
+    @classmethod
+    def of(cls, n: int, fs: float) -> Split:
+        warm = int(WARMUP_S * fs)
+        cut = warm + int(TRAIN_FRACTION * (n - warm))
+        fit_stop = min(cut, warm + int(FIT_SPAN_S * fs))
+        return cls(warm, slice(warm, cut), slice(cut, n), slice(warm, fit_stop))
+
+
+# ---------------------------------------------------------------------------------------------------
+# Predictions per path
+
+
+Predictions = dict[str, np.ndarray]  # "road.seat", "rider.head", ... -> dynamic prediction on the grid
+
+
+def output_names(model: Model) -> dict[str, str]:
+    """``{'seat': 'acc.<seat node>', 'head': 'acc.<head node>', 'force': 'seat_force'}``."""
+    return {k: v.format(seat=model.seat, head=model.head) for k, v in MODEL_OUTPUT.items()}
+
+
+def road_inputs(model: Model, data: RideData, stop: int) -> np.ndarray:
+    """(N, 2) road displacements of the model's inputs: rear measured, or the front through the model's
+    input stage (delayed by its wheelbase, or the same instant)."""
+    inputs = InputTransform(model)
+    span = slice(0, stop)
+    front = data.true(T.ROAD_FRONT, inputs, span)
+    if data.has_rear:
+        rear = data.true(T.ROAD_REAR, inputs, span)
+    else:
+        tau = inputs.rear_delay(data.speed) or 0.0  # the spline evaluates the delayed front exactly
+        rear = data.at(T.ROAD_FRONT, inputs.stamp_offset(T.ROAD_FRONT) - tau, span) if tau else front
+    return np.column_stack([front, rear])
+
+
+def predict(model: Model, data: RideData, stop: int | None = None, paths: Sequence[str] = ("road", "rider")
+            ) -> Predictions:
+    """Dynamic predictions of every available comparison on ``data.t[:stop]``."""
+    stop = data.t.size if stop is None else stop
+    t = data.t[:stop]
+    inputs = InputTransform(model)
+    out: Predictions = {}
+    names = output_names(model)
+    if "road" in paths and data.has_road:
+        res = simulate_model(model, t, road_inputs(model, data, stop), [names[k] for k in OUTPUTS])
+        for k in OUTPUTS:
+            if k in data.measured:
+                out[f"road.{k}"] = res[names[k]]
+    if "rider" in paths and "seat" in data.measured and ({"head", "force"} & set(data.measured)):
+        seat = data.true(T.IMU_SEAT, inputs, slice(0, stop))
+        keys = [k for k in ("head", "force") if k in data.measured]
+        res = simulate_model(model, t, seat, [names[k] for k in keys], realisation="imu_seat")
+        for k in keys:
+            out[f"rider.{k}"] = res[names[k]]
+    return out
+
+
+def measured(model: Model, data: RideData, stop: int | None = None) -> dict[str, np.ndarray]:
+    inputs = InputTransform(model)
+    span = slice(0, data.t.size if stop is None else stop)
+    return {k: data.true(MEASURED[k], inputs, span) for k in data.measured}
+
+
+class Scorer:
+    """Band-passed NRMSE of predictions against measurements over index ranges."""
+
+    def __init__(self, data: RideData) -> None:
+        self.data = data
+
+    def bp(self, x: np.ndarray) -> np.ndarray:
+        return bandpass(x, self.data.fs)
+
+    def nrmse(self, meas: dict[str, np.ndarray], pred: Predictions, span: slice) -> dict[str, float]:
+        out = {}
+        for key, p in pred.items():
+            m = self.bp(meas[key.split(".")[1]][: p.size])[span]
+            r = m - self.bp(p)[span]
+            out[key] = float(np.sqrt(np.mean(r**2) / max(np.mean(m**2), 1e-30)))
+        return out
+
+    def cost(self, meas: dict[str, np.ndarray], pred: Predictions, span: slice) -> float:
+        return float(sum(v**2 for v in self.nrmse(meas, pred, span).values()))
+
+

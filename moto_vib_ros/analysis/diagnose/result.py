@@ -1,0 +1,82 @@
+"""The result of one diagnosis, assembled once: what :func:`~.selection.diagnose` returns and what the
+report writes (``diagnosis.json``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from moto_vib_ros.analysis.diagnose.classify import ResidualStats
+from moto_vib_ros.analysis.diagnose.settings import BAND_HZ
+from moto_vib_ros.model import Model
+from moto_vib_ros.model.effects import Effect
+
+if TYPE_CHECKING:
+    from moto_vib_ros.analysis.diagnose.fitters import Context
+    from moto_vib_ros.analysis.diagnose.selection import Diagnosis
+
+
+def effect_parameters(e: Effect) -> dict[str, Any]:
+    """An effect's fields for the report (floats to 6 decimals)."""
+    return {k: (round(v, 6) if isinstance(v, float) else v) for k, v in e.parameters().items()}
+
+
+@dataclass
+class Round:
+    """One effect added by forward selection, with the figures that admitted it."""
+
+    effect: Effect
+    error_before: dict[str, Any]
+    error_after: dict[str, Any]
+    holdout_cost_before: float
+    holdout_cost_after: float
+    bic_before: float
+    bic_after: float
+    candidates: list[dict[str, Any]] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.effect.name, "parameters": effect_parameters(self.effect),
+                "error_before": self.error_before, "error_after": self.error_after,
+                "holdout_cost_before": round(self.holdout_cost_before, 6),
+                "holdout_cost_after": round(self.holdout_cost_after, 6),
+                "bic_before": round(self.bic_before, 2), "bic_after": round(self.bic_after, 2),
+                "candidates": self.candidates}
+
+
+@dataclass
+class DiagnosisResult:
+    """Everything one diagnosis found; :meth:`to_dict` is the ``diagnosis.json`` content."""
+
+    bag: str
+    synthetic: bool
+    model_in: Model
+    final_model: Model
+    analysis_rate_hz: float
+    split: dict[str, float]
+    rounds: list[Round]
+    error_before: dict[str, Any]
+    error_after: dict[str, Any]
+    stats_before: dict[str, ResidualStats]
+    stats_after: dict[str, ResidualStats]
+    verdict: str
+    run: Diagnosis  # the run's data and contexts, for the figures
+    base_ctx: Context
+    final_ctx: Context
+
+    @property
+    def effects(self) -> list[dict[str, Any]]:
+        return [r.to_dict() for r in self.rounds]
+
+    def to_dict(self, model_in: str | None = None, model_out: str | None = None,
+                figures: list[str] | None = None) -> dict[str, Any]:
+        """``model_in``: how the input model was named (its file); ``model_out``: where the augmented one went."""
+        return {
+            "bag": self.bag, "synthetic": self.synthetic, "model_in": model_in or self.model_in.name,
+            "analysis_rate_hz": self.analysis_rate_hz, "band_hz": list(BAND_HZ), "split": self.split,
+            "effects": self.effects, "error_before": self.error_before, "error_after": self.error_after,
+            "residual_class": {"before": {p: s.residual_class for p, s in self.stats_before.items()},
+                               "after": {p: s.residual_class for p, s in self.stats_after.items()}},
+            "residual_statistics": {"before": {p: s.to_dict() for p, s in self.stats_before.items()},
+                                    "after": {p: s.to_dict() for p, s in self.stats_after.items()}},
+            "verdict": self.verdict, "model": model_out, "figures": figures or [],
+        }

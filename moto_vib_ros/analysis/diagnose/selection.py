@@ -1,0 +1,247 @@
+"""Selection: forward selection of effects. Every candidate is fitted on the training part; the one with
+the best held-out error is added while it lowers that error by ``MIN_GAIN`` and the Bayesian information
+criterion on the training part; equally good explanations go to the more common physical cause."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose.classify import ResidualStats, classify_residual, noise_only_residual_psd
+from moto_vib_ros.analysis.diagnose.dictionary import BASES, LINEAR_BASES, ElementResponses, element_dictionary
+from moto_vib_ros.analysis.diagnose.element_fits import refine_element_effect, screen_element_effects
+from moto_vib_ros.analysis.diagnose.fitters import (
+    Context,
+    Fit,
+    fit_engine_harmonics,
+    fit_rider_mass_scale,
+    fit_sensor_time_offsets,
+    fit_wheelbase_delay,
+)
+from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, measured, predict, span_len
+from moto_vib_ros.analysis.diagnose.result import DiagnosisResult, Round, effect_parameters
+from moto_vib_ros.analysis.diagnose.settings import (
+    ANALYSIS_RATE_HZ,
+    BAND_HZ,
+    CLASSIFY_SPAN_S,
+    MAX_EFFECTS,
+    MIN_GAIN,
+    PATHS,
+    PRIOR,
+    QUICK_FIT_SPAN_S,
+    REFINE_CANDIDATES,
+    WARMUP_S,
+)
+from moto_vib_ros.analysis.validate import measured_curves, model_magnitude
+from moto_vib_ros.dsp.spectra import log_band_grid
+from moto_vib_ros.dynamics.frequency import goodness_of_fit
+from moto_vib_ros.model import Model, load_model
+from moto_vib_ros.model.realisation import InputTransform, linear_part
+from moto_vib_ros.recording.dataset import Ride, load_bag
+
+
+class Diagnosis:
+    """The state of one diagnosis run (see :func:`diagnose`)."""
+
+    def __init__(self, ride: Ride, model: Model, fs: float = ANALYSIS_RATE_HZ,
+                 progress: Callable[[str], None] | None = None) -> None:
+        self.ride = ride
+        self.data = RideData(ride, fs)
+        self.split = Split.of(self.data.t.size, fs)
+        self.scorer = Scorer(self.data)
+        self.base_model = model
+        self.progress = progress or (lambda s: None)
+        self._dictionaries: dict[tuple[Any, ...], list[ElementResponses]] = {}
+
+    def context(self, model: Model) -> Context:
+        return Context(model, self.data, self.split, self.scorer, measured(model, self.data),
+                       predict(model, self.data))
+
+    def errors(self, ctx: Context) -> dict[str, Any]:
+        """The issue's error figures on the held-out part, and per comparison."""
+        nr = self.scorer.nrmse(ctx.meas, ctx.pred, self.split.hold)
+
+        def pick(k: str) -> float | None:
+            v = nr.get(f"road.{k}", nr.get(f"rider.{k}"))
+            return round(v, 5) if v is not None else None
+
+        out: dict[str, Any] = {"seat_nrmse": pick("seat"), "head_nrmse": pick("head"), "force_nrmse": pick("force")}
+        out.update(self.curve_errors(ctx.model))
+        out["by_comparison"] = {k: round(v, 5) for k, v in nr.items()}
+        return out
+
+    def curve_errors(self, model: Model) -> dict[str, float | None]:
+        """eps (eq. 18) of the (equivalent linear) model's STH and AM against the measured curves."""
+        out: dict[str, float | None] = {"sth_eps": None, "am_eps": None}
+        try:
+            curves = measured_curves(self.ride, log_band_grid(BAND_HZ[0], BAND_HZ[1], 30), inputs=InputTransform(model))
+        except ValueError:
+            return out
+        for q in ("sth", "am"):
+            est = curves.get(q)
+            if est is None:
+                continue
+            ok = est.coherent(0.8)
+            if ok.sum() >= 3:
+                model_at = model_magnitude(model, q, est.freq_hz)  # the curve validate scores
+                out[f"{q}_eps"] = round(goodness_of_fit(est.magnitude[ok], model_at[ok]), 5)
+        return out
+
+    def holdout_cost(self, ctx: Context) -> float:
+        return self.scorer.cost(ctx.meas, ctx.pred, self.split.hold)
+
+    def bic(self, ctx: Context, n_params: int) -> float:
+        """BIC on the training part; effective samples 2 B T of the analysis band."""
+        n_eff = 2 * (BAND_HZ[1] - BAND_HZ[0]) * span_len(self.split.train) / self.data.fs
+        c = self.scorer.cost(ctx.meas, ctx.pred, self.split.train)
+        return float(n_eff * math.log(max(c, 1e-300)) + n_params * math.log(n_eff))
+
+    def classify(self, ctx: Context) -> tuple[dict[str, ResidualStats], list[ElementResponses]]:
+        """Each path's residual class, and the element dictionaries built for it (screening reuses them)."""
+        d = self.data
+        stop = min(d.t.size, self.split.warm + int(CLASSIFY_SPAN_S * d.fs))
+        seg = slice(self.split.warm, stop)
+        nr = self.scorer.nrmse(ctx.meas, ctx.pred, seg)
+        inputs_tf = InputTransform(ctx.model)
+        stats = {}
+        dicts: dict[str, list[ElementResponses]] = {}
+        for path, (side, out) in PATHS.items():
+            key = f"{side}.{out}"
+            if key not in ctx.pred:
+                continue
+            if side == "road" and out != "seat" and "rider." + out in ctx.pred:
+                continue  # the rider path covers head and force when the seat is measured
+            realisation = "road" if side == "road" else "imu_seat"
+            if realisation not in dicts:
+                keys = [k for k in ctx.pred if k.startswith(side + ".")]
+                # built on the linear part: the same for every model sharing it, offsets and delay
+                cache_key = (realisation, stop, tuple(keys), repr(linear_part(ctx.model)), repr(inputs_tf.effects))
+                if cache_key not in self._dictionaries:
+                    self._dictionaries[cache_key] = element_dictionary(ctx.model, d, stop, realisation, keys)
+                dicts[realisation] = self._dictionaries[cache_key]
+            # Coherence is taken with the exogenous inputs: on the rider path the seat motion is partly
+            # the rider's own doing (feedback), so a rider-made residual is coherent with it but not
+            # with the road; the road is the instrument whenever it was measured.
+            exo = ([T.ROAD_FRONT] + ([T.ROAD_REAR] if d.has_rear else [])) if d.has_road else [T.IMU_SEAT]
+            inputs = [d.true(tp, inputs_tf, slice(0, stop))[seg] for tp in exo]
+            floors = [d.noise_density(tp) for tp in exo]
+            lin = [er.basis[b][key][seg] for er in dicts[realisation] for b in LINEAR_BASES]
+            nl = [er.basis[b][key][seg] for er in dicts[realisation] for b in BASES if b not in LINEAR_BASES]
+            resid = (ctx.meas[out] - ctx.pred[key])[seg]
+            stats[path] = classify_residual(
+                path, resid, inputs, d.fs, nr[key], noise_only_residual_psd(ctx.model, d, side, out), floors,
+                np.column_stack(lin) if lin else np.zeros((resid.size, 0)),
+                np.column_stack(nl) if nl else np.zeros((resid.size, 0)))
+        return stats, [er for ers in dicts.values() for er in ers]
+
+    def candidates(self, ctx: Context, stats: dict[str, ResidualStats], dictionaries: list[ElementResponses]
+                   ) -> list[Fit]:
+        fits: list[Fit] = []
+        self.progress("wheelbase delay")
+        f = fit_wheelbase_delay(ctx)
+        if f:
+            fits.append(f)
+        self.progress("sensor time offsets")
+        fits += fit_sensor_time_offsets(ctx)
+        self.progress("rider mass")
+        f = fit_rider_mass_scale(ctx)
+        if f:
+            fits.append(f)
+        road = stats.get("road_to_seat")
+        if road is not None and road.peaks_hz:
+            self.progress("engine harmonics")
+            fits += fit_engine_harmonics(ctx, road.peaks_hz)
+        self.progress("element effects")
+        screened = screen_element_effects(ctx, dictionaries)
+        best_other = min((f.cost_fit for f in fits), default=math.inf)
+        total = ctx.fit_cost
+        seen: set[tuple[str, str]] = set()
+        promising = []
+        for screened_cost, eff in screened:  # best first; an element screened on both paths counts once
+            key = (eff.name, str(eff.target))
+            # Integrating is what costs: only first-order fits that promise the gain selection asks
+            # for and could beat what is already found. First order underrates a strong nonlinearity
+            # (it ranks, it does not measure), so the best few distinct ones are integrated.
+            if key in seen or screened_cost > (1 - MIN_GAIN) * total or screened_cost > 1.2 * best_other:
+                continue
+            seen.add(key)
+            promising.append(eff)
+        # A short integrated fit of each ranks them (first order cannot); the best is refined in full.
+        quick = []
+        for eff in promising[:REFINE_CANDIDATES]:
+            self.progress(f"screen {eff.label}")
+            quick.append(refine_element_effect(ctx, eff, QUICK_FIT_SPAN_S, max_nfev=4))
+        if quick:
+            eff = min(quick, key=lambda q: q[1])[0]
+            self.progress(f"refine {eff.label}")
+            eff, _ = refine_element_effect(ctx, eff, with_cost=False)  # scored below on the whole fit span
+            fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
+        return fits
+
+    def run(self, max_effects: int = MAX_EFFECTS) -> DiagnosisResult:
+        base_ctx = ctx = self.context(self.base_model)
+        self.progress("residual statistics")
+        stats_before, dictionaries = self.classify(ctx)
+        before = current = self.errors(ctx)
+        rounds: list[Round] = []
+        model = self.base_model
+        stats = stats_before
+        if any(s.residual_class != "noise" for s in stats_before.values()):
+            for _ in range(max_effects):
+                fits = self.candidates(ctx, stats, dictionaries)
+                if not fits:
+                    break
+                fits.sort(key=lambda f: f.cost_fit)
+                hc = self.holdout_cost(ctx)
+                n_params = sum(len(e.fitted_parameters()) for e in model.effects)
+                bic0 = self.bic(ctx, n_params)
+                checked: list[tuple[float, Context, Fit]] = []
+                for fit in fits[:3]:
+                    if fit.cost_fit > 1.5 * fits[0].cost_fit:
+                        break
+                    self.progress(f"held-out check {fit.effect.name}")
+                    c2 = self.context(model.with_effects(fit.effect))
+                    checked.append((self.holdout_cost(c2), c2, fit))
+                # Equal explanations (within 2 %) go to the more common physical cause (PRIOR order).
+                top = min(c[0] for c in checked)
+                h2, c2, fit = min((c for c in checked if c[0] <= 1.02 * top),
+                                  key=lambda c: PRIOR.index(c[2].effect.name))
+                bic1 = self.bic(c2, n_params + len(fit.effect.fitted_parameters()))
+                if not (h2 < (1 - MIN_GAIN) * hc and bic1 < bic0):
+                    break
+                errors_after = self.errors(c2)
+                rounds.append(Round(fit.effect, current, errors_after, hc, h2, bic0, bic1,
+                                    [{"name": f.effect.name, "parameters": effect_parameters(f.effect),
+                                      "fit_cost": round(f.cost_fit, 6)} for f in fits[:8]]))
+                model, ctx, current = c2.model, c2, errors_after
+                self.progress("residual statistics")
+                stats, dictionaries = self.classify(ctx)
+                if all(s.residual_class == "noise" for s in stats.values()):
+                    break
+        after = current
+        if all(s.residual_class == "noise" for s in stats_before.values()):
+            verdict = "no_significant_residual"
+        elif rounds and all(s.residual_class == "noise" for s in stats.values()):
+            verdict = "explained"
+        elif rounds:
+            verdict = "partially_explained"
+        else:
+            verdict = "unexplained"
+        return DiagnosisResult(
+            bag=self.data.path, synthetic=self.ride.synthetic,
+            model_in=self.base_model, final_model=model, analysis_rate_hz=self.data.fs,
+            split={"warmup_s": WARMUP_S, "train_s": round(span_len(self.split.train) / self.data.fs, 2),
+                   "holdout_s": round(span_len(self.split.hold) / self.data.fs, 2)},
+            rounds=rounds, error_before=before, error_after=after, stats_before=stats_before, stats_after=stats,
+            verdict=verdict, run=self, base_ctx=base_ctx, final_ctx=ctx)
+
+
+def diagnose(bag: str | Path, model: Model | None = None, progress: Callable[[str], None] | None = None,
+             fs: float = ANALYSIS_RATE_HZ) -> DiagnosisResult:
+    """Diagnose a bag (read once): the effects found, the errors before and after, the verdict."""
+    return Diagnosis(load_bag(bag), model or load_model(), fs, progress).run()

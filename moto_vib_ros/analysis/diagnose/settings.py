@@ -1,0 +1,35 @@
+"""The diagnosis's settings: analysis band and rate, the split of a ride, and the selection thresholds."""
+
+from __future__ import annotations
+
+from moto_vib_ros import topics as T
+
+ANALYSIS_RATE_HZ = 400.0
+BAND_HZ = (0.5, 20.0)
+WARMUP_S = 4.0  # the model starts from rest; the first seconds are its transient, not a residual
+TRAIN_FRACTION = 0.6
+FIT_SPAN_S = 60.0  # training seconds used inside the fits (each evaluation integrates this long)
+NONLINEAR_FIT_SPAN_S = 30.0  # ... and inside the nonlinear least squares of element effects
+QUICK_FIT_SPAN_S = 10.0  # ... and in the short integrated fits that rank element candidates
+CLASSIFY_SPAN_S = 120.0  # seconds used by the residual statistics (29 half-overlapping 8 s segments)
+CLASSIFY_SEGMENT_S = 8.0  # Welch segment of the residual spectra (0.125 Hz bins)
+MIN_GAIN = 0.1  # an effect must lower the held-out cost by 10 %
+MAX_EFFECTS = 3
+REFINE_CANDIDATES = 3  # distinct screened element effects integrated and refined per round
+NOISE_FLOOR_RATIO = 1.5  # in-band residual PSD / the PSD sensor noise alone leaves (mean): below it, noise
+MIN_SHARE = 0.2  # a component must carry this share of the residual power to name the class
+HELD_OUT_STRUCTURE = 0.05  # held-out share of the whole residual power the nonlinear dictionary adds
+NONLINEAR_MIN_SHARE = 0.1  # held-out share beyond the linear dictionary that names a residual nonlinear
+OUTPUTS = ("seat", "head", "force")
+MEASURED = {"seat": T.IMU_SEAT, "head": T.IMU_HEAD, "force": T.SEAT_FORCE}
+PATHS = {"road_to_seat": ("road", "seat"), "seat_to_head": ("rider", "head"), "seat_to_force": ("rider", "force"),
+         "road_to_head": ("road", "head"), "road_to_force": ("road", "force")}
+PRIOR = ("wheelbase_delay", "rider_mass_scale", "asymmetric_damping", "progressive_stiffness", "coulomb_friction",
+         "engine_harmonic", "sensor_time_offset")  # the order equally good explanations are preferred in
+MODEL_OUTPUT = {"seat": "acc.{seat}", "head": "acc.{head}", "force": "seat_force"}
+
+
+
+
+class DiagnosisError(ValueError):
+    """A bag that cannot be diagnosed, saying what is missing."""

@@ -1,0 +1,93 @@
+"""``moto-vib exposure BAG --out DIR``: ISO 2631-1 whole-body vibration of a ride, offline.
+
+Seat vertical acceleration (``/imu/seat``, gravity removed) weighted by Wk; the clause 6 quantities,
+the Directive 2002/44/EC daily values and the times to reach its action and limit values, in
+``exposure.json``, ``report.md`` and ``exposure.png``. When the bag holds the node's live exposure
+(``/moto_vib/exposure/*``), its last values are put beside the offline ones.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.dsp.iso2631 import (
+    ACTION_A8,
+    EIGHT_HOURS_S,
+    LIMIT_A8,
+    running_rms,
+    summarise,
+    weighted_acceleration,
+)
+from moto_vib_ros.model import STANDARD_GRAVITY
+from moto_vib_ros.recording.dataset import load_bag
+
+
+def exposure_of_bag(bag: str | Path, topic: str = T.IMU_SEAT, gravity: float = STANDARD_GRAVITY,
+                    daily_exposure_s: float = EIGHT_HOURS_S) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
+    ride = load_bag(bag)
+    if topic not in ride.streams:
+        raise ValueError(f"{bag}: no topic {topic}; topics are {', '.join(sorted(ride.streams))}")
+    s = ride.streams[topic]
+    offset = gravity if s.msgtype == "sensor_msgs/msg/Imu" else 0.0  # IMUs report specific force
+    aw, fs = weighted_acceleration(s.t, s.v - offset)
+    summary = summarise(s.t, aw, daily_exposure_s).as_dict()
+    out: dict[str, Any] = {"bag": str(bag), "topic": topic, "weighting": "Wk", "sample_rate_hz": fs,
+                           "daily_exposure_h": daily_exposure_s / 3600.0, "offline": summary}
+    for side, live_topic in T.EXPOSURE_TOPICS.items():
+        if live_topic in ride.vector3:
+            _, v = ride.vector3[live_topic]
+            out[f"live_{side}"] = {"running_rms": float(v[-1, 0]), "a8": float(v[-1, 1]), "vdv": float(v[-1, 2])}
+    return out, s.t, aw
+
+
+def make_exposure_report(bag: str | Path, out_dir: str | Path, topic: str = T.IMU_SEAT,
+                         daily_exposure_s: float = EIGHT_HOURS_S) -> dict[str, Any]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    res, t, aw = exposure_of_bag(bag, topic, daily_exposure_s=daily_exposure_s)
+    off = res["offline"]
+    fig, ax = plt.subplots(figsize=(11, 4))
+    ax.plot(t - t[0], aw, lw=0.5, color="0.6", label="weighted acceleration a_w(t) (Wk)")
+    ax.plot(t - t[0], running_rms(t, aw), lw=1.2, label="running r.m.s. (1 s)")
+    ax.axhline(ACTION_A8, color="orange", ls="--", label=f"EU action value A(8) {ACTION_A8} m/s^2")
+    ax.axhline(LIMIT_A8, color="red", ls="--", label=f"EU limit value A(8) {LIMIT_A8} m/s^2")
+    ax.axhline(off["aw_rms"], color="k", lw=0.8, label=f"a_w = {off['aw_rms']:.3f} m/s^2")
+    ax.set_xlabel("time since start [s]")
+    ax.set_ylabel("[m/s^2]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(f"ISO 2631-1 seat vertical exposure: {Path(bag).name}")
+    fig.tight_layout()
+    fig.savefig(out / "exposure.png", dpi=110)
+    plt.close(fig)
+    (out / "exposure.json").write_text(json.dumps(res, indent=2, default=float))
+    h = lambda s: "never" if not np.isfinite(s) else f"{s / 3600:.2f} h"  # noqa: E731
+    lines = [f"# ISO 2631-1 exposure: `{bag}` ({topic}, Wk)", "",
+             "| quantity | value |", "|---|---|",
+             f"| duration | {off['duration_s']:.1f} s |", f"| a_w (r.m.s.) | {off['aw_rms']:.4f} m/s^2 |",
+             f"| MTVV (1 s) | {off['mtvv']:.4f} m/s^2 (ratio {off['mtvv_ratio']:.2f}; > 1.5 needs additional "
+             "methods) |",
+             f"| VDV | {off['vdv']:.4f} m/s^1.75 (ratio {off['vdv_ratio']:.2f}; > 1.75 needs additional methods) |",
+             f"| crest factor | {off['crest_factor']:.2f} (> 9 needs additional methods) |",
+             f"| A({res['daily_exposure_h']:g} h of riding) | {off['a8']:.4f} m/s^2 |",
+             f"| time to the action value 0.5 m/s^2 / limit 1.15 m/s^2 | {h(off['time_to_action_a8_s'])} / "
+             f"{h(off['time_to_limit_a8_s'])} |",
+             f"| time to the VDV action 9.1 / limit 21 | {h(off['time_to_action_vdv_s'])} / "
+             f"{h(off['time_to_limit_vdv_s'])} |", ""]
+    for side in ("measured", "predicted"):
+        live = res.get(f"live_{side}")
+        if live:
+            lines.append(f"Live node ({side} seat): A(8) {live['a8']:.4f} m/s^2, VDV {live['vdv']:.4f} m/s^1.75")
+    lines += ["", "![exposure](exposure.png)", ""]
+    (out / "report.md").write_text("\n".join(lines))
+    return res

@@ -1,0 +1,156 @@
+"""``moto-vib report BAG --out DIR``: what a recorded session shows - predicted vs measured, the
+running STH/AM against the model's analytic curves, the residual NRMSE - as PNG figures (the same
+views as the Foxglove layout in ``config/foxglove_layout.json``), ``report.md`` and ``report.json``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.dynamics.frequency import goodness_of_fit, rider_responses
+from moto_vib_ros.model import Model, load_model
+from moto_vib_ros.recording.dataset import Ride, load_bag
+
+
+def _last_spectrum(ride: Ride, topic: str) -> np.ndarray | None:
+    s = ride.spectra.get(topic)
+    return s[-1][1] if s else None
+
+
+def running_curve_check(rows: np.ndarray, analytic: np.ndarray, min_coherence: float = 0.9) -> dict[str, Any]:
+    """Relative magnitude error of a running estimate against the analytic curve where coherent."""
+    f, mag, _, coh = rows
+    ok = coh > min_coherence
+    rel = np.abs(mag[ok] / analytic[ok] - 1) if ok.any() else np.zeros(0)
+    return {
+        "bins": int(f.size),
+        "coherent_bins": int(ok.sum()),
+        "max_rel_error": float(rel.max()) if rel.size else None,
+        "median_rel_error": float(np.median(rel)) if rel.size else None,
+    }
+
+
+def make_report(bag: str | Path, out: str | Path, model: Model | None = None) -> dict[str, Any]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    model = model or load_model()
+    ride = load_bag(bag)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    summary: dict[str, Any] = {"bag": str(bag), "model": model.name, "streams": ride.report(),
+                               "linearisation": list(rider_responses(model, [1.0]).linearisation)}
+    s = ride.streams
+    g = model.gravity
+
+    # 1. Predicted vs measured, a 4 s window in the middle of the ride.
+    pairs = [("seat acceleration [m/s^2]", T.PRED_SEAT_ACCEL, T.IMU_SEAT, g),
+             ("head acceleration [m/s^2]", T.PRED_HEAD_ACCEL, T.IMU_HEAD, g),
+             ("seat force, dynamic [N]", T.PRED_SEAT_FORCE, T.SEAT_FORCE, None)]
+    have = [p for p in pairs if p[1] in s]
+    if have:
+        fig, axes = plt.subplots(len(have), 1, figsize=(11, 2.6 * len(have)), sharex=True, squeeze=False)
+        t_ref = s[have[0][1]].t
+        mid = 0.5 * (t_ref[0] + t_ref[-1])
+        t0, t1 = mid - 2, mid + 2
+        for ax, (label, pred, meas, offset) in zip(axes[:, 0], have, strict=True):
+            p = s[pred]
+            w = (p.t >= t0) & (p.t <= t1)
+            if meas in s:
+                m = s[meas]
+                mv = m.v - (offset if offset is not None else np.mean(m.v))
+                wm = (m.t >= t0) & (m.t <= t1)
+                ax.plot(m.t[wm] - t_ref[0], mv[wm], lw=0.8, color="0.55", label=f"measured {meas}")
+            ax.plot(p.t[w] - t_ref[0], p.v[w], lw=1.0, label=f"predicted {pred}")
+            ax.set_ylabel(label)
+            ax.grid(True, alpha=0.3)
+            ax.legend(fontsize=7, loc="upper right")
+        axes[-1, 0].set_xlabel("time since start [s]")
+        fig.suptitle("Predicted vs measured (4 s window)")
+        fig.tight_layout()
+        fig.savefig(out / "predicted_vs_measured.png", dpi=110)
+        plt.close(fig)
+
+    # 2. Running STH / AM, model side and measured side, vs the analytic curves.
+    checks: dict[str, Any] = {}
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5))
+    for col, q in enumerate(("sth", "am")):
+        f_dense = np.geomspace(0.4, 25, 300)
+        dense = getattr(rider_responses(model, f_dense), q)
+        ax_m, ax_c = axes[0, col], axes[1, col]
+        ax_m.plot(f_dense, dense.magnitude, "k-", lw=1.2, label=f"analytic ({model.name})")
+        for side, style in (("model", "o"), ("measured", "s")):
+            rows = _last_spectrum(ride, T.SPECTRUM_TOPICS[(q, side)])
+            if rows is None:
+                continue
+            analytic = getattr(rider_responses(model, rows[0]), q).magnitude
+            chk = running_curve_check(rows, analytic)
+            if side == "measured" and rows[0].size >= 3:
+                coherent = rows[3] > 0.5
+                if coherent.sum() >= 3:
+                    chk["eps_eq18_model_vs_measured"] = goodness_of_fit(rows[1][coherent], analytic[coherent])
+            checks[f"{q}_{side}"] = chk
+            ax_m.plot(rows[0], rows[1], style, mfc="none", label=f"running, {side} side")
+            ax_c.plot(rows[0], rows[3], style + "-", mfc="none", label=side)
+        ax_m.set_xscale("log")
+        ax_c.set_xscale("log")
+        ax_m.set_title({"sth": "Seat-to-head transmissibility", "am": "Apparent mass [kg]"}[q])
+        ax_m.grid(True, which="both", alpha=0.3)
+        ax_c.grid(True, which="both", alpha=0.3)
+        ax_c.set_ylim(0, 1.05)
+        ax_c.set_ylabel("coherence")
+        ax_c.set_xlabel("frequency [Hz]")
+        ax_m.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "running_sth_am.png", dpi=110)
+    plt.close(fig)
+    summary["running_spectra"] = checks
+
+    # 3. Running residual NRMSE.
+    nr = ride.vector3.get(T.RESID_NRMSE)
+    if nr is not None and nr[0].size:
+        t, v = nr
+        fig, ax = plt.subplots(figsize=(11, 3))
+        for i, label in enumerate(("seat acceleration", "head acceleration", "seat force")):
+            ax.plot(t - t[0], v[:, i], label=label)
+        ax.set_xlabel("time since start [s]")
+        ax.set_ylabel("running NRMSE [-]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out / "residual_nrmse.png", dpi=110)
+        plt.close(fig)
+        summary["final_nrmse"] = {"seat": float(v[-1, 0]), "head": float(v[-1, 1]), "force": float(v[-1, 2])}
+
+    (out / "report.json").write_text(json.dumps(summary, indent=2, default=float))
+    (out / "report.md").write_text(_markdown(summary))
+    return summary
+
+
+def _markdown(s: dict[str, Any]) -> str:
+    lines = [f"# moto_vib session report: `{s['bag']}`", "", f"Model: `{s['model']}`", "",
+             *[f"Linearised for the analytic curves: {note}" for note in s.get("linearisation", [])], "",
+             "| topic | samples | rate [Hz] | gaps |", "|---|---|---|---|"]
+    for topic, st in s["streams"].items():
+        lines.append(f"| `{topic}` | {st['samples']} | {st['rate_hz']:.1f} | {st['gaps']} |")
+    lines += ["", "## Running spectra vs the analytic curves (bins with coherence > 0.9)", "",
+              "| estimate | coherent bins | max rel. error | median rel. error | eps (eq. 18) |",
+              "|---|---|---|---|---|"]
+    for k, c in s.get("running_spectra", {}).items():
+        fmt = (lambda x: "-" if x is None else f"{x:.3f}")  # noqa: E731
+        lines.append(f"| {k} | {c['coherent_bins']}/{c['bins']} | {fmt(c['max_rel_error'])} | "
+                     f"{fmt(c['median_rel_error'])} | {fmt(c.get('eps_eq18_model_vs_measured'))} |")
+    if "final_nrmse" in s:
+        n = s["final_nrmse"]
+        lines += ["", f"Final running NRMSE (measured - predicted): seat {n['seat']:.3f}, head {n['head']:.3f}, "
+                      f"force {n['force']:.3f}"]
+    lines += ["", "![predicted vs measured](predicted_vs_measured.png)", "",
+              "![running STH and AM](running_sth_am.png)", "", "![residual NRMSE](residual_nrmse.png)", ""]
+    return "\n".join(lines)

@@ -1,0 +1,147 @@
+"""``moto-vib validate BAG --out DIR``: measured STH, AM, DPMI of a ride against the model and against
+reference curves, with the goodness of fit of eq. (18).
+
+Measured curves are H1 estimates (``spectra.h1_estimate``) with coherence: STH = head / seat
+acceleration, AM = dynamic seat force / seat acceleration, DPMI = j w AM (eq. 17). The streams, each
+at its own rate, are put on one uniform grid by the shared aligner
+(:class:`~moto_vib_ros.analysis.alignment.AlignedRide`: the same anti-alias filter on every stream,
+so it cancels from the ratios), at the true sample times the model's input stage gives their stamps.
+The model curve is the model's realisation (:func:`~moto_vib_ros.dynamics.frequency.rider_responses`:
+linear effects exact, element effects by their named equivalent linearisation, listed in the output).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.alignment import AlignedRide, AlignmentError
+from moto_vib_ros.analysis.reference import Reference, load_reference
+from moto_vib_ros.dsp.response import FrequencyResponse
+from moto_vib_ros.dsp.spectra import h1_estimate, log_band_grid
+from moto_vib_ros.dynamics.frequency import RiderResponses, goodness_of_fit, rider_responses
+from moto_vib_ros.model import Model, load_model
+from moto_vib_ros.model.realisation import InputTransform
+from moto_vib_ros.recording.dataset import Ride, load_bag
+
+COMMON_RATE_HZ = 200.0
+PAIRS = {"sth": (T.IMU_SEAT, T.IMU_HEAD), "am": (T.IMU_SEAT, T.SEAT_FORCE)}
+UNITS = {"sth": "-", "am": "kg"}
+
+
+def measured_curves(ride: Ride, centres: np.ndarray, window_s: float = 8.0,
+                    inputs: InputTransform | None = None) -> dict[str, FrequencyResponse]:
+    """H1 estimates of STH, AM and DPMI from the measured streams (those the ride has)."""
+    curves: dict[str, FrequencyResponse] = {}
+    errors: list[AlignmentError] = []
+    for q, (x, y) in PAIRS.items():
+        if x not in ride.streams or y not in ride.streams:
+            continue
+        try:
+            al = AlignedRide(ride, COMMON_RATE_HZ, [x, y], required=[x, y], min_samples=16)
+        except AlignmentError as exc:
+            errors.append(exc)
+            continue
+        at = (lambda tp, al=al: al.at(tp)) if inputs is None else (lambda tp, al=al: al.true(tp, inputs))
+        est = h1_estimate(at(x), at(y), COMMON_RATE_HZ, centres, window_s)
+        curves[q] = FrequencyResponse(est.freq_hz, est.value, UNITS[q], q, est.coherence, est.n_averages)
+    if not curves and errors:
+        raise errors[0]
+    if "am" in curves:
+        curves["dpmi"] = curves["am"].times_jw("N s/m", "dpmi")
+    return curves
+
+
+def validate(bag: str | Path, model: Model | None = None, references: list[Reference] | None = None,
+             centres: np.ndarray | None = None, min_coherence: float = 0.8) -> dict[str, Any]:
+    """Measured vs model vs references for every quantity the bag allows; eps of eq. (18)."""
+    model = model or load_model()
+    references = references or []
+    centres = log_band_grid(0.5, 20.0, 30) if centres is None else centres
+    ride = load_bag(bag, [T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE])
+    meas = measured_curves(ride, centres, inputs=InputTransform(model))
+    if not meas:
+        raise ValueError(f"{bag}: needs /imu/seat with /imu/head (STH) and/or /seat/force (AM, DPMI)")
+    curves = rider_responses(model, centres)
+    result: dict[str, Any] = {"bag": str(bag), "model": model.name, "min_coherence": min_coherence,
+                              "linearisation": list(curves.linearisation), "quantities": {}}
+    for q, est in meas.items():
+        ok = est.coherent(min_coherence)
+        model_at = model_magnitude(model, q, est.freq_hz)
+        entry: dict[str, Any] = {
+            "freq_hz": est.freq_hz.tolist(), "measured_magnitude": np.nan_to_num(est.magnitude).tolist(),
+            "measured_phase_deg": np.nan_to_num(est.phase_deg).tolist(),
+            "coherence": np.asarray(est.coherence).tolist(),
+            "model_magnitude": model_at.tolist(), "coherent_bins": int(ok.sum()),
+            "eps_model_vs_measured": goodness_of_fit(est.magnitude[ok], model_at[ok]) if ok.sum() >= 3 else None,
+            "references": {},
+        }
+        for ref in references:
+            c = ref.curves.get(q)
+            if c is None:
+                continue
+            model_ref = model_magnitude(model, q, c.freq_hz)
+            meas_ref = np.interp(c.freq_hz, est.freq_hz, est.magnitude, left=np.nan, right=np.nan)
+            inside = np.isfinite(meas_ref)
+            entry["references"][ref.label] = {
+                "points": int(c.freq_hz.size),
+                "eps_model_vs_reference": goodness_of_fit(c.magnitude, model_ref) if c.freq_hz.size >= 3 else None,
+                "eps_measured_vs_reference": goodness_of_fit(c.magnitude[inside], meas_ref[inside])
+                if inside.sum() >= 3 else None,
+                "provenance": ref.provenance[:3],
+            }
+        result["quantities"][q] = entry
+    return result
+
+
+def model_magnitude(model: Model, quantity: str, freq_hz: np.ndarray) -> np.ndarray:
+    """|STH|, |AM| or |DPMI| of the model's realisation at ``freq_hz`` (the curve every command draws)."""
+    return getattr(rider_responses(model, freq_hz), quantity).magnitude
+
+
+def model_curves(model: Model, f_min: float = 0.5, f_max: float = 20.0, n: int = 300) -> RiderResponses:
+    """The model's dense curves for figures (the same realisation :func:`validate` scores)."""
+    return rider_responses(model, np.geomspace(f_min, f_max, n))
+
+
+def make_validation_report(bag: str | Path, out: str | Path, model: Model | None = None,
+                           reference_paths: list[str] | None = None) -> dict[str, Any]:
+    from moto_vib_ros.analysis.figures import plot_response
+
+    model = model or load_model()
+    refs = [load_reference(p) for p in (reference_paths or [])]
+    res = validate(bag, model, refs)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    dense = model_curves(model)
+    lines = [f"# Validation: `{bag}` against model `{model.name}`", ""]
+    if dense.linearisation:
+        lines += ["Nonlinear effects enter the model curves by their equivalent linearisation:", "",
+                  *[f"- {note}" for note in dense.linearisation], ""]
+    lines += ["| quantity | coherent bins | eps model vs measured (eq. 18) | references: eps model / measured |",
+              "|---|---|---|---|"]
+    for q, e in res["quantities"].items():
+        f = np.array(e["freq_hz"])
+        ok = np.array(e["coherence"]) >= res["min_coherence"]
+        h = np.array(e["measured_magnitude"]) * np.exp(1j * np.radians(e["measured_phase_deg"]))
+        measured = Reference("measured", f"measured (H1, coherence >= {res['min_coherence']})")
+        measured.curves[q] = FrequencyResponse(f[ok], h[ok], name=q)
+        plot_response(q, [(f"model: {model.name}", getattr(dense, q))], [measured, *refs], out / f"{q}.png",
+                      title_suffix=" - validation")
+        eps = e["eps_model_vs_measured"]
+
+        def fmt(x: float | None) -> str:
+            return "- (< 3 points)" if x is None else f"{x:.4f}"
+
+        refs_txt = "; ".join(f"{k}: {fmt(v['eps_model_vs_reference'])} / {fmt(v['eps_measured_vs_reference'])}"
+                             for k, v in e["references"].items()) or "-"
+        lines.append(f"| {q.upper()} | {e['coherent_bins']}/{f.size} | {'-' if eps is None else f'{eps:.4f}'} | "
+                     f"{refs_txt} |")
+    lines += ["", *[f"![{q}]({q}.png)" for q in res["quantities"]], ""]
+    (out / "validation.json").write_text(json.dumps(res, indent=2, default=float))
+    (out / "report.md").write_text("\n".join(lines))
+    return res

@@ -1,0 +1,553 @@
+"""The live node's science without ROS: samples in, publications out.
+
+:class:`LivePipeline` takes ``push(topic, stamp_s, value)`` for every input sample (the scalar the
+topic contract names) and returns the :class:`Publication` list to send. The ROS node only converts
+messages to these calls and publications back to messages, so all of this is testable in plain
+Python, and a bag replayed through it offline gives what the node gives live.
+
+Modes (parameter ``mode``):
+
+* ``road`` - the full model driven by ``/road/front`` (and ``/road/rear``; the front value at the same
+  instant when rear is absent, as the paper does, eq. 2);
+* ``imu_seat`` - the rider chain driven by the measured seat acceleration;
+* ``imu_axles`` - the motorcycle driven by the measured axle accelerations.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from collections.abc import Iterable
+from dataclasses import dataclass, field, replace
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.dsp.conditioning import (
+    ACCEL_LIMIT_M_S2,
+    FORCE_LIMIT_N,
+    ROAD_LIMIT_M,
+    SPEED_LIMIT_M_S,
+    InputGate,
+    RunningMean,
+    RunningNrmse,
+    Verdict,
+)
+from moto_vib_ros.dsp.iso2631 import EIGHT_HOURS_S, RunningExposure
+from moto_vib_ros.dsp.spectra import RunningTransferEstimator, log_band_grid
+from moto_vib_ros.dynamics.nonlinear import REALISATIONS, EffectRealisation, EffectStepper
+from moto_vib_ros.dynamics.simulate import StreamingSimulator
+from moto_vib_ros.dynamics.statespace import MODES, driving_nodes, mode_state_space
+from moto_vib_ros.model import Model, load_model
+from moto_vib_ros.model.effects import Stage
+from moto_vib_ros.model.realisation import InputTransform, linear_part
+
+NRMSE_RATE_HZ = 20.0  # running-NRMSE publications per second of stamp time
+HISTORY_S = 10.0  # predictions kept for residuals of measurements that arrive late
+MAX_PENDING = 50_000  # measured samples waiting for a prediction (the oldest go first, counted)
+
+
+@dataclass
+class PipelineConfig:
+    """Parameters of the live pipeline (the node declares each as a ROS parameter)."""
+
+    mode: str = "road"
+    model_path: str | None = None
+    spectrum_rate_hz: float = 200.0  # common grid the spectra are estimated on
+    spectrum_f_min_hz: float = 0.5
+    spectrum_f_max_hz: float = 20.0
+    spectrum_bins: int = 24
+    spectrum_window_s: float = 8.0
+    spectrum_forgetting_s: float = 60.0
+    spectrum_period_s: float = 1.0  # publication period, in stamp time
+    nrmse_tau_s: float = 10.0
+    mean_tau_s: float = 10.0  # running mean removed from measured IMU/force signals
+    gap_s: float = 0.5
+    sync_timeout_s: float = 0.25
+    publish_decimation: int = 1
+    exposure_period_s: float = 1.0  # ISO 2631-1 exposure publication period, in stamp time
+    daily_exposure_h: float = 8.0  # daily exposure time for A(8) and the daily VDV
+
+    def validate(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"mode: got {self.mode!r}, expected one of {MODES}")
+        if not (0 < self.spectrum_f_min_hz < self.spectrum_f_max_hz < self.spectrum_rate_hz / 2):
+            raise ValueError("spectrum band: expected 0 < f_min < f_max < spectrum_rate_hz / 2")
+        if self.publish_decimation < 1:
+            raise ValueError(f"publish_decimation: got {self.publish_decimation}, expected >= 1")
+
+
+class Publication(NamedTuple):
+    """One message to publish: ``kind`` is 'accel' | 'force' | 'vector3' | 'point' | 'spectrum'.
+
+    A named tuple: three or more are made per input sample (a frozen dataclass costs 5x to build)."""
+
+    topic: str
+    stamp: float
+    kind: str
+    value: Any
+
+
+class GridResampler:
+    """Interval averages of a piecewise-linear signal on the grid ``k / rate``.
+
+    ``g_k = (1/h) int_{(k-1)h}^{kh} v(t) dt`` - a boxcar anti-alias filter that works on irregular
+    samples; the same filter on both signals of a ratio cancels out of STH and AM.
+    """
+
+    def __init__(self, rate_hz: float) -> None:
+        self.h = 1.0 / rate_hz
+        self.reset()
+
+    def reset(self) -> None:
+        self._t: float | None = None
+        self._v = 0.0
+        self._acc = 0.0  # integral since the last grid point
+        self._k: int | None = None  # index of the next grid point
+
+    def push(self, t: float, v: float) -> list[tuple[int, float]]:
+        out: list[tuple[int, float]] = []
+        if self._t is None:
+            self._t, self._v = t, v
+            self._k = math.floor(t / self.h) + 1
+            return out
+        t0, v0, h = self._t, self._v, self.h
+        slope = (v - v0) / (t - t0)
+        k = self._k
+        assert k is not None
+        a = t0
+        while k * h <= t:
+            b = k * h
+            va, vb = v0 + slope * (a - t0), v0 + slope * (b - t0)
+            self._acc += 0.5 * (va + vb) * (b - a)
+            out.append((k, self._acc / h))
+            self._acc = 0.0
+            a = b
+            k += 1
+        va = v0 + slope * (a - t0)
+        self._acc += 0.5 * (va + v) * (t - a)
+        self._t, self._v, self._k = t, v, k
+        return out
+
+
+class PairedEstimator:
+    """Matches two resampled signals by grid index and feeds a running H1 estimator."""
+
+    def __init__(self, quantity: str, side: str, x: str, y: str, est: RunningTransferEstimator) -> None:
+        self.quantity, self.side, self.x_name, self.y_name = quantity, side, x, y
+        self.est = est
+        self._x: dict[int, float] = {}
+        self._y: dict[int, float] = {}
+        self._px: list[float] = []
+        self._py: list[float] = []
+
+    def add(self, name: str, samples: Iterable[tuple[int, float]]) -> None:
+        into, other = (self._x, self._y) if name == self.x_name else (self._y, self._x)
+        x_first = into is self._x
+        for k, v in samples:
+            ov = other.pop(k, None)
+            if ov is None:
+                into[k] = v
+                continue
+            self._px.append(v if x_first else ov)
+            self._py.append(ov if x_first else v)
+        if len(self._px) >= 64:  # batch the FFT bookkeeping
+            self.flush()
+
+    def flush(self) -> None:
+        if self._px:
+            self.est.push(np.array(self._px), np.array(self._py))
+            self._px.clear()
+            self._py.clear()
+        for d in (self._x, self._y):  # points far behind the other signal can no longer pair
+            if len(d) > 256:
+                kmin = max(d) - 256
+                for key in [key for key in d if key < kmin]:
+                    del d[key]
+
+    def restart(self) -> None:
+        self._x.clear()
+        self._y.clear()
+        self._px.clear()
+        self._py.clear()
+        self.est.restart_signal()
+
+
+@dataclass
+class _Driver:
+    """The driving input streams and their synchronisation state."""
+
+    primary: str
+    secondary: str | None
+    queue: deque = field(default_factory=deque)  # primary samples waiting for the secondary
+    sec_hist: deque = field(default_factory=lambda: deque(maxlen=4096))
+    sec_seen: bool = False
+    sec_absent: bool = False  # decided once no secondary sample came within sync_timeout_s
+
+
+class LivePipeline:
+    """Stream samples through the model; see the module docstring."""
+
+    def __init__(self, config: PipelineConfig | None = None, model: Model | None = None) -> None:
+        self.config = cfg = config or PipelineConfig()
+        cfg.validate()
+        self.model = model or load_model(cfg.model_path)
+        g = self.model.gravity
+        self.gravity = g
+        lin = linear_part(self.model)  # the effects' linear share (rider mass scale); the rest below
+        self.inputs = InputTransform(self.model)  # stamp offsets, wheelbase delay: the input stage
+        self._offsets = self.inputs.offsets(list(T.INPUT_TYPES))  # a dict lookup on the sample path
+        self._delay_rear = cfg.mode == "road" and self.inputs.delays_rear
+        self.front_hist: deque = deque()  # (t, front) for the wheelbase delay
+        driven = driving_nodes(lin, cfg.mode)
+        self.ss = mode_state_space(lin, cfg.mode)
+        primary, secondary = {"road": (T.ROAD_FRONT, T.ROAD_REAR), "imu_seat": (T.IMU_SEAT, None),
+                              "imu_axles": (T.IMU_FRONT_AXLE, T.IMU_REAR_AXLE)}[cfg.mode]
+        self.driver = _Driver(primary, secondary)
+        self.measured_topics = {T.IMU_SEAT: "seat", T.IMU_HEAD: "head", T.SEAT_FORCE: "force"}
+        if lin.seat in driven:
+            del self.measured_topics[T.IMU_SEAT]  # the seat drives the model: nothing to compare it with
+        self._outs = [f"acc.{self.model.seat}", f"acc.{self.model.head}", "seat_force"]
+        self._realisation = cfg.mode if cfg.mode in REALISATIONS else None
+        self._with_forces = False
+        if self._realisation is not None:
+            self._with_forces = not EffectRealisation(self.model, self._realisation, self._outs).is_linear
+        elif any(e.stage in (Stage.ELEMENT, Stage.SOURCE) for e in self.model.effects):
+            raise ValueError("imu_axles mode: element effects and engine harmonics are integrated in the road and "
+                             "imu_seat modes only; expected a model without them for imu_axles")
+        self.stepper = self._new_stepper()
+        self.gates = {
+            T.ROAD_FRONT: InputGate(T.ROAD_FRONT, ROAD_LIMIT_M, gap_s=cfg.gap_s),
+            T.ROAD_REAR: InputGate(T.ROAD_REAR, ROAD_LIMIT_M, gap_s=cfg.gap_s),
+            T.SPEED: InputGate(T.SPEED, SPEED_LIMIT_M_S, gap_s=1e9),
+            T.SEAT_FORCE: InputGate(T.SEAT_FORCE, FORCE_LIMIT_N, gap_s=cfg.gap_s),
+            **{t: InputGate(t, ACCEL_LIMIT_M_S2, offset=g, gap_s=cfg.gap_s)
+               for t in (T.IMU_SEAT, T.IMU_HEAD, T.IMU_FRONT_AXLE, T.IMU_REAR_AXLE)},
+        }
+        self.means = {t: RunningMean(cfg.mean_tau_s) for t in (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)}
+        self.pred_means = {k: RunningMean(cfg.mean_tau_s) for k in ("seat", "head", "force")}
+        self.nrmse = {k: RunningNrmse(cfg.nrmse_tau_s) for k in ("seat", "head", "force")}
+        self.history: deque = deque()  # (t, seat, head, force) predictions, last HISTORY_S
+        self.pending_meas: deque = deque()  # measured samples ahead of the prediction
+        centres = log_band_grid(cfg.spectrum_f_min_hz, cfg.spectrum_f_max_hz, cfg.spectrum_bins)
+        self.resamplers = {n: GridResampler(cfg.spectrum_rate_hz) for n in
+                           ("pred_seat", "pred_head", "pred_force", "meas_seat", "meas_head", "meas_force")}
+
+        def est(q: str, side: str, x: str, y: str) -> PairedEstimator:
+            return PairedEstimator(q, side, x, y, RunningTransferEstimator(
+                cfg.spectrum_rate_hz, centres, cfg.spectrum_window_s, cfg.spectrum_forgetting_s))
+
+        self.estimators = [
+            est("sth", "model", "pred_seat", "pred_head"),
+            est("am", "model", "pred_seat", "pred_force"),
+            est("sth", "measured", "meas_seat", "meas_head"),
+            est("am", "measured", "meas_seat", "meas_force"),
+        ]
+        self.counters: dict[str, int] = dict.fromkeys(
+            ("resets", "gap_restarts", "secondary_stale", "predictions", "unmatched_measurements", "nan_suppressed"), 0)
+        daily = cfg.daily_exposure_h * 3600.0 if cfg.daily_exposure_h > 0 else EIGHT_HOURS_S
+        self.exposure = {"measured": RunningExposure(daily_exposure_s=daily),
+                         "predicted": RunningExposure(daily_exposure_s=daily)}
+        self._next_exposure = -math.inf
+        self.speed: float | None = None
+        self.latest_stamp = -math.inf
+        self._next_spectrum = -math.inf
+        self._next_nrmse = -math.inf
+        self._n_pred = 0
+
+    # -- input ------------------------------------------------------------------------------------
+    def push(self, topic: str, stamp: float, value: float) -> list[Publication]:
+        """Feed one sample; returns what to publish. Never raises on bad data."""
+        gate = self.gates.get(topic)
+        if gate is None:
+            return []
+        if self._offsets:
+            stamp -= self._offsets.get(topic, 0.0)  # sensor_time_offset effects: the true sample time
+        verdict = gate.check(stamp, value)
+        if verdict is Verdict.REJECT:
+            return []
+        out: list[Publication] = []
+        if verdict is Verdict.JUMP_BACK:
+            self._reset_all()
+            self.latest_stamp = stamp
+            self._next_spectrum = -math.inf
+            self._next_nrmse = -math.inf
+            self._next_exposure = -math.inf
+        self.latest_stamp = max(self.latest_stamp, stamp)
+        if topic == T.SPEED:
+            self.speed = value
+            return out
+        d = self.driver
+        if topic == d.primary:
+            if verdict is Verdict.GAP:
+                self._restart_integration()
+            d.queue.append((stamp, self._drive_value(topic, value)))
+            self._drain_driver(out)
+        elif topic == d.secondary:
+            if verdict is Verdict.GAP:
+                d.sec_hist.clear()
+            d.sec_seen = True
+            d.sec_hist.append((stamp, self._drive_value(topic, value)))
+            self._drain_driver(out)
+        if topic in self.measured_topics:
+            self._measured(topic, stamp, value, verdict, out)
+        self._maybe_spectra(out)
+        self._maybe_exposure(out)
+        return out
+
+    def secondary_absent(self) -> None:
+        """Nobody publishes the secondary driving input (``/road/rear``, ``/imu/rear_axle``): drive without
+        waiting ``sync_timeout_s`` for it (rear = front, as the paper does); a sample that comes later is used."""
+        d = self.driver
+        if d.secondary is not None and not d.sec_seen:
+            d.sec_absent = True
+
+    def _drive_value(self, topic: str, value: float) -> float:
+        return value if topic in (T.ROAD_FRONT, T.ROAD_REAR) else value - self.gravity  # specific force -> accel
+
+    def _secondary_at(self, t: float) -> tuple[float | None, bool]:
+        """(value, ready): the secondary input at ``t``; not ready while it may still arrive."""
+        d = self.driver
+        if d.secondary is None:
+            return None, True
+        newest = d.queue[-1][0] if d.queue else t  # the primary has run this far ahead
+        if not d.sec_seen:  # absent (the paper's case: rear = front) once the primary ran sync_timeout ahead
+            if not d.sec_absent and d.queue and newest - d.queue[0][0] > self.config.sync_timeout_s:
+                d.sec_absent = True
+            return None, d.sec_absent
+        if not d.sec_hist:
+            return None, True
+        hist = d.sec_hist
+        if hist[-1][0] >= t:
+            while len(hist) >= 2 and hist[1][0] <= t:
+                hist.popleft()
+            (t0, v0) = hist[0]
+            if t0 >= t or len(hist) == 1:
+                return v0, True
+            t1, v1 = hist[1]
+            return v0 + (v1 - v0) * (t - t0) / (t1 - t0), True
+        if newest - hist[-1][0] > self.config.sync_timeout_s:
+            self.counters["secondary_stale"] += 1
+            return hist[-1][1], True
+        return None, False
+
+    def _drain_driver(self, out: list[Publication]) -> None:
+        d = self.driver
+        while d.queue:
+            t, vp = d.queue[0]
+            vs, ready = self._secondary_at(t)
+            if not ready:
+                break
+            d.queue.popleft()
+            if vs is None and self._delay_rear:
+                vs = self._delayed_front(t, vp)
+            self._step(t, vp, vp if vs is None else vs, out)
+
+    def _new_stepper(self) -> StreamingSimulator | EffectStepper:
+        if self._with_forces:
+            return EffectStepper(self.model, self._realisation or "road", self._outs)
+        return StreamingSimulator(self.ss, outputs=self._outs)
+
+    def _delayed_front(self, t: float, front: float) -> float:
+        """Wheelbase delay: the rear meets the front profile ``L / v`` (or ``delay_s``) earlier."""
+        h = self.front_hist
+        h.append((t, front))
+        tau = self.inputs.rear_delay(self.speed) or 0.0
+        target = t - tau
+        while len(h) > 2 and h[1][0] <= target:
+            h.popleft()  # the target stays between the two oldest samples
+        (t0, v0), (t1, v1) = h[0], h[1] if len(h) > 1 else h[0]
+        if target <= t0 or t1 <= t0:
+            return v0
+        return v0 + (v1 - v0) * (min(target, t1) - t0) / (t1 - t0)
+
+    def _step(self, t: float, vp: float, vs: float, out: list[Publication]) -> None:
+        u = [vp] if self.driver.secondary is None else [vp, vs]
+        if self.stepper.time is None:
+            y = self.stepper.reset(t, u)
+        elif t <= self.stepper.time:
+            return
+        else:
+            y = self.stepper.step(t, u)
+        seat, head, force = float(y[0]), float(y[1]), float(y[2])
+        if not (math.isfinite(seat) and math.isfinite(head) and math.isfinite(force)):
+            self.counters["nan_suppressed"] += 1  # cannot happen for a stable model; never publish it
+            self._restart_integration()
+            return
+        self.counters["predictions"] += 1
+        self.history.append((t, seat, head, force))
+        while self.history and self.history[0][0] < t - HISTORY_S:
+            self.history.popleft()
+        self._n_pred += 1
+        if self._n_pred % self.config.publish_decimation == 0:
+            out.append(Publication(T.PRED_SEAT_ACCEL, t, "accel", seat))
+            out.append(Publication(T.PRED_HEAD_ACCEL, t, "accel", head))
+            out.append(Publication(T.PRED_SEAT_FORCE, t, "force", force))
+        for name, v in (("pred_seat", seat), ("pred_head", head), ("pred_force", force)):
+            self._feed_spectra(name, t, v)
+        if self.config.mode == "imu_seat":
+            self._feed_spectra("meas_seat", t, vp)
+            self.exposure["measured"].push(t, vp)
+        else:
+            self.exposure["predicted"].push(t, seat)
+        self._match_pending(out)
+
+    # -- measurements and residuals ----------------------------------------------------------------
+    def _measured(self, topic: str, stamp: float, value: float, verdict: Verdict, out: list[Publication]) -> None:
+        key = self.measured_topics[topic]
+        if key == "seat":
+            self.exposure["measured"].push(stamp, value - self.gravity)
+        if verdict is Verdict.GAP:
+            self.resamplers[f"meas_{key}"].reset()
+        mean = self.means[topic].update(stamp, value)
+        dyn = value - mean
+        self._feed_spectra(f"meas_{key}", stamp, dyn)
+        if len(self.pending_meas) >= MAX_PENDING:
+            self.pending_meas.popleft()
+            self.counters["unmatched_measurements"] += 1
+        self.pending_meas.append((stamp, key, dyn))
+        self._match_pending(out)
+
+    def _feed_spectra(self, name: str, t: float, v: float) -> None:
+        """Resample one signal onto the spectrum grid and hand it to the estimators that use it."""
+        samples = self.resamplers[name].push(t, v)
+        if samples:
+            for e in self.estimators:
+                if name in (e.x_name, e.y_name):
+                    e.add(name, samples)
+
+    def _prediction_at(self, t: float) -> tuple[float, float, float] | None:
+        h = self.history
+        if not h or t < h[0][0] or t > h[-1][0]:
+            return None
+        lo, hi = 0, len(h) - 1
+        while hi - lo > 1:  # bisection over the deque (random access is O(1) near the ends)
+            mid = (lo + hi) // 2
+            if h[mid][0] <= t:
+                lo = mid
+            else:
+                hi = mid
+        t0, *a = h[lo]
+        t1, *b = h[hi]
+        w = 0.0 if t1 == t0 else (t - t0) / (t1 - t0)
+        return tuple(x + (y - x) * w for x, y in zip(a, b, strict=True))  # type: ignore[return-value]
+
+    def _match_pending(self, out: list[Publication]) -> None:
+        pend = self.pending_meas
+        while pend:
+            stamp, key, dyn = pend[0]
+            if not self.history or stamp > self.history[-1][0]:
+                break  # the prediction has not reached this stamp yet
+            pend.popleft()
+            pred = self._prediction_at(stamp)
+            if pred is None:
+                self.counters["unmatched_measurements"] += 1
+                continue
+            p = {"seat": pred[0], "head": pred[1], "force": pred[2]}[key]
+            p_dyn = p - self.pred_means[key].update(stamp, p) if self.config.mode != "road" else p
+            r = dyn - p_dyn
+            self.nrmse[key].update(stamp, dyn, r)
+            topic, kind = {"seat": (T.RESID_SEAT_ACCEL, "accel"), "head": (T.RESID_HEAD_ACCEL, "accel"),
+                           "force": (T.RESID_SEAT_FORCE, "force")}[key]
+            out.append(Publication(topic, stamp, kind, r))
+            if stamp >= self._next_nrmse:
+                self._next_nrmse = stamp + 1.0 / NRMSE_RATE_HZ
+                n = self.nrmse
+                out.append(Publication(T.RESID_NRMSE, stamp, "vector3",
+                                       (n["seat"].value, n["head"].value, n["force"].value)))
+
+    # -- spectra -----------------------------------------------------------------------------------
+    def _maybe_exposure(self, out: list[Publication]) -> None:
+        t = self.latest_stamp
+        if t < self._next_exposure:
+            return
+        self._next_exposure = t + self.config.exposure_period_s
+        for side, ex in self.exposure.items():
+            ex.flush()
+            if ex.duration > 0:
+                out.append(Publication(T.EXPOSURE_TOPICS[side], t, "vector3", (ex.current_rms, ex.a8, ex.vdv)))
+
+    def _maybe_spectra(self, out: list[Publication]) -> None:
+        t = self.latest_stamp
+        if t < self._next_spectrum:
+            return
+        first = self._next_spectrum == -math.inf
+        self._next_spectrum = t + self.config.spectrum_period_s
+        if first:
+            return
+        for e in self.estimators:
+            e.flush()
+            est = e.est.estimate()
+            if est is None:
+                continue
+            out.append(Publication(T.SPECTRUM_TOPICS[(e.quantity, e.side)], t, "spectrum",
+                                   replace(est, name=f"{e.quantity} {e.side}")))
+            mag = np.nan_to_num(est.magnitude, nan=0.0)
+            i = int(np.argmax(mag))
+            out.append(Publication(T.SUMMARY_TOPICS[(e.quantity, e.side)], t, "point",
+                                   (float(est.freq_hz[i]), float(mag[i]), float(est.coherence[i]))))
+
+    # -- resets ------------------------------------------------------------------------------------
+    def _restart_integration(self) -> None:
+        """After a gap: start again from rest at the next driving sample."""
+        self.counters["gap_restarts"] += 1
+        self.stepper = self._new_stepper()
+        self.front_hist.clear()
+        self.history.clear()
+        for n in ("pred_seat", "pred_head", "pred_force"):
+            self.resamplers[n].reset()
+        for e in self.estimators:
+            if e.side == "model":
+                e.restart()
+
+    def _reset_all(self) -> None:
+        """Time went backwards (a looped replay): every stream starts over; long-run spectra stay."""
+        self.counters["resets"] += 1
+        self.stepper = self._new_stepper()
+        self.front_hist.clear()
+        self.history.clear()
+        self.pending_meas.clear()
+        d = self.driver
+        d.queue.clear()
+        d.sec_hist.clear()
+        for gate in self.gates.values():
+            gate.stats.last_stamp = None
+        for r in self.resamplers.values():
+            r.reset()
+        for e in self.estimators:
+            e.restart()
+        for m in (*self.means.values(), *self.pred_means.values()):
+            m.reset()
+        for ex in self.exposure.values():
+            ex.restart_stream()
+
+    # -- diagnostics -------------------------------------------------------------------------------
+    def diagnostics(self) -> dict[str, Any]:
+        streams = {}
+        for topic, gate in self.gates.items():
+            st = gate.stats
+            if st.accepted == 0 and not st.rejected:
+                continue
+            streams[topic] = {
+                "rate_hz": round(st.rate_hz(), 3),
+                "accepted": st.accepted,
+                "rejected": dict(st.rejected),
+                "events": dict(st.events),
+                "last_stamp": st.last_stamp,
+            }
+        return {
+            "mode": self.config.mode,
+            "model": self.model.name,
+            "effects": [e.name for e in self.model.effects],
+            "streams": streams,
+            "counters": dict(self.counters),
+            "pending_driver_samples": len(self.driver.queue),
+            "pending_measurements": len(self.pending_meas),
+            "spectrum_averages": {f"{e.quantity}/{e.side}": round(e.est.n_averages, 2) for e in self.estimators},
+            "nrmse": {k: v.value for k, v in self.nrmse.items()},
+            "speed_m_s": self.speed,
+            "exposure": {side: {"level": ex.level(), "a8": ex.a8, "vdv_day": ex.vdv_day, "aw_rms": ex.aw_rms,
+                                "mtvv": ex.mtvv, "duration_s": ex.duration}
+                         for side, ex in self.exposure.items() if ex.duration > 0},
+        }

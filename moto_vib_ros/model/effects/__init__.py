@@ -1,0 +1,74 @@
+"""Physical effects the paper's linear model lacks, as model data (the ``effects:`` list of a model YAML).
+
+One class per module; adding an effect is its module and one line of :data:`EFFECT_TYPES`. Every
+effect says which stage of the realisation it acts in (:class:`~.base.Stage`) and overrides that
+stage's hook (:mod:`moto_vib_ros.model.realisation` applies them).
+
+Element sign convention: an element listed ``between: [lower, upper]`` (a road input is always the
+lower end) has elongation ``e = z_upper - z_lower`` measured from static equilibrium, and is in
+compression when ``de/dt < 0``. Its tension ``F(e, de/dt)`` pulls the upper node down and the lower
+node up; the linear element carries ``k e + c de/dt`` and an effect adds the rest, so the linear part
+stays exact in the integrators (:mod:`moto_vib_ros.dynamics.nonlinear`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from moto_vib_ros.model.effects.asymmetric_damping import AsymmetricDamping
+from moto_vib_ros.model.effects.base import (
+    Effect,
+    EffectConfigError,
+    ElementEffect,
+    ModelNames,
+    Parameter,
+    Stage,
+)
+from moto_vib_ros.model.effects.coulomb_friction import CoulombFriction
+from moto_vib_ros.model.effects.engine_harmonic import EngineHarmonic
+from moto_vib_ros.model.effects.progressive_stiffness import ProgressiveStiffness
+from moto_vib_ros.model.effects.rider_mass_scale import RiderMassScale
+from moto_vib_ros.model.effects.sensor_time_offset import SensorTimeOffset
+from moto_vib_ros.model.effects.wheelbase_delay import WheelbaseDelay
+
+EFFECT_TYPES: dict[str, type[Effect]] = {cls.name: cls for cls in (
+    WheelbaseDelay,
+    SensorTimeOffset,
+    RiderMassScale,
+    AsymmetricDamping,
+    ProgressiveStiffness,
+    CoulombFriction,
+    EngineHarmonic,
+)}
+
+__all__ = ["EFFECT_TYPES", "AsymmetricDamping", "CoulombFriction", "Effect", "EffectConfigError", "ElementEffect",
+           "EngineHarmonic", "ModelNames", "Parameter", "ProgressiveStiffness", "RiderMassScale",
+           "SensorTimeOffset", "Stage", "WheelbaseDelay", "effect_from_dict", "effects_from_list"]
+
+
+def effect_from_dict(data: Any, where: str, source: str, names: ModelNames) -> Effect:
+    """One ``effects[i]`` mapping -> :class:`Effect`, validated against the model's names."""
+    from moto_vib_ros.model.keys import did_you_mean
+
+    if not isinstance(data, Mapping):
+        raise EffectConfigError(f"{source}: field '{where}': got {data!r}, expected a mapping with 'effect'")
+    kind = data.get("effect")
+    cls = EFFECT_TYPES.get(kind) if isinstance(kind, str) else None
+    if cls is None:
+        hint = did_you_mean(kind, list(EFFECT_TYPES)) if isinstance(kind, str) else ""
+        raise EffectConfigError(f"{source}: field '{where}.effect': got {kind!r}{hint}, expected one of "
+                                f"{', '.join(EFFECT_TYPES)}")
+    return cls.from_dict(data, where, source, names)
+
+
+def effects_from_list(raw: Any, source: str, names: ModelNames) -> tuple[Effect, ...]:
+    if raw is None:
+        return ()
+    if not isinstance(raw, Sequence) or isinstance(raw, str):
+        raise EffectConfigError(f"{source}: field 'effects': got {raw!r}, expected a list of {{effect: ...}}")
+    out = tuple(effect_from_dict(r, f"effects[{i}]", source, names) for i, r in enumerate(raw))
+    for cls in EFFECT_TYPES.values():
+        if cls.ONCE and sum(type(e) is cls for e in out) > 1:
+            raise EffectConfigError(f"{source}: field 'effects': more than one {cls.name}; expected at most one")
+    return out

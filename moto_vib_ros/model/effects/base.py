@@ -1,0 +1,232 @@
+"""What every effect is: physical parameters with units and bounds, YAML (de)serialisation, the stage of
+the realisation it acts in, and what a fitter needs (parameter vector, bounds, start, scale).
+
+An effect subclass declares its parameters in ``PARAMETERS`` and overrides the hook of its stage; the
+other hooks keep their neutral defaults, so no code outside an effect's module asks which effect it is.
+
+Stages (:class:`Stage`), each realised once, in :mod:`moto_vib_ros.model.realisation`:
+
+* ``linear`` - changes the netlist (``M``, ``C``, ``K``): :meth:`Effect.apply_linear`;
+* ``input`` - transforms the measured inputs (stamps, the rear road): :meth:`Effect.stamp_offset_s`,
+  :meth:`Effect.rear_delay_s`;
+* ``element`` - a state-dependent extra tension of one element: :meth:`Effect.element_law`, with
+  :meth:`Effect.linearise` for frequency-domain use (a named equivalent linearisation);
+* ``source`` - an exogenous force at a node: :meth:`Effect.node_force`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import MISSING, asdict, dataclass, fields, replace
+from enum import Enum
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from moto_vib_ros.model.netlist import Model
+
+
+class EffectConfigError(ValueError):
+    """An effect description that cannot be used, naming the field at fault."""
+
+
+class Stage(str, Enum):
+    """Where an effect acts in the realisation of a model."""
+
+    LINEAR = "linear"
+    INPUT = "input"
+    ELEMENT = "element"
+    SOURCE = "source"
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A numeric effect parameter: unit, physical bounds, the value at which the effect vanishes.
+
+    ``description`` says what is expected in words (e.g. ``a delay >= 0 s``); ``low``/``high`` bound what a
+    model file may hold (they keep the model well-conditioned) and what a
+    fitter searches; ``open_low`` excludes ``low`` itself. ``log``: fitted in log space (a positive
+    scale or length). ``fit_scale``: the smallest magnitude a fitter scales the variable by.
+    ``fitted``: False for parameters a fitter leaves alone (a wheelbase derived from the fitted delay).
+    """
+
+    unit: str
+    low: float
+    high: float
+    description: str
+    null: float | None = None
+    open_low: bool = False
+    log: bool = False
+    fit_scale: float = 1.0
+    fitted: bool = True
+
+    def check(self, value: Any) -> float | None:
+        """The value as float, or None when it is not a finite number inside the bounds."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return None
+        x = float(value)
+        if not math.isfinite(x) or x > self.high or x < self.low or (self.open_low and x == self.low):
+            return None
+        return x
+
+    def expected(self) -> str:
+        return f"{self.description} (from {self.low:g} to {self.high:g} {self.unit})"
+
+
+@dataclass(frozen=True)
+class ModelNames:
+    """The names an effect's target may refer to."""
+
+    nodes: Sequence[str]
+    elements: Sequence[str]
+    inputs: Sequence[str] = ()
+
+
+TARGETS = {"element": "elements", "node": "nodes"}
+
+
+@dataclass(frozen=True)
+class Effect:
+    """Base class of the physical effects a linear netlist lacks (see the module docstring)."""
+
+    name: ClassVar[str] = ""
+    stage: ClassVar[Stage] = Stage.LINEAR
+    PARAMETERS: ClassVar[Mapping[str, Parameter]] = {}
+    ONCE: ClassVar[bool] = False  # at most one per model (a second would be the same thing twice)
+
+    # -- data ------------------------------------------------------------------------------------
+    def parameters(self) -> dict[str, Any]:
+        """Every field that is set, targets included (the YAML mapping without ``effect``)."""
+        return {k: v for k, v in asdict(self).items() if v is not None}
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"effect": self.name, **self.parameters()}
+
+    @property
+    def target(self) -> str | None:
+        """The element, node or topic the effect acts on (None for a model-wide effect)."""
+        return None
+
+    @property
+    def label(self) -> str:
+        return self.name if self.target is None else f"{self.name}:{self.target}"
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str, source: str, names: ModelNames) -> Effect:
+        """One validated effect from its YAML mapping (``effect:`` already chosen this class)."""
+        def fail(key: str, got: Any, expected: str) -> EffectConfigError:
+            return EffectConfigError(f"{source}: field '{where}.{key}': got {got!r}, expected {expected}")
+
+        allowed = {f.name for f in fields(cls)}
+        for key in data:
+            if key != "effect" and key not in allowed:
+                from moto_vib_ros.model.keys import did_you_mean
+
+                raise EffectConfigError(f"{source}: field '{where}.{key}': unknown key for {cls.name}"
+                                        f"{did_you_mean(key, sorted(allowed))}; expected only "
+                                        f"{', '.join(sorted(allowed))}")
+        values: dict[str, Any] = {}
+        for f in fields(cls):
+            if f.name not in data:
+                if f.default is MISSING:
+                    raise EffectConfigError(f"{source}: field '{where}.{f.name}' is missing (needed by {cls.name})")
+                continue
+            v = data[f.name]
+            if f.name in TARGETS:
+                options = getattr(names, TARGETS[f.name])
+                if v not in options:
+                    raise fail(f.name, v, f"one of the {TARGETS[f.name]} ({', '.join(options)})")
+            elif f.name == "topic":
+                if not isinstance(v, str) or not v.startswith("/"):
+                    raise fail(f.name, v, "a topic name starting with '/'")
+            else:
+                p = cls.PARAMETERS[f.name]
+                x = p.check(v)
+                if x is None:
+                    raise fail(f.name, v, p.expected())
+                v = x
+            values[f.name] = v
+        return cls(**values)
+
+    # -- what a fitter needs --------------------------------------------------------------------
+    @classmethod
+    def fitted_parameters(cls) -> tuple[str, ...]:
+        return tuple(k for k, p in cls.PARAMETERS.items() if p.fitted)
+
+    def vector(self) -> np.ndarray:
+        """The fitted parameters' values (the start of a fit)."""
+        return np.array([float(getattr(self, k)) for k in self.fitted_parameters()])
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        ps = [self.PARAMETERS[k] for k in self.fitted_parameters()]
+        return np.array([p.low for p in ps]), np.array([p.high for p in ps])
+
+    def with_vector(self, x: Sequence[float] | np.ndarray) -> Effect:
+        """A copy with the fitted parameters set to ``x``, clipped into their bounds."""
+        lo, hi = self.bounds()
+        xs = np.clip(np.asarray(x, float), lo, hi)
+        return replace(self, **{k: float(v) for k, v in zip(self.fitted_parameters(), xs, strict=True)})
+
+    def to_fit_space(self) -> tuple[np.ndarray, Callable[[np.ndarray], Effect]]:
+        """``(z0, build)``: scaled (log where declared) variables of order 1 and their effect."""
+        names = self.fitted_parameters()
+        ps = [self.PARAMETERS[k] for k in names]
+        x0 = self.vector()
+        scale = np.array([1.0 if p.log else max(abs(v), p.fit_scale) for p, v in zip(ps, x0, strict=True)])
+        logs = np.array([p.log for p in ps])
+        z0 = np.where(logs, np.log(np.maximum(x0, 1e-300)), x0 / scale)
+
+        def build(z: np.ndarray) -> Effect:
+            return self.with_vector(np.where(logs, np.exp(np.asarray(z, float)), np.asarray(z, float) * scale))
+
+        return z0, build
+
+    # -- stage hooks (neutral defaults) ----------------------------------------------------------
+    def apply_linear(self, model: Model) -> Model:
+        """The netlist with this effect's change of ``M``, ``C``, ``K`` (``linear`` stage)."""
+        return model
+
+    def stamp_offset_s(self, topic: str) -> float:
+        """How much later than the true sample time ``topic``'s stamps are [s] (``input`` stage)."""
+        return 0.0
+
+    def rear_delay_s(self, speed_m_s: float | None) -> float | None:
+        """The delay of the rear road behind the front [s], or None when this effect sets none."""
+        return None
+
+    def element_law(self, stiffness: float, damping: float, min_mass: float, h: float
+                    ) -> Callable[[float, float], float] | None:
+        """``g(e, de/dt)``: the extra tension [N] beyond the element's ``k e + c de/dt``, for sub-steps of
+        length ``h`` [s] (``element`` stage); ``min_mass`` is the lighter end's mass [kg]."""
+        return None
+
+    def stable_step_s(self, stiffness: float, damping: float, min_mass: float) -> float:
+        """Longest sub-step [s] for which the extra tension, held over it, stays stable and accurate."""
+        return math.inf
+
+    def linearise(self, model: Model) -> tuple[Model, str]:
+        """``(netlist, note)``: the named equivalent linearisation a frequency response uses."""
+        return model, ""
+
+    def node_force(self, t: np.ndarray | float) -> np.ndarray | float:
+        """The exogenous force [N] at :attr:`target` at stamp time ``t`` [s] (``source`` stage)."""
+        return 0.0 * np.asarray(t, float)
+
+
+@dataclass(frozen=True)
+class ElementEffect(Effect):
+    """An effect on one element (``element``): a state-dependent extra tension."""
+
+    stage: ClassVar[Stage] = Stage.ELEMENT
+    element: str
+
+    @property
+    def target(self) -> str:
+        return self.element
+
+
+# Amplitudes of the describing-function linearisations (harmonic balance at one reference motion).
+REFERENCE_DEFLECTION_M = 5e-3
+REFERENCE_VELOCITY_M_S = 0.1

@@ -1,0 +1,41 @@
+"""An exogenous sinusoidal force at a node, e.g. the engine's imbalance at its firing order (``source``)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from moto_vib_ros.model.effects.base import Effect, Parameter, Stage
+
+
+@dataclass(frozen=True)
+class EngineHarmonic(Effect):
+    """Force ``force_n sin(2 pi freq_hz t + phase_rad)`` at ``node``.
+
+    ``t`` is the stamp time in seconds (since the epoch), so ``freq_hz`` must keep its full precision.
+    """
+
+    name: ClassVar[str] = "engine_harmonic"
+    stage: ClassVar[Stage] = Stage.SOURCE
+    PARAMETERS: ClassVar[dict[str, Parameter]] = {
+        "freq_hz": Parameter("Hz", 0.0, 1e4, "a frequency > 0 Hz", open_low=True, fit_scale=1.0),
+        "force_n": Parameter("N", 0.0, 1e5, "a force amplitude >= 0 N", null=0.0, fit_scale=1.0),
+        "phase_rad": Parameter("rad", -1e3, 1e3, "a phase in rad", fit_scale=1.0),
+    }
+    node: str
+    freq_hz: float
+    force_n: float
+    phase_rad: float = 0.0
+
+    @property
+    def target(self) -> str:
+        return self.node
+
+    def node_force(self, t: np.ndarray | float) -> np.ndarray | float:
+        return self.force_n * np.sin(2 * math.pi * self.freq_hz * np.asarray(t) + self.phase_rad)
+
+    def force(self, t: np.ndarray | float) -> np.ndarray | float:
+        return self.node_force(t)

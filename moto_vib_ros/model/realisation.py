@@ -1,0 +1,165 @@
+"""One realisation of "model + effects", used by every command; each stage written once.
+
+* **linear** (:func:`linear_part`) - the netlist with the ``linear`` effects applied (rider mass
+  scale): what :func:`~moto_vib_ros.model.assembly.assemble` builds ``M, C, K`` from, and what the
+  integrators realise exactly.
+* **input** (:class:`InputTransform`) - the ``input`` effects: stamp offsets per topic (true time =
+  stamp - offset) and the rear road as the front one delayed by the wheelbase. Offline analysis and the
+  live pipeline both ask this one object.
+* **element** (:class:`ElementLaw`) - the ``element`` effects of one element combined into the extra
+  tension ``g(e, de/dt)`` that :mod:`moto_vib_ros.dynamics.nonlinear` feeds back.
+* **source** - exogenous node forces (:meth:`Effect.node_force <moto_vib_ros.model.effects.Effect.node_force>`).
+
+Frequency-domain commands cannot carry a state-dependent tension: :func:`equivalent_linear` replaces
+each ``element`` effect by its named equivalent linearisation (describing function) and says which,
+so that a command's output states what it used; ``source`` effects are exogenous and do not change a
+transfer function.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from moto_vib_ros.model.effects import Effect, Stage
+from moto_vib_ros.model.netlist import Model
+
+
+def linear_part(model: Model) -> Model:
+    """The netlist the integrators realise exactly: the ``linear`` effects applied, no effects left."""
+    lin = replace(model, effects=())
+    for e in model.effects:
+        if e.stage is Stage.LINEAR:
+            lin = e.apply_linear(lin)
+    return lin
+
+
+@dataclass(frozen=True)
+class Linearised:
+    """A linear netlist standing for a model in the frequency domain, with what was linearised how."""
+
+    model: Model
+    notes: tuple[str, ...]
+
+
+def equivalent_linear(model: Model) -> Linearised:
+    """:func:`linear_part` with every ``element`` effect replaced by its equivalent linearisation."""
+    lin = linear_part(model)
+    notes = []
+    for e in model.effects:
+        if e.stage is Stage.ELEMENT:
+            lin, note = e.linearise(lin)
+            notes.append(note)
+    return Linearised(lin, tuple(notes))
+
+
+def equivalent_linear_model(model: Model) -> Model:
+    """The netlist of :func:`equivalent_linear` (for callers that state the notes elsewhere)."""
+    return equivalent_linear(model).model
+
+
+def element_ends(model: Model, element: str) -> tuple[str, str]:
+    """``(lower, upper)`` of an element: as listed, except that a road input is always the lower end."""
+    el = model.element(element)
+    return (el.b, el.a) if el.b in model.input_names else (el.a, el.b)
+
+
+def effects_of(model: Model, stage: Stage) -> tuple[Effect, ...]:
+    return tuple(e for e in model.effects if e.stage is stage)
+
+
+class InputTransform:
+    """The ``input`` stage: what the model's input effects do to the measured streams.
+
+    Offline and live code ask the same questions: :meth:`stamp_offset` (subtract from a topic's stamps
+    to get the true sample time) and :meth:`rear_delay` (the rear road is the front one this much
+    earlier; None when the model sets no delay, i.e. rear = front at the same instant, as the paper).
+    """
+
+    def __init__(self, model: Model) -> None:
+        self.effects = effects_of(model, Stage.INPUT)
+        self._offsets: dict[str, float] = {}
+
+    def stamp_offset(self, topic: str) -> float:
+        off = self._offsets.get(topic)
+        if off is None:
+            off = self._offsets[topic] = float(sum(e.stamp_offset_s(topic) for e in self.effects))
+        return off
+
+    def offsets(self, topics: list[str] | tuple[str, ...]) -> dict[str, float]:
+        """``{topic: offset_s}`` of the topics with a non-zero offset."""
+        return {t: self.stamp_offset(t) for t in topics if self.stamp_offset(t) != 0.0}
+
+    def true_times(self, topic: str, stamps: np.ndarray) -> np.ndarray:
+        """True sample times [s] of ``topic``'s stamps (a new array)."""
+        return np.asarray(stamps, float) - self.stamp_offset(topic)
+
+    @property
+    def delays_rear(self) -> bool:
+        return any(e.rear_delay_s(None) is not None for e in self.effects)
+
+    def rear_delay(self, speed_m_s: float | None) -> float | None:
+        delays = [d for d in (e.rear_delay_s(speed_m_s) for e in self.effects) if d is not None]
+        return sum(delays) if delays else None
+
+    def rear_from_front(self, t: np.ndarray, front: np.ndarray, speed_m_s: float | None = None) -> np.ndarray:
+        """The rear road on the grid ``t`` [s]: the front ``rear_delay`` earlier (the first value before the
+        recording), or the front itself without a delay."""
+        tau = self.rear_delay(speed_m_s)
+        if not tau:
+            return np.asarray(front, float).copy()
+        return np.interp(np.asarray(t) - tau, t, front)
+
+    def input_weights(self, freq_hz: np.ndarray, n_inputs: int, speed_m_s: float | None = None) -> np.ndarray:
+        """Frequency-domain form: ``(N, n_inputs)`` weights ``[1, exp(-j w tau)]`` of the road inputs."""
+        w = np.ones((np.asarray(freq_hz).size, n_inputs), dtype=complex)
+        tau = self.rear_delay(speed_m_s)
+        if tau and n_inputs >= 2:
+            w[:, 1] = np.exp(-2j * math.pi * np.asarray(freq_hz) * tau)
+        return w
+
+
+@dataclass
+class ElementLaw:
+    """The ``element`` stage for one element: its effects combined into one extra tension."""
+
+    element: str
+    stiffness: float
+    damping: float
+    min_mass: float
+    effects: tuple[Effect, ...]
+
+    def stable_step(self) -> float:
+        """Longest sub-step [s] for which every effect's extra force, held over it, stays stable."""
+        return min((e.stable_step_s(self.stiffness, self.damping, self.min_mass) for e in self.effects),
+                   default=math.inf)
+
+    def at_step(self, h: float) -> Callable[[float, float], float]:
+        """``tension(e, v)`` for a fixed sub-step ``h``, as one closure (built once per step length)."""
+        parts = [law for law in (e.element_law(self.stiffness, self.damping, self.min_mass, h)
+                                 for e in self.effects) if law is not None]
+        if len(parts) == 1:
+            return parts[0]
+        return lambda e, v: sum(part(e, v) for part in parts)
+
+
+def element_laws(model: Model, keep: Callable[[str, str], bool] = lambda lower, upper: True) -> list[ElementLaw]:
+    """One :class:`ElementLaw` per element carrying ``element`` effects (in order of first mention);
+    ``keep(lower, upper)`` selects elements by their ends."""
+    base = linear_part(model)
+    by_element: dict[str, list[Effect]] = {}
+    for e in effects_of(model, Stage.ELEMENT):
+        assert e.target is not None
+        by_element.setdefault(e.target, []).append(e)
+    laws = []
+    for name, effs in by_element.items():
+        lower, upper = element_ends(base, name)
+        if not keep(lower, upper):
+            continue
+        el = base.element(name)
+        masses = [base.masses[base.node_index(x)] for x in (lower, upper) if x in base.node_names]
+        laws.append(ElementLaw(name, el.stiffness, el.damping, min(masses), tuple(effs)))
+    return laws

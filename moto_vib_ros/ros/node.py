@@ -1,0 +1,400 @@
+"""The live ROS 2 node: a thin adapter between topics and :class:`~moto_vib_ros.live.pipeline.LivePipeline`.
+
+Run: ``ros2 run moto_vib_ros moto_vib_node --ros-args --params-file config/moto_vib_node.yaml`` (or the
+``moto_vib_node`` console script with the PyPI wheels). Inputs are received raw, recorded byte for
+byte, then deserialized for the pipeline; every publication is recorded too.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+import sys
+import threading
+import time
+from collections import deque
+from contextlib import ExitStack
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.guard_condition import GuardCondition
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.serialization import deserialize_message, serialize_message
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.dsp.conditioning import LatencyHistogram
+from moto_vib_ros.live.pipeline import MODES, LivePipeline, PipelineConfig
+from moto_vib_ros.recording.cdr import CdrError, decode_scalar
+from moto_vib_ros.recording.recorder_process import RecorderProcess
+from moto_vib_ros.ros.rosconv import (
+    INPUT_CLASSES,
+    OUTPUT_CLASSES,
+    diagnostics_message,
+    input_value,
+    publication_bytes,
+    stamp_to_seconds,
+)
+
+POLL_BATCH = 8  # messages taken per topic and round: streams stay within a few samples of each other
+WAIT_MAX_S = 0.05  # longest idle wait: stale-input, diagnostics and recorder deadlines are checked this often
+POLL_REFRESH_S = 0.2  # how often the set of polled topics (those with a publisher) is renewed
+
+FLOAT_PARAMS: dict[str, tuple[float, float, float, str]] = {
+    # name: (default, min, max, description)
+    "spectrum_rate_hz": (200.0, 50.0, 2000.0, "grid rate of the running spectra [Hz]"),
+    "spectrum_f_min_hz": (0.5, 0.05, 10.0, "lowest spectrum bin [Hz]"),
+    "spectrum_f_max_hz": (20.0, 1.0, 200.0, "highest spectrum bin [Hz]"),
+    "spectrum_window_s": (8.0, 1.0, 120.0, "Welch block length [s]"),
+    "spectrum_forgetting_s": (60.0, 1.0, 3600.0, "time constant of the exponential forgetting [s]"),
+    "spectrum_period_s": (1.0, 0.05, 60.0, "spectrum publication period (stamp time) [s]"),
+    "nrmse_tau_s": (10.0, 0.5, 600.0, "time constant of the running NRMSE [s]"),
+    "mean_tau_s": (10.0, 0.5, 600.0, "time constant of the running mean removed from measured signals [s]"),
+    "gap_s": (0.5, 0.001, 60.0, "a stamp step longer than this restarts integration [s]"),
+    "sync_timeout_s": (0.25, 0.0, 10.0, "wait this long (stamp time) for the second driving input [s]"),
+    "record_split_duration_s": (60.0, 0.0, 86400.0, "new bag file after this much time (0 = never) [s]"),
+    "record_flush_period_s": (0.5, 0.05, 1.0, "flush recorded data to disk at least this often [s]"),
+    "diagnostics_period_s": (1.0, 0.1, 60.0, "/diagnostics period [s]"),
+    "exposure_period_s": (1.0, 0.1, 60.0, "ISO 2631-1 exposure publication period (stamp time) [s]"),
+    "daily_exposure_h": (8.0, 0.01, 24.0, "daily exposure time for A(8) and the daily VDV [h]"),
+    "stale_after_s": (2.0, 0.1, 60.0, "an input silent this long (wall time) is reported stale [s]"),
+}
+
+
+def _declare(node: Node) -> dict[str, Any]:
+    p: dict[str, Any] = {}
+    p["mode"] = node.declare_parameter("mode", "road", ParameterDescriptor(
+        description=f"input mode, one of {', '.join(MODES)}")).value
+    p["model"] = node.declare_parameter("model", "", ParameterDescriptor(
+        description="model YAML path ('' = the paper's model)")).value
+    p["record"] = node.declare_parameter("record", True, ParameterDescriptor(
+        description="record every input and output to an MCAP bag")).value
+    p["record_dir"] = node.declare_parameter("record_dir", "", ParameterDescriptor(
+        description="bag directory to create ('' = ./moto_vib_<date>)")).value
+    p["input_reliability"] = node.declare_parameter("input_reliability", "sensor_data", ParameterDescriptor(
+        description="QoS of input subscriptions: sensor_data (best effort) or reliable")).value
+    for name, (default, lo, hi, desc) in FLOAT_PARAMS.items():
+        p[name] = node.declare_parameter(name, default, ParameterDescriptor(
+            description=desc, floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])).value
+    for name, default, lo, hi, desc in (
+        ("spectrum_bins", 24, 4, 200, "number of log-spaced spectrum bins"),
+        ("publish_decimation", 1, 1, 1000, "publish every n-th prediction"),
+        ("record_split_size_mb", 256, 1, 100000, "new bag file after this size [MiB]"),
+        ("input_queue_depth", 1000, 1, 100000, "input subscription queue depth"),
+        ("output_queue_depth", 2000, 1, 100000,
+         "output history depth: how many messages a reliable subscriber may fall behind before it loses some"),
+        ("realtime_priority", 0, 0, 99, "SCHED_FIFO priority of the input thread (0 = normal scheduling)"),
+    ):
+        p[name] = node.declare_parameter(name, default, ParameterDescriptor(
+            description=desc, integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])).value
+    return p
+
+
+class MotoVibNode(Node):
+    """Subscribes to the input contract, publishes predictions, residuals, spectra and diagnostics."""
+
+    def __init__(self) -> None:
+        super().__init__("moto_vib")
+        p = self.params = _declare(self)
+        cfg = PipelineConfig(
+            mode=p["mode"], model_path=p["model"] or None,
+            spectrum_rate_hz=p["spectrum_rate_hz"], spectrum_f_min_hz=p["spectrum_f_min_hz"],
+            spectrum_f_max_hz=p["spectrum_f_max_hz"], spectrum_bins=p["spectrum_bins"],
+            spectrum_window_s=p["spectrum_window_s"], spectrum_forgetting_s=p["spectrum_forgetting_s"],
+            spectrum_period_s=p["spectrum_period_s"], nrmse_tau_s=p["nrmse_tau_s"], mean_tau_s=p["mean_tau_s"],
+            gap_s=p["gap_s"], sync_timeout_s=p["sync_timeout_s"], publish_decimation=p["publish_decimation"],
+            exposure_period_s=p["exposure_period_s"], daily_exposure_h=p["daily_exposure_h"],
+        )
+        self.pipeline = LivePipeline(cfg)
+        self.recorder: RecorderProcess | None = None
+        self.record_error = ""
+        if p["record"]:
+            path = p["record_dir"] or f"moto_vib_{time.strftime('%Y%m%d_%H%M%S')}"
+            topics = {topic: _type_name(cls) for topic, cls in INPUT_CLASSES.items()} | dict(T.OUTPUT_TYPES)
+            # A process of its own: MCAP writing costs more Python time per sample than the model.
+            self.recorder = RecorderProcess(path, topics, split_duration_s=p["record_split_duration_s"],
+                                            split_size_bytes=p["record_split_size_mb"] * 2**20,
+                                            flush_period_s=p["record_flush_period_s"])
+        in_qos = qos_profile_sensor_data if p["input_reliability"] == "sensor_data" else QoSProfile(
+            depth=p["input_queue_depth"], reliability=ReliabilityPolicy.RELIABLE)
+        in_qos = QoSProfile(depth=p["input_queue_depth"], history=HistoryPolicy.KEEP_LAST,
+                            reliability=in_qos.reliability, durability=in_qos.durability)
+        # Inputs live on a helper node that no executor spins: the input thread takes their messages
+        # directly. rclpy's executor rebuilds its wait set for every message (~1-2 ms here), which
+        # caps a node near 500-1500 messages/s; polling the queues lifts that to what processing costs.
+        self._input_node = rclpy.create_node("moto_vib_inputs", context=self.context,
+                                             start_parameter_services=False)
+        self._subs: dict[str, tuple[Any, type]] = {}
+        for topic, cls in INPUT_CLASSES.items():
+            sub = self._input_node.create_subscription(cls, topic, _never_called, in_qos, raw=True)
+            self._subs[topic] = (sub, cls)
+        # KEEP_LAST drops unacknowledged samples once the history is full: 2000 is 2 s at 1 kHz.
+        out_qos = QoSProfile(depth=p["output_queue_depth"], reliability=ReliabilityPolicy.RELIABLE)
+        self._pubs: dict[str, Any] = {}
+        for topic, msgtype in T.OUTPUT_TYPES.items():
+            if topic == T.DIAGNOSTICS:
+                continue
+            kind = next(k for k, c in OUTPUT_CLASSES.items() if _type_name(c) == msgtype)
+            self._pubs[topic] = self.create_publisher(OUTPUT_CLASSES[kind], topic, out_qos)
+        # The sample path publishes pre-serialized bytes straight to rcl (rclpy's publish() only adds checks).
+        self._publish_raw = {topic: pub.handle.publish_raw for topic, pub in self._pubs.items()}
+        self._clock_handle = self.get_clock().handle
+        self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, 10)
+        self._latency = deque(maxlen=5000)  # receive -> last publication [s]
+        self._stamp_latency = deque(maxlen=5000)  # input stamp -> publication, wall clock [s]
+        self._stamp_latency_all = LatencyHistogram()
+        self._last_wall: dict[str, float] = {}
+        self.internal_errors = 0
+        self.scheduling = "normal"
+        self._secondary_checked = False  # whether the secondary driving input has publishers, asked once
+        self._stop = threading.Event()
+        self._wake = GuardCondition(None, None, context=self.context)  # ends the input thread's wait
+        self.context.on_shutdown(self._end_wait)
+        self._thread = threading.Thread(target=self._input_loop, name="moto_vib_inputs", daemon=True)
+        # A full collection walks every object rclpy, numpy and scipy made (~90 k): a 35-45 ms stall with
+        # samples waiting, every few seconds. What exists now lives as long as the node; later garbage is
+        # still collected.
+        gc.collect()
+        gc.freeze()
+        self._thread.start()
+        self.get_logger().info(f"moto_vib: mode {cfg.mode}, model {self.pipeline.model.name}, recording to "
+                               f"{self.recorder.path if self.recorder else 'off'}")
+
+    def _now_ns(self) -> int:
+        return self._clock_handle.get_now().nanoseconds  # rcl's clock (sim time aware), no Time object
+
+    def _record(self, topic: str, data: bytes, t_ns: int) -> None:
+        if self.recorder is None:
+            return
+        try:
+            self.recorder.write(topic, t_ns, data)
+        except Exception as exc:  # noqa: BLE001 - a full disk must not stop the node
+            self.record_error = str(exc)
+
+    def _set_realtime_priority(self) -> None:
+        """SCHED_FIFO for this thread only: other processes on the machine no longer preempt the samples."""
+        prio = self.params["realtime_priority"]
+        if prio <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))  # 0: the calling thread
+            self.scheduling = f"SCHED_FIFO {prio}"
+        except (OSError, AttributeError) as exc:
+            self.scheduling = f"normal (SCHED_FIFO {prio} refused: {exc})"
+            self.get_logger().warning(f"realtime_priority {prio}: not permitted ({exc}); expected CAP_SYS_NICE or an "
+                                      "rtprio limit (ulimit -r); running with normal scheduling")
+
+    def _input_loop(self) -> None:
+        """The one thread that touches the pipeline: inputs round-robin, then diagnostics when due.
+
+        Idle, it blocks in an rcl wait set over every input and the stop guard, so a message is taken
+        as soon as it arrives (a sleeping poll added up to its period to every latency).
+        """
+        self._set_realtime_priority()
+        subs = list(self._subs.items())
+        by_pointer = {entry[0].handle.pointer: (topic, entry) for topic, entry in subs}
+        polled = subs  # topics with a publisher, or with a message since the last refresh
+        took: set[str] = set()
+        period = self.params["diagnostics_period_s"]
+        now = time.monotonic()
+        next_diag, next_refresh = now + period, now
+        wait_set = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, self.context.handle)
+        with ExitStack() as held:
+            # Held for the thread's life: close() joins this thread before the subscriptions are destroyed.
+            for _, (sub, _cls) in subs:
+                held.enter_context(sub.handle)
+            held.enter_context(self._wake.handle)
+            while not self._stop.is_set():
+                got = 0
+                try:
+                    for topic, (sub, cls) in polled:
+                        for _ in range(POLL_BATCH):
+                            taken = sub.handle.take_message(sub.msg_type, True)
+                            if taken is None:
+                                break
+                            self._on_input(topic, cls, taken[0])
+                            got += 1
+                            took.add(topic)
+                    now = time.monotonic()
+                    if now >= next_refresh:  # an empty take costs ~2 us; most of the 8 topics have no publisher
+                        polled = [(t, h) for t, h in subs if t in took or h[0].get_publisher_count() > 0]
+                        took.clear()
+                        next_refresh = now + POLL_REFRESH_S
+                    if now >= next_diag:
+                        self._publish_diagnostics()
+                        next_diag = now + period
+                    if not got:
+                        self._idle_work()
+                        ready = self._wait(wait_set, subs, min(next_diag, next_refresh) - now)
+                        new = [by_pointer[p] for p in ready if p in by_pointer]
+                        polled = polled + [e for e in new if e not in polled]  # a publisher we had not seen
+                except Exception as exc:  # noqa: BLE001 - the context is shutting down, or rmw failed
+                    if self._stop.is_set() or not self.context.ok():
+                        return
+                    self.get_logger().warning(f"input loop: {exc}", throttle_duration_sec=5.0)
+                    time.sleep(WAIT_MAX_S)
+
+    def _idle_work(self) -> None:
+        """What waits for a moment without input: the recorder's batch hand-over."""
+        if self.recorder is not None:
+            try:
+                self.recorder.flush_if_due()
+            except Exception as exc:  # noqa: BLE001 - reported in /diagnostics
+                self.record_error = str(exc)
+
+    def _wait(self, wait_set: Any, subs: list[tuple[str, tuple[Any, type]]], timeout_s: float) -> list[int]:
+        """Block until an input has a message, the stop guard fires, or ``timeout_s``; the ready inputs."""
+        if self.recorder is not None:
+            timeout_s = min(timeout_s, self.recorder.seconds_until_due())
+        timeout_ns = int(1e9 * min(max(timeout_s, 0.0), WAIT_MAX_S))
+        with self.context.handle:
+            wait_set.clear_entities()
+            for _, (sub, _cls) in subs:
+                wait_set.add_subscription(sub.handle)
+            wait_set.add_guard_condition(self._wake.handle)
+            wait_set.wait(timeout_ns)
+        return wait_set.get_ready_entities("subscription")
+
+    def _on_input(self, topic: str, cls: type, data: bytes) -> None:
+        t_wall = time.perf_counter()
+        self._last_wall[topic] = time.monotonic()
+        t_ns = self._now_ns()
+        self._record(topic, data, t_ns)  # byte for byte, before anything can fail
+        try:
+            try:
+                stamp, value = decode_scalar(T.INPUT_TYPES[topic], data)
+            except CdrError:  # not the plain layout (e.g. big-endian): let the type support decide
+                msg = deserialize_message(data, cls)
+                stamp, value = stamp_to_seconds(msg.header.stamp), input_value(topic, msg)
+            if not self._secondary_checked and topic == self.pipeline.driver.primary:
+                self._secondary_checked = True
+                sec = self.pipeline.driver.secondary
+                if sec is not None and self._subs[sec][0].get_publisher_count() == 0:
+                    self.pipeline.secondary_absent()  # no one to wait for
+            pubs = self.pipeline.push(topic, stamp, value)
+            for pub in pubs:
+                out = publication_bytes(pub)
+                self._publish_raw[pub.topic](out)
+                self._record(pub.topic, out, t_ns)
+            if pubs:
+                self._latency.append(time.perf_counter() - t_wall)
+                # Meaningful when inputs are stamped with this machine's wall clock (live sensors).
+                lag = time.time() - stamp
+                self._stamp_latency.append(lag)
+                if lag > 0:
+                    self._stamp_latency_all.add(lag)
+        except Exception as exc:  # noqa: BLE001 - a bad message is counted, never fatal
+            self.internal_errors += 1
+            self.get_logger().warning(f"{topic}: message not processed ({exc})", throttle_duration_sec=5.0)
+
+    def node_diagnostics(self) -> dict[str, Any]:
+        lat = np.fromiter(self._latency, float, len(self._latency)) * 1e3
+        stamp_lat = np.fromiter(self._stamp_latency, float, len(self._stamp_latency)) * 1e3
+        now = time.monotonic()
+        stale = {t: now - w > self.params["stale_after_s"] for t, w in self._last_wall.items()}
+        rec: dict[str, Any] = {"state": "off"}
+        if self.recorder is not None:
+            rec = {"state": "error" if self.record_error else "recording", "path": str(self.recorder.path),
+                   "files": self.recorder.n_files, "messages": self.recorder.messages_written,
+                   "messages_lost": self.recorder.messages_lost}
+            if self.record_error:
+                rec["error"] = self.record_error
+        return {
+            "latency_ms": {**_p50_p99("processing", lat), **_p50_p99("stamp_to_publish", stamp_lat),
+                           **self._since_start()} if lat.size else {},
+            "stale": stale,
+            "scheduling": self.scheduling,
+            "recording": rec,
+            "internal_errors": self.internal_errors,
+        }
+
+    def _since_start(self) -> dict[str, float]:
+        h = self._stamp_latency_all
+        if not h.n:
+            return {}
+        return {f"stamp_to_publish_{name}_since_start": 1e3 * h.percentile(q)
+                for name, q in (("p50", 50), ("p99", 99), ("p999", 99.9))} | {
+                "stamp_to_publish_max_since_start": 1e3 * h.max_s, "samples_since_start": float(h.n)}
+
+    def _publish_diagnostics(self) -> None:
+        try:
+            msg = diagnostics_message(self.get_clock().now().to_msg(), self.pipeline.diagnostics(),
+                                      self.node_diagnostics())
+            self._diag_pub.publish(msg)
+            self._record(T.DIAGNOSTICS, serialize_message(msg), self._now_ns())
+        except Exception as exc:  # noqa: BLE001
+            self.get_logger().warning(f"diagnostics failed ({exc})", throttle_duration_sec=5.0)
+
+    def _end_wait(self) -> None:
+        """Wake the input thread (at close, or when the context shuts down first, e.g. on SIGINT)."""
+        try:
+            self._wake.trigger()
+        except _rclpy.InvalidHandle:  # close() destroyed it already
+            pass
+
+    def close(self) -> None:
+        self._stop.set()
+        self._end_wait()
+        self._thread.join(timeout=5.0)
+        if self.recorder is not None:
+            self.recorder.close()
+        self._input_node.destroy_node()
+        self._wake.destroy()
+
+
+def _p50_p99(name: str, values_ms: np.ndarray) -> dict[str, float]:
+    p50, p99 = np.percentile(values_ms, [50, 99])  # one partition for both
+    return {f"{name}_p50": float(p50), f"{name}_p99": float(p99)}
+
+
+def _never_called(_msg: Any) -> None:
+    """Input subscriptions are read by the input thread, never by an executor."""
+
+
+def _executor() -> Any:
+    """SingleThreadedExecutor; MOTO_VIB_EXECUTOR=events opts in to rclpy's experimental C++ events
+    executor (less overhead per callback, but here it did not stop on SIGINT with use_sim_time)."""
+    if os.environ.get("MOTO_VIB_EXECUTOR") == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+def _type_name(cls: type) -> str:
+    module = cls.__module__.split(".")[0]
+    return f"{module}/msg/{cls.__name__}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = MotoVibNode()
+        executor = _executor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception as exc:  # noqa: BLE001 - a bad parameter or model ends with one clear line
+        print(f"moto_vib_node: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    if node is not None and node.recorder is not None:
+        print(f"moto_vib_node: recorded {node.recorder.messages_written} messages to {Path(node.recorder.path)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
