@@ -1,4 +1,5 @@
-"""``moto-vib``: the command-line front of the model core (and, later, replay/record/validate).
+"""``moto-vib``: the command line - frf, simulate, validate, report, exposure, sensitivity, diagnose, recover,
+replay and make-samples; each command a thin wrapper over the package's functions.
 
 Every error a user can cause ends as one line ``moto-vib: error: ...`` and exit status 2.
 """
@@ -132,7 +133,13 @@ def cmd_exposure(args: argparse.Namespace) -> int:
 def cmd_sensitivity(args: argparse.Namespace) -> int:
     """Rank parameters by elasticity on a metric; optionally optimise some within bounds."""
     from moto_vib_ros.dynamics.frequency import rider_responses
-    from moto_vib_ros.dynamics.sensitivity import RoadExcitation, elasticities, get_parameter, optimise
+    from moto_vib_ros.dynamics.sensitivity import (
+        RoadExcitation,
+        elasticities,
+        get_parameter,
+        metric_and_gradient,
+        optimise,
+    )
     from moto_vib_ros.model import save_model
 
     model = load_model(args.model)
@@ -140,10 +147,12 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     for note in rider_responses(model, [1.0]).linearisation:
         print(f"linearised: {note}")
     rows = elasticities(model, args.metric, args.params, ride)
+    value = metric_and_gradient(model, args.metric, [], ride)[0]
+    print(f"{args.metric} = {value:.6g}")
     print(f"elasticity of {args.metric} ((dM/dp) p/M; +0.1 means +1 % of the parameter gives +0.1 % of the metric)")
     for name, e, v in rows[: args.top]:
         print(f"  {name:28s} {e:+9.4f}   (value {v:g})")
-    result: dict[str, object] = {"metric": args.metric,
+    result: dict[str, object] = {"metric": args.metric, "value": value,
                                  "linearisation": list(rider_responses(model, [1.0]).linearisation), "elasticities": [
         {"parameter": n, "elasticity": e, "value": v} for n, e, v in rows]}
     if args.optimise:

@@ -47,29 +47,14 @@ def exposure_of_bag(bag: str | Path, topic: str = T.IMU_SEAT, gravity: float = S
 
 def make_exposure_report(bag: str | Path, out_dir: str | Path, topic: str = T.IMU_SEAT,
                          daily_exposure_s: float = EIGHT_HOURS_S) -> dict[str, Any]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from moto_vib_ros.analysis.figures import plot_exposure
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     res, t, aw = exposure_of_bag(bag, topic, daily_exposure_s=daily_exposure_s)
     off = res["offline"]
-    fig, ax = plt.subplots(figsize=(11, 4))
-    ax.plot(t - t[0], aw, lw=0.5, color="0.6", label="weighted acceleration a_w(t) (Wk)")
-    ax.plot(t - t[0], running_rms(t, aw), lw=1.2, label="running r.m.s. (1 s)")
-    ax.axhline(ACTION_A8, color="orange", ls="--", label=f"EU action value A(8) {ACTION_A8} m/s^2")
-    ax.axhline(LIMIT_A8, color="red", ls="--", label=f"EU limit value A(8) {LIMIT_A8} m/s^2")
-    ax.axhline(off["aw_rms"], color="k", lw=0.8, label=f"a_w = {off['aw_rms']:.3f} m/s^2")
-    ax.set_xlabel("time since start [s]")
-    ax.set_ylabel("[m/s^2]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="upper right")
-    ax.set_title(f"ISO 2631-1 seat vertical exposure: {Path(bag).name}")
-    fig.tight_layout()
-    fig.savefig(out / "exposure.png", dpi=110)
-    plt.close(fig)
+    plot_exposure(t - t[0], aw, running_rms(t, aw), off["aw_rms"], ACTION_A8, LIMIT_A8,
+                  f"ISO 2631-1 seat vertical exposure: {Path(bag).name}", out / "exposure.png")
     (out / "exposure.json").write_text(json.dumps(res, indent=2, default=float))
     h = lambda s: "never" if not np.isfinite(s) else f"{s / 3600:.2f} h"  # noqa: E731
     lines = [f"# ISO 2631-1 exposure: `{bag}` ({topic}, Wk)", "",

@@ -1,4 +1,6 @@
-"""Figures in the style of the paper's Figures 2-4: magnitude (left) and phase (right) vs frequency."""
+"""The figures of the offline commands (matplotlib lives in figure modules only): frequency responses in
+the style of the paper's Figures 2-4 (magnitude left, phase right), the session report's views (the
+same as the Foxglove layout) and the ISO 2631-1 exposure time history."""
 
 from __future__ import annotations
 
@@ -9,9 +11,11 @@ import matplotlib
 
 matplotlib.use("Agg")  # files only: no display on the machines this runs on
 import matplotlib.pyplot as plt
+import numpy as np
 
 from moto_vib_ros.analysis.reference import Reference
-from moto_vib_ros.dynamics.frequency import FrequencyResponse
+from moto_vib_ros.dsp.response import FrequencyResponse
+from moto_vib_ros.dynamics.frequency import RiderResponses
 
 TITLES = {
     "sth": ("Seat-to-head transmissibility (eq. 12)", "|STH| [-]"),
@@ -54,3 +58,84 @@ def plot_response(
         fig.savefig(path, dpi=110)
         plt.close(fig)
     return fig
+
+
+Trace = tuple[str, np.ndarray, np.ndarray]  # label, time [s], values
+
+
+def plot_predicted_vs_measured(panels: Sequence[tuple[str, Trace, Trace | None]], path: str | Path) -> None:
+    """One panel per quantity: ``(ylabel, predicted, measured or None)``."""
+    fig, axes = plt.subplots(len(panels), 1, figsize=(11, 2.6 * len(panels)), sharex=True, squeeze=False)
+    for ax, (label, pred, meas) in zip(axes[:, 0], panels, strict=True):
+        if meas is not None:
+            ax.plot(meas[1], meas[2], lw=0.8, color="0.55", label=meas[0])
+        ax.plot(pred[1], pred[2], lw=1.0, label=pred[0])
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right")
+    axes[-1, 0].set_xlabel("time since start [s]")
+    fig.suptitle("Predicted vs measured (4 s window)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_running_spectra(dense: RiderResponses, model_name: str, running: dict[tuple[str, str], np.ndarray],
+                         path: str | Path) -> None:
+    """Running STH/AM (rows freq, magnitude, phase, coherence) of each side against the analytic curves."""
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5))
+    for col, q in enumerate(("sth", "am")):
+        curve = getattr(dense, q)
+        ax_m, ax_c = axes[0, col], axes[1, col]
+        ax_m.plot(curve.freq_hz, curve.magnitude, "k-", lw=1.2, label=f"analytic ({model_name})")
+        for side, style in (("model", "o"), ("measured", "s")):
+            rows = running.get((q, side))
+            if rows is None:
+                continue
+            ax_m.plot(rows[0], rows[1], style, mfc="none", label=f"running, {side} side")
+            ax_c.plot(rows[0], rows[3], style + "-", mfc="none", label=side)
+        ax_m.set_xscale("log")
+        ax_c.set_xscale("log")
+        ax_m.set_title({"sth": "Seat-to-head transmissibility", "am": "Apparent mass [kg]"}[q])
+        ax_m.grid(True, which="both", alpha=0.3)
+        ax_c.grid(True, which="both", alpha=0.3)
+        ax_c.set_ylim(0, 1.05)
+        ax_c.set_ylabel("coherence")
+        ax_c.set_xlabel("frequency [Hz]")
+        ax_m.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_residual_nrmse(t: np.ndarray, v: np.ndarray, path: str | Path) -> None:
+    """Running NRMSE (columns seat, head, force) against time since start [s]."""
+    fig, ax = plt.subplots(figsize=(11, 3))
+    for i, label in enumerate(("seat acceleration", "head acceleration", "seat force")):
+        ax.plot(t, v[:, i], label=label)
+    ax.set_xlabel("time since start [s]")
+    ax.set_ylabel("running NRMSE [-]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_exposure(t: np.ndarray, aw: np.ndarray, running: np.ndarray, aw_rms: float, action: float, limit: float,
+                  title: str, path: str | Path) -> None:
+    """Weighted acceleration, its 1 s running r.m.s. and the Directive's daily action and limit values."""
+    fig, ax = plt.subplots(figsize=(11, 4))
+    ax.plot(t, aw, lw=0.5, color="0.6", label="weighted acceleration a_w(t) (Wk)")
+    ax.plot(t, running, lw=1.2, label="running r.m.s. (1 s)")
+    ax.axhline(action, color="orange", ls="--", label=f"EU action value A(8) {action} m/s^2")
+    ax.axhline(limit, color="red", ls="--", label=f"EU limit value A(8) {limit} m/s^2")
+    ax.axhline(aw_rms, color="k", lw=0.8, label=f"a_w = {aw_rms:.3f} m/s^2")
+    ax.set_xlabel("time since start [s]")
+    ax.set_ylabel("[m/s^2]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.dsp.spectra import log_band_grid
 from moto_vib_ros.dynamics.frequency import goodness_of_fit, rider_responses
 from moto_vib_ros.model import Model, load_model
 from moto_vib_ros.recording.dataset import Ride, load_bag
@@ -36,17 +37,18 @@ def running_curve_check(rows: np.ndarray, analytic: np.ndarray, min_coherence: f
 
 
 def make_report(bag: str | Path, out: str | Path, model: Model | None = None) -> dict[str, Any]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from moto_vib_ros.analysis import figures
 
     model = model or load_model()
     ride = load_bag(bag)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    grid = log_band_grid(0.5, 20.0, 30)  # the bins validate scores the model on
+    analytic = rider_responses(model, grid)
     summary: dict[str, Any] = {"bag": str(bag), "model": model.name, "streams": ride.report(),
-                               "linearisation": list(rider_responses(model, [1.0]).linearisation)}
+                               "linearisation": list(analytic.linearisation),
+                               "analytic": {"freq_hz": grid.tolist(), "sth": analytic.sth.magnitude.tolist(),
+                                            "am": analytic.am.magnitude.tolist()}}
     s = ride.streams
     g = model.gravity
 
@@ -56,77 +58,46 @@ def make_report(bag: str | Path, out: str | Path, model: Model | None = None) ->
              ("seat force, dynamic [N]", T.PRED_SEAT_FORCE, T.SEAT_FORCE, None)]
     have = [p for p in pairs if p[1] in s]
     if have:
-        fig, axes = plt.subplots(len(have), 1, figsize=(11, 2.6 * len(have)), sharex=True, squeeze=False)
         t_ref = s[have[0][1]].t
         mid = 0.5 * (t_ref[0] + t_ref[-1])
-        t0, t1 = mid - 2, mid + 2
-        for ax, (label, pred, meas, offset) in zip(axes[:, 0], have, strict=True):
+        panels = []
+        for label, pred, meas, offset in have:
             p = s[pred]
-            w = (p.t >= t0) & (p.t <= t1)
+            w = (p.t >= mid - 2) & (p.t <= mid + 2)
+            measured = None
             if meas in s:
                 m = s[meas]
                 mv = m.v - (offset if offset is not None else np.mean(m.v))
-                wm = (m.t >= t0) & (m.t <= t1)
-                ax.plot(m.t[wm] - t_ref[0], mv[wm], lw=0.8, color="0.55", label=f"measured {meas}")
-            ax.plot(p.t[w] - t_ref[0], p.v[w], lw=1.0, label=f"predicted {pred}")
-            ax.set_ylabel(label)
-            ax.grid(True, alpha=0.3)
-            ax.legend(fontsize=7, loc="upper right")
-        axes[-1, 0].set_xlabel("time since start [s]")
-        fig.suptitle("Predicted vs measured (4 s window)")
-        fig.tight_layout()
-        fig.savefig(out / "predicted_vs_measured.png", dpi=110)
-        plt.close(fig)
+                wm = (m.t >= mid - 2) & (m.t <= mid + 2)
+                measured = (f"measured {meas}", m.t[wm] - t_ref[0], mv[wm])
+            panels.append((label, (f"predicted {pred}", p.t[w] - t_ref[0], p.v[w]), measured))
+        figures.plot_predicted_vs_measured(panels, out / "predicted_vs_measured.png")
 
     # 2. Running STH / AM, model side and measured side, vs the analytic curves.
     checks: dict[str, Any] = {}
-    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5))
-    for col, q in enumerate(("sth", "am")):
-        f_dense = np.geomspace(0.4, 25, 300)
-        dense = getattr(rider_responses(model, f_dense), q)
-        ax_m, ax_c = axes[0, col], axes[1, col]
-        ax_m.plot(f_dense, dense.magnitude, "k-", lw=1.2, label=f"analytic ({model.name})")
-        for side, style in (("model", "o"), ("measured", "s")):
+    dense = rider_responses(model, np.geomspace(0.4, 25, 300))
+    running: dict[tuple[str, str], np.ndarray] = {}
+    for q in ("sth", "am"):
+        for side in ("model", "measured"):
             rows = _last_spectrum(ride, T.SPECTRUM_TOPICS[(q, side)])
             if rows is None:
                 continue
-            analytic = getattr(rider_responses(model, rows[0]), q).magnitude
-            chk = running_curve_check(rows, analytic)
+            running[(q, side)] = rows
+            analytic_rows = getattr(rider_responses(model, rows[0]), q).magnitude
+            chk = running_curve_check(rows, analytic_rows)
             if side == "measured" and rows[0].size >= 3:
                 coherent = rows[3] > 0.5
                 if coherent.sum() >= 3:
-                    chk["eps_eq18_model_vs_measured"] = goodness_of_fit(rows[1][coherent], analytic[coherent])
+                    chk["eps_eq18_model_vs_measured"] = goodness_of_fit(rows[1][coherent], analytic_rows[coherent])
             checks[f"{q}_{side}"] = chk
-            ax_m.plot(rows[0], rows[1], style, mfc="none", label=f"running, {side} side")
-            ax_c.plot(rows[0], rows[3], style + "-", mfc="none", label=side)
-        ax_m.set_xscale("log")
-        ax_c.set_xscale("log")
-        ax_m.set_title({"sth": "Seat-to-head transmissibility", "am": "Apparent mass [kg]"}[q])
-        ax_m.grid(True, which="both", alpha=0.3)
-        ax_c.grid(True, which="both", alpha=0.3)
-        ax_c.set_ylim(0, 1.05)
-        ax_c.set_ylabel("coherence")
-        ax_c.set_xlabel("frequency [Hz]")
-        ax_m.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "running_sth_am.png", dpi=110)
-    plt.close(fig)
+    figures.plot_running_spectra(dense, model.name, running, out / "running_sth_am.png")
     summary["running_spectra"] = checks
 
     # 3. Running residual NRMSE.
     nr = ride.vector3.get(T.RESID_NRMSE)
     if nr is not None and nr[0].size:
         t, v = nr
-        fig, ax = plt.subplots(figsize=(11, 3))
-        for i, label in enumerate(("seat acceleration", "head acceleration", "seat force")):
-            ax.plot(t - t[0], v[:, i], label=label)
-        ax.set_xlabel("time since start [s]")
-        ax.set_ylabel("running NRMSE [-]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out / "residual_nrmse.png", dpi=110)
-        plt.close(fig)
+        figures.plot_residual_nrmse(t - t[0], v, out / "residual_nrmse.png")
         summary["final_nrmse"] = {"seat": float(v[-1, 0]), "head": float(v[-1, 1]), "force": float(v[-1, 2])}
 
     (out / "report.json").write_text(json.dumps(summary, indent=2, default=float))

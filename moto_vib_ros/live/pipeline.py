@@ -296,6 +296,16 @@ class LivePipeline:
         self._maybe_exposure(out)
         return out
 
+    @property
+    def primary_topic(self) -> str:
+        """The driving input whose samples set the model's steps (``/road/front``, ``/imu/seat``, ...)."""
+        return self.driver.primary
+
+    @property
+    def secondary_topic(self) -> str | None:
+        """The second driving input (``/road/rear``, ``/imu/rear_axle``), None in ``imu_seat`` mode."""
+        return self.driver.secondary
+
     def secondary_absent(self) -> None:
         """Nobody publishes the secondary driving input (``/road/rear``, ``/imu/rear_axle``): drive without
         waiting ``sync_timeout_s`` for it (rear = front, as the paper does); a sample that comes later is used."""
@@ -457,7 +467,7 @@ class LivePipeline:
                 out.append(Publication(T.RESID_NRMSE, stamp, "vector3",
                                        (n["seat"].value, n["head"].value, n["force"].value)))
 
-    # -- spectra -----------------------------------------------------------------------------------
+    # -- exposure and spectra ----------------------------------------------------------------------
     def _maybe_exposure(self, out: list[Publication]) -> None:
         t = self.latest_stamp
         if t < self._next_exposure:

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -38,16 +37,6 @@ FORCE_NOISE = 2.0  # N rms
 ROAD_NOISE = 0.2e-3  # m rms, a laser profilometer
 HONDA_WAVE_WHEELBASE_M = 1.23
 PAPER_SPEED_M_S = 23.56 / 3.6
-
-
-@dataclass(frozen=True)
-class SampleSpec:
-    name: str
-    duration_s: float
-    road_rate_hz: float
-    imu_rate_hz: float
-    force_rate_hz: float
-    description: str
 
 
 def log_sweep(t: np.ndarray, f0: float, f1: float, duration: float, amplitude: float) -> np.ndarray:

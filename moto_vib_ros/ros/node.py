@@ -272,9 +272,9 @@ class MotoVibNode(Node):
             except CdrError:  # not the plain layout (e.g. big-endian): let the type support decide
                 msg = deserialize_message(data, cls)
                 stamp, value = stamp_to_seconds(msg.header.stamp), input_value(topic, msg)
-            if not self._secondary_checked and topic == self.pipeline.driver.primary:
+            if not self._secondary_checked and topic == self.pipeline.primary_topic:
                 self._secondary_checked = True
-                sec = self.pipeline.driver.secondary
+                sec = self.pipeline.secondary_topic
                 if sec is not None and self._subs[sec][0].get_publisher_count() == 0:
                     self.pipeline.secondary_absent()  # no one to wait for
             pubs = self.pipeline.push(topic, stamp, value)

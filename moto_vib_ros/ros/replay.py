@@ -11,6 +11,7 @@ import sys
 import time
 from collections.abc import Sequence
 
+from moto_vib_ros import topics as T
 from moto_vib_ros.recording.bagio import TYPESTORE, BagError, read_raw
 
 
@@ -31,7 +32,7 @@ def replay(bag: str, rate: float = 1.0, loop: bool = False, topics: Sequence[str
 
     if rate <= 0:
         raise ValueError(f"--rate: got {rate}, expected > 0")
-    messages = [m for m in read_raw(bag, topics) if m[0] != "/clock"]
+    messages = [m for m in read_raw(bag, topics) if m[0] != T.CLOCK]
     if not messages:
         raise BagError(f"{bag}: no messages to replay" + (f" on topics {list(topics)}" if topics else ""))
     rclpy.init(args=None)
@@ -43,7 +44,7 @@ def replay(bag: str, rate: float = 1.0, loop: bool = False, topics: Sequence[str
             if msgtype not in TYPESTORE.types:
                 continue
             pubs[topic] = node.create_publisher(_ros_class(msgtype), topic, qos)
-    clock_pub = node.create_publisher(Clock, "/clock", 10)
+    clock_pub = node.create_publisher(Clock, T.CLOCK, 10)
     deadline = time.monotonic() + wait_for_subscribers_s
     while time.monotonic() < deadline and not any(p.get_subscription_count() for p in pubs.values()):
         time.sleep(0.05)

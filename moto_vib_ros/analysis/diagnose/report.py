@@ -8,7 +8,6 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from moto_vib_ros.analysis.diagnose.figures import diagnosis_figures
 from moto_vib_ros.analysis.diagnose.selection import diagnose
 from moto_vib_ros.model import Model, save_model
 
@@ -17,6 +16,8 @@ def make_diagnosis_report(bag: str | Path, out: str | Path, model: Model | None 
                           model_path: str | None = None, show_progress: bool = True) -> dict[str, Any]:
     """Run :func:`diagnose` and write ``diagnosis.json``, ``augmented_model.yaml``, ``report.md``, figures."""
     from tqdm import tqdm
+
+    from moto_vib_ros.analysis.diagnose.figures import diagnosis_figures
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -114,3 +114,61 @@ def test_cli_bad_config_no_traceback(tmp_path):
     assert run.returncode == 2
     assert "Traceback" not in run.stderr
     assert "nodes[0].mass': got -3, expected a positive number" in run.stderr
+
+
+def test_load_save_load_is_the_identity_with_comments_labels_and_effects(tmp_path, paper_model):
+    """The file's leading comment block and the ``paper:`` labels survive; so do effects and their order."""
+    text = default_model_path().read_text()
+    assert paper_model.element("tyre_front").paper == "k1, c1"
+    assert paper_model.nodes[-1].paper_index == 9
+    first = save_model(paper_model, tmp_path / "a.yaml")
+    assert first.read_text().startswith(text.split("\nname:")[0])  # the comment block, byte for byte
+    data = yaml.safe_load(first.read_text())
+    assert data["elements"][0]["paper"] == "k1, c1"
+    again = load_model(first)
+    assert again == paper_model  # every field, the comment block included
+    data["effects"] = [{"effect": "sensor_time_offset", "topic": "/imu/head", "offset_s": -0.012},
+                       {"effect": "asymmetric_damping", "element": "rear_suspension", "c_compression": 3000.0,
+                        "c_rebound": 6000.0},
+                       {"effect": "wheelbase_delay", "delay_s": 0.19, "wheelbase_m": 1.23}]
+    m = load_model(_write(tmp_path, data, "effects.yaml"))
+    second = save_model(m, tmp_path / "b.yaml")
+    back = load_model(second)
+    assert back.effects == m.effects and back.elements == m.elements and back.nodes == m.nodes
+    assert save_model(back, tmp_path / "c.yaml").read_text() == second.read_text()
+
+
+@pytest.mark.parametrize(("mutate", "message"), [
+    (lambda d: d["elements"][4].__setitem__("dampin", 10.0),
+     "elements[4].dampin': unknown key (did you mean 'damping'?)"),
+    (lambda d: d["nodes"][0].__setitem__("mas", 3.0), "nodes[0].mas': unknown key (did you mean 'mass'?)"),
+    (lambda d: d.__setitem__("efects", []), "field 'efects': unknown key (did you mean 'effects'?)"),
+    (lambda d: d.__setitem__("effects", [{"effect": "asymmetric_damping", "element": "neck", "c_compression": 1.0,
+                                          "c_rebond": 2.0}]),
+     "effects[0].c_rebond': unknown key for asymmetric_damping (did you mean 'c_rebound'?)"),
+    (lambda d: d.__setitem__("effects", [{"effect": "rider_mass_scal", "scale": 1.2}]),
+     "effects[0].effect': got 'rider_mass_scal' (did you mean 'rider_mass_scale'?)"),
+])
+def test_unknown_keys_are_refused_naming_them(tmp_path, mutate, message):
+    data = _paper_dict()
+    mutate(data)
+    with pytest.raises(ModelConfigError, match=message.replace("[", r"\[").replace("]", r"\]").replace(
+            "(", r"\(").replace(")", r"\)").replace("?", r"\?").replace(".", r"\.")):
+        load_model(_write(tmp_path, data))
+
+
+@pytest.mark.parametrize(("mutate", "message"), [
+    (lambda d: d["elements"][0].__setitem__("stiffness", 1e300),
+     "elements[0].stiffness': got 1e+300, expected a number <= 1e+09"),
+    (lambda d: d["nodes"][0].__setitem__("mass", 1e-300), "nodes[0].mass': got 1e-300, expected a positive number"),
+    (lambda d: d.__setitem__("effects", [{"effect": "rider_mass_scale", "scale": 1e-300}]),
+     "effects[0].scale': got 1e-300, expected a mass scale > 0 (from 0.1 to 10 -)"),
+    (lambda d: d.__setitem__("effects", [{"effect": "progressive_stiffness", "element": "neck", "d0_m": 1e-300}]),
+     "effects[0].d0_m': got 1e-300, expected a reference deflection > 0 m"),
+])
+def test_values_that_would_break_the_solvers_are_refused(tmp_path, mutate, message):
+    data = _paper_dict()
+    mutate(data)
+    with pytest.raises(ModelConfigError, match=message.replace("[", r"\[").replace("]", r"\]").replace(
+            "(", r"\(").replace(")", r"\)").replace("+", r"\+").replace(".", r"\.")):
+        load_model(_write(tmp_path, data))

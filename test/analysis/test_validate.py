@@ -64,7 +64,7 @@ def test_example_script_runs_on_sample_bag():
     import sys
     from pathlib import Path
 
-    script = Path(__file__).resolve().parent.parent / "examples" / "analyse_ride.py"
+    script = Path(__file__).resolve().parents[2] / "examples" / "analyse_ride.py"
     bag = package_share() / "bags" / "iso8608_class_c"
     run = subprocess.run([sys.executable, str(script), str(bag)], capture_output=True, text=True, check=True)
     eps = float(re.search(r"eps (\d\.\d+)", run.stdout).group(1))
