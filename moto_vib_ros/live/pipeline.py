@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any, NamedTuple
 
@@ -39,6 +39,7 @@ from moto_vib_ros.dsp.spectra import RunningTransferEstimator, log_band_grid
 from moto_vib_ros.dynamics.nonlinear import REALISATIONS, EffectRealisation, EffectStepper
 from moto_vib_ros.dynamics.simulate import StreamingSimulator
 from moto_vib_ros.dynamics.statespace import MODES, driving_nodes, mode_state_space
+from moto_vib_ros.live.parameters import default_float, default_int, default_str, pipeline_values
 from moto_vib_ros.model import Model, load_model
 from moto_vib_ros.model.effects import Stage
 from moto_vib_ros.model.realisation import InputTransform, linear_part
@@ -50,24 +51,30 @@ MAX_PENDING = 50_000  # measured samples waiting for a prediction (the oldest go
 
 @dataclass
 class PipelineConfig:
-    """Parameters of the live pipeline (the node declares each as a ROS parameter)."""
+    """Parameters of the live pipeline: the ``pipeline`` ones of
+    :data:`~moto_vib_ros.live.parameters.NODE_PARAMETERS` (defaults, ranges and descriptions there)."""
 
-    mode: str = "road"
+    mode: str = default_str("mode")
     model_path: str | None = None
-    spectrum_rate_hz: float = 200.0  # common grid the spectra are estimated on
-    spectrum_f_min_hz: float = 0.5
-    spectrum_f_max_hz: float = 20.0
-    spectrum_bins: int = 24
-    spectrum_window_s: float = 8.0
-    spectrum_forgetting_s: float = 60.0
-    spectrum_period_s: float = 1.0  # publication period, in stamp time
-    nrmse_tau_s: float = 10.0
-    mean_tau_s: float = 10.0  # running mean removed from measured IMU/force signals
-    gap_s: float = 0.5
-    sync_timeout_s: float = 0.25
-    publish_decimation: int = 1
-    exposure_period_s: float = 1.0  # ISO 2631-1 exposure publication period, in stamp time
-    daily_exposure_h: float = 8.0  # daily exposure time for A(8) and the daily VDV
+    spectrum_rate_hz: float = default_float("spectrum_rate_hz")
+    spectrum_f_min_hz: float = default_float("spectrum_f_min_hz")
+    spectrum_f_max_hz: float = default_float("spectrum_f_max_hz")
+    spectrum_bins: int = default_int("spectrum_bins")
+    spectrum_window_s: float = default_float("spectrum_window_s")
+    spectrum_forgetting_s: float = default_float("spectrum_forgetting_s")
+    spectrum_period_s: float = default_float("spectrum_period_s")
+    nrmse_tau_s: float = default_float("nrmse_tau_s")
+    mean_tau_s: float = default_float("mean_tau_s")
+    gap_s: float = default_float("gap_s")
+    sync_timeout_s: float = default_float("sync_timeout_s")
+    publish_decimation: int = default_int("publish_decimation")
+    exposure_period_s: float = default_float("exposure_period_s")
+    daily_exposure_h: float = default_float("daily_exposure_h")
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, Any]) -> PipelineConfig:
+        """From node parameter values (by their ROS names), each checked against its declaration."""
+        return cls(**pipeline_values(values))
 
     def validate(self) -> None:
         if self.mode not in MODES:

@@ -30,7 +30,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.dsp.conditioning import LatencyHistogram
-from moto_vib_ros.live.pipeline import MODES, LivePipeline, PipelineConfig
+from moto_vib_ros.live.parameters import NODE_PARAMETERS
+from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
 from moto_vib_ros.recording.cdr import CdrError, decode_scalar
 from moto_vib_ros.recording.recorder_process import RecorderProcess
 from moto_vib_ros.ros.rosconv import (
@@ -46,54 +47,21 @@ POLL_BATCH = 8  # messages taken per topic and round: streams stay within a few 
 WAIT_MAX_S = 0.05  # longest idle wait: stale-input, diagnostics and recorder deadlines are checked this often
 POLL_REFRESH_S = 0.2  # how often the set of polled topics (those with a publisher) is renewed
 
-FLOAT_PARAMS: dict[str, tuple[float, float, float, str]] = {
-    # name: (default, min, max, description)
-    "spectrum_rate_hz": (200.0, 50.0, 2000.0, "grid rate of the running spectra [Hz]"),
-    "spectrum_f_min_hz": (0.5, 0.05, 10.0, "lowest spectrum bin [Hz]"),
-    "spectrum_f_max_hz": (20.0, 1.0, 200.0, "highest spectrum bin [Hz]"),
-    "spectrum_window_s": (8.0, 1.0, 120.0, "Welch block length [s]"),
-    "spectrum_forgetting_s": (60.0, 1.0, 3600.0, "time constant of the exponential forgetting [s]"),
-    "spectrum_period_s": (1.0, 0.05, 60.0, "spectrum publication period (stamp time) [s]"),
-    "nrmse_tau_s": (10.0, 0.5, 600.0, "time constant of the running NRMSE [s]"),
-    "mean_tau_s": (10.0, 0.5, 600.0, "time constant of the running mean removed from measured signals [s]"),
-    "gap_s": (0.5, 0.001, 60.0, "a stamp step longer than this restarts integration [s]"),
-    "sync_timeout_s": (0.25, 0.0, 10.0, "wait this long (stamp time) for the second driving input [s]"),
-    "record_split_duration_s": (60.0, 0.0, 86400.0, "new bag file after this much time (0 = never) [s]"),
-    "record_flush_period_s": (0.5, 0.05, 1.0, "flush recorded data to disk at least this often [s]"),
-    "diagnostics_period_s": (1.0, 0.1, 60.0, "/diagnostics period [s]"),
-    "exposure_period_s": (1.0, 0.1, 60.0, "ISO 2631-1 exposure publication period (stamp time) [s]"),
-    "daily_exposure_h": (8.0, 0.01, 24.0, "daily exposure time for A(8) and the daily VDV [h]"),
-    "stale_after_s": (2.0, 0.1, 60.0, "an input silent this long (wall time) is reported stale [s]"),
-}
-
-
 def _declare(node: Node) -> dict[str, Any]:
-    p: dict[str, Any] = {}
-    p["mode"] = node.declare_parameter("mode", "road", ParameterDescriptor(
-        description=f"input mode, one of {', '.join(MODES)}")).value
-    p["model"] = node.declare_parameter("model", "", ParameterDescriptor(
-        description="model YAML path ('' = the paper's model)")).value
-    p["record"] = node.declare_parameter("record", True, ParameterDescriptor(
-        description="record every input and output to an MCAP bag")).value
-    p["record_dir"] = node.declare_parameter("record_dir", "", ParameterDescriptor(
-        description="bag directory to create ('' = ./moto_vib_<date>)")).value
-    p["input_reliability"] = node.declare_parameter("input_reliability", "sensor_data", ParameterDescriptor(
-        description="QoS of input subscriptions: sensor_data (best effort) or reliable")).value
-    for name, (default, lo, hi, desc) in FLOAT_PARAMS.items():
-        p[name] = node.declare_parameter(name, default, ParameterDescriptor(
-            description=desc, floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])).value
-    for name, default, lo, hi, desc in (
-        ("spectrum_bins", 24, 4, 200, "number of log-spaced spectrum bins"),
-        ("publish_decimation", 1, 1, 1000, "publish every n-th prediction"),
-        ("record_split_size_mb", 256, 1, 100000, "new bag file after this size [MiB]"),
-        ("input_queue_depth", 1000, 1, 100000, "input subscription queue depth"),
-        ("output_queue_depth", 2000, 1, 100000,
-         "output history depth: how many messages a reliable subscriber may fall behind before it loses some"),
-        ("realtime_priority", 0, 0, 99, "SCHED_FIFO priority of the input thread (0 = normal scheduling)"),
-    ):
-        p[name] = node.declare_parameter(name, default, ParameterDescriptor(
-            description=desc, integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])).value
-    return p
+    """Declare every parameter of :data:`~moto_vib_ros.live.parameters.NODE_PARAMETERS`; their values."""
+    values: dict[str, Any] = {}
+    for spec in NODE_PARAMETERS:
+        desc = spec.description + (f" (one of {', '.join(spec.choices)})" if spec.choices else "")
+        if isinstance(spec.default, bool) or isinstance(spec.default, str):
+            descriptor = ParameterDescriptor(description=desc)
+        elif isinstance(spec.default, int):
+            descriptor = ParameterDescriptor(description=desc, integer_range=[
+                IntegerRange(from_value=int(spec.low or 0), to_value=int(spec.high or 0), step=1)])
+        else:
+            descriptor = ParameterDescriptor(description=desc, floating_point_range=[
+                FloatingPointRange(from_value=float(spec.low or 0.0), to_value=float(spec.high or 0.0))])
+        values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor).value
+    return values
 
 
 class MotoVibNode(Node):
@@ -102,15 +70,7 @@ class MotoVibNode(Node):
     def __init__(self) -> None:
         super().__init__("moto_vib")
         p = self.params = _declare(self)
-        cfg = PipelineConfig(
-            mode=p["mode"], model_path=p["model"] or None,
-            spectrum_rate_hz=p["spectrum_rate_hz"], spectrum_f_min_hz=p["spectrum_f_min_hz"],
-            spectrum_f_max_hz=p["spectrum_f_max_hz"], spectrum_bins=p["spectrum_bins"],
-            spectrum_window_s=p["spectrum_window_s"], spectrum_forgetting_s=p["spectrum_forgetting_s"],
-            spectrum_period_s=p["spectrum_period_s"], nrmse_tau_s=p["nrmse_tau_s"], mean_tau_s=p["mean_tau_s"],
-            gap_s=p["gap_s"], sync_timeout_s=p["sync_timeout_s"], publish_decimation=p["publish_decimation"],
-            exposure_period_s=p["exposure_period_s"], daily_exposure_h=p["daily_exposure_h"],
-        )
+        cfg = PipelineConfig.from_parameters(p)
         self.pipeline = LivePipeline(cfg)
         self.recorder: RecorderProcess | None = None
         self.record_error = ""

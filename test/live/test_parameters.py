@@ -1,0 +1,42 @@
+"""Node parameters are declared once: the config file and the pipeline's configuration agree with the table."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import yaml
+
+from moto_vib_ros.live.parameters import NODE_PARAMETERS
+from moto_vib_ros.live.pipeline import PipelineConfig
+from moto_vib_ros.model import package_share
+
+
+def test_config_file_holds_every_parameter_at_its_default():
+    data = yaml.safe_load((package_share() / "config" / "moto_vib_node.yaml").read_text())
+    values = data["moto_vib"]["ros__parameters"]
+    assert set(values) == {p.name for p in NODE_PARAMETERS}
+    for p in NODE_PARAMETERS:
+        assert values[p.name] == p.default and type(values[p.name]) is type(p.default), p.name
+
+
+def test_pipeline_config_is_the_pipeline_share_of_the_table():
+    fields = {f.name: f.default for f in dataclasses.fields(PipelineConfig)}
+    by_field = {p.pipeline: p for p in NODE_PARAMETERS if p.pipeline}
+    assert set(fields) == set(by_field)
+    for name, default in fields.items():
+        expected = None if name == "model_path" else by_field[name].default
+        assert default == expected, name
+    cfg = PipelineConfig.from_parameters({"model": "", "spectrum_bins": 30, "gap_s": 2})
+    assert cfg.model_path is None and cfg.spectrum_bins == 30 and cfg.gap_s == 2.0
+
+
+@pytest.mark.parametrize(("values", "message"), [
+    ({"spectrum_bins": 3}, "spectrum_bins: got 3, expected 4 to 200"),
+    ({"mode": "imu"}, "mode: got 'imu', expected one of road, imu_seat, imu_axles"),
+    ({"gap_s": "0.5"}, "gap_s: got '0.5', expected a value of type float"),
+    ({"publish_decimation": True}, "publish_decimation: got True, expected a value of type int"),
+])
+def test_values_outside_the_declaration_are_refused(values, message):
+    with pytest.raises(ValueError, match=message):
+        PipelineConfig.from_parameters(values)
