@@ -17,9 +17,9 @@ from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.exposure import exposure_of_bag
 from moto_vib_ros.analysis.validate import validate
 from moto_vib_ros.dynamics.frequency import rider_responses
-from moto_vib_ros.dynamics.simulate import simulate
-from moto_vib_ros.dynamics.statespace import road_state_space
+from moto_vib_ros.dynamics.nonlinear import simulate_model
 from moto_vib_ros.model import load_model
+from moto_vib_ros.model.realisation import InputTransform
 from moto_vib_ros.recording.dataset import load_bag
 
 
@@ -35,11 +35,17 @@ def main() -> None:
 
     front = ride.streams[T.ROAD_FRONT]
     rear = ride.streams.get(T.ROAD_REAR)
-    u = np.column_stack([front.v, rear.at(front.t) if rear else front.v])  # the paper: rear = front
-    keep = np.all(np.isfinite(u), axis=1)
-    pred = simulate(road_state_space(model), front.t[keep], u[keep], outputs=["acc.seat"])
+    inputs = InputTransform(model)  # the model's input effects: stamp offsets, wheelbase delay
+    t = inputs.true_times(T.ROAD_FRONT, front.t)
+    speed = ride.streams.get(T.SPEED)
+    v = float(np.median(speed.v)) if speed is not None and speed.v.size else None
+    # a measured rear road, or the front through the model's input stage (delayed by its wheelbase, or as the paper)
+    u = np.column_stack([front.v, np.interp(t, inputs.true_times(T.ROAD_REAR, rear.t), rear.v)]) if rear else front.v
+    pred = simulate_model(model, t, u, outputs=["acc.seat"], speed_m_s=v)
     if T.IMU_SEAT in ride.streams:
-        meas = ride.streams[T.IMU_SEAT].at(pred.t) - model.gravity
+        seat = ride.streams[T.IMU_SEAT]
+        meas = np.interp(pred.t, inputs.true_times(T.IMU_SEAT, seat.t), seat.v, left=np.nan, right=np.nan)
+        meas -= model.gravity
         ok = np.isfinite(meas)
         nrmse = np.sqrt(np.mean((meas[ok] - pred["acc.seat"][ok]) ** 2)) / np.std(meas[ok])
         print(f"seat acceleration: measured rms {np.std(meas[ok]):.3f} m/s^2, predicted rms "

@@ -9,7 +9,7 @@ pass per step (Heun-like) treats it as a first-order-hold input like the others:
 with ``g`` held, ``g`` is evaluated at the predicted end state, and the step is corrected for the ramp
 from one to the other (``B1 (g_end - g)``). The linear part's step stays the exact FOH one. (A held
 ``g`` alone lags by half a step: for a stiff progressive spring in the rider's tissue that cost 15 %
-of its ``d0``; the ramp takes it to 4 %, see test/test_effects.py.)
+of its ``d0``; the ramp takes it to 4 %, see test/dynamics/test_nonlinear.py.)
 Steps longer than ``max_step_s`` are split into sub-steps with the inputs interpolated linearly (which
 is what first-order hold assumes anyway, so the linear part stays exact).
 

@@ -82,6 +82,7 @@ class InputTransform:
     def __init__(self, model: Model) -> None:
         self.effects = effects_of(model, Stage.INPUT)
         self._offsets: dict[str, float] = {}
+        self._delays = tuple(e for e in self.effects if e.rear_delay_s(None) is not None)  # asked per sample live
 
     def stamp_offset(self, topic: str) -> float:
         off = self._offsets.get(topic)
@@ -99,11 +100,13 @@ class InputTransform:
 
     @property
     def delays_rear(self) -> bool:
-        return any(e.rear_delay_s(None) is not None for e in self.effects)
+        return bool(self._delays)
 
     def rear_delay(self, speed_m_s: float | None) -> float | None:
-        delays = [d for d in (e.rear_delay_s(speed_m_s) for e in self.effects) if d is not None]
-        return sum(delays) if delays else None
+        """The rear road's delay behind the front [s] at ``speed_m_s``; None without a delaying effect."""
+        if not self._delays:
+            return None
+        return sum(e.rear_delay_s(speed_m_s) or 0.0 for e in self._delays)
 
     def rear_from_front(self, t: np.ndarray, front: np.ndarray, speed_m_s: float | None = None) -> np.ndarray:
         """The rear road on the grid ``t`` [s]: the front ``rear_delay`` earlier (the first value before the

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.model.effects import EFFECT_TYPES
 
 ANALYSIS_RATE_HZ = 400.0
 BAND_HZ = (0.5, 20.0)
@@ -24,8 +25,7 @@ OUTPUTS = ("seat", "head", "force")
 MEASURED = {"seat": T.IMU_SEAT, "head": T.IMU_HEAD, "force": T.SEAT_FORCE}
 PATHS = {"road_to_seat": ("road", "seat"), "seat_to_head": ("rider", "head"), "seat_to_force": ("rider", "force"),
          "road_to_head": ("road", "head"), "road_to_force": ("road", "force")}
-PRIOR = ("wheelbase_delay", "rider_mass_scale", "asymmetric_damping", "progressive_stiffness", "coulomb_friction",
-         "engine_harmonic", "sensor_time_offset")  # the order equally good explanations are preferred in
+PRIOR = tuple(EFFECT_TYPES)  # the order equally good explanations are preferred in (the registry's)
 MODEL_OUTPUT = {"seat": "acc.{seat}", "head": "acc.{head}", "force": "seat_force"}
 
 

@@ -32,14 +32,15 @@ from moto_vib_ros.model.effects.rider_mass_scale import RiderMassScale
 from moto_vib_ros.model.effects.sensor_time_offset import SensorTimeOffset
 from moto_vib_ros.model.effects.wheelbase_delay import WheelbaseDelay
 
+# The registry, in the order equally good explanations are preferred (the more common physical cause first).
 EFFECT_TYPES: dict[str, type[Effect]] = {cls.name: cls for cls in (
     WheelbaseDelay,
-    SensorTimeOffset,
     RiderMassScale,
     AsymmetricDamping,
     ProgressiveStiffness,
     CoulombFriction,
     EngineHarmonic,
+    SensorTimeOffset,
 )}
 
 __all__ = ["EFFECT_TYPES", "AsymmetricDamping", "CoulombFriction", "Effect", "EffectConfigError", "ElementEffect",
