@@ -206,6 +206,7 @@ class LivePipeline:
         self.inputs = InputTransform(self.model)  # stamp offsets, wheelbase delay: the input stage
         self._offsets = self.inputs.offsets(list(T.INPUT_TYPES))  # a dict lookup on the sample path
         self._delay_rear = cfg.mode == "road" and self.inputs.delays_rear
+        self._rear_delay = self.inputs.rear_delay_function()
         self.front_hist: deque = deque()  # (t, front) for the wheelbase delay
         driven = driving_nodes(lin, cfg.mode)
         self.ss = mode_state_space(lin, cfg.mode)
@@ -370,7 +371,7 @@ class LivePipeline:
         """Wheelbase delay: the rear meets the front profile ``L / v`` (or ``delay_s``) earlier."""
         h = self.front_hist
         h.append((t, front))
-        tau = self.inputs.rear_delay(self.speed) or 0.0
+        tau = self._rear_delay(self.speed) or 0.0
         target = t - tau
         while len(h) > 2 and h[1][0] <= target:
             h.popleft()  # the target stays between the two oldest samples

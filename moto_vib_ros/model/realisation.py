@@ -108,6 +108,11 @@ class InputTransform:
             return None
         return sum(e.rear_delay_s(speed_m_s) or 0.0 for e in self._delays)
 
+    def rear_delay_function(self) -> Callable[[float | None], float | None]:
+        """:meth:`rear_delay` as one callable, for a per-sample caller (the effect's own method when one
+        effect sets the delay)."""
+        return self._delays[0].rear_delay_s if len(self._delays) == 1 else self.rear_delay
+
     def rear_from_front(self, t: np.ndarray, front: np.ndarray, speed_m_s: float | None = None) -> np.ndarray:
         """The rear road on the grid ``t`` [s]: the front ``rear_delay`` earlier (the first value before the
         recording), or the front itself without a delay."""
