@@ -70,7 +70,7 @@ def cmd_frf(args: argparse.Namespace) -> int:
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     print(f"wrote {out / 'frf.csv'} ({f.size} frequencies) and sth.png, am.png, dpmi.png")
     for note in resp.linearisation:
-        print(f"  linearised: {note}")
+        print(f"  frequency domain: {note}")
     for q in ("sth", "am", "dpmi"):
         s = summary[q]
         print(f"  {q.upper():4s} peak {s['peak_magnitude']:.4g} {s['unit']} at {s['peak_hz']:.3f} Hz")  # type: ignore[index]
@@ -145,7 +145,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     model = load_model(args.model)
     ride = RoadExcitation(args.road_class, args.speed_kmh / 3.6, args.wheelbase_m)
     for note in rider_responses(model, [1.0]).linearisation:
-        print(f"linearised: {note}")
+        print(f"frequency domain: {note}")
     rows = elasticities(model, args.metric, args.params, ride)
     value = metric_and_gradient(model, args.metric, [], ride)[0]
     print(f"{args.metric} = {value:.6g}")

@@ -84,7 +84,7 @@ def test_frf_realises_a_linear_effect(tmp_path, capsys):
 def test_frf_says_how_it_linearised_a_nonlinear_effect(tmp_path, capsys):
     asym, summary = _frf(tmp_path, _with_effect(tmp_path, "asym", ASYM), "asym")
     out = capsys.readouterr().out
-    assert "linearised: asymmetric_damping on buttocks: mean damping 2250 N s/m" in out
+    assert "frequency domain: asymmetric_damping on buttocks: mean damping 2250 N s/m" in out
     assert summary["linearisation"] and "describing function" in summary["linearisation"][0]
     mean, _ = _frf(tmp_path, _mean_damper_by_hand(tmp_path), "mean")
     np.testing.assert_allclose(asym, mean, rtol=1e-9)

@@ -46,11 +46,12 @@ class Linearised:
 
 
 def equivalent_linear(model: Model) -> Linearised:
-    """:func:`linear_part` with every ``element`` effect replaced by its equivalent linearisation."""
+    """:func:`linear_part` with every ``element`` effect replaced by its equivalent linearisation; the notes
+    also say which ``source`` effects a transfer function leaves out."""
     lin = linear_part(model)
     notes = []
     for e in model.effects:
-        if e.stage is Stage.ELEMENT:
+        if e.stage in (Stage.ELEMENT, Stage.SOURCE):
             lin, note = e.linearise(lin)
             notes.append(note)
     return Linearised(lin, tuple(notes))

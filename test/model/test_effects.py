@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from moto_vib_ros.model import ModelConfigError, load_model, model_from_dict, model_to_dict, save_model
-from moto_vib_ros.model.effects import AsymmetricDamping, WheelbaseDelay
+from moto_vib_ros.model.effects import AsymmetricDamping, CoulombFriction, ProgressiveStiffness, WheelbaseDelay
 
 
 def test_effects_round_trip_through_yaml(tmp_path):
@@ -26,3 +27,34 @@ def test_bad_effects_name_the_field(effect, message):
     data["effects"] = [effect]
     with pytest.raises(ModelConfigError, match=message.replace("[", r"\[").replace("]", r"\]")):
         model_from_dict(data, "bad.yaml")
+
+
+@pytest.mark.parametrize("effect", [
+    AsymmetricDamping("buttocks", 3000.0, 1500.0),
+    ProgressiveStiffness("buttocks", 4e-3),
+    CoulombFriction("buttocks", 40.0),
+])
+def test_frequency_domain_linearisation_is_the_describing_function(effect):
+    """The equivalent k or c a frequency response uses = the first Fourier coefficient of the element's
+    force over one cycle of the reference motion (X = 5 mm, or V = 0.1 m/s), by quadrature."""
+    from moto_vib_ros.model.effects.base import REFERENCE_DEFLECTION_M, REFERENCE_VELOCITY_M_S
+    from moto_vib_ros.model.realisation import equivalent_linear
+
+    model = load_model()
+    el = model.element("buttocks")
+    lin = equivalent_linear(model.with_effects(effect))
+    assert len(lin.notes) == 1 and effect.name in lin.notes[0]
+    theta = np.linspace(0.0, 2 * np.pi, 20000, endpoint=False)
+    if isinstance(effect, ProgressiveStiffness):
+        e = REFERENCE_DEFLECTION_M * np.sin(theta)
+        force = el.stiffness * e * (1 + (e / effect.d0_m) ** 2)  # the law as documented, not the code's closure
+        k_eq = 2 * np.mean(force * np.sin(theta)) / REFERENCE_DEFLECTION_M
+        assert lin.model.element("buttocks").stiffness == pytest.approx(k_eq, rel=1e-9)
+        return
+    v = REFERENCE_VELOCITY_M_S * np.cos(theta)
+    if isinstance(effect, AsymmetricDamping):
+        force = np.where(v < 0, effect.c_compression, effect.c_rebound) * v
+    else:
+        force = el.damping * v + effect.force_n * np.sign(v)
+    c_eq = 2 * np.mean(force * np.cos(theta)) / REFERENCE_VELOCITY_M_S
+    assert lin.model.element("buttocks").damping == pytest.approx(c_eq, rel=1e-6)

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
 from moto_vib_ros.model.effects.base import Effect, Parameter, Stage
+
+if TYPE_CHECKING:
+    from moto_vib_ros.model.netlist import Model
 
 
 @dataclass(frozen=True)
@@ -39,3 +42,8 @@ class EngineHarmonic(Effect):
 
     def force(self, t: np.ndarray | float) -> np.ndarray | float:
         return self.node_force(t)
+
+    def linearise(self, model: Model) -> tuple[Model, str]:
+        # exogenous: it adds a response at its frequency but changes no transfer function
+        return model, (f"engine_harmonic at {self.node} ({self.freq_hz:g} Hz, {self.force_n:g} N): an exogenous "
+                       "force, not part of a transfer function; left out of the curves")
