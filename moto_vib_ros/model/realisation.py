@@ -148,11 +148,12 @@ class ElementLaw:
 
     def at_step(self, h: float) -> Callable[[float, float], float]:
         """``tension(e, v)`` for a fixed sub-step ``h``, as one closure (built once per step length)."""
-        parts = [law for law in (e.element_law(self.stiffness, self.damping, self.min_mass, h)
-                                 for e in self.effects) if law is not None]
-        if len(parts) == 1:
+        k, c, m = self.stiffness, self.damping, self.min_mass
+        parts = [e.element_law(k, c, m, h) for e in self.effects]  # built once a sample: one call each
+        if len(parts) == 1 and parts[0] is not None:
             return parts[0]
-        return lambda e, v: sum(part(e, v) for part in parts)
+        laws = [law for law in parts if law is not None]
+        return lambda e, v: sum(law(e, v) for law in laws)
 
 
 def element_laws(model: Model, keep: Callable[[str, str], bool] = lambda lower, upper: True) -> list[ElementLaw]:
