@@ -28,7 +28,8 @@ setup(
             "ros-jazzy-diagnostic-msgs",
             "ros-jazzy-rosgraph-msgs",
         ],
-        "test": ["pytest>=7", "ruff>=0.5"],
+        "data": ["pandas>=2", "pyarrow>=14"],  # export --format parquet, Ride.to_dataframe()
+        "test": ["pytest>=7", "ruff>=0.5", "pandas>=2", "pyarrow>=14"],
     },
     zip_safe=True,
     maintainer="moto_vib_ros developers",

@@ -19,6 +19,7 @@ from moto_vib_ros.analysis.reference import ReferenceFileError, load_reference
 from moto_vib_ros.dynamics.frequency import default_grid, goodness_of_fit, peak, rider_responses
 from moto_vib_ros.model import ModelConfigError, load_model
 from moto_vib_ros.recording.bagio import BagError
+from moto_vib_ros.recording.lab_import import LabImportError
 
 FRF_COLUMNS = ("freq_hz", "sth_mag", "sth_phase_deg", "am_mag", "am_phase_deg", "dpmi_mag", "dpmi_phase_deg")
 
@@ -45,15 +46,15 @@ def cmd_frf(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     curves = {"sth": resp.sth, "am": resp.am, "dpmi": resp.dpmi}
-    with open(out / "frf.csv", "w", newline="") as fh:
-        fh.write(f"# moto-vib frf: model {model.name} ({args.model or 'default paper model'})\n")
+    with open(out / "frf.csv", "w", newline="") as fh:  # provenance in summary.json: no comment line
         w = csv.writer(fh)
         w.writerow(FRF_COLUMNS)
         cols = [f] + [x for q in ("sth", "am", "dpmi") for x in (curves[q].magnitude, curves[q].phase_deg)]
         for row in zip(*cols, strict=True):
             w.writerow([f"{v:.10g}" for v in row])
     refs = [load_reference(p) for p in (args.reference or [])]
-    summary: dict[str, object] = {"model": model.name, "n_frequencies": int(f.size),
+    summary: dict[str, object] = {"model": model.name, "model_file": args.model or "default paper model",
+                                  "n_frequencies": int(f.size),
                                   "linearisation": list(resp.linearisation)}
     for q, r in curves.items():
         pf, pm = peak(r)
@@ -214,6 +215,29 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_import(args: argparse.Namespace) -> int:
+    """A lab's logger files into a bag on the topic contract."""
+    from moto_vib_ros.recording.lab_import import import_files, load_mapping
+
+    rep = import_files(args.files, [load_mapping(m) for m in args.mapping], args.out, show_progress=not args.quiet)
+    print(f"wrote {rep.bag} from {', '.join(rep.files)}")
+    for topic, n in rep.samples.items():
+        skipped = rep.skipped_non_finite.get(topic, 0)
+        print(f"  {topic:16s} {n:8d} samples" + (f" ({skipped} empty or non-finite cells left out)" if skipped else ""))
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    """Every numeric topic of a bag as one CSV (or Parquet) table each, with a provenance sidecar."""
+    from moto_vib_ros.recording.export import export_bag
+
+    meta = export_bag(args.bag, args.out, args.format, show_progress=not args.quiet)
+    print(f"wrote {len(meta['topics'])} tables and export.json to {args.out}")
+    for topic, reason in meta["skipped"].items():
+        print(f"  left out {topic}: {reason}")
+    return 0
+
+
 def cmd_recover(args: argparse.Namespace) -> int:
     """Salvage a bag whose writer was killed."""
     from moto_vib_ros.recording.bagio import recover_bag
@@ -291,6 +315,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_diagnose)
 
+    p = sub.add_parser("import", help="a lab's logger files (CSV) into a bag on the topic contract")
+    p.add_argument("files", nargs="+", help="logger files (CSV with a header row, any delimiter)")
+    p.add_argument("--mapping", action="append", required=True,
+                   help="mapping YAML (columns, units, time); one for all files or one per file, in order")
+    p.add_argument("--out", required=True, help="the bag folder to create")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_import)
+
+    p = sub.add_parser("export", help="every numeric topic of a bag as CSV (or Parquet) tables")
+    p.add_argument("bag")
+    p.add_argument("--out", required=True, help="folder to create for the tables and export.json")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_export)
+
     p = sub.add_parser("recover", help="make a bag whose writer died readable again")
     p.add_argument("bag")
     p.set_defaults(func=cmd_recover)
@@ -316,7 +355,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         return int(args.func(args))
-    except (CliError, ModelConfigError, ReferenceFileError, BagError, KeyError, ValueError) as exc:
+    except (CliError, ModelConfigError, ReferenceFileError, BagError, LabImportError, KeyError, ValueError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
         print(f"moto-vib: error: {msg}", file=sys.stderr)
         return 2

@@ -8,8 +8,10 @@ from typing import Any
 
 
 def did_you_mean(key: Any, known: Iterable[str]) -> str:
-    """`` (did you mean 'damping'?)`` for a near miss, else ``''``."""
-    close = difflib.get_close_matches(str(key), list(known), n=1, cutoff=0.6)
+    """`` (did you mean 'damping'?)`` for a near miss (spelling or letter case), else ``''``."""
+    options = list(known)
+    same = [k for k in options if k.lower() == str(key).lower()]
+    close = same or difflib.get_close_matches(str(key), options, n=1, cutoff=0.6)
     return f" (did you mean {close[0]!r}?)" if close else ""
 
 

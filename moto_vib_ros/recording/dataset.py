@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -61,6 +62,26 @@ class Ride:
     @property
     def synthetic(self) -> bool:
         return self.custom_data.get("synthetic") == "true"
+
+    def to_dataframe(self, topic: str | None = None) -> Any:
+        """The scalar streams as a pandas DataFrame (pandas is an optional extra: ``[data]``).
+
+        Without ``topic``: long form, one row per sample, columns ``stamp_s``, ``topic``, ``value`` in
+        stamp order (``df.pivot_table(index="stamp_s", columns="topic", values="value")`` widens it).
+        With ``topic``: that stream, columns ``stamp_s`` and ``value``.
+        """
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Ride.to_dataframe needs pandas: pip install 'moto_vib_ros[data]' (or pandas)") from None
+        if topic is not None:
+            if topic not in self.streams:
+                raise KeyError(f"no stream {topic!r}; streams are {', '.join(sorted(self.streams))}")
+            s = self.streams[topic]
+            return pd.DataFrame({"stamp_s": s.t, "value": s.v})
+        parts = [pd.DataFrame({"stamp_s": s.t, "topic": name, "value": s.v}) for name, s in self.streams.items()]
+        df = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=["stamp_s", "topic", "value"])
+        return df.sort_values(["stamp_s", "topic"], kind="stable", ignore_index=True)
 
     def report(self) -> dict[str, dict[str, float | int]]:
         return {

@@ -27,8 +27,8 @@ from moto_vib_ros import topics as T
 from moto_vib_ros.dynamics.simulate import simulate
 from moto_vib_ros.dynamics.statespace import road_state_space
 from moto_vib_ros.model import Model, load_model
-from moto_vib_ros.recording.bagio import TYPESTORE, BagRecorder
-from moto_vib_ros.recording.cdr import DOUBLES, SCALAR_INDEX, encode
+from moto_vib_ros.recording.bagio import TYPESTORE
+from moto_vib_ros.recording.contract_bag import encode_contract, frame_id, write_contract_bag
 
 PLANT_RATE_HZ = 4000.0
 T0_S = 1_750_000_000.0  # bag start time [s since epoch]; arbitrary, fixed for determinism
@@ -126,41 +126,19 @@ def message_for(topic: str, t: float, value: float):
 
 
 def _frame(topic: str) -> str:
-    return "synthetic_" + topic.strip("/").replace("/", "_")
-
-
-def _doubles_template(msgtype: str) -> tuple[list[float], int]:
-    """The float64 fields of :func:`message_for`'s layout, and where the contract's value goes."""
-    values = [0.0] * DOUBLES[msgtype]
-    if msgtype == "sensor_msgs/msg/Imu":
-        values[3] = 1.0  # orientation w
-        values[4] = -1.0  # orientation_covariance[0]: no orientation estimate (REP 145)
-        values[-1] = ACCEL_NOISE**2  # linear_acceleration_covariance[8]
-    return values, SCALAR_INDEX[msgtype]
+    return frame_id(topic, "synthetic_")
 
 
 def encode_input(topic: str, t: float, value: float) -> bytes:
     """CDR bytes of :func:`message_for` without building the message (fixed layout, ``struct``)."""
-    msgtype = T.INPUT_TYPES[topic]
-    values, idx = _doubles_template(msgtype)
-    values[idx] = value
-    return encode(msgtype, _frame(topic), round(t * 1e9), tuple(values))
+    return encode_contract(topic, t, value, "synthetic_", ACCEL_NOISE**2)
 
 
 def write_input_bag(path: str | Path, streams: dict[str, tuple[np.ndarray, np.ndarray]],
                     description: str) -> Path:
-    """Write ``{topic: (t [s], value)}`` as a rosbag2 MCAP bag of contract messages, time-ordered."""
-    events = []
-    for topic, (t, v) in streams.items():
-        events += [(float(ti), topic, float(vi)) for ti, vi in zip(t, v, strict=True)]
-    events.sort(key=lambda e: (e[0], e[1]))
-    with BagRecorder(path, split_duration_s=0, flush_period_s=1e9,
-                     custom_data={"synthetic": "true", "description": description}) as rec:
-        for topic in streams:
-            rec.add_topic(topic, T.INPUT_TYPES[topic])
-        for t, topic, v in events:
-            rec.write(topic, round(t * 1e9), encode_input(topic, t, v))
-    return Path(path)
+    """Write ``{topic: (t [s], value)}`` as a SYNTHETIC rosbag2 MCAP bag of contract messages, time-ordered."""
+    return write_contract_bag(path, streams, {"synthetic": "true", "description": description}, "synthetic_",
+                              ACCEL_NOISE**2)
 
 
 def make_rig_sweep(out: Path, model: Model, seed: int = 1, duration: float = 100.0) -> Path:

@@ -1,0 +1,340 @@
+"""``moto-vib import FILE... --mapping MAP.yaml --out BAG``: a lab's own logger files into a bag on the
+topic contract, which every command then treats exactly like a recorded one.
+
+The mapping (YAML, validated strictly: an unknown key, column or unit is refused naming it)::
+
+    time: {column: time_ms, unit: ms}        # s | ms | us | ns; or {rate_hz: 500}; optional start: ISO 8601
+    topics:
+      /road/front: {column: road_front_mm, unit: mm}                     # m | mm
+      /imu/seat: {column: seat_az_g, unit: g, gravity_included: true}    # m/s^2 | g; optional scale, sign
+      /imu/head: {column: helmet_az_g, unit: g, gravity_included: true}
+      /seat/force: {column: pad_force_N, unit: N}                        # N | kN
+      /vehicle/speed: {column: speed_kmh, unit: km/h}                    # m/s | km/h
+
+Values are converted to the contract's SI units: IMUs carry specific force (+9.81 m/s^2 at rest), so a
+column without gravity (``gravity_included: false``) has it added; ``scale`` multiplies and ``sign``
+(+1/-1) flips an axis mounted upside down. Several files (one per logger, each with its own time column
+and rate) merge into one bag: one mapping per file (``--mapping`` repeated), or one mapping whose columns
+are looked up in every file. A cell that is empty or not finite is left out of its stream and counted
+in the bag's metadata; a row that cannot be parsed, or a time that does not increase, is an error
+naming the file and line.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.model.keys import did_you_mean, unknown_key
+from moto_vib_ros.recording.contract_bag import write_contract_bag
+
+STANDARD_GRAVITY = 9.80665  # m/s^2, ISO 80000-3: the g of a logger's "g" unit
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
+UNITS: dict[str, dict[str, float]] = {  # factor to the contract's SI unit, per message type of the topic
+    "geometry_msgs/msg/PointStamped": {"m": 1.0, "mm": 1e-3},
+    "sensor_msgs/msg/Imu": {"m/s^2": 1.0, "g": STANDARD_GRAVITY},
+    "geometry_msgs/msg/WrenchStamped": {"N": 1.0, "kN": 1e3},
+    "geometry_msgs/msg/TwistStamped": {"m/s": 1.0, "km/h": 1.0 / 3.6},
+}
+DEFAULT_START = "2000-01-01T00:00:00Z"  # time 0 of a relative time column when the mapping names no start
+TIME_KEYS = ("column", "unit", "rate_hz", "start")
+TOPIC_KEYS = ("column", "unit", "gravity_included", "scale", "sign")
+
+
+class LabImportError(ValueError):
+    """A lab file or mapping that cannot be imported, naming the file, line, column or key."""
+
+
+@dataclass(frozen=True)
+class TopicMapping:
+    topic: str
+    column: str
+    factor: float  # unit, scale and sign
+    add_gravity: bool
+
+
+@dataclass(frozen=True)
+class LoggerMapping:
+    """A validated mapping: how to read one logger file."""
+
+    source: str
+    time_column: str | None
+    time_factor: float
+    rate_hz: float | None
+    start_s: float | None
+    topics: tuple[TopicMapping, ...]
+
+
+@dataclass
+class ImportReport:
+    """What was written: samples per topic, samples left out (non-finite) per topic, the files read."""
+
+    bag: str
+    files: list[str]
+    samples: dict[str, int] = field(default_factory=dict)
+    skipped_non_finite: dict[str, int] = field(default_factory=dict)
+
+
+def _fail(source: str, where: str, msg: str) -> LabImportError:
+    return LabImportError(f"{source}: field '{where}': {msg}")
+
+
+def _check_keys(source: str, where: str, data: Any, known: Sequence[str]) -> Mapping[str, Any]:
+    if not isinstance(data, Mapping):
+        raise _fail(source, where, f"got {data!r}, expected a mapping")
+    key = unknown_key(data, known)
+    if key is not None:
+        raise _fail(source, f"{where}.{key}" if where else str(key),
+                    f"unknown key{did_you_mean(key, known)}; expected only {', '.join(known)}")
+    return data
+
+
+def _number(source: str, where: str, value: Any, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
+        raise _fail(source, where, f"got {value!r}, expected a finite number")
+    if positive and value <= 0:
+        raise _fail(source, where, f"got {value!r}, expected a number > 0")
+    return float(value)
+
+
+def parse_start(source: str, text: Any) -> float:
+    """ISO 8601 date and time -> seconds since the epoch (UTC when no offset is given)."""
+    if not isinstance(text, str):
+        raise _fail(source, "time.start", f"got {text!r}, expected an ISO 8601 date and time")
+    try:
+        dt = datetime.fromisoformat(text.replace("Z", "+00:00"))
+    except ValueError:
+        raise _fail(source, "time.start", f"got {text!r}, expected an ISO 8601 date and time such as "
+                    "2025-06-01T10:00:00Z") from None
+    if dt.tzinfo is None:
+        dt = dt.replace(tzinfo=timezone.utc)
+    return dt.timestamp()
+
+
+def mapping_from_dict(data: Any, source: str = "<mapping>") -> LoggerMapping:
+    """Validate a parsed mapping; raises :class:`LabImportError` naming the key at fault."""
+    data = _check_keys(source, "", data, ("time", "topics"))
+    if "time" not in data or "topics" not in data:
+        raise LabImportError(f"{source}: expected the keys 'time' and 'topics'")
+    tm = _check_keys(source, "time", data["time"], TIME_KEYS)
+    column, rate = tm.get("column"), tm.get("rate_hz")
+    if (column is None) == (rate is None):
+        raise _fail(source, "time", "expected either 'column' (with 'unit') or 'rate_hz'")
+    factor, rate_hz = 1.0, None
+    if column is not None:
+        if not isinstance(column, str):
+            raise _fail(source, "time.column", f"got {column!r}, expected a column name")
+        unit = tm.get("unit", "s")
+        if unit not in TIME_UNITS:
+            raise _fail(source, "time.unit", f"got {unit!r}{did_you_mean(unit, TIME_UNITS)}, expected one of "
+                        f"{', '.join(TIME_UNITS)}")
+        factor = TIME_UNITS[unit]
+    else:
+        rate_hz = _number(source, "time.rate_hz", rate, positive=True)
+    start = parse_start(source, tm["start"]) if "start" in tm else None
+    topics = _check_keys(source, "topics", data["topics"], list(T.INPUT_TYPES))
+    if not topics:
+        raise _fail(source, "topics", "expected at least one topic of the contract")
+    out = []
+    for topic, raw in topics.items():
+        w = f"topics.{topic}"
+        spec = _check_keys(source, w, raw, TOPIC_KEYS)
+        col = spec.get("column")
+        if not isinstance(col, str) or not col:
+            raise _fail(source, f"{w}.column", f"got {col!r}, expected a column name")
+        units = UNITS[T.INPUT_TYPES[topic]]
+        unit = spec.get("unit", next(iter(units)))
+        if unit not in units:
+            raise _fail(source, f"{w}.unit", f"got {unit!r}{did_you_mean(unit, units)}, expected one of "
+                        f"{', '.join(units)}")
+        scale = _number(source, f"{w}.scale", spec.get("scale", 1.0))
+        sign = spec.get("sign", 1)
+        if sign not in (1, -1) or isinstance(sign, bool):
+            raise _fail(source, f"{w}.sign", f"got {sign!r}, expected 1 or -1")
+        grav = spec.get("gravity_included", True)
+        if not isinstance(grav, bool):
+            raise _fail(source, f"{w}.gravity_included", f"got {grav!r}, expected true or false")
+        if "gravity_included" in spec and T.INPUT_TYPES[topic] != "sensor_msgs/msg/Imu":
+            raise _fail(source, f"{w}.gravity_included", "only an IMU topic has gravity in its values")
+        out.append(TopicMapping(topic, col, units[unit] * scale * sign, T.INPUT_TYPES[topic] ==
+                                "sensor_msgs/msg/Imu" and not grav))
+    return LoggerMapping(source, column, factor, rate_hz, start, tuple(out))
+
+
+def load_mapping(path: str | Path) -> LoggerMapping:
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LabImportError(f"{p}: cannot read mapping file ({getattr(exc, 'strerror', None) or exc})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise LabImportError(f"{p}: not valid YAML ({str(exc).splitlines()[0][:200]})") from None
+    return mapping_from_dict(data, str(p))
+
+
+@dataclass
+class Table:
+    """A logger file's columns: header names and the text cells of every data row with its line number."""
+
+    path: str
+    header: list[str]
+    columns: dict[str, np.ndarray]  # name -> float column (NaN where a cell is empty)
+    lines: np.ndarray  # the file line number of each row
+
+
+def read_csv(path: str | Path, needed: Sequence[str], progress: Callable[[int], None] | None = None) -> Table:
+    """The ``needed`` columns of a CSV with a header row (delimiter detected: , ; tab or space)."""
+    p = Path(path)
+    try:
+        fh = open(p, newline="", encoding="utf-8-sig")
+    except OSError as exc:
+        raise LabImportError(f"{p}: cannot read ({exc.strerror})") from None
+    with fh:
+        try:
+            sample = fh.read(65536)
+        except UnicodeDecodeError:
+            raise LabImportError(f"{p}: not a UTF-8 text file; expected a CSV with a header row") from None
+        fh.seek(0)
+        reader = csv.reader(fh, _dialect(sample))
+        try:
+            header = [h.strip() for h in next(reader)]
+        except StopIteration:
+            raise LabImportError(f"{p}: empty file; expected a header row and data rows") from None
+        idx = {}
+        for name in needed:
+            if name not in header:
+                raise LabImportError(f"{p}: no column {name!r}{did_you_mean(name, header)}; the header has "
+                                   f"{', '.join(header)}")
+            idx[name] = header.index(name)
+        cols: dict[str, list[float]] = {n: [] for n in needed}
+        lines: list[int] = []
+        done = 0
+        try:
+            for row in reader:
+                line = reader.line_num
+                if not row or all(not c.strip() for c in row):
+                    continue
+                if len(row) < len(header):
+                    raise LabImportError(f"{p}: line {line}: {len(row)} cells, expected {len(header)} "
+                                         f"({', '.join(header)})")
+                for name, i in idx.items():
+                    cell = row[i].strip()
+                    try:
+                        cols[name].append(float(cell) if cell else math.nan)
+                    except ValueError:
+                        raise LabImportError(f"{p}: line {line}, column {name!r}: got {cell!r}, expected a number"
+                                           ) from None
+                lines.append(line)
+                if progress is not None and len(lines) % 50000 == 0:
+                    pos = fh.tell()
+                    progress(pos - done)
+                    done = pos
+        except UnicodeDecodeError:
+            raise LabImportError(f"{p}: line {reader.line_num + 1}: not UTF-8 text") from None
+        except csv.Error as exc:
+            raise LabImportError(f"{p}: line {reader.line_num}: {exc}") from None
+    if not lines:
+        raise LabImportError(f"{p}: a header row but no data rows")
+    return Table(str(p), header, {n: np.array(v) for n, v in cols.items()}, np.array(lines))
+
+
+def _times(table: Table, mapping: LoggerMapping) -> np.ndarray:
+    if mapping.time_column is None:
+        assert mapping.rate_hz is not None
+        t = np.arange(table.lines.size) / mapping.rate_hz
+    else:
+        t = table.columns[mapping.time_column] * mapping.time_factor
+        bad = np.flatnonzero(~np.isfinite(t))
+        if bad.size:
+            raise LabImportError(f"{table.path}: line {table.lines[bad[0]]}, column {mapping.time_column!r}: "
+                               "empty or not finite; expected a time in every row")
+        step = np.diff(t)
+        back = np.flatnonzero(step <= 0)
+        if back.size:
+            i = back[0] + 1
+            raise LabImportError(f"{table.path}: line {table.lines[i]}: time {t[i]:.9g} s does not increase (line "
+                               f"{table.lines[i - 1]}: {t[i - 1]:.9g} s); expected strictly increasing times")
+    if mapping.start_s is not None:
+        return mapping.start_s + (t - t[0] if t[0] > 1e8 else t)
+    if t[0] > 1e8:  # already seconds since the epoch
+        return t
+    return parse_start(mapping.source, DEFAULT_START) + t
+
+
+def import_files(files: Sequence[str | Path], mappings: Sequence[LoggerMapping], out: str | Path,
+                 show_progress: bool = False) -> ImportReport:
+    """Import logger files into the bag ``out`` (which must not exist). One mapping per file, or one for all."""
+    from tqdm import tqdm
+
+    if not files:
+        raise LabImportError("expected at least one file to import")
+    if len(mappings) not in (1, len(files)):
+        raise LabImportError(f"got {len(mappings)} mappings for {len(files)} files; expected one, or one per file")
+    out = Path(out)
+    if out.exists():
+        raise LabImportError(f"{out}: already exists; expected a new bag folder (nothing was overwritten)")
+    pairs = [(Path(f), mappings[i if len(mappings) > 1 else 0]) for i, f in enumerate(files)]
+    streams: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    report = ImportReport(str(out), [str(f) for f, _ in pairs])
+    total = sum(os.path.getsize(f) for f, _ in pairs if f.exists())
+    with tqdm(total=total, unit="B", unit_scale=True, desc="import", disable=not show_progress) as bar:
+        for path, mp in pairs:
+            if path.suffix.lower() not in (".csv", ".txt", ".tsv", ".dat"):
+                raise LabImportError(f"{path}: unknown file type {path.suffix!r}; expected a CSV (.csv, .txt, .tsv)")
+            # with one mapping for several files, each file carries the columns it has
+            header = read_csv_header(path)
+            wanted = [tm for tm in mp.topics if len(pairs) == 1 or len(mappings) > 1 or tm.column in header]
+            needed = ([mp.time_column] if mp.time_column else []) + [tm.column for tm in wanted]
+            table = read_csv(path, needed, bar.update)
+            bar.update(max(0, os.path.getsize(path) - bar.n))
+            t = _times(table, mp)
+            for tm in wanted:
+                if tm.topic in streams:
+                    raise LabImportError(f"{path}: column {tm.column!r}: {tm.topic} comes from another file too; "
+                                       "expected each topic in one file")
+                v = table.columns[tm.column] * tm.factor + (STANDARD_GRAVITY if tm.add_gravity else 0.0)
+                ok = np.isfinite(v)
+                report.skipped_non_finite[tm.topic] = int(np.count_nonzero(~ok))
+                if np.count_nonzero(ok) < 2:
+                    raise LabImportError(f"{path}: column {tm.column!r}: fewer than 2 finite values; expected a signal")
+                streams[tm.topic] = (t[ok], v[ok])
+                report.samples[tm.topic] = int(np.count_nonzero(ok))
+    missing = [tm.topic for mp in mappings for tm in mp.topics if tm.topic not in streams]
+    if missing:
+        raise LabImportError(f"no file has the column for {', '.join(sorted(set(missing)))}")
+    write_contract_bag(out, streams, {
+        "source": "imported by moto-vib import from " + ", ".join(p.name for p, _ in pairs),
+        "skipped_non_finite": ", ".join(f"{k}={v}" for k, v in report.skipped_non_finite.items() if v) or "none",
+    }, frame_prefix="imported_")
+    return report
+
+
+def _dialect(sample: str) -> Any:
+    try:
+        return csv.Sniffer().sniff(sample, delimiters=",;\t ")
+    except csv.Error:
+        return csv.excel
+
+
+def read_csv_header(path: str | Path) -> list[str]:
+    """The header row of a CSV (for matching a shared mapping's columns to the file that has them)."""
+    p = Path(path)
+    try:
+        with open(p, newline="", encoding="utf-8-sig") as fh:
+            dialect = _dialect(fh.read(65536))
+            fh.seek(0)
+            return [h.strip() for h in next(csv.reader(fh, dialect), [])]
+    except (OSError, UnicodeDecodeError) as exc:
+        raise LabImportError(f"{p}: cannot read ({getattr(exc, 'strerror', None) or exc})") from None

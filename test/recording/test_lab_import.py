@@ -1,0 +1,200 @@
+"""A lab's own CSV logs in, tables out: ``moto-vib import`` and ``moto-vib export``.
+
+The lab files here are written from the bundled SYNTHETIC sample bag in a lab's units (time in ms and
+s, road in mm, IMUs in g with gravity, force in N and kN, speed in km/h), split over three loggers at
+their own rates, so the imported bag can be compared with the native one sample by sample.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.cli import main
+from moto_vib_ros.model import package_share
+from moto_vib_ros.recording.dataset import load_bag
+
+NATIVE = package_share() / "bags" / "iso8608_class_c"
+G = 9.80665
+
+
+@pytest.fixture(scope="module")
+def native():
+    return load_bag(NATIVE)
+
+
+def _lab_files(tmp_path, ride):
+    """Three loggers: road profiler (ms, mm, km/h), body IMUs (ms, g), seat pad (s, kN; ';' delimited)."""
+    road = ride.streams[T.ROAD_FRONT]
+    speed = np.interp(road.t, ride.streams[T.SPEED].t, ride.streams[T.SPEED].v)
+    t0 = road.t[0]
+    rows = ["time_ms,road_front_mm,speed_kmh"] + [f"{(t - t0) * 1e3:.6f},{z * 1e3:.12g},{v * 3.6:.12g}"
+                                                  for t, z, v in zip(road.t, road.v, speed, strict=True)]
+    (tmp_path / "profiler.csv").write_text("\n".join(rows) + "\n")
+    seat, head = ride.streams[T.IMU_SEAT], ride.streams[T.IMU_HEAD]
+    assert np.array_equal(seat.t, head.t)
+    rows = ["time_ms,seat_az_g,helmet_az_g"] + [f"{(t - t0) * 1e3:.6f},{a / G:.15g},{b / G:.15g}"
+                                                for t, a, b in zip(seat.t, seat.v, head.v, strict=True)]
+    (tmp_path / "imu.csv").write_text("\n".join(rows) + "\n")
+    force = ride.streams[T.SEAT_FORCE]
+    rows = ["t_s;pad_force_kN"] + [f"{t - t0:.9f};{f / 1e3:.15g}" for t, f in zip(force.t, force.v, strict=True)]
+    (tmp_path / "pad.csv").write_text("\n".join(rows) + "\n")
+    start = "2025-06-14T10:00:00Z"
+    maps = {
+        "profiler": {"time": {"column": "time_ms", "unit": "ms", "start": start},
+                     "topics": {"/road/front": {"column": "road_front_mm", "unit": "mm"},
+                                "/vehicle/speed": {"column": "speed_kmh", "unit": "km/h"}}},
+        "imu": {"time": {"column": "time_ms", "unit": "ms", "start": start},
+                "topics": {"/imu/seat": {"column": "seat_az_g", "unit": "g", "gravity_included": True},
+                           "/imu/head": {"column": "helmet_az_g", "unit": "g", "gravity_included": True}}},
+        "pad": {"time": {"column": "t_s", "unit": "s", "start": start},
+                "topics": {"/seat/force": {"column": "pad_force_kN", "unit": "kN"}}},
+    }
+    args = []
+    for name, m in maps.items():
+        (tmp_path / f"{name}.yaml").write_text(yaml.safe_dump(m, sort_keys=False))
+        args += ["--mapping", str(tmp_path / f"{name}.yaml")]
+    return [str(tmp_path / f"{n}.csv") for n in maps], args
+
+
+def test_imported_lab_logs_equal_the_native_bag_and_diagnose_alike(tmp_path, native):
+    files, maps = _lab_files(tmp_path, native)
+    bag = tmp_path / "imported"
+    assert main(["import", *files, *maps, "--out", str(bag), "--quiet"]) == 0
+    ride = load_bag(bag)
+    assert not ride.synthetic and "imported" in ride.custom_data["source"]
+    shift = ride.streams[T.ROAD_FRONT].t[0] - native.streams[T.ROAD_FRONT].t[0]
+    assert shift == pytest.approx(1749895200.0 - 1750000000.0, abs=1e-6)  # 2025-06-14T10:00:00Z
+    for topic, s in native.streams.items():
+        got = ride.streams[topic]
+        if topic == T.SPEED:  # logged by the profiler at its rate here
+            assert np.median(got.v) == pytest.approx(np.median(s.v), rel=1e-12)
+            continue
+        np.testing.assert_allclose(got.t - shift, s.t, atol=2e-6)
+        np.testing.assert_allclose(got.v, s.v, rtol=1e-9, atol=1e-12)
+
+    # the closed loop finds the same undeclared effect with the same parameters
+    assert main(["diagnose", str(bag), "--out", str(tmp_path / "d_imp"), "--quiet"]) == 0
+    assert main(["diagnose", str(NATIVE), "--out", str(tmp_path / "d_nat"), "--quiet"]) == 0
+    imp, nat = (json.loads((tmp_path / d / "diagnosis.json").read_text()) for d in ("d_imp", "d_nat"))
+    assert [e["name"] for e in imp["effects"]] == [e["name"] for e in nat["effects"]] == ["wheelbase_delay"]
+    assert imp["effects"][0]["parameters"]["delay_s"] == pytest.approx(nat["effects"][0]["parameters"]["delay_s"],
+                                                                       abs=1e-4)
+    assert imp["verdict"] == nat["verdict"]
+    for k in ("seat_nrmse", "head_nrmse", "force_nrmse"):
+        assert imp["error_after"][k] == pytest.approx(nat["error_after"][k], abs=2e-3), k
+
+
+def test_units_sign_gravity_and_a_rate_instead_of_a_time_column(tmp_path):
+    (tmp_path / "a.csv").write_text("seat\tforce\tv\n0.1\t0.5\t36\n-0.2\t0.6\t\n0.3\t0.7\t72\n")
+    mapping = {"time": {"rate_hz": 500, "start": "2025-01-01T00:00:00+01:00"},
+               "topics": {"/imu/seat": {"column": "seat", "unit": "g", "gravity_included": False, "sign": -1},
+                          "/seat/force": {"column": "force", "unit": "kN", "scale": 2.0},
+                          "/vehicle/speed": {"column": "v", "unit": "km/h"}}}
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump(mapping))
+    assert main(["import", str(tmp_path / "a.csv"), "--mapping", str(tmp_path / "m.yaml"), "--out",
+                 str(tmp_path / "b"), "--quiet"]) == 0
+    ride = load_bag(tmp_path / "b")
+    t0 = 1735686000.0  # 2025-01-01T00:00:00+01:00
+    np.testing.assert_allclose(ride.streams[T.IMU_SEAT].t, t0 + np.arange(3) / 500, atol=1e-6)
+    np.testing.assert_allclose(ride.streams[T.IMU_SEAT].v, G - np.array([0.1, -0.2, 0.3]) * G, rtol=1e-12)
+    np.testing.assert_allclose(ride.streams[T.SEAT_FORCE].v, [1000.0, 1200.0, 1400.0], rtol=1e-12)
+    np.testing.assert_allclose(ride.streams[T.SPEED].v, [10.0, 20.0], rtol=1e-12)  # the empty cell left out
+    assert "/vehicle/speed=1" in ride.custom_data["skipped_non_finite"]
+
+
+@pytest.mark.parametrize(("csv_text", "mapping", "message"), [
+    ("time_ms,seat\n0,1\n", {"time": {"column": "time_ms", "unit": "ms"}, "topics": {"/imu/seat": {"column": "set"}}},
+     "no column 'set' (did you mean 'seat'?)"),
+    ("time_ms,seat\n0,1\n1,1\n", {"time": {"column": "time_ms", "unit": "msec"},
+                                   "topics": {"/imu/seat": {"column": "seat"}}}, "time.unit': got 'msec'"),
+    ("time_ms,seat\n0,1\n1,1\n", {"time": {"column": "time_ms", "unit": "ms"},
+                                   "topics": {"/imu/seat": {"column": "seat", "unit": "G"}}},
+     "topics./imu/seat.unit': got 'G' (did you mean 'g'?), expected one of m/s^2, g"),
+    ("time_ms,seat\n0,1\n2,1\n1,1\n", {"time": {"column": "time_ms", "unit": "ms"},
+                                       "topics": {"/imu/seat": {"column": "seat"}}},
+     "line 4: time 0.001 s does not increase (line 3: 0.002 s)"),
+    ("time_ms,seat\n0,1\n1,abc\n", {"time": {"column": "time_ms", "unit": "ms"},
+                                     "topics": {"/imu/seat": {"column": "seat"}}},
+     "line 3, column 'seat': got 'abc', expected a number"),
+    ("time_ms,seat\n0,1\n1,1\n", {"time": {"column": "time_ms", "unit": "ms"},
+                                   "topics": {"/imu/seta": {"column": "seat"}}},
+     "topics./imu/seta': unknown key (did you mean '/imu/seat'?)"),
+    ("time_ms,seat\n0,1\n1,1\n", {"time": {"column": "time_ms", "unit": "ms"},
+                                   "topics": {"/road/front": {"column": "seat", "gravity_included": True}}},
+     "only an IMU topic has gravity"),
+])
+def test_bad_lab_files_and_mappings_name_what_is_wrong(tmp_path, capsys, csv_text, mapping, message):
+    (tmp_path / "a.csv").write_text(csv_text)
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump(mapping))
+    code = main(["import", str(tmp_path / "a.csv"), "--mapping", str(tmp_path / "m.yaml"), "--out",
+                 str(tmp_path / "b"), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "b").exists()
+
+
+def test_import_never_overwrites(tmp_path, capsys):
+    (tmp_path / "a.csv").write_text("t,seat\n0,1\n1,1\n")
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump({"time": {"column": "t"},
+                                                     "topics": {"/imu/seat": {"column": "seat"}}}))
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "keep.txt").write_text("lab notes")
+    assert main(["import", str(tmp_path / "a.csv"), "--mapping", str(tmp_path / "m.yaml"), "--out",
+                 str(tmp_path / "b")]) == 2
+    assert "already exists" in capsys.readouterr().err
+    assert (tmp_path / "b" / "keep.txt").read_text() == "lab notes"
+
+
+@pytest.mark.parametrize("fmt", ["csv", "parquet"])
+def test_export_reads_in_pandas_and_round_trips_through_import(tmp_path, native, fmt):
+    out = tmp_path / "tables"
+    assert main(["export", str(NATIVE), "--out", str(out), "--format", fmt, "--quiet"]) == 0
+    meta = json.loads((out / "export.json").read_text())
+    assert set(meta["topics"]) == set(native.streams)
+    read = pd.read_csv if fmt == "csv" else pd.read_parquet
+    field = {T.ROAD_FRONT: "point.z", T.IMU_SEAT: "linear_acceleration.z", T.IMU_HEAD: "linear_acceleration.z",
+             T.SEAT_FORCE: "wrench.force.z", T.SPEED: "twist.linear.x"}
+    for topic, s in native.streams.items():
+        df = read(out / f"{topic.strip('/').replace('/', '_')}.{fmt}")
+        assert df.columns[0] == "stamp_s" and field[topic] in df.columns
+        np.testing.assert_array_equal(df["stamp_s"].to_numpy(), s.t)
+        np.testing.assert_array_equal(df[field[topic]].to_numpy(), s.v)
+    if fmt == "parquet":
+        return
+    # and back: the exported tables import with a mapping of their own columns
+    files, maps = [], []
+    for topic in native.streams:
+        name = topic.strip("/").replace("/", "_")
+        (tmp_path / f"{name}.yaml").write_text(yaml.safe_dump(
+            {"time": {"column": "stamp_s", "unit": "s"}, "topics": {topic: {"column": field[topic]}}}))
+        files.append(str(out / f"{name}.csv"))
+        maps += ["--mapping", str(tmp_path / f"{name}.yaml")]
+    assert main(["import", *files, *maps, "--out", str(tmp_path / "again"), "--quiet"]) == 0
+    again = load_bag(tmp_path / "again")
+    for topic, s in native.streams.items():
+        np.testing.assert_allclose(again.streams[topic].t, s.t, rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(again.streams[topic].v, s.v)
+
+
+def test_ride_to_dataframe(native):
+    df = native.to_dataframe()
+    assert list(df.columns) == ["stamp_s", "topic", "value"]
+    assert len(df) == sum(s.t.size for s in native.streams.values())
+    assert df["stamp_s"].is_monotonic_increasing
+    seat = native.to_dataframe(T.IMU_SEAT)
+    np.testing.assert_array_equal(seat["value"].to_numpy(), native.streams[T.IMU_SEAT].v)
+    wide = df.pivot_table(index="stamp_s", columns="topic", values="value")
+    assert set(wide.columns) == set(native.streams)
+
+
+def test_frf_csv_reads_with_plain_pandas(tmp_path):
+    assert main(["frf", "--out", str(tmp_path), "--points", "20"]) == 0
+    df = pd.read_csv(tmp_path / "frf.csv")
+    assert list(df.columns)[:2] == ["freq_hz", "sth_mag"] and len(df) == 20
+    assert json.loads((tmp_path / "summary.json").read_text())["model_file"] == "default paper model"
