@@ -1,13 +1,16 @@
 """A lab's own CSV logs in, tables out: ``moto-vib import`` and ``moto-vib export``.
 
 The lab files here are written from the bundled SYNTHETIC sample bag in a lab's units (time in ms and
-s, road in mm, IMUs in g with gravity, force in N and kN, speed in km/h), split over three loggers at
-their own rates, so the imported bag can be compared with the native one sample by sample.
+s, road in mm, IMUs in g with gravity, force in kN, speed in km/h), split over three loggers at their
+own rates, so the imported bag can be compared with the native one sample by sample.
 """
 
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -20,6 +23,7 @@ from moto_vib_ros.model import package_share
 from moto_vib_ros.recording.dataset import load_bag
 
 NATIVE = package_share() / "bags" / "iso8608_class_c"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 G = 9.80665
 
 
@@ -28,42 +32,19 @@ def native():
     return load_bag(NATIVE)
 
 
-def _lab_files(tmp_path, ride):
-    """Three loggers: road profiler (ms, mm, km/h), body IMUs (ms, g), seat pad (s, kN; ';' delimited)."""
-    road = ride.streams[T.ROAD_FRONT]
-    speed = np.interp(road.t, ride.streams[T.SPEED].t, ride.streams[T.SPEED].v)
-    t0 = road.t[0]
-    rows = ["time_ms,road_front_mm,speed_kmh"] + [f"{(t - t0) * 1e3:.6f},{z * 1e3:.12g},{v * 3.6:.12g}"
-                                                  for t, z, v in zip(road.t, road.v, speed, strict=True)]
-    (tmp_path / "profiler.csv").write_text("\n".join(rows) + "\n")
-    seat, head = ride.streams[T.IMU_SEAT], ride.streams[T.IMU_HEAD]
-    assert np.array_equal(seat.t, head.t)
-    rows = ["time_ms,seat_az_g,helmet_az_g"] + [f"{(t - t0) * 1e3:.6f},{a / G:.15g},{b / G:.15g}"
-                                                for t, a, b in zip(seat.t, seat.v, head.v, strict=True)]
-    (tmp_path / "imu.csv").write_text("\n".join(rows) + "\n")
-    force = ride.streams[T.SEAT_FORCE]
-    rows = ["t_s;pad_force_kN"] + [f"{t - t0:.9f};{f / 1e3:.15g}" for t, f in zip(force.t, force.v, strict=True)]
-    (tmp_path / "pad.csv").write_text("\n".join(rows) + "\n")
-    start = "2025-06-14T10:00:00Z"
-    maps = {
-        "profiler": {"time": {"column": "time_ms", "unit": "ms", "start": start},
-                     "topics": {"/road/front": {"column": "road_front_mm", "unit": "mm"},
-                                "/vehicle/speed": {"column": "speed_kmh", "unit": "km/h"}}},
-        "imu": {"time": {"column": "time_ms", "unit": "ms", "start": start},
-                "topics": {"/imu/seat": {"column": "seat_az_g", "unit": "g", "gravity_included": True},
-                           "/imu/head": {"column": "helmet_az_g", "unit": "g", "gravity_included": True}}},
-        "pad": {"time": {"column": "t_s", "unit": "s", "start": start},
-                "topics": {"/seat/force": {"column": "pad_force_kN", "unit": "kN"}}},
-    }
-    args = []
-    for name, m in maps.items():
-        (tmp_path / f"{name}.yaml").write_text(yaml.safe_dump(m, sort_keys=False))
-        args += ["--mapping", str(tmp_path / f"{name}.yaml")]
-    return [str(tmp_path / f"{n}.csv") for n in maps], args
+def _lab_files(tmp_path):
+    """The README's example: three loggers written by examples/make_lab_csv.py, its mappings in
+    examples/lab_mapping/ (profiler: ms, mm, km/h; body IMUs: ms, g with gravity; seat pad: s, kN, ';')."""
+    run = subprocess.run([sys.executable, str(EXAMPLES / "make_lab_csv.py"), str(NATIVE), str(tmp_path)],
+                         capture_output=True, text=True, check=False)
+    assert run.returncode == 0, run.stderr
+    names = ("profiler", "imu", "pad")
+    maps = [x for n in names for x in ("--mapping", str(EXAMPLES / "lab_mapping" / f"{n}.yaml"))]
+    return [str(tmp_path / f"{n}.csv") for n in names], maps
 
 
 def test_imported_lab_logs_equal_the_native_bag_and_diagnose_alike(tmp_path, native):
-    files, maps = _lab_files(tmp_path, native)
+    files, maps = _lab_files(tmp_path)
     bag = tmp_path / "imported"
     assert main(["import", *files, *maps, "--out", str(bag), "--quiet"]) == 0
     ride = load_bag(bag)

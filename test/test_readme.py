@@ -1,0 +1,75 @@
+"""The README's commands run as written (in a scratch folder beside links to config/, bags/, examples/).
+
+Left to other tests, and said why: the two set-up commands (this suite is one of them; CI runs the
+other's parts), and the ROS lines - the node and `moto-vib replay` need the DDS middleware and run in
+test/ros/test_node.py. `out/session_bag` is the main job's recording of the sample ride; here it is a
+copy of that SYNTHETIC ride's input bag, which is what the commands that read it need.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text()
+ROS_OR_SETUP = ("bash scripts/", "moto_vib_node ", "ros2 ", "python -m moto_vib_ros.ros.node", "moto-vib replay")
+
+
+def _commands() -> list[str]:
+    out = []
+    for block in re.findall(r"```bash\n(.*?)```", README, re.S):
+        for raw in block.replace("\\\n", " ").splitlines():
+            line = raw.split("  #")[0].strip()
+            if line and not line.startswith(ROS_OR_SETUP):
+                out.append(line)
+    return out
+
+
+def _python_blocks() -> list[str]:
+    return re.findall(r"```python\n(.*?)```", README, re.S)
+
+
+@pytest.fixture(scope="module")
+def scratch(tmp_path_factory):
+    d = tmp_path_factory.mktemp("readme")
+    for name in ("config", "bags", "examples"):
+        (d / name).symlink_to(ROOT / name)
+    shutil.copytree(ROOT / "bags" / "iso8608_class_c", d / "out" / "session_bag")
+    return d
+
+
+def test_the_readme_shows_commands_beyond_set_up():
+    cmds = _commands()
+    assert len(cmds) >= 10 and any(c.startswith("moto-vib diagnose") for c in cmds)
+    for c in cmds:
+        assert "[" not in c.split("#")[0], f"not runnable as written (optional-argument brackets): {c}"
+
+
+def test_readme_commands_run_as_written(scratch):
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    for cmd in _commands():
+        argv = shlex.split(cmd)
+        if argv[0] == "moto-vib":
+            argv = [sys.executable, "-m", "moto_vib_ros", *argv[1:], *(["--quiet"] if argv[1] in (
+                "diagnose", "import", "export") else [])]
+        elif argv[0] == "python":
+            argv = [sys.executable, *argv[1:]]
+        run = subprocess.run(argv, cwd=scratch, env=env, capture_output=True, text=True, check=False, timeout=600)
+        assert run.returncode == 0, f"{cmd}\n{run.stderr[-2000:]}"
+        assert "Traceback" not in run.stderr, cmd
+
+
+def test_readme_python_snippets_run(scratch, monkeypatch):
+    monkeypatch.chdir(scratch)
+    blocks = _python_blocks()
+    assert len(blocks) >= 2
+    for code in blocks:
+        exec(compile(code, "README.md", "exec"), {})
