@@ -249,8 +249,18 @@ def cmd_recover(args: argparse.Namespace) -> int:
     return 0
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("moto_vib_ros")
+    except PackageNotFoundError:
+        return "(source tree)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="moto-vib", description="9-DOF motorcycle-rider vibration model tools")
+    ap.add_argument("--version", action="version", version=f"moto-vib {_version()}")
     sub = ap.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("frf", help="STH, AM, DPMI frequency responses: frf.csv and figures")

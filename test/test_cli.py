@@ -72,3 +72,16 @@ def test_bad_reference_file(tmp_path, capsys):
     assert main(["frf", "--out", str(tmp_path / "o"), "--reference", str(ref)]) == 2
     err = capsys.readouterr().err
     assert "line 2, column 'freq_hz': got 'abc', expected a number" in err
+
+
+def test_make_samples_refuses_existing_bags_and_version(tmp_path):
+    (tmp_path / "rig_sine_sweep").mkdir()
+    (tmp_path / "rig_sine_sweep" / "notes.txt").write_text("mine")
+    run = subprocess.run([sys.executable, "-m", "moto_vib_ros", "make-samples", "--out", str(tmp_path)],
+                         capture_output=True, text=True, check=False)
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert "exist already; expected a new --out folder, or --force" in run.stderr
+    assert (tmp_path / "rig_sine_sweep" / "notes.txt").read_text() == "mine"
+    run = subprocess.run([sys.executable, "-m", "moto_vib_ros", "--version"], capture_output=True, text=True,
+                         check=False)
+    assert run.returncode == 0 and run.stdout.startswith("moto-vib ")

@@ -16,6 +16,7 @@ sensor's rate) with sensor noise added:
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,11 +27,12 @@ from scipy import signal
 from moto_vib_ros import topics as T
 from moto_vib_ros.dynamics.simulate import simulate
 from moto_vib_ros.dynamics.statespace import road_state_space
-from moto_vib_ros.model import Model, load_model
+from moto_vib_ros.model import Model, ModelConfigError, load_model
 from moto_vib_ros.recording.bagio import TYPESTORE
 from moto_vib_ros.recording.contract_bag import encode_contract, frame_id, write_contract_bag
 
 PLANT_RATE_HZ = 4000.0
+SAMPLE_NAMES = ("rig_sine_sweep", "iso8608_class_c")
 T0_S = 1_750_000_000.0  # bag start time [s since epoch]; arbitrary, fixed for determinism
 ACCEL_NOISE = 0.03  # m/s^2 rms, a good MEMS accelerometer
 FORCE_NOISE = 2.0  # N rms
@@ -193,10 +195,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="bags", help="folder for the sample bags (default bags)")
     ap.add_argument("--model", help="plant model YAML (default: the paper's model)")
+    ap.add_argument("--force", action="store_true", help="replace sample bags that exist already")
     args = ap.parse_args(argv)
     out = Path(args.out)
+    try:
+        model = load_model(args.model)
+    except ModelConfigError as exc:
+        print(f"moto-vib: error: {exc}", file=sys.stderr)
+        return 2
+    existing = [out / name for name in SAMPLE_NAMES if (out / name).exists()]
+    if existing and not args.force:
+        print(f"moto-vib: error: {', '.join(map(str, existing))} exist already; expected a new --out folder, or "
+              "--force to replace them", file=sys.stderr)
+        return 2
+    for path in existing:
+        shutil.rmtree(path)
     out.mkdir(parents=True, exist_ok=True)
-    model = load_model(args.model)
     for maker in (make_rig_sweep, make_iso_road):
         p = maker(out, model)
         size = sum(f.stat().st_size for f in p.iterdir())
