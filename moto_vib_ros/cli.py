@@ -36,6 +36,16 @@ def _grid(args: argparse.Namespace) -> np.ndarray:
         args.f_min, args.f_max, args.points)
 
 
+def _standard_references(args: argparse.Namespace) -> list[str]:
+    """The shipped ISO 5982:2001 Annex C STH curve, unless ``--no-standard-reference``."""
+    if args.no_standard_reference:
+        return []
+    from moto_vib_ros.analysis.standards import ISO5982_FILE
+    from moto_vib_ros.model import package_share
+
+    return [str(package_share() / "config" / "references" / ISO5982_FILE)]
+
+
 def cmd_frf(args: argparse.Namespace) -> int:
     """Frequency responses STH, AM, DPMI of a model: frf.csv, figures, summary.json."""
     from moto_vib_ros.analysis.figures import plot_response
@@ -52,7 +62,7 @@ def cmd_frf(args: argparse.Namespace) -> int:
         cols = [f] + [x for q in ("sth", "am", "dpmi") for x in (curves[q].magnitude, curves[q].phase_deg)]
         for row in zip(*cols, strict=True):
             w.writerow([f"{v:.10g}" for v in row])
-    refs = [load_reference(p) for p in (args.reference or [])]
+    refs = [load_reference(p) for p in [*_standard_references(args), *(args.reference or [])]]
     summary: dict[str, object] = {"model": model.name, "model_file": args.model or "default paper model",
                                   "n_frequencies": int(f.size),
                                   "linearisation": list(resp.linearisation)}
@@ -182,7 +192,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from moto_vib_ros.analysis.validate import make_validation_report
 
     model = load_model(args.model)
-    refs = list(args.reference or [])
+    refs = [*_standard_references(args), *(args.reference or [])]
     if not args.no_paper_reference:
         from moto_vib_ros.model import package_share
 
@@ -267,6 +277,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", help="model YAML (default: the paper's model)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--reference", action="append", help="reference curve CSV (repeatable)")
+    p.add_argument("--no-standard-reference", action="store_true",
+                   help="leave out the ISO 5982:2001 Annex C seat-to-head transmissibility")
     p.add_argument("--f-min", type=float, default=0.1, help="lowest frequency [Hz] (default 0.1)")
     p.add_argument("--f-max", type=float, default=20.0, help="highest frequency [Hz] (default 20)")
     p.add_argument("--points", type=int, default=400, help="number of frequencies (default 400)")
@@ -316,6 +328,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", help="model YAML (default: the paper's model)")
     p.add_argument("--reference", action="append", help="reference curve CSV (repeatable)")
     p.add_argument("--no-paper-reference", action="store_true", help="leave out the paper's stated points")
+    p.add_argument("--no-standard-reference", action="store_true",
+                   help="leave out the ISO 5982:2001 Annex C seat-to-head transmissibility")
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("diagnose", help="trace the model-measurement residual of a bag to a missing physical effect")

@@ -18,7 +18,10 @@ from moto_vib_ros import topics as T
 from moto_vib_ros.dsp.iso2631 import (
     ACTION_A8,
     EIGHT_HOURS_S,
+    HEALTH_CAUTION_A8,
     LIMIT_A8,
+    comfort_reactions,
+    health_guidance_zone,
     running_rms,
     summarise,
     weighted_acceleration,
@@ -37,7 +40,9 @@ def exposure_of_bag(bag: str | Path, topic: str = T.IMU_SEAT, gravity: float = S
     aw, fs = weighted_acceleration(s.t, s.v - offset)
     summary = summarise(s.t, aw, daily_exposure_s).as_dict()
     out: dict[str, Any] = {"bag": str(bag), "topic": topic, "weighting": "Wk", "sample_rate_hz": fs,
-                           "daily_exposure_h": daily_exposure_s / 3600.0, "offline": summary}
+                           "daily_exposure_h": daily_exposure_s / 3600.0, "offline": summary,
+                           "comfort_reactions": comfort_reactions(summary["aw_rms"]),
+                           "health_guidance_zone": health_guidance_zone(summary["a8"])}
     for side, live_topic in T.EXPOSURE_TOPICS.items():
         if live_topic in ride.vector3:
             _, v = ride.vector3[live_topic]
@@ -68,7 +73,10 @@ def make_exposure_report(bag: str | Path, out_dir: str | Path, topic: str = T.IM
              f"| time to the action value 0.5 m/s^2 / limit 1.15 m/s^2 | {h(off['time_to_action_a8_s'])} / "
              f"{h(off['time_to_limit_a8_s'])} |",
              f"| time to the VDV action 9.1 / limit 21 | {h(off['time_to_action_vdv_s'])} / "
-             f"{h(off['time_to_limit_vdv_s'])} |", ""]
+             f"{h(off['time_to_limit_vdv_s'])} |",
+             f"| comfort (ISO 2631-1 Annex C, a_w) | {' / '.join(res['comfort_reactions'])} |",
+             f"| health guidance caution zone (Annex B, A(8) {HEALTH_CAUTION_A8[0]}-{HEALTH_CAUTION_A8[1]} m/s^2) | "
+             f"{res['health_guidance_zone']} |", ""]
     for side in ("measured", "predicted"):
         live = res.get(f"live_{side}")
         if live:

@@ -30,6 +30,13 @@ LIMIT_A8 = 1.15
 ACTION_VDV = 9.1
 LIMIT_VDV = 21.0
 EIGHT_HOURS_S = 8 * 3600.0
+# ISO 2631-1:1997 Annex C.2.3: likely reactions to the overall weighted r.m.s. a_w [m/s^2] (public
+# transport); the bands overlap, as the standard prints them.
+COMFORT_REACTIONS = ((0.0, 0.315, "not uncomfortable"), (0.315, 0.63, "a little uncomfortable"),
+                     (0.5, 1.0, "fairly uncomfortable"), (0.8, 1.6, "uncomfortable"), (1.25, 2.5, "very uncomfortable"),
+                     (2.0, float("inf"), "extremely uncomfortable"))
+# ISO 2631-1:1997 Annex B.3.1 (Figure B.1, eq. B.1): health guidance caution zone for 8 h, in A(8) terms.
+HEALTH_CAUTION_A8 = (0.45, 0.9)
 
 
 @dataclass(frozen=True)
@@ -188,6 +195,19 @@ def summarise(t: np.ndarray, aw: np.ndarray, daily_exposure_s: float = EIGHT_HOU
         time_to_action_vdv_s=T * (ACTION_VDV / vdv) ** 4 if vdv > 0 else math.inf,
         time_to_limit_vdv_s=T * (LIMIT_VDV / vdv) ** 4 if vdv > 0 else math.inf,
     )
+
+
+def comfort_reactions(aw: float) -> list[str]:
+    """ISO 2631-1 Annex C likely comfort reactions to a weighted r.m.s. ``aw`` [m/s^2] (one or two, the
+    bands overlap)."""
+    return [label for lo, hi, label in COMFORT_REACTIONS if lo <= aw < hi]
+
+
+def health_guidance_zone(a8: float) -> str:
+    """Where a daily exposure A(8) [m/s^2] falls against ISO 2631-1 Annex B's health guidance caution zone:
+    'below' (health effects not clearly documented), 'within' (caution), 'above' (health risks likely)."""
+    lo, hi = HEALTH_CAUTION_A8
+    return "below" if a8 < lo else "within" if a8 <= hi else "above"
 
 
 def _time_to(ratio: float, power: int) -> float:
