@@ -30,24 +30,53 @@ from moto_vib_ros.model import STANDARD_GRAVITY
 from moto_vib_ros.recording.dataset import load_bag
 
 
+def bridge_missing(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The weighting filter needs a uniform record: where samples are missing (left out by the input
+    check), stamps one median step apart are inserted and their values linearly interpolated; the
+    samples that were there are kept as they are."""
+    d = np.diff(t)
+    if not d.size:
+        return t, v
+    dt = float(np.median(d))
+    holes = np.flatnonzero(d > 1.5 * dt)
+    if not holes.size:
+        return t, v
+    pieces = [t[: holes[0] + 1]]
+    for j, i in enumerate(holes):
+        n = round(d[i] / dt) - 1
+        pieces.append(t[i] + d[i] * np.arange(1, n + 1) / (n + 1))
+        pieces.append(t[i + 1 : (holes[j + 1] + 1) if j + 1 < holes.size else t.size])
+    tt = np.concatenate(pieces)
+    return tt, np.interp(tt, t, v)
+
+
 def exposure_of_bag(bag: str | Path, topic: str = T.IMU_SEAT, gravity: float = STANDARD_GRAVITY,
                     daily_exposure_s: float = EIGHT_HOURS_S) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
     ride = load_bag(bag)
     if topic not in ride.streams:
         raise ValueError(f"{bag}: no topic {topic}; topics are {', '.join(sorted(ride.streams))}")
     s = ride.streams[topic]
+    excluded = sum(s.rejected.values())
+    if s.t.size < 2 or excluded > s.t.size:  # more left out than kept: no honest exposure figure
+        raise ValueError(f"{bag}: {topic} has {s.t.size} valid samples and {excluded} left out "
+                         f"({', '.join(f'{k}: {n}' for k, n in s.rejected.items()) or 'none'}); expected a "
+                         "mostly valid seat acceleration")
     offset = gravity if s.msgtype == "sensor_msgs/msg/Imu" else 0.0  # IMUs report specific force
-    aw, fs = weighted_acceleration(s.t, s.v - offset)
-    summary = summarise(s.t, aw, daily_exposure_s).as_dict()
+    t, v = bridge_missing(s.t, s.v)
+    aw, fs = weighted_acceleration(t, v - offset)
+    if t.size < fs:
+        raise ValueError(f"{bag}: {topic} spans {t.size / fs:.2f} s; expected at least 1 s of samples")
+    summary = summarise(t, aw, daily_exposure_s).as_dict()
     out: dict[str, Any] = {"bag": str(bag), "topic": topic, "weighting": "Wk", "sample_rate_hz": fs,
                            "daily_exposure_h": daily_exposure_s / 3600.0, "offline": summary,
+                           "excluded_samples": dict(s.rejected),
                            "comfort_reactions": comfort_reactions(summary["aw_rms"]),
                            "health_guidance_zone": health_guidance_zone(summary["a8"])}
     for side, live_topic in T.EXPOSURE_TOPICS.items():
         if live_topic in ride.vector3:
             _, v = ride.vector3[live_topic]
             out[f"live_{side}"] = {"running_rms": float(v[-1, 0]), "a8": float(v[-1, 1]), "vdv": float(v[-1, 2])}
-    return out, s.t, aw
+    return out, t, aw
 
 
 def make_exposure_report(bag: str | Path, out_dir: str | Path, topic: str = T.IMU_SEAT,
@@ -62,7 +91,10 @@ def make_exposure_report(bag: str | Path, out_dir: str | Path, topic: str = T.IM
                   f"ISO 2631-1 seat vertical exposure: {Path(bag).name}", out / "exposure.png")
     (out / "exposure.json").write_text(json.dumps(res, indent=2, default=float))
     h = lambda s: "never" if not np.isfinite(s) else f"{s / 3600:.2f} h"  # noqa: E731
-    lines = [f"# ISO 2631-1 exposure: `{bag}` ({topic}, Wk)", "",
+    excluded = res["excluded_samples"]
+    note = (f"Samples left out by the input check and bridged by interpolation: "
+            f"{', '.join(f'{k} {n}' for k, n in excluded.items())}." if excluded else "")
+    lines = [f"# ISO 2631-1 exposure: `{bag}` ({topic}, Wk)", "", *([note, ""] if note else []),
              "| quantity | value |", "|---|---|",
              f"| duration | {off['duration_s']:.1f} s |", f"| a_w (r.m.s.) | {off['aw_rms']:.4f} m/s^2 |",
              f"| MTVV (1 s) | {off['mtvv']:.4f} m/s^2 (ratio {off['mtvv_ratio']:.2f}; > 1.5 needs additional "

@@ -11,12 +11,42 @@ from collections import Counter, deque
 from dataclasses import dataclass, field
 from enum import Enum
 
+import numpy as np
+
 # Plausible-magnitude bounds (SI). A road height of 15 "m" is 15 mm sent as metres, 600 m/s^2 is
 # a unit or scaling error, not a ride.
 ROAD_LIMIT_M = 0.5
 ACCEL_LIMIT_M_S2 = 30.0 * 9.80665
 FORCE_LIMIT_N = 10000.0
 SPEED_LIMIT_M_S = 100.0
+
+
+def topic_limits(topic: str, gravity: float = 9.80665) -> tuple[float, float]:
+    """``(limit, offset)`` of a contract input topic: largest plausible ``|value - offset|`` (one table for
+    the live gates and the offline check)."""
+    from moto_vib_ros import topics as T
+
+    kind = T.INPUT_TYPES.get(topic)
+    if kind == "geometry_msgs/msg/PointStamped":
+        return ROAD_LIMIT_M, 0.0
+    if kind == "sensor_msgs/msg/Imu":
+        return ACCEL_LIMIT_M_S2, gravity
+    if kind == "geometry_msgs/msg/WrenchStamped":
+        return FORCE_LIMIT_N, 0.0
+    if kind == "geometry_msgs/msg/TwistStamped":
+        return SPEED_LIMIT_M_S, 0.0
+    raise KeyError(f"{topic}: not an input topic of the contract")
+
+
+def reject_values(values, limit: float, offset: float = 0.0):
+    """The offline twin of :meth:`InputGate.check`'s value test, vectorised: ``(keep mask, {reason: count})``
+    with the same reasons (``non_finite``, ``out_of_range``)."""
+    v = np.asarray(values, dtype=float)
+    finite = np.isfinite(v)
+    in_range = np.zeros_like(finite)
+    in_range[finite] = np.abs(v[finite] - offset) <= limit
+    counts = {"non_finite": int(np.count_nonzero(~finite)), "out_of_range": int(np.count_nonzero(finite & ~in_range))}
+    return in_range, {k: n for k, n in counts.items() if n}
 
 
 class Verdict(Enum):

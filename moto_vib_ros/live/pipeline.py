@@ -25,14 +25,11 @@ import numpy as np
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.dsp.conditioning import (
-    ACCEL_LIMIT_M_S2,
-    FORCE_LIMIT_N,
-    ROAD_LIMIT_M,
-    SPEED_LIMIT_M_S,
     InputGate,
     RunningMean,
     RunningNrmse,
     Verdict,
+    topic_limits,
 )
 from moto_vib_ros.dsp.iso2631 import EIGHT_HOURS_S, RunningExposure
 from moto_vib_ros.dsp.spectra import RunningTransferEstimator, log_band_grid
@@ -225,14 +222,9 @@ class LivePipeline:
             raise ValueError("imu_axles mode: element effects and engine harmonics are integrated in the road and "
                              "imu_seat modes only; expected a model without them for imu_axles")
         self.stepper = self._new_stepper()
-        self.gates = {
-            T.ROAD_FRONT: InputGate(T.ROAD_FRONT, ROAD_LIMIT_M, gap_s=cfg.gap_s),
-            T.ROAD_REAR: InputGate(T.ROAD_REAR, ROAD_LIMIT_M, gap_s=cfg.gap_s),
-            T.SPEED: InputGate(T.SPEED, SPEED_LIMIT_M_S, gap_s=1e9),
-            T.SEAT_FORCE: InputGate(T.SEAT_FORCE, FORCE_LIMIT_N, gap_s=cfg.gap_s),
-            **{t: InputGate(t, ACCEL_LIMIT_M_S2, offset=g, gap_s=cfg.gap_s)
-               for t in (T.IMU_SEAT, T.IMU_HEAD, T.IMU_FRONT_AXLE, T.IMU_REAR_AXLE)},
-        }
+        self.gates = {t: InputGate(t, *topic_limits(t, g), gap_s=1e9 if t == T.SPEED else cfg.gap_s)
+                      for t in (T.ROAD_FRONT, T.ROAD_REAR, T.SPEED, T.SEAT_FORCE, T.IMU_SEAT, T.IMU_HEAD,
+                                T.IMU_FRONT_AXLE, T.IMU_REAR_AXLE)}
         self.means = {t: RunningMean(cfg.mean_tau_s) for t in (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)}
         self.pred_means = {k: RunningMean(cfg.mean_tau_s) for k in ("seat", "head", "force")}
         self.nrmse = {k: RunningNrmse(cfg.nrmse_tau_s) for k in ("seat", "head", "force")}

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.dsp.conditioning import reject_values, topic_limits
 from moto_vib_ros.recording.bagio import read_custom_data, read_raw
 from moto_vib_ros.recording.cdr import SCALAR_INDEX, CdrError, decode_scalars, decode_vector3
 
@@ -32,6 +33,7 @@ class Stream:
     t: np.ndarray
     v: np.ndarray
     dropped_duplicates: int = 0
+    rejected: dict[str, int] = field(default_factory=dict)  # samples left out by reason (the node's gate's)
 
     @property
     def rate_hz(self) -> float:
@@ -87,7 +89,7 @@ class Ride:
         return {
             topic: {"samples": int(s.t.size), "rate_hz": round(s.rate_hz, 3), "gaps": len(s.gaps()),
                     "start": float(s.t[0]) if s.t.size else 0.0, "end": float(s.t[-1]) if s.t.size else 0.0,
-                    "duplicates_dropped": s.dropped_duplicates}
+                    "duplicates_dropped": s.dropped_duplicates, "rejected": dict(s.rejected)}
             for topic, s in self.streams.items()
         }
 
@@ -122,10 +124,17 @@ def load_bag(path: str | Path, topics: list[str] | None = None) -> Ride:
     for topic, (msgtype, datas) in raw.items():
         t, v, ok = decode_scalars(msgtype, datas)  # a damaged message is skipped, not fatal
         t, v = t[ok], v[ok]
+        rejected: dict[str, int] = {}
+        if topic in T.INPUT_TYPES:  # the node's value check: NaN, Inf and absurd samples left out, counted
+            keep_v, rejected = reject_values(v, *topic_limits(topic))
+            stamp_ok = np.isfinite(t) & (t > 0)
+            if np.count_nonzero(~stamp_ok & keep_v):
+                rejected["bad_stamp"] = int(np.count_nonzero(~stamp_ok & keep_v))
+            t, v = t[keep_v & stamp_ok], v[keep_v & stamp_ok]
         order = np.argsort(t, kind="stable")
         t, v = t[order], v[order]
         keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else np.zeros(0, bool)
-        ride.streams[topic] = Stream(topic, msgtype, t[keep], v[keep], int(np.count_nonzero(~keep)))
+        ride.streams[topic] = Stream(topic, msgtype, t[keep], v[keep], int(np.count_nonzero(~keep)), rejected)
     for topic, (ts, vs) in vectors.items():
         ride.vector3[topic] = (np.asarray(ts), np.asarray(vs).reshape(-1, 3))
     return ride
