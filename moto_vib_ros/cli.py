@@ -16,11 +16,20 @@ from pathlib import Path
 import numpy as np
 
 from moto_vib_ros.analysis.reference import ReferenceFileError, load_reference
+from moto_vib_ros.cli_args import OneLineParser, number
 from moto_vib_ros.dynamics.frequency import default_grid, goodness_of_fit, peak, rider_responses
 from moto_vib_ros.model import ModelConfigError, load_model
 from moto_vib_ros.recording.bagio import BagError
 from moto_vib_ros.recording.lab_import import LabImportError
 
+# Numeric options, checked on entry (finite, in range): one line and exit 2 otherwise.
+FREQUENCY = number("a frequency [Hz]", 0.0, 1e4, open_low=True)
+POINTS = number("a number of points", 2, 1e6, integer=True)
+DAILY_HOURS = number("a daily exposure [h]", 0.0, 24.0, open_low=True)
+SPEED_KMH = number("a speed [km/h]", 0.0, 400.0, open_low=True)
+WHEELBASE_M = number("a wheelbase [m]", 0.0, 10.0)
+ROWS = number("a number of rows", 0, 1e6, integer=True)
+FACTOR = number("a factor", 0.0, 1e3)
 FRF_COLUMNS = ("freq_hz", "sth_mag", "sth_phase_deg", "am_mag", "am_phase_deg", "dpmi_mag", "dpmi_phase_deg")
 
 
@@ -92,6 +101,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     """Simulate the road-driven model (with its effects) on a CSV of t, road_front[, road_rear] (m)."""
     from moto_vib_ros.dynamics.nonlinear import simulate_model
 
+    if Path(args.out).resolve() == Path(args.input).resolve():
+        raise CliError(f"--out {args.out}: is the input CSV; expected another file (the input is never overwritten)")
     model = load_model(args.model)
     try:
         data = np.genfromtxt(args.input, delimiter=",", names=True, comments="#")
@@ -269,9 +280,9 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="moto-vib", description="9-DOF motorcycle-rider vibration model tools")
+    ap = OneLineParser(prog="moto-vib", description="9-DOF motorcycle-rider vibration model tools")
     ap.add_argument("--version", action="version", version=f"moto-vib {_version()}")
-    sub = ap.add_subparsers(dest="command", required=True)
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
     p = sub.add_parser("frf", help="STH, AM, DPMI frequency responses: frf.csv and figures")
     p.add_argument("--model", help="model YAML (default: the paper's model)")
@@ -279,9 +290,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--reference", action="append", help="reference curve CSV (repeatable)")
     p.add_argument("--no-standard-reference", action="store_true",
                    help="leave out the ISO 5982:2001 Annex C seat-to-head transmissibility")
-    p.add_argument("--f-min", type=float, default=0.1, help="lowest frequency [Hz] (default 0.1)")
-    p.add_argument("--f-max", type=float, default=20.0, help="highest frequency [Hz] (default 20)")
-    p.add_argument("--points", type=int, default=400, help="number of frequencies (default 400)")
+    p.add_argument("--f-min", type=FREQUENCY, default=0.1, help="lowest frequency [Hz] (default 0.1)")
+    p.add_argument("--f-max", type=FREQUENCY, default=20.0, help="highest frequency [Hz] (default 20)")
+    p.add_argument("--points", type=POINTS, default=400, help="number of frequencies (default 400)")
     p.add_argument("--log", action=argparse.BooleanOptionalAction, default=True, help="log-spaced grid")
     p.set_defaults(func=cmd_frf)
 
@@ -302,7 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("bag")
     p.add_argument("--out", required=True)
     p.add_argument("--topic", default="/imu/seat", help="seat acceleration topic (default /imu/seat)")
-    p.add_argument("--daily-hours", type=float, default=8.0, help="daily exposure time for A(8) [h]")
+    p.add_argument("--daily-hours", type=DAILY_HOURS, default=8.0, help="daily exposure time for A(8) [h]")
     p.set_defaults(func=cmd_exposure)
 
     from moto_vib_ros.dynamics.sensitivity import METRICS
@@ -312,12 +323,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--metric", choices=METRICS, default="head_aw")
     p.add_argument("--params", nargs="+", help="parameters (k:<element>, c:<element>, m:<node>; default all)")
     p.add_argument("--road-class", default="C", help="ISO 8608 class for the *_aw metrics (default C)")
-    p.add_argument("--speed-kmh", type=float, default=23.56, help="speed for the *_aw metrics (default 23.56)")
-    p.add_argument("--wheelbase-m", type=float, default=None,
+    p.add_argument("--speed-kmh", type=SPEED_KMH, default=23.56, help="speed for the *_aw metrics (default 23.56)")
+    p.add_argument("--wheelbase-m", type=WHEELBASE_M, default=None,
                    help="rear input delay L/v (default: the model's wheelbase_delay effect, else none, as the paper)")
-    p.add_argument("--top", type=int, default=15, help="rows to print")
+    p.add_argument("--top", type=ROWS, default=15, help="rows to print")
     p.add_argument("--optimise", nargs="+", help="parameters to optimise, e.g. k:seat_cushion c:seat_cushion")
-    p.add_argument("--bounds-factor", nargs=2, type=float, default=[0.5, 2.0], metavar=("LOW", "HIGH"),
+    p.add_argument("--bounds-factor", nargs=2, type=FACTOR, default=[0.5, 2.0], metavar=("LOW", "HIGH"),
                    help="bounds as factors of the current values (default 0.5 2)")
     p.add_argument("--out", help="folder for sensitivity.json (and optimised_model.yaml)")
     p.set_defaults(func=cmd_sensitivity)
@@ -381,6 +392,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except (CliError, ModelConfigError, ReferenceFileError, BagError, LabImportError, KeyError, ValueError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+        print(f"moto-vib: error: {msg}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # an output that cannot be written: a read-only place, a file where a folder goes
+        where = exc.filename or ""
+        msg = f"{where}: cannot write ({exc.strerror or exc}); expected a writable new path for --out"
         print(f"moto-vib: error: {msg}", file=sys.stderr)
         return 2
 

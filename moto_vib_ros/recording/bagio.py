@@ -311,20 +311,44 @@ def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iter
                        ) from None
 
 
+def check_bag_path(path: str | Path) -> Path:
+    """``path`` if it can be a bag (a rosbag2 folder with metadata.yaml, or an .mcap file), else a BagError
+    saying what is there and what to do."""
+    bag = Path(path)
+    if not bag.exists():
+        raise BagError(f"{bag}: no such bag; expected a rosbag2 folder (metadata.yaml + .mcap) or an .mcap file")
+    if bag.is_dir() and not (bag / "metadata.yaml").exists():
+        if any(bag.glob("*.mcap")):
+            raise BagError(f"{bag}: no metadata.yaml beside its .mcap files (a recording that was killed?); "
+                           f"run 'moto-vib recover {bag}'")
+        raise BagError(f"{bag}: an empty folder or not a bag (no metadata.yaml, no .mcap); expected a rosbag2 folder")
+    return bag
+
+
 def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, str, int, bytes]]:
-    """(topic, msgtype, log_time_ns, cdr bytes) of every message, in time order (for replay)."""
+    """(topic, msgtype, log_time_ns, cdr bytes) of every message, in time order (for replay).
+
+    A missing, empty or damaged bag (zero-byte, truncated or corrupted MCAP, unreadable metadata) raises
+    one :class:`BagError` naming it and the remedy, wherever in the file the damage is met."""
     from rosbags.highlevel import AnyReader
     from rosbags.rosbag2 import Reader
 
     wanted = set(topics) if topics is not None else None
-    path = Path(path)
+    path = check_bag_path(path)
     # A rosbag2 directory is read by its own reader (a quarter faster per message than AnyReader)
     opener = (lambda: Reader(path)) if (path / "metadata.yaml").exists() else (
         lambda: AnyReader([path], default_typestore=TYPESTORE))
-    with opener() as reader:
-        conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
-        for conn, t_ns, raw in reader.messages(connections=conns):
-            yield conn.topic, conn.msgtype, t_ns, bytes(raw)
+    try:
+        with opener() as reader:
+            conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            for conn, t_ns, raw in reader.messages(connections=conns):
+                yield conn.topic, conn.msgtype, t_ns, bytes(raw)
+    except BagError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - rosbags and mcap raise several types for damaged bags
+        reason = str(exc).splitlines()[0][:200] if str(exc) else type(exc).__name__
+        raise BagError(f"{path}: damaged bag ({reason}); run 'moto-vib recover {path}' to salvage what it holds"
+                       ) from None
 
 
 def message_counts(path: str | Path) -> dict[str, int]:

@@ -20,7 +20,7 @@ import numpy as np
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.dsp.conditioning import reject_values, topic_limits
-from moto_vib_ros.recording.bagio import read_custom_data, read_raw
+from moto_vib_ros.recording.bagio import BagError, read_custom_data, read_raw
 from moto_vib_ros.recording.cdr import SCALAR_INDEX, CdrError, decode_scalars, decode_vector3
 
 
@@ -103,6 +103,9 @@ def load_bag(path: str | Path, topics: list[str] | None = None) -> Ride:
     spectrum_topics = set(T.SPECTRUM_TOPICS.values())
     vectors: dict[str, tuple[list[float], list[tuple[float, float, float]]]] = {}
     for topic, msgtype, t_log, data in read_raw(path, topics):
+        expected = T.INPUT_TYPES.get(topic)
+        if expected is not None and msgtype != expected:  # e.g. a PointStamped /imu/seat: no gravity, wrong field
+            raise BagError(f"{path}: topic {topic} is {msgtype}; expected {expected} (the topic contract, README)")
         try:
             if topic in spectrum_topics:
                 msg = deserialize(data, msgtype)

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from moto_vib_ros.progress import LazyBar
 from moto_vib_ros.recording.bagio import BagError, deserialize, read_raw
 
 
@@ -75,7 +76,7 @@ def topic_tables(bag: str | Path, progress: Callable[[int], None] | None = None
             skipped[topic] = "its messages have different fields"
             continue
         rows[topic].append([_stamp(msg, log_ns), *(v for _, v in flat)])
-        if progress is not None and n % 10000 == 0:
+        if progress is not None and n % 10000 == 9999:
             progress(10000)
     tables = {t: (types[t], columns[t], np.array(rows[t])) for t in columns if t not in skipped}
     return tables, skipped
@@ -87,8 +88,6 @@ def file_name(topic: str) -> str:
 
 def export_bag(bag: str | Path, out: str | Path, fmt: str = "csv", show_progress: bool = False) -> dict[str, Any]:
     """Write one table per topic into the new folder ``out`` and ``export.json``; returns the latter."""
-    from tqdm import tqdm
-
     if fmt not in ("csv", "parquet"):
         raise ValueError(f"--format: got {fmt!r}, expected csv or parquet")
     if fmt == "parquet":
@@ -100,7 +99,7 @@ def export_bag(bag: str | Path, out: str | Path, fmt: str = "csv", show_progress
     out = Path(out)
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"{out}: exists and is not empty; expected a new folder (nothing was overwritten)")
-    with tqdm(desc="export", unit="msg", disable=not show_progress) as bar:
+    with LazyBar(show_progress, desc="export", unit="msg") as bar:
         tables, skipped = topic_tables(bag, bar.update)
     if not tables:
         raise BagError(f"{bag}: no topic with numeric fields to export")

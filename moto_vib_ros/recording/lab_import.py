@@ -36,6 +36,7 @@ import yaml
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.model.keys import did_you_mean, unknown_key
+from moto_vib_ros.progress import LazyBar
 from moto_vib_ros.recording.contract_bag import write_contract_bag
 
 STANDARD_GRAVITY = 9.80665  # m/s^2, ISO 80000-3: the g of a logger's "g" unit
@@ -276,8 +277,6 @@ def _times(table: Table, mapping: LoggerMapping) -> np.ndarray:
 def import_files(files: Sequence[str | Path], mappings: Sequence[LoggerMapping], out: str | Path,
                  show_progress: bool = False) -> ImportReport:
     """Import logger files into the bag ``out`` (which must not exist). One mapping per file, or one for all."""
-    from tqdm import tqdm
-
     if not files:
         raise LabImportError("expected at least one file to import")
     if len(mappings) not in (1, len(files)):
@@ -289,7 +288,7 @@ def import_files(files: Sequence[str | Path], mappings: Sequence[LoggerMapping],
     streams: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     report = ImportReport(str(out), [str(f) for f, _ in pairs])
     total = sum(os.path.getsize(f) for f, _ in pairs if f.exists())
-    with tqdm(total=total, unit="B", unit_scale=True, desc="import", disable=not show_progress) as bar:
+    with LazyBar(show_progress, total=total, unit="B", unit_scale=True, desc="import") as bar:
         for path, mp in pairs:
             if path.suffix.lower() not in (".csv", ".txt", ".tsv", ".dat"):
                 raise LabImportError(f"{path}: unknown file type {path.suffix!r}; expected a CSV (.csv, .txt, .tsv)")
@@ -298,7 +297,6 @@ def import_files(files: Sequence[str | Path], mappings: Sequence[LoggerMapping],
             wanted = [tm for tm in mp.topics if len(pairs) == 1 or len(mappings) > 1 or tm.column in header]
             needed = ([mp.time_column] if mp.time_column else []) + [tm.column for tm in wanted]
             table = read_csv(path, needed, bar.update)
-            bar.update(max(0, os.path.getsize(path) - bar.n))
             t = _times(table, mp)
             for tm in wanted:
                 if tm.topic in streams:

@@ -25,6 +25,7 @@ import numpy as np
 from scipy import signal
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.cli_args import OneLineParser
 from moto_vib_ros.dynamics.simulate import simulate
 from moto_vib_ros.dynamics.statespace import road_state_space
 from moto_vib_ros.model import Model, ModelConfigError, load_model
@@ -191,7 +192,7 @@ def make_iso_road(out: Path, model: Model, seed: int = 2, duration: float = 90.0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="moto-vib make-samples", description=__doc__,
+    ap = OneLineParser(prog="moto-vib make-samples", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="bags", help="folder for the sample bags (default bags)")
     ap.add_argument("--model", help="plant model YAML (default: the paper's model)")

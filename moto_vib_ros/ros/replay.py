@@ -6,13 +6,17 @@ nothing is re-serialized; ``/clock`` carries the bag time for nodes running with
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 from collections.abc import Sequence
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.cli_args import OneLineParser, number
 from moto_vib_ros.recording.bagio import TYPESTORE, BagError, read_raw
+
+RATE = number("a playback speed factor", 0.0, 1000.0, open_low=True)
+CLOCK_HZ = number("a /clock rate [Hz]", 0.0, 10000.0)
+WAIT_S = number("a wait [s]", 0.0, 3600.0)
 
 
 def _ros_class(msgtype: str) -> type:
@@ -82,13 +86,13 @@ def replay(bag: str, rate: float = 1.0, loop: bool = False, topics: Sequence[str
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="moto-vib replay", description=__doc__)
+    ap = OneLineParser(prog="moto-vib replay", description=__doc__)
     ap.add_argument("bag")
-    ap.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    ap.add_argument("--rate", type=RATE, default=1.0, help="playback speed factor (default 1)")
     ap.add_argument("--loop", action="store_true", help="play again from the start (stamps jump back)")
     ap.add_argument("--topics", nargs="+", help="only these topics")
-    ap.add_argument("--clock-hz", type=float, default=100.0, help="/clock rate (0 = no /clock)")
-    ap.add_argument("--wait-for-subscribers", type=float, default=5.0, help="wait up to this long [s]")
+    ap.add_argument("--clock-hz", type=CLOCK_HZ, default=100.0, help="/clock rate (0 = no /clock)")
+    ap.add_argument("--wait-for-subscribers", type=WAIT_S, default=5.0, help="wait up to this long [s]")
     args = ap.parse_args(argv)
     try:
         replay(args.bag, args.rate, args.loop, args.topics, args.clock_hz, args.wait_for_subscribers)

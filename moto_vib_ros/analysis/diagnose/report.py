@@ -3,33 +3,25 @@
 from __future__ import annotations
 
 import json
-import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from moto_vib_ros.analysis.diagnose.selection import diagnose
 from moto_vib_ros.model import Model, save_model
+from moto_vib_ros.progress import LazyBar
 
 
 def make_diagnosis_report(bag: str | Path, out: str | Path, model: Model | None = None,
                           model_path: str | None = None, show_progress: bool = True) -> dict[str, Any]:
     """Run :func:`diagnose` and write ``diagnosis.json``, ``augmented_model.yaml``, ``report.md``, figures."""
-    from tqdm import tqdm
-
     from moto_vib_ros.analysis.diagnose.figures import diagnosis_figures
 
     out = Path(out)
+    with LazyBar(show_progress, total=None, desc="diagnose", unit="step",
+                 bar_format="{desc}: {n} steps [{elapsed}] {postfix}") as bar:
+        result = diagnose(bag, model, lambda msg: bar.update(1, msg))
     out.mkdir(parents=True, exist_ok=True)
-    bar = tqdm(total=None, desc="diagnose", unit="step", file=sys.stderr, disable=not show_progress,
-               bar_format="{desc}: {n} steps [{elapsed}] {postfix}")
-
-    def progress(msg: str) -> None:
-        bar.set_postfix_str(msg)
-        bar.update(1)
-
-    result = diagnose(bag, model, progress)
-    bar.close()
     final = result.final_model
     final = replace(final, name=f"{final.name}+diagnosed" if result.rounds else final.name,
                     source=(final.source + f" | effects fitted by moto-vib diagnose on {bag}").strip(" |"))
