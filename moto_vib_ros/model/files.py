@@ -16,7 +16,7 @@ from typing import Any
 import yaml
 
 from moto_vib_ros.model.effects import EffectConfigError, ModelNames, effects_from_list
-from moto_vib_ros.model.keys import did_you_mean, unknown_key
+from moto_vib_ros.model.keys import YamlLimitError, did_you_mean, load_yaml_limited, short, unknown_key
 from moto_vib_ros.model.netlist import STANDARD_GRAVITY, Element, Input, Model, Node
 
 # Physical bounds (SI): far beyond any vehicle or body, and inside what the solvers condition well.
@@ -36,7 +36,7 @@ class ModelConfigError(ValueError):
 
 
 def _fail(source: str, where: str, got: Any, expected: str) -> ModelConfigError:
-    return ModelConfigError(f"{source}: field '{where}': got {got!r}, expected {expected}")
+    return ModelConfigError(f"{source}: field '{where}': got {short(got)}, expected {expected}")
 
 
 def _number(source: str, where: str, value: Any, low: float, high: float, what: str) -> float:
@@ -242,9 +242,9 @@ def load_model(path: str | Path | None = None) -> Model:
     except UnicodeDecodeError:
         raise ModelConfigError(f"{source}: not a UTF-8 text file; expected a model YAML") from None
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ModelConfigError(f"{source}: not valid YAML ({str(exc).splitlines()[0][:200]})") from None
+        data = load_yaml_limited(text, source)
+    except YamlLimitError as exc:
+        raise ModelConfigError(str(exc)) from None
     return model_from_dict(data, source, _leading_comment(text))
 
 

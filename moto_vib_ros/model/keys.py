@@ -19,3 +19,59 @@ def unknown_key(mapping: Mapping[str, Any], known: Iterable[str]) -> str | None:
     """The first key of ``mapping`` that is not in ``known`` (None when all are known)."""
     allowed = set(known)
     return next((k for k in mapping if k not in allowed), None)
+
+
+MAX_YAML_BYTES = 10 * 2**20  # a model file or mapping is a few kB
+MAX_YAML_DEPTH = 64
+MAX_YAML_NODES = 100_000  # after expanding aliases: a model is a few hundred
+
+
+class YamlLimitError(ValueError):
+    """A YAML text beyond what a model file or mapping needs (size, nesting, expanded aliases)."""
+
+
+def load_yaml_limited(text: str, source: str) -> Any:
+    """``yaml.safe_load`` of a text checked first, event by event, for its size, nesting and the number of
+    nodes its aliases would expand to (a 'billion laughs' file or 100 000 nested brackets is refused at
+    once, in a short message)."""
+    import yaml
+
+    if len(text) > MAX_YAML_BYTES:
+        raise YamlLimitError(f"{source}: {len(text)} characters; expected a YAML file under {MAX_YAML_BYTES} bytes")
+    sizes: dict[str, int] = {}  # anchor -> expanded node count
+    stack: list[tuple[str | None, int]] = [(None, 0)]  # (anchor of the open collection, nodes in it so far)
+    try:
+        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+                stack.append((event.anchor, 1))
+                if len(stack) > MAX_YAML_DEPTH:
+                    raise YamlLimitError(f"{source}: nested deeper than {MAX_YAML_DEPTH} levels; expected a model "
+                                         "file or mapping")
+                continue
+            if isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+                anchor, n = stack.pop()
+                if anchor is not None:
+                    sizes[anchor] = n
+            elif isinstance(event, yaml.ScalarEvent):
+                n = 1
+                if event.anchor is not None:
+                    sizes[event.anchor] = 1
+            elif isinstance(event, yaml.AliasEvent):
+                n = sizes.get(event.anchor, 1)
+            else:
+                continue
+            anchor, count = stack[-1]
+            stack[-1] = (anchor, count + n)
+            if count + n > MAX_YAML_NODES:
+                raise YamlLimitError(f"{source}: expands to more than {MAX_YAML_NODES} YAML nodes (aliases of "
+                                     "aliases?); expected a model file or mapping")
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise YamlLimitError(f"{source}: not valid YAML ({short(str(exc).splitlines()[0], 200, raw=True)})") from None
+
+
+def short(value: Any, limit: int = 120, raw: bool = False) -> str:
+    """``repr(value)`` (the text itself with ``raw``) cut to ``limit`` characters: an error message never
+    carries a whole file."""
+    text = value if raw and isinstance(value, str) else repr(value)
+    return text if len(text) <= limit else text[: limit - 5] + "[...]"

@@ -32,10 +32,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.model.keys import did_you_mean, unknown_key
+from moto_vib_ros.model.keys import YamlLimitError, did_you_mean, load_yaml_limited, short, unknown_key
 from moto_vib_ros.progress import LazyBar
 from moto_vib_ros.recording.contract_bag import write_contract_bag
 
@@ -87,12 +86,12 @@ class ImportReport:
 
 
 def _fail(source: str, where: str, msg: str) -> LabImportError:
-    return LabImportError(f"{source}: field '{where}': {msg}")
+    return LabImportError(f"{source}: field '{where}': {short(msg, 300, raw=True)}")
 
 
 def _check_keys(source: str, where: str, data: Any, known: Sequence[str]) -> Mapping[str, Any]:
     if not isinstance(data, Mapping):
-        raise _fail(source, where, f"got {data!r}, expected a mapping")
+        raise _fail(source, where, f"got {short(data)}, expected a mapping")
     key = unknown_key(data, known)
     if key is not None:
         raise _fail(source, f"{where}.{key}" if where else str(key),
@@ -179,9 +178,9 @@ def load_mapping(path: str | Path) -> LoggerMapping:
     except (OSError, UnicodeDecodeError) as exc:
         raise LabImportError(f"{p}: cannot read mapping file ({getattr(exc, 'strerror', None) or exc})") from None
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise LabImportError(f"{p}: not valid YAML ({str(exc).splitlines()[0][:200]})") from None
+        data = load_yaml_limited(text, str(p))
+    except YamlLimitError as exc:
+        raise LabImportError(str(exc)) from None
     return mapping_from_dict(data, str(p))
 
 

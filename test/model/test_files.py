@@ -172,3 +172,34 @@ def test_values_that_would_break_the_solvers_are_refused(tmp_path, mutate, messa
     with pytest.raises(ModelConfigError, match=message.replace("[", r"\[").replace("]", r"\]").replace(
             "(", r"\(").replace(")", r"\)").replace("+", r"\+").replace(".", r"\.")):
         load_model(_write(tmp_path, data))
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"{chr(98 + i)}: &{chr(98 + i)} [{', '.join(['*' + chr(97 + i)] * 10)}]\n" for i in range(9)),
+     "expands to more than 100000 YAML nodes"),
+    ("[" * 100_000 + "]" * 100_000, "nested deeper than 64 levels"),
+    ("nodes: [" + ", ".join(["{name: n, mass: 1}"] * 3) + "]\nelements: {", "not valid YAML"),
+])
+def test_hostile_yaml_is_refused_at_once(tmp_path, text, message):
+    import time
+
+    p = tmp_path / "hostile.yaml"
+    p.write_text(text)
+    t0 = time.perf_counter()
+    with pytest.raises(ModelConfigError, match=message) as info:
+        load_model(p)
+    assert time.perf_counter() - t0 < 1.0  # refused before the text is expanded or composed
+    assert len(str(info.value)) < 400
+
+
+def test_non_utf8_and_huge_values_are_named_briefly(tmp_path):
+    p = tmp_path / "latin1.yaml"
+    p.write_bytes("name: mod\xe8le\n".encode("latin-1"))
+    with pytest.raises(ModelConfigError, match="not a UTF-8 text file"):
+        load_model(p)
+    data = _paper_dict()
+    data["nodes"][0]["mass"] = "x" * 100_000
+    with pytest.raises(ModelConfigError) as info:
+        load_model(_write(tmp_path, data))
+    assert len(str(info.value)) < 400 and "[...]" in str(info.value)

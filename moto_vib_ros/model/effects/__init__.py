@@ -50,15 +50,17 @@ __all__ = ["EFFECT_TYPES", "AsymmetricDamping", "CoulombFriction", "Effect", "Ef
 
 def effect_from_dict(data: Any, where: str, source: str, names: ModelNames) -> Effect:
     """One ``effects[i]`` mapping -> :class:`Effect`, validated against the model's names."""
-    from moto_vib_ros.model.keys import did_you_mean
+    from moto_vib_ros.model.keys import did_you_mean, short
 
     if not isinstance(data, Mapping):
-        raise EffectConfigError(f"{source}: field '{where}': got {data!r}, expected a mapping with 'effect'")
+        from moto_vib_ros.model.keys import short
+
+        raise EffectConfigError(f"{source}: field '{where}': got {short(data)}, expected a mapping with 'effect'")
     kind = data.get("effect")
     cls = EFFECT_TYPES.get(kind) if isinstance(kind, str) else None
     if cls is None:
         hint = did_you_mean(kind, list(EFFECT_TYPES)) if isinstance(kind, str) else ""
-        raise EffectConfigError(f"{source}: field '{where}.effect': got {kind!r}{hint}, expected one of "
+        raise EffectConfigError(f"{source}: field '{where}.effect': got {short(kind)}{hint}, expected one of "
                                 f"{', '.join(EFFECT_TYPES)}")
     return cls.from_dict(data, where, source, names)
 
@@ -67,7 +69,9 @@ def effects_from_list(raw: Any, source: str, names: ModelNames) -> tuple[Effect,
     if raw is None:
         return ()
     if not isinstance(raw, Sequence) or isinstance(raw, str):
-        raise EffectConfigError(f"{source}: field 'effects': got {raw!r}, expected a list of {{effect: ...}}")
+        from moto_vib_ros.model.keys import short
+
+        raise EffectConfigError(f"{source}: field 'effects': got {short(raw)}, expected a list of {{effect: ...}}")
     out = tuple(effect_from_dict(r, f"effects[{i}]", source, names) for i, r in enumerate(raw))
     for cls in EFFECT_TYPES.values():
         if cls.ONCE and sum(type(e) is cls for e in out) > 1:

@@ -117,7 +117,9 @@ class Effect:
     def from_dict(cls, data: Mapping[str, Any], where: str, source: str, names: ModelNames) -> Effect:
         """One validated effect from its YAML mapping (``effect:`` already chosen this class)."""
         def fail(key: str, got: Any, expected: str) -> EffectConfigError:
-            return EffectConfigError(f"{source}: field '{where}.{key}': got {got!r}, expected {expected}")
+            from moto_vib_ros.model.keys import short
+
+            return EffectConfigError(f"{source}: field '{where}.{key}': got {short(got)}, expected {expected}")
 
         allowed = {f.name for f in fields(cls)}
         for key in data:
