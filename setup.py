@@ -39,7 +39,7 @@ setup(
     entry_points={
         "console_scripts": [
             "moto-vib = moto_vib_ros.cli:main",
-            "moto_vib_node = moto_vib_ros.ros.node:main",
+            "moto_vib_node = moto_vib_ros.ros.entry:node_main",
         ],
     },
 )

@@ -107,3 +107,25 @@ def test_outputs_never_overwrite_inputs_or_files(tmp_path):
                          capture_output=True, text=True, check=False)
     assert run.returncode == 2 and "cannot write" in run.stderr and "Traceback" not in run.stderr
     assert (tmp_path / "afile").read_text() == "keep"
+
+
+BLOCK_ROS = """
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name.split('.')[0] in ('rclpy', 'rosgraph_msgs', 'std_msgs', 'geometry_msgs', 'sensor_msgs'):
+            raise ModuleNotFoundError(f"No module named '{name}'", name=name)
+        return None
+sys.meta_path.insert(0, Block())
+"""
+
+
+@pytest.mark.parametrize("code", [
+    "from moto_vib_ros.cli import main; sys.exit(main(['replay', sys.argv[1]]))",
+    "from moto_vib_ros.ros.entry import node_main; sys.exit(node_main([]))",
+])
+def test_without_the_ros_extras_the_node_and_replay_say_how_to_install_them(code):
+    run = subprocess.run([sys.executable, "-c", BLOCK_ROS + code, str(NATIVE)], capture_output=True, text=True,
+                         check=False)
+    assert run.returncode == 2 and "Traceback" not in run.stderr, run.stderr
+    assert "pip install -e '.[ros]'" in run.stderr and len(run.stderr.strip().splitlines()) == 1

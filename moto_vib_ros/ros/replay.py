@@ -96,6 +96,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         replay(args.bag, args.rate, args.loop, args.topics, args.clock_hz, args.wait_for_subscribers)
+    except ImportError as exc:
+        from moto_vib_ros.ros.entry import ros_missing
+
+        return ros_missing("moto-vib replay", exc)
     except (BagError, ValueError) as exc:
         print(f"moto-vib replay: error: {exc}", file=sys.stderr)
         return 2
