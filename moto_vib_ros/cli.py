@@ -166,7 +166,8 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
 
     model = load_model(args.model)
     ride = RoadExcitation(args.road_class, args.speed_kmh / 3.6, args.wheelbase_m)
-    for note in rider_responses(model, [1.0]).linearisation:
+    linearisation = list(rider_responses(model, [1.0]).linearisation)
+    for note in linearisation:
         print(f"frequency domain: {note}")
     rows = elasticities(model, args.metric, args.params, ride)
     value = metric_and_gradient(model, args.metric, [], ride)[0]
@@ -175,7 +176,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     for name, e, v in rows[: args.top]:
         print(f"  {name:28s} {e:+9.4f}   (value {v:g})")
     result: dict[str, object] = {"metric": args.metric, "value": value,
-                                 "linearisation": list(rider_responses(model, [1.0]).linearisation), "elasticities": [
+                                 "linearisation": linearisation, "elasticities": [
         {"parameter": n, "elasticity": e, "value": v} for n, e, v in rows]}
     if args.optimise:
         lo, hi = args.bounds_factor

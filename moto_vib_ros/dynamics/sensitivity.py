@@ -85,9 +85,13 @@ def effect_parameter_names(model: Model) -> list[str]:
             for k in e.fitted_parameters()]
 
 
+def netlist_parameter_names(model: Model) -> list[str]:
+    """``k:<element>``, ``c:<element>`` of every element, then ``m:<node>`` of every node (the netlist's order)."""
+    return [f"{q}:{e.name}" for e in model.elements for q in ("k", "c")] + [f"m:{n.name}" for n in model.nodes]
+
+
 def parameter_names(model: Model) -> list[str]:
-    netlist = [f"{q}:{e.name}" for e in model.elements for q in ("k", "c")] + [f"m:{n.name}" for n in model.nodes]
-    return netlist + effect_parameter_names(model)
+    return netlist_parameter_names(model) + effect_parameter_names(model)
 
 
 def get_parameter(model: Model, name: str) -> float:
@@ -128,7 +132,7 @@ def _realised_vector(model: Model) -> np.ndarray:
 def _realisation_jacobian(model: Model, params: Sequence[str]) -> np.ndarray:
     """d(realised k, c, m) / d(params): identity columns for a netlist parameter of a model without
     linear or element effects, else central differences of the realisation (linear or polynomial maps)."""
-    realised = [f"{q}:{e.name}" for e in model.elements for q in ("k", "c")] + [f"m:{n.name}" for n in model.nodes]
+    realised = netlist_parameter_names(model)
     maps = any(e.stage in (Stage.LINEAR, Stage.ELEMENT) for e in model.effects)
     J = np.zeros((len(realised), len(params)))
     for j, p in enumerate(params):
@@ -192,7 +196,7 @@ def metric_and_gradient(model: Model, metric: str, params: Sequence[str], ride: 
     J = _realisation_jacobian(model, params)
     tau = ride.rear_delay_s(model)
     lin = equivalent_linear(model).model
-    realised = [f"{q}:{e.name}" for e in lin.elements for q in ("k", "c")] + [f"m:{n.name}" for n in lin.nodes]
+    realised = netlist_parameter_names(lin)
     used = [r for r, row in zip(realised, J, strict=True) if np.any(row != 0)]
     value, g = _realised_metric(lin, metric, used, ride, tau, f_grid)
     rows = [realised.index(r) for r in used]

@@ -34,11 +34,11 @@ from typing import Any
 import numpy as np
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.model import STANDARD_GRAVITY  # the g of a logger's "g" unit
 from moto_vib_ros.model.keys import YamlLimitError, did_you_mean, load_yaml_limited, short, unknown_key
 from moto_vib_ros.progress import LazyBar
 from moto_vib_ros.recording.contract_bag import write_contract_bag
 
-STANDARD_GRAVITY = 9.80665  # m/s^2, ISO 80000-3: the g of a logger's "g" unit
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 UNITS: dict[str, dict[str, float]] = {  # factor to the contract's SI unit, per message type of the topic
     "geometry_msgs/msg/PointStamped": {"m": 1.0, "mm": 1e-3},

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -152,8 +153,7 @@ def test_load_save_load_is_the_identity_with_comments_labels_and_effects(tmp_pat
 def test_unknown_keys_are_refused_naming_them(tmp_path, mutate, message):
     data = _paper_dict()
     mutate(data)
-    with pytest.raises(ModelConfigError, match=message.replace("[", r"\[").replace("]", r"\]").replace(
-            "(", r"\(").replace(")", r"\)").replace("?", r"\?").replace(".", r"\.")):
+    with pytest.raises(ModelConfigError, match=re.escape(message)):
         load_model(_write(tmp_path, data))
 
 
@@ -169,8 +169,7 @@ def test_unknown_keys_are_refused_naming_them(tmp_path, mutate, message):
 def test_values_that_would_break_the_solvers_are_refused(tmp_path, mutate, message):
     data = _paper_dict()
     mutate(data)
-    with pytest.raises(ModelConfigError, match=message.replace("[", r"\[").replace("]", r"\]").replace(
-            "(", r"\(").replace(")", r"\)").replace("+", r"\+").replace(".", r"\.")):
+    with pytest.raises(ModelConfigError, match=re.escape(message)):
         load_model(_write(tmp_path, data))
 
 
