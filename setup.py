@@ -29,7 +29,8 @@ setup(
             "ros-jazzy-rosgraph-msgs",
         ],
         "data": ["pandas>=2", "pyarrow>=14"],  # export --format parquet, Ride.to_dataframe()
-        "test": ["pytest>=7", "ruff>=0.5", "pandas>=2", "pyarrow>=14"],
+        "lab": ["npTDMS>=1.9", "asammdf>=8"],  # import of TDMS and MDF logger files
+        "test": ["pytest>=7", "ruff>=0.5", "pandas>=2", "pyarrow>=14", "npTDMS>=1.9", "asammdf>=8"],
     },
     zip_safe=True,
     maintainer="moto_vib_ros developers",

@@ -351,8 +351,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_diagnose)
 
-    p = sub.add_parser("import", help="a lab's logger files (CSV) into a bag on the topic contract")
-    p.add_argument("files", nargs="+", help="logger files (CSV with a header row, any delimiter)")
+    p = sub.add_parser("import", help="a lab's logger files (CSV, TDMS, MDF) into a bag on the topic contract")
+    p.add_argument("files", nargs="+", help="logger files: CSV with a header row (any delimiter), TDMS (.tdms) or "
+                   "MDF 3/4 (.mf4, .mdf); the binary formats need the [lab] extra")
     p.add_argument("--mapping", action="append", required=True,
                    help="mapping YAML (columns, units, time); one for all files or one per file, in order")
     p.add_argument("--out", required=True, help="the bag folder to create")

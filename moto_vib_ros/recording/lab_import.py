@@ -22,10 +22,9 @@ naming the file and line.
 
 from __future__ import annotations
 
-import csv
 import math
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -38,6 +37,7 @@ from moto_vib_ros.model import STANDARD_GRAVITY  # the g of a logger's "g" unit
 from moto_vib_ros.model.keys import YamlLimitError, did_you_mean, load_yaml_limited, short, unknown_key
 from moto_vib_ros.progress import LazyBar
 from moto_vib_ros.recording.contract_bag import write_contract_bag
+from moto_vib_ros.recording.lab_formats import LabFileError, Table, read_table
 
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 UNITS: dict[str, dict[str, float]] = {  # factor to the contract's SI unit, per message type of the topic
@@ -184,92 +184,35 @@ def load_mapping(path: str | Path) -> LoggerMapping:
     return mapping_from_dict(data, str(p))
 
 
-@dataclass
-class Table:
-    """A logger file's columns: header names and the text cells of every data row with its line number."""
-
-    path: str
-    header: list[str]
-    columns: dict[str, np.ndarray]  # name -> float column (NaN where a cell is empty)
-    lines: np.ndarray  # the file line number of each row
-
-
-def read_csv(path: str | Path, needed: Sequence[str], progress: Callable[[int], None] | None = None) -> Table:
-    """The ``needed`` columns of a CSV with a header row (delimiter detected: , ; tab or space)."""
-    p = Path(path)
-    try:
-        fh = open(p, newline="", encoding="utf-8-sig")
-    except OSError as exc:
-        raise LabImportError(f"{p}: cannot read ({exc.strerror})") from None
-    with fh:
-        try:
-            sample = fh.read(65536)
-        except UnicodeDecodeError:
-            raise LabImportError(f"{p}: not a UTF-8 text file; expected a CSV with a header row") from None
-        fh.seek(0)
-        reader = csv.reader(fh, _dialect(sample))
-        try:
-            header = [h.strip() for h in next(reader)]
-        except StopIteration:
-            raise LabImportError(f"{p}: empty file; expected a header row and data rows") from None
-        idx = {}
-        for name in needed:
-            if name not in header:
-                raise LabImportError(f"{p}: no column {name!r}{did_you_mean(name, header)}; the header has "
-                                   f"{', '.join(header)}")
-            idx[name] = header.index(name)
-        cols: dict[str, list[float]] = {n: [] for n in needed}
-        lines: list[int] = []
-        done = 0
-        try:
-            for row in reader:
-                line = reader.line_num
-                if not row or all(not c.strip() for c in row):
-                    continue
-                if len(row) < len(header):
-                    raise LabImportError(f"{p}: line {line}: {len(row)} cells, expected {len(header)} "
-                                         f"({', '.join(header)})")
-                for name, i in idx.items():
-                    cell = row[i].strip()
-                    try:
-                        cols[name].append(float(cell) if cell else math.nan)
-                    except ValueError:
-                        raise LabImportError(f"{p}: line {line}, column {name!r}: got {cell!r}, expected a number"
-                                           ) from None
-                lines.append(line)
-                if progress is not None and len(lines) % 50000 == 0:
-                    pos = fh.tell()
-                    progress(pos - done)
-                    done = pos
-        except UnicodeDecodeError:
-            raise LabImportError(f"{p}: line {reader.line_num + 1}: not UTF-8 text") from None
-        except csv.Error as exc:
-            raise LabImportError(f"{p}: line {reader.line_num}: {exc}") from None
-    if not lines:
-        raise LabImportError(f"{p}: a header row but no data rows")
-    return Table(str(p), header, {n: np.array(v) for n, v in cols.items()}, np.array(lines))
-
-
-def _times(table: Table, mapping: LoggerMapping) -> np.ndarray:
+def _times(table: Table, mapping: LoggerMapping, column: str) -> np.ndarray:
+    """Seconds since the epoch of each value of ``column``."""
+    n = table.columns[column].size
     if mapping.time_column is None:
         assert mapping.rate_hz is not None
-        t = np.arange(table.lines.size) / mapping.rate_hz
+        t = np.arange(n) / mapping.rate_hz
     else:
-        t = table.columns[mapping.time_column] * mapping.time_factor
+        if mapping.time_column in table.master_names:  # an MDF channel group's own time base
+            t = table.own_times[column] * mapping.time_factor
+        else:
+            t = table.columns[mapping.time_column] * mapping.time_factor
+            if t.size != n:
+                raise LabImportError(f"{table.path}: channel {column!r} has {n} samples, the time channel "
+                                     f"{mapping.time_column!r} {t.size}; expected one time per sample")
         bad = np.flatnonzero(~np.isfinite(t))
         if bad.size:
-            raise LabImportError(f"{table.path}: line {table.lines[bad[0]]}, column {mapping.time_column!r}: "
-                               "empty or not finite; expected a time in every row")
-        step = np.diff(t)
-        back = np.flatnonzero(step <= 0)
+            raise LabImportError(f"{table.path}: {table.where(bad[0])}, column {mapping.time_column!r}: "
+                                 "empty or not finite; expected a time in every row")
+        back = np.flatnonzero(np.diff(t) <= 0)
         if back.size:
             i = back[0] + 1
-            raise LabImportError(f"{table.path}: line {table.lines[i]}: time {t[i]:.9g} s does not increase (line "
-                               f"{table.lines[i - 1]}: {t[i - 1]:.9g} s); expected strictly increasing times")
+            raise LabImportError(f"{table.path}: {table.where(i)}: time {t[i]:.9g} s does not increase "
+                                 f"({table.where(i - 1)}: {t[i - 1]:.9g} s); expected strictly increasing times")
     if mapping.start_s is not None:
         return mapping.start_s + (t - t[0] if t[0] > 1e8 else t)
     if t[0] > 1e8:  # already seconds since the epoch
         return t
+    if table.start_s is not None:  # the file's own clock (MDF header)
+        return table.start_s + t
     return parse_start(mapping.source, DEFAULT_START) + t
 
 
@@ -289,14 +232,15 @@ def import_files(files: Sequence[str | Path], mappings: Sequence[LoggerMapping],
     total = sum(os.path.getsize(f) for f, _ in pairs if f.exists())
     with LazyBar(show_progress, total=total, unit="B", unit_scale=True, desc="import") as bar:
         for path, mp in pairs:
-            if path.suffix.lower() not in (".csv", ".txt", ".tsv", ".dat"):
-                raise LabImportError(f"{path}: unknown file type {path.suffix!r}; expected a CSV (.csv, .txt, .tsv)")
             # with one mapping for several files, each file carries the columns it has
-            header = read_csv_header(path)
-            wanted = [tm for tm in mp.topics if len(pairs) == 1 or len(mappings) > 1 or tm.column in header]
-            needed = ([mp.time_column] if mp.time_column else []) + [tm.column for tm in wanted]
-            table = read_csv(path, needed, bar.update)
-            t = _times(table, mp)
+            shared = len(pairs) > 1 and len(mappings) == 1
+            topic_cols = [tm.column for tm in mp.topics]
+            needed = ([mp.time_column] if mp.time_column else []) + ([] if shared else topic_cols)
+            try:
+                table = read_table(path, needed, topic_cols if shared else (), bar.update)
+            except LabFileError as exc:
+                raise LabImportError(str(exc)) from None
+            wanted = [tm for tm in mp.topics if tm.column in table.columns]
             for tm in wanted:
                 if tm.topic in streams:
                     raise LabImportError(f"{path}: column {tm.column!r}: {tm.topic} comes from another file too; "
@@ -306,6 +250,7 @@ def import_files(files: Sequence[str | Path], mappings: Sequence[LoggerMapping],
                 report.skipped_non_finite[tm.topic] = int(np.count_nonzero(~ok))
                 if np.count_nonzero(ok) < 2:
                     raise LabImportError(f"{path}: column {tm.column!r}: fewer than 2 finite values; expected a signal")
+                t = _times(table, mp, tm.column)
                 streams[tm.topic] = (t[ok], v[ok])
                 report.samples[tm.topic] = int(np.count_nonzero(ok))
     missing = [tm.topic for mp in mappings for tm in mp.topics if tm.topic not in streams]
@@ -316,22 +261,3 @@ def import_files(files: Sequence[str | Path], mappings: Sequence[LoggerMapping],
         "skipped_non_finite": ", ".join(f"{k}={v}" for k, v in report.skipped_non_finite.items() if v) or "none",
     }, frame_prefix="imported_")
     return report
-
-
-def _dialect(sample: str) -> Any:
-    try:
-        return csv.Sniffer().sniff(sample, delimiters=",;\t ")
-    except csv.Error:
-        return csv.excel
-
-
-def read_csv_header(path: str | Path) -> list[str]:
-    """The header row of a CSV (for matching a shared mapping's columns to the file that has them)."""
-    p = Path(path)
-    try:
-        with open(p, newline="", encoding="utf-8-sig") as fh:
-            dialect = _dialect(fh.read(65536))
-            fh.seek(0)
-            return [h.strip() for h in next(csv.reader(fh, dialect), [])]
-    except (OSError, UnicodeDecodeError) as exc:
-        raise LabImportError(f"{p}: cannot read ({getattr(exc, 'strerror', None) or exc})") from None

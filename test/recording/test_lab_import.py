@@ -32,15 +32,66 @@ def native():
     return load_bag(NATIVE)
 
 
-def _lab_files(tmp_path):
-    """The README's example: three loggers written by examples/make_lab_csv.py, its mappings in
-    examples/lab_mapping/ (profiler: ms, mm, km/h; body IMUs: ms, g with gravity; seat pad: s, kN, ';')."""
-    run = subprocess.run([sys.executable, str(EXAMPLES / "make_lab_csv.py"), str(NATIVE), str(tmp_path)],
-                         capture_output=True, text=True, check=False)
+def _lab_files(tmp_path, fmt="csv"):
+    """The README's example: three loggers written by examples/make_lab_logs.py, its mappings in
+    examples/lab_mapping/ (profiler: ms, mm, km/h; body IMUs: ms, g with gravity; seat pad: s, kN, ';').
+    As MDF, one file with the three loggers as channel groups and one mapping."""
+    run = subprocess.run([sys.executable, str(EXAMPLES / "make_lab_logs.py"), str(NATIVE), str(tmp_path),
+                          "--format", fmt], capture_output=True, text=True, check=False)
     assert run.returncode == 0, run.stderr
+    if fmt == "mdf":
+        return [str(tmp_path / "ride.mf4")], ["--mapping", str(EXAMPLES / "lab_mapping" / "mdf_ride.yaml")]
     names = ("profiler", "imu", "pad")
     maps = [x for n in names for x in ("--mapping", str(EXAMPLES / "lab_mapping" / f"{n}.yaml"))]
-    return [str(tmp_path / f"{n}.csv") for n in names], maps
+    return [str(tmp_path / f"{n}.{fmt}") for n in names], maps
+
+
+def _assert_same_as_native(ride, native, t_atol):
+    shift = ride.streams[T.ROAD_FRONT].t[0] - native.streams[T.ROAD_FRONT].t[0]
+    assert shift == pytest.approx(1749895200.0 - 1750000000.0, abs=1e-6)  # 2025-06-14T10:00:00Z
+    for topic, s in native.streams.items():
+        got = ride.streams[topic]
+        if topic == T.SPEED:  # logged by the profiler at its rate here
+            assert np.median(got.v) == pytest.approx(np.median(s.v), rel=1e-12)
+            continue
+        np.testing.assert_allclose(got.t - shift, s.t, atol=t_atol)
+        np.testing.assert_allclose(got.v, s.v, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("fmt", ["tdms", "mdf"])
+def test_tdms_and_mdf_logs_import_as_the_native_bag(tmp_path, native, fmt):
+    files, maps = _lab_files(tmp_path, fmt)
+    bag = tmp_path / "imported"
+    assert main(["import", *files, *maps, "--out", str(bag), "--quiet"]) == 0
+    ride = load_bag(bag)
+    assert Path(files[0]).name in ride.custom_data["source"]
+    # binary float64 channels: the stamps come back to well under a microsecond, not the CSV's text digits
+    _assert_same_as_native(ride, native, t_atol=1e-6)
+
+
+def test_bad_tdms_and_mdf_files_name_what_is_wrong(tmp_path, capsys):
+    files, maps = _lab_files(tmp_path / "t", "tdms")
+    files_m, maps_m = _lab_files(tmp_path / "m", "mdf")
+    bad_map = tmp_path / "bad.yaml"
+    bad_map.write_text(yaml.safe_dump({"time": {"column": "time", "unit": "s"},
+                                       "topics": {"/imu/seat": {"column": "seat_az"}}}))
+    trunc = tmp_path / "trunc.mf4"
+    trunc.write_bytes(Path(files_m[0]).read_bytes()[:300])
+    junk = tmp_path / "junk.tdms"
+    junk.write_bytes(b"TDSm" + bytes(range(256)) * 4)
+    cases = [
+        ([files_m[0]], ["--mapping", str(bad_map)], "no channel 'seat_az' (did you mean 'seat_az_g'?)"),
+        ([str(trunc)], maps_m, "trunc.mf4: not a readable MDF file"),
+        ([str(junk)], maps[2:4], "junk.tdms: a TDMS file with no channels (damaged or empty)"),
+        ([files[0]], maps[2:4], "no channel 'seat_az_g'"),
+        ([str(tmp_path / "x.xlsx")], maps_m, "unknown file type '.xlsx'; expected a CSV"),
+    ]
+    for i, (fs, ms, message) in enumerate(cases):
+        out = tmp_path / f"b{i}"
+        code = main(["import", *fs, *ms, "--out", str(out), "--quiet"])
+        err = capsys.readouterr().err
+        assert code == 2 and message in err and len(err.strip().splitlines()) == 1, (message, err)
+        assert not out.exists()
 
 
 def test_imported_lab_logs_equal_the_native_bag_and_diagnose_alike(tmp_path, native):
@@ -49,15 +100,7 @@ def test_imported_lab_logs_equal_the_native_bag_and_diagnose_alike(tmp_path, nat
     assert main(["import", *files, *maps, "--out", str(bag), "--quiet"]) == 0
     ride = load_bag(bag)
     assert not ride.synthetic and "imported" in ride.custom_data["source"]
-    shift = ride.streams[T.ROAD_FRONT].t[0] - native.streams[T.ROAD_FRONT].t[0]
-    assert shift == pytest.approx(1749895200.0 - 1750000000.0, abs=1e-6)  # 2025-06-14T10:00:00Z
-    for topic, s in native.streams.items():
-        got = ride.streams[topic]
-        if topic == T.SPEED:  # logged by the profiler at its rate here
-            assert np.median(got.v) == pytest.approx(np.median(s.v), rel=1e-12)
-            continue
-        np.testing.assert_allclose(got.t - shift, s.t, atol=2e-6)
-        np.testing.assert_allclose(got.v, s.v, rtol=1e-9, atol=1e-12)
+    _assert_same_as_native(ride, native, t_atol=2e-6)  # the CSV's times are written to 1 ns in ms
 
     # the closed loop finds the same undeclared effect with the same parameters
     assert main(["diagnose", str(bag), "--out", str(tmp_path / "d_imp"), "--quiet"]) == 0
