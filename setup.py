@@ -1,10 +1,14 @@
 """ament_python build of moto_vib_ros (also installable with pip for the PyPI ROS wheels)."""
 
+import os
 from glob import glob
 
 from setuptools import find_packages, setup
 
 PACKAGE = "moto_vib_ros"
+# ament_python puts console scripts in lib/moto_vib_ros (for `ros2 run`); `moto-vib` also goes to the
+# prefix's bin/, on PATH after sourcing the workspace. colcon sets COLCON=1; pip writes its own bin/moto-vib.
+COLCON_BIN = [("bin", ["resource/moto-vib"])] if os.environ.get("COLCON") == "1" else []
 
 setup(
     name=PACKAGE,
@@ -13,9 +17,11 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
         (f"share/{PACKAGE}/config", [f for f in glob("config/*") if not f.endswith("references")]),
         (f"share/{PACKAGE}/config/references", glob("config/references/*")),
         *[(f"share/{PACKAGE}/{d}", glob(f"{d}/*")) for d in sorted(glob("bags/*")) if not d.endswith(".md")],
+        *COLCON_BIN,
     ],
     python_requires=">=3.10",
     install_requires=["numpy>=1.24", "scipy>=1.10", "PyYAML>=6", "matplotlib>=3.6", "rosbags>=0.10", "mcap>=1.2", "tqdm>=4.60"],
@@ -30,7 +36,8 @@ setup(
         ],
         "data": ["pandas>=2", "pyarrow>=14"],  # export --format parquet, Ride.to_dataframe()
         "lab": ["npTDMS>=1.9", "asammdf>=8"],  # import of TDMS and MDF logger files
-        "test": ["pytest>=7", "ruff>=0.5", "pandas>=2", "pyarrow>=14", "npTDMS>=1.9", "asammdf>=8"],
+        "test": ["pytest>=7", "ruff>=0.5", "pandas>=2", "pyarrow>=14", "npTDMS>=1.9", "asammdf>=8",
+                 "colcon-core>=0.15", "colcon-ros>=0.4"],  # test/ros/test_packaging.py builds with colcon
     },
     zip_safe=True,
     maintainer="moto_vib_ros developers",

@@ -1,5 +1,7 @@
 # Parameters of the moto_vib node: ros2 run moto_vib_ros moto_vib_node --ros-args --params-file THIS
-moto_vib:
+# Keyed /** so the file applies under any namespace (__ns:=/bike1) and node name. All are read-only:
+# they are set at start; a run-time `ros2 param set` is refused.
+/**:
   ros__parameters:
     mode: road                  # road | imu_seat | imu_axles
     model: ""                   # model YAML; "" = the paper's model (config/paper_model.yaml)

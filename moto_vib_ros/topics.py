@@ -57,3 +57,13 @@ OUTPUT_TYPES = {
     **{t: "geometry_msgs/msg/Vector3Stamped" for t in EXPOSURE_TOPICS.values()},
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
+
+LATCHED_TOPICS = (*SPECTRUM_TOPICS.values(), *SUMMARY_TOPICS.values())  # transient local: a late dashboard
+GLOBAL_TOPICS = (DIAGNOSTICS, CLOCK)  # ROS conventions: one /diagnostics and one /clock per system
+
+
+def ros_name(topic: str) -> str:
+    """The name the node uses on the ROS graph: relative (``road/front``), so ``__ns:=/bike1`` moves it to
+    ``/bike1/road/front``; ``/diagnostics`` and ``/clock`` stay global. Bags keep the contract names."""
+    return topic if topic in GLOBAL_TOPICS else topic.lstrip("/")
+

@@ -4,5 +4,5 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 source "$ROOT/scripts/setup_env.sh"
 cd "$ROOT"
-python -m ruff check moto_vib_ros test benchmarks examples
+python -m ruff check moto_vib_ros test benchmarks examples launch
 python -m pytest -q test "$@"

@@ -25,7 +25,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.guard_condition import GuardCondition
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.serialization import deserialize_message, serialize_message
 
 from moto_vib_ros import topics as T
@@ -52,13 +52,16 @@ def _declare(node: Node) -> dict[str, Any]:
     values: dict[str, Any] = {}
     for spec in NODE_PARAMETERS:
         desc = spec.description + (f" (one of {', '.join(spec.choices)})" if spec.choices else "")
+        # read-only: every parameter shapes the pipeline at start; a run-time `ros2 param set` is refused
+        # instead of being accepted and doing nothing
+        common = {"description": desc, "read_only": True}
         if isinstance(spec.default, bool) or isinstance(spec.default, str):
-            descriptor = ParameterDescriptor(description=desc)
+            descriptor = ParameterDescriptor(**common)
         elif isinstance(spec.default, int):
-            descriptor = ParameterDescriptor(description=desc, integer_range=[
+            descriptor = ParameterDescriptor(**common, integer_range=[
                 IntegerRange(from_value=int(spec.low or 0), to_value=int(spec.high or 0), step=1)])
         else:
-            descriptor = ParameterDescriptor(description=desc, floating_point_range=[
+            descriptor = ParameterDescriptor(**common, floating_point_range=[
                 FloatingPointRange(from_value=float(spec.low or 0.0), to_value=float(spec.high or 0.0))])
         values[spec.name] = node.declare_parameter(spec.name, spec.default, descriptor).value
     return values
@@ -88,20 +91,24 @@ class MotoVibNode(Node):
         # Inputs live on a helper node that no executor spins: the input thread takes their messages
         # directly. rclpy's executor rebuilds its wait set for every message (~1-2 ms here), which
         # caps a node near 500-1500 messages/s; polling the queues lifts that to what processing costs.
-        self._input_node = rclpy.create_node("moto_vib_inputs", context=self.context,
-                                             start_parameter_services=False)
+        self._input_node = rclpy.create_node("moto_vib_inputs", namespace=self.get_namespace(),
+                                             context=self.context, start_parameter_services=False)
         self._subs: dict[str, tuple[Any, type]] = {}
         for topic, cls in INPUT_CLASSES.items():
-            sub = self._input_node.create_subscription(cls, topic, _never_called, in_qos, raw=True)
+            sub = self._input_node.create_subscription(cls, T.ros_name(topic), _never_called, in_qos, raw=True)
             self._subs[topic] = (sub, cls)
         # KEEP_LAST drops unacknowledged samples once the history is full: 2000 is 2 s at 1 kHz.
         out_qos = QoSProfile(depth=p["output_queue_depth"], reliability=ReliabilityPolicy.RELIABLE)
+        # A dashboard that joins late gets the latest spectrum and peak at once (transient local, depth 1).
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._pubs: dict[str, Any] = {}
         for topic, msgtype in T.OUTPUT_TYPES.items():
             if topic == T.DIAGNOSTICS:
                 continue
             kind = next(k for k, c in OUTPUT_CLASSES.items() if _type_name(c) == msgtype)
-            self._pubs[topic] = self.create_publisher(OUTPUT_CLASSES[kind], topic, out_qos)
+            qos = latched if topic in T.LATCHED_TOPICS else out_qos
+            self._pubs[topic] = self.create_publisher(OUTPUT_CLASSES[kind], T.ros_name(topic), qos)
         # The sample path publishes pre-serialized bytes straight to rcl (rclpy's publish() only adds checks).
         self._publish_raw = {topic: pub.handle.publish_raw for topic, pub in self._pubs.items()}
         self._clock_handle = self.get_clock().handle
@@ -285,7 +292,7 @@ class MotoVibNode(Node):
     def _publish_diagnostics(self) -> None:
         try:
             msg = diagnostics_message(self.get_clock().now().to_msg(), self.pipeline.diagnostics(),
-                                      self.node_diagnostics())
+                                      self.node_diagnostics(), self.get_fully_qualified_name().lstrip("/"))
             self._diag_pub.publish(msg)
             self._record(T.DIAGNOSTICS, serialize_message(msg), self._now_ns())
         except Exception as exc:  # noqa: BLE001

@@ -6,6 +6,7 @@ nothing is re-serialized; ``/clock`` carries the bag time for nodes running with
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from collections.abc import Sequence
@@ -25,9 +26,24 @@ def _ros_class(msgtype: str) -> type:
     return getattr(module, name)
 
 
+def namespaced(namespace: str, topic: str) -> str:
+    """``topic`` of the contract as a node under ``namespace`` sees it (``/diagnostics``, ``/clock`` stay)."""
+    if not namespace or namespace == "/" or topic in T.GLOBAL_TOPICS:
+        return topic
+    return "/" + namespace.strip("/") + topic
+
+
+def _namespace(text: str) -> str:
+    parts = text.strip("/").split("/")
+    if text and not all(p and (p[0].isalpha() or p[0] == "_") and p.replace("_", "").isalnum() for p in parts):
+        raise argparse.ArgumentTypeError(f"got {text!r}, expected a ROS namespace such as /bike1")
+    return text
+
+
 def replay(bag: str, rate: float = 1.0, loop: bool = False, topics: Sequence[str] | None = None,
-           clock_hz: float = 100.0, wait_for_subscribers_s: float = 5.0, quiet: bool = False) -> int:
-    """Publish ``bag``; returns the number of messages published."""
+           clock_hz: float = 100.0, wait_for_subscribers_s: float = 5.0, quiet: bool = False,
+           namespace: str = "") -> int:
+    """Publish ``bag`` (its topics under ``namespace``, if given); returns the number of messages published."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
@@ -47,7 +63,7 @@ def replay(bag: str, rate: float = 1.0, loop: bool = False, topics: Sequence[str
         if topic not in pubs:
             if msgtype not in TYPESTORE.types:
                 continue
-            pubs[topic] = node.create_publisher(_ros_class(msgtype), topic, qos)
+            pubs[topic] = node.create_publisher(_ros_class(msgtype), namespaced(namespace, topic), qos)
     clock_pub = node.create_publisher(Clock, T.CLOCK, 10)
     deadline = time.monotonic() + wait_for_subscribers_s
     while time.monotonic() < deadline and not any(p.get_subscription_count() for p in pubs.values()):
@@ -93,9 +109,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--topics", nargs="+", help="only these topics")
     ap.add_argument("--clock-hz", type=CLOCK_HZ, default=100.0, help="/clock rate (0 = no /clock)")
     ap.add_argument("--wait-for-subscribers", type=WAIT_S, default=5.0, help="wait up to this long [s]")
+    ap.add_argument("--namespace", type=_namespace, default="",
+                    help="publish under this namespace (a node started with __ns:=/bike1 listens there)")
     args = ap.parse_args(argv)
     try:
-        replay(args.bag, args.rate, args.loop, args.topics, args.clock_hz, args.wait_for_subscribers)
+        replay(args.bag, args.rate, args.loop, args.topics, args.clock_hz, args.wait_for_subscribers,
+               namespace=args.namespace)
     except ImportError as exc:
         from moto_vib_ros.ros.entry import ros_missing
 

@@ -102,8 +102,10 @@ def spectrum_message(est: FrequencyResponse) -> Float64MultiArray:
     return msg
 
 
-def diagnostics_message(now: Time, pipeline_diag: dict[str, Any], node_diag: dict[str, Any]) -> DiagnosticArray:
-    """One status per input stream, one for the model pipeline, one for the recorder."""
+def diagnostics_message(now: Time, pipeline_diag: dict[str, Any], node_diag: dict[str, Any],
+                        node_name: str = "moto_vib") -> DiagnosticArray:
+    """One status per input stream, one for the model pipeline, one for the recorder, each named
+    ``node_name: ...`` (the node's namespaced name: two bikes on one /diagnostics stay apart)."""
     arr = DiagnosticArray()
     arr.header.stamp = now
     statuses = []
@@ -116,8 +118,8 @@ def diagnostics_message(now: Time, pipeline_diag: dict[str, Any], node_diag: dic
                   KeyValue(key="accepted", value=str(s["accepted"]))]
         values += [KeyValue(key=f"rejected.{k}", value=str(v)) for k, v in s["rejected"].items()]
         values += [KeyValue(key=f"event.{k}", value=str(v)) for k, v in s["events"].items()]
-        statuses.append(DiagnosticStatus(level=level, name=f"moto_vib: input {topic}", message=text,
-                                         hardware_id="moto_vib", values=values))
+        statuses.append(DiagnosticStatus(level=level, name=f"{node_name}: input {topic}", message=text,
+                                         hardware_id=node_name, values=values))
     c = pipeline_diag["counters"]
     values = [KeyValue(key=k, value=str(v)) for k, v in c.items()]
     values += [KeyValue(key=f"nrmse.{k}", value=f"{v:.4f}") for k, v in pipeline_diag["nrmse"].items()]
@@ -125,19 +127,19 @@ def diagnostics_message(now: Time, pipeline_diag: dict[str, Any], node_diag: dic
     values += [KeyValue(key="mode", value=pipeline_diag["mode"]), KeyValue(key="model", value=pipeline_diag["model"])]
     if "scheduling" in node_diag:
         values.append(KeyValue(key="scheduling", value=node_diag["scheduling"]))
-    statuses.append(DiagnosticStatus(level=DiagnosticStatus.OK, name="moto_vib: model", message="running",
-                                     hardware_id="moto_vib", values=values))
+    statuses.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{node_name}: model", message="running",
+                                     hardware_id=node_name, values=values))
     for side, ex in pipeline_diag.get("exposure", {}).items():
         level = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)[ex["level"]]
         text = ("below the action values", "at or above the EU action value (A(8) 0.5 m/s^2 or VDV 9.1)",
                 "at or above the EU limit value (A(8) 1.15 m/s^2 or VDV 21)")[ex["level"]]
-        statuses.append(DiagnosticStatus(level=level, name=f"moto_vib: exposure ({side} seat, ISO 2631-1 Wk)",
-                                         message=text, hardware_id="moto_vib",
+        statuses.append(DiagnosticStatus(level=level, name=f"{node_name}: exposure ({side} seat, ISO 2631-1 Wk)",
+                                         message=text, hardware_id=node_name,
                                          values=[KeyValue(key=k, value=f"{v:.4g}") for k, v in ex.items()]))
     rec = node_diag.get("recording", {})
     level = DiagnosticStatus.OK if rec.get("state") in ("recording", "off") else DiagnosticStatus.ERROR
-    statuses.append(DiagnosticStatus(level=level, name="moto_vib: recorder", message=str(rec.get("state", "off")),
-                                     hardware_id="moto_vib",
+    statuses.append(DiagnosticStatus(level=level, name=f"{node_name}: recorder", message=str(rec.get("state", "off")),
+                                     hardware_id=node_name,
                                      values=[KeyValue(key=k, value=json.dumps(v) if not isinstance(v, str) else v)
                                              for k, v in rec.items()]))
     arr.status = statuses

@@ -14,7 +14,8 @@ from moto_vib_ros.model import package_share
 
 def test_config_file_holds_every_parameter_at_its_default():
     data = yaml.safe_load((package_share() / "config" / "moto_vib_node.yaml").read_text())
-    values = data["moto_vib"]["ros__parameters"]
+    assert list(data) == ["/**"]  # any namespace and node name (two bikes, one file)
+    values = data["/**"]["ros__parameters"]
     assert set(values) == {p.name for p in NODE_PARAMETERS}
     for p in NODE_PARAMETERS:
         assert values[p.name] == p.default and type(values[p.name]) is type(p.default), p.name

@@ -206,3 +206,65 @@ def test_the_input_thread_ends_whichever_closes_first(tmp_path, context_first):
         if rclpy.ok():
             rclpy.shutdown()
     assert (tmp_path / "bag" / "metadata.yaml").exists() and node.recorder is not None and node.recorder.closed
+
+
+def test_namespace_read_only_parameters_and_latched_spectra(tmp_path):
+    """Two bikes on one network: __ns:=/bike1 moves every topic but /diagnostics; `ros2 param set` is
+    refused (read-only), and a dashboard that subscribes after the ride still gets the last spectrum."""
+    import rclpy
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64MultiArray
+
+    bag = _synthetic_ride(tmp_path / "ride", duration=10.0)
+    env = ros_env(7)
+    rec = tmp_path / "recorded"
+    args = [sys.executable, "-m", "moto_vib_ros.ros.node", "--ros-args", "-r", "__ns:=/bike1", "-p",
+            f"record_dir:={rec}", "-p", "use_sim_time:=true", "-p", "spectrum_window_s:=4.0",
+            "-p", "input_reliability:=reliable"]
+    node = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    old = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+    os.environ.update({k: env[k] for k in old})
+    rclpy.init(args=None)
+    probe = rclpy.create_node("namespace_probe")
+    try:
+        deadline = time.monotonic() + 30
+        while not (rec / "metadata.yaml").exists() and time.monotonic() < deadline and node.poll() is None:
+            time.sleep(0.1)
+        rp = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(bag), "--rate", "2",
+                             "--namespace", "/bike1"], env=env, capture_output=True, text=True, timeout=120,
+                            check=False)
+        assert rp.returncode == 0, rp.stderr
+        graph = dict(probe.get_topic_names_and_types())
+        assert "/bike1/moto_vib/predicted/seat_accel" in graph and "/bike1/road/front" in graph
+        assert "/moto_vib/predicted/seat_accel" not in graph and "/diagnostics" in graph
+        # read-only: refused with a reason, not accepted and ignored
+        client = probe.create_client(SetParameters, "/bike1/moto_vib/set_parameters")
+        assert client.wait_for_service(timeout_sec=10)
+        request = SetParameters.Request(parameters=[Parameter(name="spectrum_bins", value=ParameterValue(
+            type=ParameterType.PARAMETER_INTEGER, integer_value=30))])
+        future = client.call_async(request)
+        rclpy.spin_until_future_complete(probe, future, timeout_sec=10)
+        result = future.result().results[0]
+        assert not result.successful and "read-only" in result.reason, result.reason
+        # a late subscriber (after the ride ended) gets the latest spectrum at once
+        got = []
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        probe.create_subscription(Float64MultiArray, "/bike1/moto_vib/sth/model", got.append, qos)
+        deadline = time.monotonic() + 10
+        while not got and time.monotonic() < deadline:
+            rclpy.spin_once(probe, timeout_sec=0.1)
+        assert len(got) == 1 and len(got[0].data) > 0
+    finally:
+        probe.destroy_node()
+        rclpy.shutdown()
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        out = stop_node(node)
+    assert node.returncode == 0 and "Traceback" not in out, out
+    ride = load_bag(rec)  # the bag keeps the contract's names, whatever the namespace
+    assert ride.streams[T.ROAD_FRONT].t.size > 4000 and T.PRED_SEAT_ACCEL in ride.streams
