@@ -30,3 +30,5 @@
     stale_after_s: 2.0
     exposure_period_s: 1.0      # ISO 2631-1 running exposure publications
     daily_exposure_h: 8.0       # daily exposure time for A(8) (EU Directive 2002/44/EC)
+    foxglove_port: 0            # Foxglove WebSocket server (read-only), e.g. 8765; 0 = off; needs [foxglove]
+    foxglove_host: 127.0.0.1    # other addresses show the rider's data to that network, unencrypted

@@ -78,6 +78,10 @@ NODE_PARAMETERS: tuple[NodeParameter, ...] = (
     _p("exposure_period_s", 1.0, "ISO 2631-1 exposure publication period (stamp time) [s]", 0.1, 60.0,
        pipeline=True),
     _p("daily_exposure_h", 8.0, "daily exposure time for A(8) and the daily VDV [h]", 0.01, 24.0, pipeline=True),
+    _p("foxglove_port", 0, "Foxglove WebSocket server port, read-only (0 = off; needs the [foxglove] extra)",
+       0, 65535),
+    _p("foxglove_host", "127.0.0.1",
+       "address the Foxglove server binds; anything but 127.0.0.1 shows the rider's data to that network"),
 )
 BY_NAME = {p.name: p for p in NODE_PARAMETERS}
 

@@ -30,6 +30,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.dsp.conditioning import LatencyHistogram
+from moto_vib_ros.live.foxglove_server import FoxgloveForwarder
 from moto_vib_ros.live.parameters import NODE_PARAMETERS
 from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
 from moto_vib_ros.recording.cdr import CdrError, decode_scalar
@@ -79,11 +80,18 @@ class MotoVibNode(Node):
         self.record_error = ""
         if p["record"]:
             path = p["record_dir"] or f"moto_vib_{time.strftime('%Y%m%d_%H%M%S')}"
-            topics = {topic: _type_name(cls) for topic, cls in INPUT_CLASSES.items()} | dict(T.OUTPUT_TYPES)
+            topics = topics_all()
             # A process of its own: MCAP writing costs more Python time per sample than the model.
             self.recorder = RecorderProcess(path, topics, split_duration_s=p["record_split_duration_s"],
                                             split_size_bytes=p["record_split_size_mb"] * 2**20,
                                             flush_period_s=p["record_flush_period_s"])
+        self.foxglove: FoxgloveForwarder | None = None
+        self.foxglove_errors = 0
+        if p["foxglove_port"] > 0:
+            wire = {self.resolve_topic_name(T.ros_name(t)): m for t, m in topics_all().items()}
+            self._wire_name = {t: self.resolve_topic_name(T.ros_name(t)) for t in topics_all()}
+            self.foxglove = FoxgloveForwarder(wire, host=p["foxglove_host"], port=p["foxglove_port"],
+                                              name=self.get_fully_qualified_name())
         in_qos = qos_profile_sensor_data if p["input_reliability"] == "sensor_data" else QoSProfile(
             depth=p["input_queue_depth"], reliability=ReliabilityPolicy.RELIABLE)
         in_qos = QoSProfile(depth=p["input_queue_depth"], history=HistoryPolicy.KEEP_LAST,
@@ -137,12 +145,17 @@ class MotoVibNode(Node):
         return self._clock_handle.get_now().nanoseconds  # rcl's clock (sim time aware), no Time object
 
     def _record(self, topic: str, data: bytes, t_ns: int) -> None:
-        if self.recorder is None:
-            return
-        try:
-            self.recorder.write(topic, t_ns, data)
-        except Exception as exc:  # noqa: BLE001 - a full disk must not stop the node
-            self.record_error = str(exc)
+        """Record one message (contract name) and forward it to Foxglove clients (the name on the graph)."""
+        if self.recorder is not None:
+            try:
+                self.recorder.write(topic, t_ns, data)
+            except Exception as exc:  # noqa: BLE001 - a full disk must not stop the node
+                self.record_error = str(exc)
+        if self.foxglove is not None:
+            try:
+                self.foxglove.forward(self._wire_name[topic], data, t_ns)
+            except Exception:  # noqa: BLE001 - a dashboard must not stop the node; counted in /diagnostics
+                self.foxglove_errors += 1
 
     def _set_realtime_priority(self) -> None:
         """SCHED_FIFO for this thread only: other processes on the machine no longer preempt the samples."""
@@ -272,7 +285,12 @@ class MotoVibNode(Node):
                    "messages_lost": self.recorder.messages_lost}
             if self.record_error:
                 rec["error"] = self.record_error
+        fox: dict[str, Any] = {"state": "off"}
+        if self.foxglove is not None:
+            fox = {"state": "serving", "address": f"{self.foxglove.host}:{self.foxglove.port}",
+                   "forwarded": self.foxglove.forwarded, "errors": self.foxglove_errors}
         return {
+            "foxglove": fox,
             "latency_ms": {**_p50_p99("processing", lat), **_p50_p99("stamp_to_publish", stamp_lat),
                            **self._since_start()} if lat.size else {},
             "stale": stale,
@@ -311,6 +329,8 @@ class MotoVibNode(Node):
         self._thread.join(timeout=5.0)
         if self.recorder is not None:
             self.recorder.close()
+        if self.foxglove is not None:
+            self.foxglove.close()
         self._input_node.destroy_node()
         self._wake.destroy()
 
@@ -332,6 +352,11 @@ def _executor() -> Any:
 
         return EventsExecutor()
     return SingleThreadedExecutor()
+
+
+def topics_all() -> dict[str, str]:
+    """Every topic the node reads or writes (contract names) and its message type."""
+    return {topic: _type_name(cls) for topic, cls in INPUT_CLASSES.items()} | dict(T.OUTPUT_TYPES)
 
 
 def _type_name(cls: type) -> str:

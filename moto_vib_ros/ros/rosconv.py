@@ -142,5 +142,12 @@ def diagnostics_message(now: Time, pipeline_diag: dict[str, Any], node_diag: dic
                                      hardware_id=node_name,
                                      values=[KeyValue(key=k, value=json.dumps(v) if not isinstance(v, str) else v)
                                              for k, v in rec.items()]))
+    fox = node_diag.get("foxglove", {"state": "off"})
+    if fox["state"] != "off":
+        level = DiagnosticStatus.WARN if fox.get("errors") else DiagnosticStatus.OK
+        statuses.append(DiagnosticStatus(level=level, name=f"{node_name}: foxglove server (read-only)",
+                                         message=f"{fox['state']} on ws://{fox.get('address', '')}",
+                                         hardware_id=node_name,
+                                         values=[KeyValue(key=k, value=str(v)) for k, v in fox.items()]))
     arr.status = statuses
     return arr

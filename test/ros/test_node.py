@@ -268,3 +268,36 @@ def test_namespace_read_only_parameters_and_latched_spectra(tmp_path):
     assert node.returncode == 0 and "Traceback" not in out, out
     ride = load_bag(rec)  # the bag keeps the contract's names, whatever the namespace
     assert ride.streams[T.ROAD_FRONT].t.size > 4000 and T.PRED_SEAT_ACCEL in ride.streams
+
+
+def test_foxglove_client_receives_the_live_node_without_ros(tmp_path):
+    """The node's read-only Foxglove server (foxglove_port): a WebSocket client, with no ROS, receives
+    and decodes inputs and predictions while a ride is replayed."""
+    pytest.importorskip("foxglove")
+    import socket
+    import threading
+
+    from foxglove_client import collect
+
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    bag = _synthetic_ride(tmp_path / "ride", duration=10.0)
+    env = ros_env(8)
+    node = start_node(tmp_path / "recorded", env, "use_sim_time:=true", f"foxglove_port:={port}")
+    replay = threading.Thread(target=subprocess.run, args=([sys.executable, "-m", "moto_vib_ros", "replay",
+                                                            str(bag), "--rate", "1"],),
+                              kwargs={"env": env, "capture_output": True, "timeout": 120})
+    try:
+        replay.start()
+        s = collect(port, [T.IMU_SEAT, T.PRED_SEAT_ACCEL], seconds=30, want=200)
+    finally:
+        replay.join()
+        out = stop_node(node)
+    assert node.returncode == 0 and "Traceback" not in out, out
+    assert s.server_info["capabilities"] == []
+    assert s.channels[T.PRED_SEAT_ACCEL]["schemaName"] == "geometry_msgs/msg/AccelStamped"
+    seat = [m.linear_acceleration.z for _, m in s.messages[T.IMU_SEAT]]
+    pred = [m.accel.linear.z for _, m in s.messages[T.PRED_SEAT_ACCEL]]
+    assert len(seat) >= 200 and len(pred) >= 200
+    assert 8.0 < np.mean(seat) < 11.6 and np.all(np.isfinite(pred)) and np.std(pred) > 0  # specific force; dynamic
