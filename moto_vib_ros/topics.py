@@ -38,6 +38,18 @@ SPECTRUM_TOPICS = {
     ("am", "measured"): "/moto_vib/am/measured",
 }
 SUMMARY_TOPICS = {key: topic + "/peak" for key, topic in SPECTRUM_TOPICS.items()}  # PointStamped x=f, y=gain, z=coh
+# For dashboards (Foxglove, PlotJuggler), from the same estimates:
+# the curve as geometry_msgs/msg/PolygonStamped, one point per bin with a finite value: x f [Hz], y gain, z coherence
+CURVE_TOPICS = {key: topic + "/curve" for key, topic in SPECTRUM_TOPICS.items()}
+# the mean gain in three named bands as geometry_msgs/msg/Vector3Stamped: x, y, z = the bands below
+BAND_TOPICS = {key: topic + "/bands" for key, topic in SPECTRUM_TOPICS.items()}
+BANDS_HZ = {"x": ("below resonance", 0.5, 2.0), "y": ("whole-body resonance", 2.0, 8.0),
+            "z": ("above resonance", 8.0, 20.0)}
+# The measured signals on the predictions' convention (dynamic part: running mean removed, so gravity and
+# the rider's static weight too), at the measured stamps: measured = predicted + residual.
+MEAS_SEAT_ACCEL = "/moto_vib/measured/seat_accel"  # AccelStamped
+MEAS_HEAD_ACCEL = "/moto_vib/measured/head_accel"
+MEAS_SEAT_FORCE = "/moto_vib/measured/seat_force"  # WrenchStamped
 # ISO 2631-1 running exposure (Wk, seat vertical): x running 1 s r.m.s. a_w(t0) [m/s^2],
 # y daily exposure A(8) so far [m/s^2], z VDV so far [m/s^1.75]; geometry_msgs/msg/Vector3Stamped.
 EXPOSURE_TOPICS = {"measured": "/moto_vib/exposure/measured", "predicted": "/moto_vib/exposure/predicted"}
@@ -54,11 +66,17 @@ OUTPUT_TYPES = {
     RESID_NRMSE: "geometry_msgs/msg/Vector3Stamped",
     **{t: "std_msgs/msg/Float64MultiArray" for t in SPECTRUM_TOPICS.values()},
     **{t: "geometry_msgs/msg/PointStamped" for t in SUMMARY_TOPICS.values()},
+    **{t: "geometry_msgs/msg/PolygonStamped" for t in CURVE_TOPICS.values()},
+    **{t: "geometry_msgs/msg/Vector3Stamped" for t in BAND_TOPICS.values()},
+    MEAS_SEAT_ACCEL: "geometry_msgs/msg/AccelStamped",
+    MEAS_HEAD_ACCEL: "geometry_msgs/msg/AccelStamped",
+    MEAS_SEAT_FORCE: "geometry_msgs/msg/WrenchStamped",
     **{t: "geometry_msgs/msg/Vector3Stamped" for t in EXPOSURE_TOPICS.values()},
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
 
-LATCHED_TOPICS = (*SPECTRUM_TOPICS.values(), *SUMMARY_TOPICS.values())  # transient local: a late dashboard
+LATCHED_TOPICS = (*SPECTRUM_TOPICS.values(), *SUMMARY_TOPICS.values(), *CURVE_TOPICS.values(),
+                  *BAND_TOPICS.values())  # transient local: a late dashboard
 GLOBAL_TOPICS = (DIAGNOSTICS, CLOCK)  # ROS conventions: one /diagnostics and one /clock per system
 
 

@@ -82,8 +82,26 @@ class PipelineConfig:
             raise ValueError(f"publish_decimation: got {self.publish_decimation}, expected >= 1")
 
 
+def band_means(freq_hz: np.ndarray, magnitude: np.ndarray) -> tuple[float, float, float] | None:
+    """Mean gain over the bins in each of :data:`~moto_vib_ros.topics.BANDS_HZ` (x, y, z); None if one is empty."""
+    out = []
+    for _, lo, hi in T.BANDS_HZ.values():
+        inside = (freq_hz >= lo) & (freq_hz < hi)
+        if not inside.any():
+            return None
+        out.append(float(np.mean(magnitude[inside])))
+    return out[0], out[1], out[2]
+
+
+MATCHED_TOPICS = {  # residual topic, measured-dynamic topic, kind
+    "seat": (T.RESID_SEAT_ACCEL, T.MEAS_SEAT_ACCEL, "accel"),
+    "head": (T.RESID_HEAD_ACCEL, T.MEAS_HEAD_ACCEL, "accel"),
+    "force": (T.RESID_SEAT_FORCE, T.MEAS_SEAT_FORCE, "force"),
+}
+
+
 class Publication(NamedTuple):
-    """One message to publish: ``kind`` is 'accel' | 'force' | 'vector3' | 'point' | 'spectrum'.
+    """One message to publish: ``kind`` is 'accel' | 'force' | 'vector3' | 'point' | 'spectrum' | 'curve'.
 
     A named tuple: three or more are made per input sample (a frozen dataclass costs 5x to build)."""
 
@@ -458,9 +476,9 @@ class LivePipeline:
             p_dyn = p - self.pred_means[key].update(stamp, p) if self.config.mode != "road" else p
             r = dyn - p_dyn
             self.nrmse[key].update(stamp, dyn, r)
-            topic, kind = {"seat": (T.RESID_SEAT_ACCEL, "accel"), "head": (T.RESID_HEAD_ACCEL, "accel"),
-                           "force": (T.RESID_SEAT_FORCE, "force")}[key]
+            topic, measured, kind = MATCHED_TOPICS[key]
             out.append(Publication(topic, stamp, kind, r))
+            out.append(Publication(measured, stamp, kind, dyn))
             if stamp >= self._next_nrmse:
                 self._next_nrmse = stamp + 1.0 / NRMSE_RATE_HZ
                 n = self.nrmse
@@ -495,8 +513,15 @@ class LivePipeline:
                                    replace(est, name=f"{e.quantity} {e.side}")))
             mag = np.nan_to_num(est.magnitude, nan=0.0)
             i = int(np.argmax(mag))
-            out.append(Publication(T.SUMMARY_TOPICS[(e.quantity, e.side)], t, "point",
+            key = (e.quantity, e.side)
+            out.append(Publication(T.SUMMARY_TOPICS[key], t, "point",
                                    (float(est.freq_hz[i]), float(mag[i]), float(est.coherence[i]))))
+            ok = np.isfinite(est.magnitude) & np.isfinite(est.coherence)
+            out.append(Publication(T.CURVE_TOPICS[key], t, "curve",
+                                   (est.freq_hz[ok], est.magnitude[ok], est.coherence[ok])))
+            bands = band_means(est.freq_hz[ok], est.magnitude[ok])
+            if bands is not None:  # only when every band has a bin with a value
+                out.append(Publication(T.BAND_TOPICS[key], t, "vector3", bands))
 
     # -- resets ------------------------------------------------------------------------------------
     def _restart_integration(self) -> None:

@@ -11,7 +11,15 @@ from typing import Any
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import AccelStamped, PointStamped, TwistStamped, Vector3Stamped, WrenchStamped
+from geometry_msgs.msg import (
+    AccelStamped,
+    Point32,
+    PointStamped,
+    PolygonStamped,
+    TwistStamped,
+    Vector3Stamped,
+    WrenchStamped,
+)
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
@@ -37,10 +45,12 @@ OUTPUT_CLASSES: dict[str, type] = {
     "vector3": Vector3Stamped,
     "point": PointStamped,
     "spectrum": Float64MultiArray,
+    "curve": PolygonStamped,
 }
 FRAMES = {
     T.PRED_SEAT_ACCEL: "seat", T.PRED_HEAD_ACCEL: "head", T.PRED_SEAT_FORCE: "seat",
     T.RESID_SEAT_ACCEL: "seat", T.RESID_HEAD_ACCEL: "head", T.RESID_SEAT_FORCE: "seat",
+    T.MEAS_SEAT_ACCEL: "seat", T.MEAS_HEAD_ACCEL: "head", T.MEAS_SEAT_FORCE: "seat",
 }
 SPECTRUM_ROWS = "rows:freq_hz,magnitude,phase_deg,coherence"
 
@@ -85,7 +95,18 @@ def publication_bytes(pub: Publication) -> bytes:
         return encode(FAST_TYPES[kind], "", round(pub.stamp * 1e9), tuple(float(x) for x in pub.value))
     if kind == "spectrum":
         return bytes(serialize_message(spectrum_message(pub.value)))
+    if kind == "curve":
+        return bytes(serialize_message(curve_message(pub.stamp, *pub.value)))
     raise ValueError(f"unknown publication kind {pub.kind!r}")
+
+
+def curve_message(stamp: float, freq_hz: Any, gain: Any, coherence: Any) -> PolygonStamped:
+    """A spectrum for plotting against frequency: one point per bin, x f [Hz], y gain, z coherence."""
+    msg = PolygonStamped()
+    msg.header.stamp = seconds_to_stamp(stamp)
+    msg.polygon.points = [Point32(x=float(f), y=float(g), z=float(c)) for f, g, c in zip(freq_hz, gain, coherence,
+                                                                                        strict=True)]
+    return msg
 
 
 def spectrum_message(est: FrequencyResponse) -> Float64MultiArray:
