@@ -75,6 +75,10 @@ OUTPUT_TYPES = {
     DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
 }
 
+# Published for dashboards but not recorded: each is a function of recorded topics (measured = predicted +
+# residual; curve and bands = the spectrum), and recording them cost the recorder a third more messages.
+DASHBOARD_ONLY_TOPICS = frozenset((*CURVE_TOPICS.values(), *BAND_TOPICS.values(), MEAS_SEAT_ACCEL, MEAS_HEAD_ACCEL,
+                                   MEAS_SEAT_FORCE))
 LATCHED_TOPICS = (*SPECTRUM_TOPICS.values(), *SUMMARY_TOPICS.values(), *CURVE_TOPICS.values(),
                   *BAND_TOPICS.values())  # transient local: a late dashboard
 GLOBAL_TOPICS = (DIAGNOSTICS, CLOCK)  # ROS conventions: one /diagnostics and one /clock per system

@@ -8,6 +8,7 @@ copy of that SYNTHETIC ride's input bag, which is what the commands that read it
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shlex
@@ -17,15 +18,21 @@ import sys
 from pathlib import Path
 
 import pytest
+from ros_helpers import requires_ros, ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 ROS_OR_SETUP = ("bash scripts/", "moto_vib_node ", "ros2 ", "python -m moto_vib_ros.ros.node", "moto-vib replay")
 
 
+QUICK_START = re.search(r"## Quick start\n\n```bash\n(.*?)```", README, re.S).group(1)
+
+
 def _commands() -> list[str]:
     out = []
     for block in re.findall(r"```bash\n(.*?)```", README, re.S):
+        if block == QUICK_START:  # run as one script (node in the background) below
+            continue
         for raw in block.replace("\\\n", " ").splitlines():
             line = raw.split("  #")[0].strip()
             if line and not line.startswith(ROS_OR_SETUP):
@@ -65,6 +72,32 @@ def test_readme_commands_run_as_written(scratch):
         run = subprocess.run(argv, cwd=scratch, env=env, capture_output=True, text=True, check=False, timeout=600)
         assert run.returncode == 0, f"{cmd}\n{run.stderr[-2000:]}"
         assert "Traceback" not in run.stderr, cmd
+
+
+@requires_ros
+def test_quick_start_runs_as_a_script(scratch):
+    """The quick start as written: frf, the node in the background with replay waiting for it, the
+    node stopped with SIGINT, then validate and diagnose of what it recorded. The two set-up commands
+    are this suite and the main job; `source .venv/bin/activate` is this interpreter's folder on PATH."""
+    lines = [ln for ln in QUICK_START.splitlines() if not ln.startswith(("bash scripts/", "source .venv/"))]
+    assert any(ln.startswith("moto_vib_node ") and ln.rstrip().endswith("&") for ln in lines)
+    env = {**ros_env(31), "MPLBACKEND": "Agg", "PATH": f"{Path(sys.executable).parent}:{os.environ['PATH']}"}
+    run = subprocess.run(["bash", "-euo", "pipefail", "-c", "\n".join(lines)], cwd=scratch, env=env,
+                         capture_output=True, text=True, check=False, timeout=900)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-3000:]
+    assert "Traceback" not in run.stderr
+    from moto_vib_ros import topics as T
+    from moto_vib_ros.recording.dataset import load_bag
+
+    ride = load_bag(scratch / "out" / "quick" / "ride")
+    native = load_bag(ROOT / "bags" / "iso8608_class_c")
+    # replay waited for the node: every road sample was recorded (none lost at the start)
+    assert ride.streams[T.ROAD_FRONT].t.size == native.streams[T.ROAD_FRONT].t.size
+    assert ride.streams[T.ROAD_FRONT].t[0] == native.streams[T.ROAD_FRONT].t[0]
+    quick = scratch / "out" / "quick"
+    diagnosis = json.loads((quick / "diagnosis" / "diagnosis.json").read_text())
+    assert [e["name"] for e in diagnosis["effects"]][:1] == ["wheelbase_delay"]
+    assert (quick / "validate").is_dir() and (quick / "frf" / "frf.csv").is_file()
 
 
 def test_readme_python_snippets_run(scratch, monkeypatch):

@@ -80,7 +80,7 @@ class MotoVibNode(Node):
         self.record_error = ""
         if p["record"]:
             path = p["record_dir"] or f"moto_vib_{time.strftime('%Y%m%d_%H%M%S')}"
-            topics = topics_all()
+            topics = {t: m for t, m in topics_all().items() if t not in T.DASHBOARD_ONLY_TOPICS}
             # A process of its own: MCAP writing costs more Python time per sample than the model.
             self.recorder = RecorderProcess(path, topics, split_duration_s=p["record_split_duration_s"],
                                             split_size_bytes=p["record_split_size_mb"] * 2**20,
@@ -146,7 +146,7 @@ class MotoVibNode(Node):
 
     def _record(self, topic: str, data: bytes, t_ns: int) -> None:
         """Record one message (contract name) and forward it to Foxglove clients (the name on the graph)."""
-        if self.recorder is not None:
+        if self.recorder is not None and topic not in T.DASHBOARD_ONLY_TOPICS:
             try:
                 self.recorder.write(topic, t_ns, data)
             except Exception as exc:  # noqa: BLE001 - a full disk must not stop the node

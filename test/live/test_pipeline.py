@@ -296,3 +296,44 @@ def test_latency_histogram_percentiles_within_its_bin_width():
         exact = np.percentile(x, q, method="inverted_cdf")  # the nearest-rank percentile the bins count
         assert 1.0 <= h.percentile(q) / exact <= LatencyHistogram.RATIO + 1e-9
     assert h.percentile(100.0) == h.max_s == x.max() and h.n == x.size
+
+
+def test_dashboard_topics_are_the_recorded_ones_rearranged():
+    """measured = predicted + residual at the measured stamp, with no gravity in it; the curve and the
+    band means are the spectrum's own numbers (the bundled SYNTHETIC sample ride, as the node gets it)."""
+    from moto_vib_ros.model import package_share
+    from moto_vib_ros.recording.bagio import read_raw
+    from moto_vib_ros.recording.cdr import decode_scalar
+
+    p = LivePipeline()
+    pubs = []
+    for topic, _, _, data in read_raw(package_share() / "bags" / "iso8608_class_c"):
+        if topic in T.INPUT_TYPES:
+            pubs += p.push(topic, *decode_scalar(T.INPUT_TYPES[topic], data))
+    _assert_no_nan(pubs)
+    for meas, resid, pred in ((T.MEAS_SEAT_ACCEL, T.RESID_SEAT_ACCEL, T.PRED_SEAT_ACCEL),
+                              (T.MEAS_HEAD_ACCEL, T.RESID_HEAD_ACCEL, T.PRED_HEAD_ACCEL),
+                              (T.MEAS_SEAT_FORCE, T.RESID_SEAT_FORCE, T.PRED_SEAT_FORCE)):
+        m, r, pr = _values(pubs, meas), _values(pubs, resid), _values(pubs, pred)
+        assert m.shape[0] > 10000
+        np.testing.assert_array_equal(m[:, 0], r[:, 0])
+        expected = np.interp(m[:, 0], pr[:, 0], pr[:, 1])
+        np.testing.assert_allclose(m[:, 1] - r[:, 1], expected, rtol=0, atol=1e-9 * np.max(np.abs(expected)))
+        late = m[:, 0] > m[0, 0] + 30  # after the running mean has settled
+        # dynamic: no g (6 std here), no static weight; a 10 s running mean leaves a few % of a std
+        assert abs(np.mean(m[late, 1])) < 0.1 * np.std(m[late, 1])
+    key = ("sth", "model")
+    spectra = [q for q in pubs if q.topic == T.SPECTRUM_TOPICS[key]]
+    curves = [q for q in pubs if q.topic == T.CURVE_TOPICS[key]]
+    bands = [q for q in pubs if q.topic == T.BAND_TOPICS[key]]
+    assert len(spectra) == len(curves) >= 50 and len(bands) >= 40
+    est = spectra[-1].value
+    f, g, c = curves[-1].value
+    ok = np.isfinite(est.magnitude)
+    np.testing.assert_array_equal(f, est.freq_hz[ok])
+    np.testing.assert_array_equal(g, est.magnitude[ok])
+    np.testing.assert_array_equal(c, est.coherence[ok])
+    assert bands[-1].stamp == spectra[-1].stamp
+    for value, (_, lo, hi) in zip(bands[-1].value, T.BANDS_HZ.values(), strict=True):
+        inside = ok & (est.freq_hz >= lo) & (est.freq_hz < hi)
+        assert inside.sum() >= 3 and value == pytest.approx(np.mean(est.magnitude[inside]), rel=1e-12)

@@ -83,26 +83,8 @@ def test_replay_node_recording_end_to_end(tmp_path):
     assert ok.sum() >= 12
     analytic = rider_responses(model, f[ok]).sth.magnitude
     assert np.max(np.abs(mag[ok] / analytic - 1)) < 0.05
-    # Dashboard topics. The measured signals on the predictions' convention: measured - residual is the
-    # prediction at the measured stamp, and gravity is gone (dynamic part).
-    for meas, resid, pred in ((T.MEAS_SEAT_ACCEL, T.RESID_SEAT_ACCEL, T.PRED_SEAT_ACCEL),
-                              (T.MEAS_HEAD_ACCEL, T.RESID_HEAD_ACCEL, T.PRED_HEAD_ACCEL)):
-        m, r = s[meas], s[resid]
-        np.testing.assert_array_equal(m.t, r.t)
-        expected = np.interp(m.t, s[pred].t, s[pred].v)
-        np.testing.assert_allclose(m.v - r.v, expected, atol=1e-9 * np.max(np.abs(expected)))
-        assert abs(np.mean(m.v[m.t > m.t[0] + 10])) < 0.05  # no 9.81 m/s^2 offset to the prediction
-    # The curve (x Hz, y gain, z coherence) and the band means are the spectrum's own numbers.
-    f_all, mag_all = rows[0], rows[1]
-    curve = [msg for _, _, _, msg in read_messages(rec, [T.CURVE_TOPICS[("sth", "model")]])][-1]
-    pts = np.array([(p.x, p.y, p.z) for p in curve.polygon.points])
-    finite = mag_all > 0  # the spectrum array carries 0 where a bin has no value
-    np.testing.assert_allclose(pts[:, 0], f_all[finite], rtol=1e-6)
-    np.testing.assert_allclose(pts[:, 1], mag_all[finite], rtol=1e-6)
-    bands = ride.vector3[T.BAND_TOPICS[("sth", "model")]][1][-1]
-    for value, (_, lo, hi) in zip(bands, T.BANDS_HZ.values(), strict=True):
-        inside = finite & (f_all >= lo) & (f_all < hi)
-        assert value == pytest.approx(np.mean(mag_all[inside]), rel=1e-9)
+    # Dashboard-only topics are published, not recorded (functions of the recorded ones).
+    assert not set(T.DASHBOARD_ONLY_TOPICS) & set(s) and not set(T.DASHBOARD_ONLY_TOPICS) & set(ride.vector3)
     # Residuals, NRMSE, diagnostics recorded; nothing non-finite anywhere.
     for topic in (T.RESID_SEAT_ACCEL, T.RESID_HEAD_ACCEL, T.RESID_SEAT_FORCE):
         assert s[topic].t.size > 1000 and np.all(np.isfinite(s[topic].v))
