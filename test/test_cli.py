@@ -85,3 +85,30 @@ def test_make_samples_refuses_existing_bags_and_version(tmp_path):
     run = subprocess.run([sys.executable, "-m", "moto_vib_ros", "--version"], capture_output=True, text=True,
                          check=False)
     assert run.returncode == 0 and run.stdout.startswith("moto-vib ")
+
+
+def test_make_samples_regenerates_the_committed_bags(tmp_path):
+    """`make-samples` rebuilds bags/ from its recipe: every message with the same topic, log time and
+    CDR layout, values equal to 1e-12 (on this machine byte for byte, file included: another CPU's
+    floating-point kernels may differ in the last bits, which the tolerance allows)."""
+    from moto_vib_ros.model import package_share
+    from moto_vib_ros.recording.bagio import read_raw
+
+    assert main(["make-samples", "--out", str(tmp_path)]) == 0
+    for name in ("iso8608_class_c", "rig_sine_sweep"):
+        committed = package_share() / "bags" / name
+        new, old = list(read_raw(tmp_path / name)), list(read_raw(committed))
+        assert len(new) == len(old) > 100000
+        same = True
+        for (t1, m1, ns1, d1), (t2, m2, ns2, d2) in zip(new, old, strict=True):
+            assert (t1, m1, ns1, len(d1)) == (t2, m2, ns2, len(d2))
+            if d1 != d2:
+                same = False
+                # CDR: 4-byte encapsulation, stamp, frame string; then float64 fields aligned to 8
+                n_str = int.from_bytes(d1[12:16], "little")
+                start = 4 + -(-(12 + n_str) // 8) * 8
+                a, b = np.frombuffer(d1[start:], "<f8"), np.frombuffer(d2[start:], "<f8")
+                assert d1[:start] == d2[:start] and np.allclose(a, b, rtol=1e-12, atol=1e-12), (t1, a, b)
+        if same:
+            assert (tmp_path / name / f"{name}_0.mcap").read_bytes() == (committed / f"{name}_0.mcap").read_bytes()
+        assert (tmp_path / name / "metadata.yaml").read_text() == (committed / "metadata.yaml").read_text()
