@@ -16,6 +16,11 @@ from moto_vib_ros.analysis.diagnose.settings import BAND_HZ
 from moto_vib_ros.analysis.validate import measured_curves, model_magnitude
 from moto_vib_ros.dsp.spectra import log_band_grid
 
+UNITS = {"seat": "m/s^2", "head": "m/s^2", "force": "N"}  # the measured outputs' units
+# "before" wide and pale under a narrow "after": both stay visible where the effect changes nothing
+BEFORE = {"lw": 2.6, "alpha": 0.45}
+AFTER = {"lw": 1.0}
+
 
 def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
     """Residual spectra, curves and the fitted effect's contribution before/after, as PNGs in ``out``."""
@@ -29,16 +34,17 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
     hold = run.split.hold
     for ax, k in zip(axes[:, 0], keys, strict=True):
         out_k = k.split(".")[1]
-        for ctx, label in ((before, "before"), (after, "after")):
+        for ctx, label, style in ((before, "before", BEFORE), (after, "after", AFTER)):
             r = (ctx.meas[out_k] - ctx.pred[k])[hold]
             f, S = signal.welch(r, d.fs, nperseg=int(8 * d.fs))
-            ax.semilogy(f, S, label=f"residual {label}")
+            ax.loglog(f[1:], S[1:], label=f"residual {label}", **style)
         f, S = signal.welch(before.meas[out_k][hold], d.fs, nperseg=int(8 * d.fs))
-        ax.semilogy(f, S, "k:", label="measured")
-        ax.set_xlim(0, 30)
-        ax.set_ylabel(f"{k} PSD")
+        ax.loglog(f[1:], S[1:], "k:", label="measured")
+        ax.set_xlim(*BAND_HZ)  # the analysis band: nothing outside it is fitted or judged
+        ax.set_ylabel(f"{k} PSD [({UNITS[out_k]})²/Hz]")
+        ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7)
-    axes[-1, 0].set_xlabel("frequency [Hz] (held-out part)")
+    axes[-1, 0].set_xlabel(f"frequency [Hz] (held-out part, analysis band {BAND_HZ[0]:g}–{BAND_HZ[1]:g} Hz)")
     fig.suptitle("Residual spectra before / after the fitted effects")
     fig.tight_layout()
     fig.savefig(out / "residual_spectra.png", dpi=110)
@@ -57,10 +63,13 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
                 continue
             ff = np.geomspace(BAND_HZ[0], BAND_HZ[1], 200)
             ax.plot(est.freq_hz, est.magnitude, "ko", ms=3, label="measured (H1)")
-            for m, label in ((result.model_in, "model before"), (result.final_model, "model after")):
-                ax.plot(ff, model_magnitude(m, q, ff), label=label)
+            for m, label, style in ((result.model_in, "model before", BEFORE),
+                                    (result.final_model, "model after", AFTER)):
+                ax.plot(ff, model_magnitude(m, q, ff), label=label, **style)
             ax.set_xscale("log")
             ax.set_xlabel("frequency [Hz]")
+            ax.set_ylabel({"sth": "|STH| [-]", "am": "|AM| [kg]"}[q])
+            ax.grid(True, which="both", alpha=0.3)
             ax.set_title(q.upper())
             ax.legend(fontsize=7)
         fig.tight_layout()
@@ -74,10 +83,10 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
     sl = slice(hold.start, hold.start + n)
     fig, ax = plt.subplots(figsize=(8, 3))
     ax.plot(d.t[sl] - d.t[0], before.meas[out_k][sl], "k", lw=0.6, label="measured")
-    ax.plot(d.t[sl] - d.t[0], before.pred[k][sl], lw=0.8, label="model before")
-    ax.plot(d.t[sl] - d.t[0], after.pred[k][sl], lw=0.8, label="model after")
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(k)
+    ax.plot(d.t[sl] - d.t[0], before.pred[k][sl], label="model before", **BEFORE)
+    ax.plot(d.t[sl] - d.t[0], after.pred[k][sl], label="model after", **AFTER)
+    ax.set_xlabel("time since start [s]")
+    ax.set_ylabel(f"{k}, dynamic [{UNITS[out_k]}]")
     ax.set_title("Fitted effect: " + (", ".join(r.effect.name for r in result.rounds) or "none"))
     ax.legend(fontsize=7)
     fig.tight_layout()
