@@ -19,6 +19,7 @@ from moto_vib_ros.analysis.reference import ReferenceFileError, load_reference
 from moto_vib_ros.cli_args import OneLineParser, number
 from moto_vib_ros.dynamics.frequency import default_grid, goodness_of_fit, peak, rider_responses
 from moto_vib_ros.model import ModelConfigError, load_model
+from moto_vib_ros.progress import reading_progress
 from moto_vib_ros.recording.bagio import BagError
 from moto_vib_ros.recording.lab_import import LabImportError
 
@@ -391,7 +392,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(delegate(argv[1:]))
     args = ap.parse_args(argv)
     try:
-        return int(args.func(args))
+        with reading_progress(not getattr(args, "quiet", False)):  # a bar with its total per bag read
+            return int(args.func(args))
     except (CliError, ModelConfigError, ReferenceFileError, BagError, LabImportError, KeyError, ValueError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
         print(f"moto-vib: error: {msg}", file=sys.stderr)

@@ -3,7 +3,13 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from typing import Any
+
+_READING = ContextVar("moto_vib_reading_progress", default=False)
+READ_STEP = 5000  # messages between updates of a bag-reading bar
 
 
 class LazyBar:
@@ -35,3 +41,19 @@ class LazyBar:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+@contextmanager
+def reading_progress(enabled: bool = True) -> Iterator[None]:
+    """Within this block, every bag read shows a bar with its message total (on a terminal only)."""
+    token = _READING.set(enabled)
+    try:
+        yield
+    finally:
+        _READING.reset(token)
+
+
+def reading_bar(total: int, desc: str) -> LazyBar:
+    """A bag-reading bar if :func:`reading_progress` is on; disabled when stderr is not a terminal."""
+    return LazyBar(_READING.get() and total > 5 * READ_STEP, total=total, desc=desc, unit="msg",
+                   unit_scale=True, disable=None, leave=False)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
 import subprocess
 import sys
@@ -112,3 +113,30 @@ def test_make_samples_regenerates_the_committed_bags(tmp_path):
         if same:
             assert (tmp_path / name / f"{name}_0.mcap").read_bytes() == (committed / f"{name}_0.mcap").read_bytes()
         assert (tmp_path / name / "metadata.yaml").read_text() == (committed / "metadata.yaml").read_text()
+
+
+class _Terminal(io.StringIO):
+    """TEST DOUBLE of a terminal's stderr: a StringIO that says it is a TTY (80 columns)."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+def test_bag_reading_shows_a_bar_with_its_total_on_a_terminal_only(monkeypatch):
+    from moto_vib_ros.model import package_share
+    from moto_vib_ros.progress import reading_progress
+    from moto_vib_ros.recording.dataset import load_bag
+
+    bag = package_share() / "bags" / "iso8608_class_c"
+    monkeypatch.setenv("COLUMNS", "100")
+    for tty, shown in ((True, True), (False, False)):
+        err = _Terminal() if tty else io.StringIO()
+        monkeypatch.setattr(sys, "stderr", err)
+        with reading_progress(True):
+            load_bag(bag)
+        text = err.getvalue()
+        assert ("reading iso8608_class_c" in text and "/113k" in text) is shown, text[-300:]
+    err = _Terminal()
+    monkeypatch.setattr(sys, "stderr", err)
+    load_bag(bag)  # outside a command (a lab's script): no bar
+    assert err.getvalue() == ""

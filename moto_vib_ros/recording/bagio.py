@@ -26,6 +26,8 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from moto_vib_ros.progress import READ_STEP, reading_bar
+
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 BAG_VERSION = 9
 
@@ -341,8 +343,11 @@ def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[
     try:
         with opener() as reader:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
-            for conn, t_ns, raw in reader.messages(connections=conns):
-                yield conn.topic, conn.msgtype, t_ns, bytes(raw)
+            with reading_bar(sum(c.msgcount for c in conns), f"reading {path.name}") as bar:
+                for i, (conn, t_ns, raw) in enumerate(reader.messages(connections=conns), 1):
+                    if i % READ_STEP == 0:
+                        bar.update(READ_STEP)
+                    yield conn.topic, conn.msgtype, t_ns, bytes(raw)
     except BagError:
         raise
     except Exception as exc:  # noqa: BLE001 - rosbags and mcap raise several types for damaged bags

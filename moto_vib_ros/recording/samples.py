@@ -29,6 +29,7 @@ from moto_vib_ros.cli_args import OneLineParser
 from moto_vib_ros.dynamics.simulate import simulate
 from moto_vib_ros.dynamics.statespace import road_state_space
 from moto_vib_ros.model import Model, ModelConfigError, load_model
+from moto_vib_ros.progress import LazyBar
 from moto_vib_ros.recording.bagio import TYPESTORE
 from moto_vib_ros.recording.contract_bag import encode_contract, frame_id, write_contract_bag
 
@@ -212,11 +213,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     for path in existing:
         shutil.rmtree(path)
     out.mkdir(parents=True, exist_ok=True)
-    for maker in (make_rig_sweep, make_iso_road):
-        p = maker(out, model)
-        size = sum(f.stat().st_size for f in p.iterdir())
-        print(f"wrote {p} ({size / 2**20:.1f} MiB) - SYNTHETIC")
+    makers = (make_rig_sweep, make_iso_road)
+    with LazyBar(total=len(makers), desc="make-samples", unit="bag", disable=None) as bar:
+        bar.update(0, "rig_sine_sweep")
+        for maker in makers:
+            p = maker(out, model)
+            size = sum(f.stat().st_size for f in p.iterdir())
+            bar.update(1, p.name)
+            tqdm_write(f"wrote {p} ({size / 2**20:.1f} MiB) - SYNTHETIC")
     return 0
+
+
+def tqdm_write(line: str) -> None:
+    """A line on stdout that does not break a progress bar on the terminal."""
+    from tqdm import tqdm
+
+    tqdm.write(line, file=sys.stdout)
 
 
 if __name__ == "__main__":
