@@ -26,14 +26,16 @@ WK_TABLE = {0.5: 418, 1: 482, 2: 531, 4: 967, 5: 1039, 6.3: 1054, 8: 1036, 10: 9
 WD_TABLE = {0.5: 853, 1: 1011, 2: 890, 4: 512}
 
 
+# The README's figure: within 0.01 dB of the table (whose 3-digit values are themselves rounded by up
+# to 0.1 %, 0.01 dB, at 0.5 Hz).
 @pytest.mark.parametrize(("f", "value"), list(WK_TABLE.items()))
 def test_wk_table(f, value):
-    assert abs(20 * np.log10(abs(weighting_response(f, "Wk")) * 1000 / value)) < 0.1
+    assert abs(20 * np.log10(abs(weighting_response(f, "Wk")) * 1000 / value)) < 0.01
 
 
 @pytest.mark.parametrize(("f", "value"), list(WD_TABLE.items()))
 def test_wd_table(f, value):
-    assert abs(20 * np.log10(abs(weighting_response(f, "Wd")) * 1000 / value)) < 0.1
+    assert abs(20 * np.log10(abs(weighting_response(f, "Wd")) * 1000 / value)) < 0.01
 
 
 def test_wd_velocity_proportional_above_transition():
@@ -42,10 +44,12 @@ def test_wd_velocity_proportional_above_transition():
     assert r == pytest.approx(0.5, rel=0.01)
 
 
-@pytest.mark.parametrize("fs", [100.0, 256.0, 400.0, 1000.0, 2500.0, 5000.0])
+@pytest.mark.parametrize("fs", [100.0, 256.0, 400.0, 1000.0, 2500.0, 5000.0, 10000.0, 20000.0])
 @pytest.mark.parametrize("weighting", ["Wk", "Wd"])
-def test_digital_filter_within_half_db_to_fs_over_10(fs, weighting):
-    assert sos_deviation_db(fs, weighting) < 0.5
+def test_digital_filter_within_044_db_to_fs_over_10(fs, weighting):
+    """The README's figure: the SOS filter within 0.44 dB of the analytic weighting, 0.5 Hz to fs/10,
+    for 100 Hz to 20 kHz."""
+    assert sos_deviation_db(fs, weighting) < 0.44
 
 
 @pytest.mark.parametrize("fs", [2500.0, 5000.0])

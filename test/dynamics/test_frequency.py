@@ -64,6 +64,27 @@ def test_peaks(paper_model):
     assert m_d == pytest.approx(2521.8, rel=REL) and f_d == pytest.approx(7.24, rel=REL)
 
 
+def test_the_papers_peak_frequencies_are_points_on_flat_peaks(paper_model):
+    """The paper prints the STH peak 1.37 "near 3.8 Hz" and the DPMI peak 2520.45 "at 7 Hz"; the model's
+    values AT those frequencies are the paper's numbers (1.369 at 3.8 Hz, 2520.45 at 7.0 Hz), while its
+    maxima, found here by bounded scalar maximisation (a second method, no grid), lie at 3.98 and
+    7.24 Hz. The peaks are flat: within 0.5 % of the maximum over a band that holds the paper's
+    frequencies, so the paper's frequencies are plateau points, not maxima (docs/paper_errata.md)."""
+    from scipy.optimize import minimize_scalar
+
+    def mag(q, f):
+        return getattr(rider_responses(paper_model, [f]), q).magnitude[0]
+
+    assert mag("sth", 3.8) == pytest.approx(1.37, rel=REL)
+    assert mag("dpmi", 7.0) == pytest.approx(2520.45, rel=1e-4)
+    for q, paper_f, model_f in (("sth", 3.8, 3.98), ("dpmi", 7.0, 7.24)):
+        best = minimize_scalar(lambda f, q=q: -mag(q, f), bounds=(2.0, 10.0), method="bounded",
+                               options={"xatol": 1e-6})
+        assert best.x == pytest.approx(model_f, abs=0.01)
+        assert abs(best.x - paper_f) / paper_f > 0.03  # the difference the docs state (4.7 %, 3.4 %)
+        assert mag(q, paper_f) > (1 - REL) * -best.fun  # the paper's frequency is on the 0.5 % plateau
+
+
 def test_erratum5_am_at_20hz_is_dpmi_over_omega(paper_model):
     """Section 5.3 says 30.7 kg at 20 Hz; the model's own DPMI gives 1832.59/(2 pi 20) = 14.58 kg."""
     am = apparent_mass(paper_model, [20.0]).magnitude[0]
