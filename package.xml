@@ -31,6 +31,8 @@
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-lz4</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

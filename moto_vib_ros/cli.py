@@ -267,8 +267,16 @@ def cmd_recover(args: argparse.Namespace) -> int:
 
     rep = recover_bag(args.bag)
     for name, f in rep["files"].items():
-        print(f"  {name}: {'complete' if f['complete'] else 'salvaged'}, {f['messages']} messages")
-    print(f"recovered {args.bag}: {rep['message_count']} messages")
+        line = f"  {name}: {f['status']}, {f['messages']} messages"
+        if f["from_partial_chunk"]:
+            line += f" ({f['from_partial_chunk']} from a chunk cut short)"
+        if f["crc_errors"] or f["bad_chunks"]:
+            line += f"; {f['crc_errors']} chunks failed their CRC, {f['bad_chunks']} unreadable: their data is lost"
+        if "kept_as" in f:
+            line += f"; the original is kept as {f['kept_as']}"
+        print(line)
+    print(f"recovered {args.bag}: {rep['message_count']} messages, read back with mcap and rosbags"
+          + ("; DAMAGED: see above what was lost" if rep["damaged"] else ""))
     return 0
 
 

@@ -53,7 +53,11 @@ class Verdict(Enum):
     ACCEPT = "accept"
     REJECT = "reject"
     GAP = "gap"  # accepted, but after a gap: restart integration from rest
-    JUMP_BACK = "jump_back"  # accepted, time went backwards (looped replay): reset state
+    TIME_JUMP = "time_jump"  # accepted on a new, confirmed time line (looped replay, clock step): reset state
+
+
+JUMP_CONFIRM = 3  # consecutive samples on a new time line before a stream follows it
+JUMP_FORWARD_S = 10.0  # a forward step longer than this is a time jump, confirmed like one backwards
 
 
 @dataclass
@@ -77,13 +81,19 @@ class StreamStats:
 class InputGate:
     """Validates (stamp, value) samples of one stream.
 
+    A stamp off the stream's time line - backwards by more than ``jump_back_s``, or forwards by more
+    than :data:`JUMP_FORWARD_S` - is rejected as ``outlier_stamp`` unless :data:`JUMP_CONFIRM`
+    consecutive samples continue from it (each within ``gap_s`` of the one before): then the stream
+    follows the new time line and the verdict is ``TIME_JUMP`` (a reset needs consistent evidence; a
+    single stamp of 0, -1 or 1e8 s is never obeyed).
+
     Parameters
     ----------
     name : stream name for messages.
     limit : largest plausible ``|value|`` (after removing ``offset``).
     offset : value at rest (9.80665 for an accelerometer reporting specific force).
     gap_s : a stamp step longer than this restarts integration.
-    jump_back_s : a stamp earlier than the last by more than this is a time jump (replay loop);
+    jump_back_s : a stamp earlier than the last by more than this is a time jump candidate;
         smaller backward steps are out-of-order samples and are rejected.
     """
 
@@ -94,7 +104,15 @@ class InputGate:
         self.offset = float(offset)
         self.gap_s = float(gap_s)
         self.jump_back_s = float(jump_back_s)
+        self.jump_forward_s = max(JUMP_FORWARD_S, self.gap_s)
         self.stats = StreamStats()
+        self._candidate: float | None = None  # last stamp of a new time line not yet confirmed
+        self._candidate_n = 0
+
+    def restart(self) -> None:
+        """Forget the time line (every stream starts over after a reset)."""
+        self.stats.last_stamp = None
+        self._candidate, self._candidate_n = None, 0
 
     def check(self, stamp: float, value: float) -> Verdict:
         st = self.stats
@@ -107,23 +125,42 @@ class InputGate:
         verdict = Verdict.ACCEPT
         last = st.last_stamp
         if last is not None:
-            if stamp == last:
+            step = stamp - last
+            if step == 0:
                 st.rejected["duplicate_stamp"] += 1
                 return Verdict.REJECT
-            if stamp < last:
-                if last - stamp <= self.jump_back_s:
-                    st.rejected["out_of_order"] += 1
+            if -self.jump_back_s <= step < 0:
+                st.rejected["out_of_order"] += 1
+                return Verdict.REJECT
+            if step < 0 or step > self.jump_forward_s:
+                if not self._confirms(stamp):
+                    st.rejected["outlier_stamp"] += 1
                     return Verdict.REJECT
-                st.events["time_jump_backwards"] += 1
+                st.events["time_jump_backwards" if step < 0 else "time_jump_forwards"] += 1
                 st.recent.clear()
-                verdict = Verdict.JUMP_BACK
-            elif stamp - last > self.gap_s:
-                st.events["gap"] += 1
-                verdict = Verdict.GAP
+                verdict = Verdict.TIME_JUMP
+            else:
+                self._candidate, self._candidate_n = None, 0  # back on the time line: an isolated outlier
+                if step > self.gap_s:
+                    st.events["gap"] += 1
+                    verdict = Verdict.GAP
         st.accepted += 1
         st.last_stamp = stamp
         st.recent.append(stamp)
         return verdict
+
+    def _confirms(self, stamp: float) -> bool:
+        """Whether ``stamp`` is the :data:`JUMP_CONFIRM`-th consecutive sample of one new time line."""
+        c = self._candidate
+        if c is not None and c < stamp <= c + self.gap_s:
+            self._candidate_n += 1
+        else:
+            self._candidate_n = 1
+        self._candidate = stamp
+        if self._candidate_n >= JUMP_CONFIRM:
+            self._candidate, self._candidate_n = None, 0
+            return True
+        return False
 
 
 class RunningMean:

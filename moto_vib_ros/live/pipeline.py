@@ -118,8 +118,9 @@ class GridResampler:
     samples; the same filter on both signals of a ratio cancels out of STH and AM.
     """
 
-    def __init__(self, rate_hz: float) -> None:
+    def __init__(self, rate_hz: float, max_step_s: float = 1.0) -> None:
         self.h = 1.0 / rate_hz
+        self.max_step_s = max_step_s  # a longer step starts over: work per sample never grows with a stamp gap
         self.reset()
 
     def reset(self) -> None:
@@ -135,6 +136,9 @@ class GridResampler:
             self._k = math.floor(t / self.h) + 1
             return out
         t0, v0, h = self._t, self._v, self.h
+        if not 0 < t - t0 <= self.max_step_s:
+            self.reset()
+            return self.push(t, v)
         slope = (v - v0) / (t - t0)
         k = self._k
         assert k is not None
@@ -249,7 +253,7 @@ class LivePipeline:
         self.history: deque = deque()  # (t, seat, head, force) predictions, last HISTORY_S
         self.pending_meas: deque = deque()  # measured samples ahead of the prediction
         centres = log_band_grid(cfg.spectrum_f_min_hz, cfg.spectrum_f_max_hz, cfg.spectrum_bins)
-        self.resamplers = {n: GridResampler(cfg.spectrum_rate_hz) for n in
+        self.resamplers = {n: GridResampler(cfg.spectrum_rate_hz, max_step_s=cfg.gap_s) for n in
                            ("pred_seat", "pred_head", "pred_force", "meas_seat", "meas_head", "meas_force")}
 
         def est(q: str, side: str, x: str, y: str) -> PairedEstimator:
@@ -286,7 +290,7 @@ class LivePipeline:
         if verdict is Verdict.REJECT:
             return []
         out: list[Publication] = []
-        if verdict is Verdict.JUMP_BACK:
+        if verdict is Verdict.TIME_JUMP:
             self._reset_all()
             self.latest_stamp = stamp
             self._next_spectrum = -math.inf
@@ -537,7 +541,8 @@ class LivePipeline:
                 e.restart()
 
     def _reset_all(self) -> None:
-        """Time went backwards (a looped replay): every stream starts over; long-run spectra stay."""
+        """A confirmed time jump (a looped replay, a clock step): every stream starts over; long-run
+        spectra stay."""
         self.counters["resets"] += 1
         self.stepper = self._new_stepper()
         self.front_hist.clear()
@@ -547,7 +552,7 @@ class LivePipeline:
         d.queue.clear()
         d.sec_hist.clear()
         for gate in self.gates.values():
-            gate.stats.last_stamp = None
+            gate.restart()
         for r in self.resamplers.values():
             r.reset()
         for e in self.estimators:

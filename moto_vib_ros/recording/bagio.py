@@ -21,8 +21,6 @@ from typing import Any
 
 import yaml
 from mcap.reader import make_reader
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -218,23 +216,6 @@ class BagRecorder:
         self.close()
 
 
-def _salvage(path: Path) -> tuple[list[Schema], list[Channel], list[Message]]:
-    """Every record of ``path`` up to the first damaged one (a killed writer's partial chunk)."""
-    schemas, channels, messages = [], [], []
-    with open(path, "rb") as fh:
-        try:
-            for rec in StreamReader(fh, skip_magic=False, emit_chunks=False).records:
-                if isinstance(rec, Schema):
-                    schemas.append(rec)
-                elif isinstance(rec, Channel):
-                    channels.append(rec)
-                elif isinstance(rec, Message):
-                    messages.append(rec)
-        except Exception:  # noqa: BLE001 - whatever the damaged tail raises, everything before it is kept
-            pass
-    return schemas, channels, messages
-
-
 def _file_is_complete(path: Path) -> bool:
     try:
         with open(path, "rb") as fh:
@@ -243,52 +224,97 @@ def _file_is_complete(path: Path) -> bool:
         return False
 
 
+def _kept_name(f: Path, suffix: str = ".damaged") -> Path:
+    """Where an original is kept: beside it, under a name no reader takes for part of the bag, never
+    over an earlier one (``.damaged``, ``.damaged.1``, ...)."""
+    kept = f.with_name(f.name + suffix)
+    n = 1
+    while kept.exists():
+        kept = f.with_name(f"{f.name}{suffix}.{n}")
+        n += 1
+    return kept
+
+
+def _rewrite(f: Path, sv: Any) -> None:
+    """Write the salvaged records of ``f`` as a new, complete MCAP file at ``f``."""
+    with open(f, "wb") as fh:
+        w = Writer(fh, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="moto_vib_ros recover")
+        sid_map = {s.id: w.register_schema(s.name, s.encoding, s.data) for s in sv.schemas}
+        cid_map = {c.id: w.register_channel(c.topic, c.message_encoding, sid_map.get(c.schema_id, 0), c.metadata)
+                   for c in sv.channels}
+        for m in sorted(sv.messages, key=lambda m: m.log_time):
+            if m.channel_id in cid_map:
+                w.add_message(cid_map[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
+        w.finish()
+
+
 def recover_bag(path: str | Path) -> dict[str, Any]:
-    """Make a bag whose writer died readable again; returns what was done per file."""
-    bag = Path(path)
+    """Make a bag whose writer died, or whose files were damaged, readable again; never destroys.
+
+    Each file is salvaged record by record (:mod:`~moto_vib_ros.recording.salvage`): a complete file
+    with good CRCs is left as it is; otherwise the original is kept beside it as ``NAME.mcap.damaged``
+    and a new ``NAME.mcap`` holds every whole message (those of a partial last chunk too). The file's
+    status is ``complete``, ``truncated`` (a killed writer) or ``damaged`` (CRC or record errors). The
+    old ``metadata.yaml`` is kept as ``metadata.yaml.before_recover``; the result is read back with both
+    the mcap library and rosbags before it is reported.
+    """
+    from moto_vib_ros.recording.salvage import salvage_mcap
+
+    bag = check_bag_path(path) if Path(path).is_file() else Path(path)
+    if not bag.is_dir():
+        raise BagError(f"{bag}: no such bag folder; expected a rosbag2 folder holding .mcap files")
     files = sorted(bag.glob("*.mcap"), key=lambda p: (len(p.name), p.name))
     if not files:
         raise BagError(f"{bag}: no .mcap files to recover")
     report: dict[str, Any] = {"files": {}}
     custom: dict[str, str] = {}
+    meta = bag / "metadata.yaml"
     try:
-        old = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        old = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
         custom = {k: v for k, v in (old.get("custom_data") or {}).items() if k != "writer"}
-    except (OSError, KeyError, TypeError, yaml.YAMLError):
+    except (OSError, KeyError, TypeError, yaml.YAMLError, UnicodeDecodeError):
         pass
     topics: dict[str, str] = {}
     stats: list[_FileStats] = []
-    for f in files:
-        schemas, channels, messages = _salvage(f)
-        by_sid = {s.id: s for s in schemas}
-        complete = _file_is_complete(f)
-        if not complete:
-            tmp = f.with_suffix(".mcap.recovering")
-            with open(tmp, "wb") as fh:
-                w = Writer(fh, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
-                w.start(profile="ros2", library="moto_vib_ros recover")
-                sid_map = {s.id: w.register_schema(s.name, s.encoding, s.data) for s in schemas}
-                cid_map = {c.id: w.register_channel(c.topic, c.message_encoding, sid_map.get(c.schema_id, 0),
-                                                    dict(c.metadata)) for c in channels}
-                for m in messages:
-                    if m.channel_id in cid_map:
-                        w.add_message(cid_map[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
-                w.finish()
-            tmp.replace(f)
+    salvaged = [(f, salvage_mcap(f)) for f in files]
+    if not any(sv.messages for _, sv in salvaged):
+        raise BagError(f"{bag}: no message could be salvaged from {', '.join(f.name for f in files)} (not MCAP, "
+                       "or damaged throughout); nothing was changed")
+    for f, sv in salvaged:
+        status = "damaged" if sv.damaged else "truncated" if sv.truncated else "complete"
+        entry: dict[str, Any] = {"status": status, "complete": status == "complete",
+                                 "messages": len(sv.messages), "chunks": sv.chunks, "crc_errors": sv.crc_errors,
+                                 "bad_chunks": sv.bad_chunks, "from_partial_chunk": sv.partial_chunk_messages}
+        if status != "complete" or not _file_is_complete(f):
+            kept = _kept_name(f)
+            f.rename(kept)
+            _rewrite(f, sv)
+            entry["kept_as"] = kept.name
+        with open(f, "rb") as fh:  # read back with the mcap library
+            n = sum(1 for _ in make_reader(fh).iter_messages())
+        if n != len([m for m in sv.messages if m.channel_id in {c.id for c in sv.channels}]):
+            raise BagError(f"{f}: the recovered file holds {n} messages, {len(sv.messages)} were salvaged")
         fs = _FileStats(f.name)
-        cid_topic = {c.id: c.topic for c in channels}
-        for c in channels:
-            s = by_sid.get(c.schema_id)
-            if s is not None:
-                topics.setdefault(c.topic, s.name)
-        for m in messages:
+        by_sid = {s.id: s for s in sv.schemas}
+        cid_topic = {c.id: c.topic for c in sv.channels}
+        for c in sv.channels:
+            if c.schema_id in by_sid:
+                topics.setdefault(c.topic, by_sid[c.schema_id].name)
+        for m in sv.messages:
             if m.channel_id in cid_topic:
                 fs.add(cid_topic[m.channel_id], m.log_time)
         stats.append(fs)
-        report["files"][f.name] = {"complete": complete, "messages": sum(fs.counts.values())}
+        report["files"][f.name] = entry
+    if meta.exists():
+        meta.replace(_kept_name(meta, ".before_recover"))
     custom["recovered_by"] = "moto-vib recover"
     _write_metadata(bag, stats, topics, custom)
     report["message_count"] = sum(sum(s.counts.values()) for s in stats)
+    read_back = sum(1 for _ in read_raw(bag))  # and with rosbags, through metadata.yaml
+    if read_back != report["message_count"]:
+        raise BagError(f"{bag}: rosbags reads {read_back} messages of the {report['message_count']} recovered")
+    report["damaged"] = any(e["status"] == "damaged" for e in report["files"].values())
     return report
 
 

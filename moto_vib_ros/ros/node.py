@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import gc
 import os
+import struct
 import sys
 import threading
 import time
@@ -31,6 +32,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from moto_vib_ros import topics as T
 from moto_vib_ros.dsp.conditioning import LatencyHistogram
 from moto_vib_ros.live.foxglove_server import FoxgloveForwarder
+from moto_vib_ros.live.health import StreamHealth, model_health
 from moto_vib_ros.live.parameters import NODE_PARAMETERS
 from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
 from moto_vib_ros.recording.cdr import CdrError, decode_scalar
@@ -47,6 +49,8 @@ from moto_vib_ros.ros.rosconv import (
 POLL_BATCH = 8  # messages taken per topic and round: streams stay within a few samples of each other
 WAIT_MAX_S = 0.05  # longest idle wait: stale-input, diagnostics and recorder deadlines are checked this often
 POLL_REFRESH_S = 0.2  # how often the set of polled topics (those with a publisher) is renewed
+MAX_STAMP_LATENCY_S = 60.0  # input stamp -> publish beyond this: the stamp is not on this machine's clock
+
 
 def _declare(node: Node) -> dict[str, Any]:
     """Declare every parameter of :data:`~moto_vib_ros.live.parameters.NODE_PARAMETERS`; their values."""
@@ -125,6 +129,8 @@ class MotoVibNode(Node):
         self._stamp_latency = deque(maxlen=5000)  # input stamp -> publication, wall clock [s]
         self._stamp_latency_all = LatencyHistogram()
         self._last_wall: dict[str, float] = {}
+        self._started = time.monotonic()
+        self._health = StreamHealth()
         self.internal_errors = 0
         self.scheduling = "normal"
         self._secondary_checked = False  # whether the secondary driving input has publishers, asked once
@@ -244,7 +250,9 @@ class MotoVibNode(Node):
     def _on_input(self, topic: str, cls: type, data: bytes) -> None:
         t_wall = time.perf_counter()
         self._last_wall[topic] = time.monotonic()
-        t_ns = self._now_ns()
+        # Before the first /clock (use_sim_time) the node's time is 0: the sample's own stamp is the best
+        # log time then (a bag logged at 0 claimed to start in 1970 and last 55 years).
+        t_ns = self._now_ns() or _header_stamp_ns(data)
         self._record(topic, data, t_ns)  # byte for byte, before anything can fail
         try:
             try:
@@ -264,20 +272,32 @@ class MotoVibNode(Node):
                 self._record(pub.topic, out, t_ns)
             if pubs:
                 self._latency.append(time.perf_counter() - t_wall)
-                # Meaningful when inputs are stamped with this machine's wall clock (live sensors).
+                # Meaningful when inputs are stamped with this machine's wall clock (live sensors); a stamp
+                # from another clock (sim time, a logger's) says nothing about latency and is left out.
                 lag = time.time() - stamp
-                self._stamp_latency.append(lag)
-                if lag > 0:
+                if 0 < lag < MAX_STAMP_LATENCY_S:
+                    self._stamp_latency.append(lag)
                     self._stamp_latency_all.add(lag)
         except Exception as exc:  # noqa: BLE001 - a bad message is counted, never fatal
             self.internal_errors += 1
             self.get_logger().warning(f"{topic}: message not processed ({exc})", throttle_duration_sec=5.0)
 
-    def node_diagnostics(self) -> dict[str, Any]:
+    def node_diagnostics(self, pipeline_diag: dict[str, Any] | None = None) -> dict[str, Any]:
         lat = np.fromiter(self._latency, float, len(self._latency)) * 1e3
         stamp_lat = np.fromiter(self._stamp_latency, float, len(self._stamp_latency)) * 1e3
         now = time.monotonic()
-        stale = {t: now - w > self.params["stale_after_s"] for t, w in self._last_wall.items()}
+        after = self.params["stale_after_s"]
+        stale = {t: now - w > after for t, w in self._last_wall.items()}
+        # a topic someone publishes on that has sent nothing for a while (a dead IMU is not green)
+        silent = {t: (t not in self._last_wall or now - self._last_wall[t] > after) and now - self._started > after
+                  and sub.get_publisher_count() > 0 for t, (sub, _cls) in self._subs.items()}
+        health: dict[str, Any] = {}
+        model: Any = None
+        if pipeline_diag is not None:
+            health = self._health.update(now, pipeline_diag["streams"], stale, silent, self.pipeline.primary_topic)
+            driving = health.get(self.pipeline.primary_topic)
+            model = model_health(pipeline_diag["nrmse"], self.internal_errors,
+                                 driving.level if driving is not None else None)
         rec: dict[str, Any] = {"state": "off"}
         if self.recorder is not None:
             rec = {"state": "error" if self.record_error else "recording", "path": str(self.recorder.path),
@@ -290,8 +310,11 @@ class MotoVibNode(Node):
             fox = {"state": "serving", "address": f"{self.foxglove.host}:{self.foxglove.port}",
                    "forwarded": self.foxglove.forwarded, "errors": self.foxglove_errors}
         return {
+            "health": health,
+            "model_health": model,
             "foxglove": fox,
-            "latency_ms": {**_p50_p99("processing", lat), **_p50_p99("stamp_to_publish", stamp_lat),
+            "latency_ms": {**_p50_p99("processing", lat),
+                           **(_p50_p99("stamp_to_publish", stamp_lat) if stamp_lat.size else {}),
                            **self._since_start()} if lat.size else {},
             "stale": stale,
             "scheduling": self.scheduling,
@@ -308,9 +331,12 @@ class MotoVibNode(Node):
                 "stamp_to_publish_max_since_start": 1e3 * h.max_s, "samples_since_start": float(h.n)}
 
     def _publish_diagnostics(self) -> None:
+        if self._now_ns() == 0:
+            return  # use_sim_time and no /clock yet: a status stamped 1970 says nothing, and skews the bag
         try:
-            msg = diagnostics_message(self.get_clock().now().to_msg(), self.pipeline.diagnostics(),
-                                      self.node_diagnostics(), self.get_fully_qualified_name().lstrip("/"))
+            pipeline_diag = self.pipeline.diagnostics()
+            msg = diagnostics_message(self.get_clock().now().to_msg(), pipeline_diag,
+                                      self.node_diagnostics(pipeline_diag), self.get_fully_qualified_name().lstrip("/"))
             self._diag_pub.publish(msg)
             self._record(T.DIAGNOSTICS, serialize_message(msg), self._now_ns())
         except Exception as exc:  # noqa: BLE001
@@ -338,6 +364,14 @@ class MotoVibNode(Node):
 def _p50_p99(name: str, values_ms: np.ndarray) -> dict[str, float]:
     p50, p99 = np.percentile(values_ms, [50, 99])  # one partition for both
     return {f"{name}_p50": float(p50), f"{name}_p99": float(p99)}
+
+
+def _header_stamp_ns(data: bytes) -> int:
+    """header.stamp of a CDR message that starts with a std_msgs/Header (every contract input) [ns]."""
+    if len(data) < 12 or data[1] != 1:  # little-endian CDR only; 0 otherwise
+        return 0
+    sec, nsec = struct.unpack_from("<iI", data, 4)
+    return max(sec * 1_000_000_000 + nsec, 0)
 
 
 def _never_called(_msg: Any) -> None:

@@ -53,6 +53,8 @@ FRAMES = {
     T.MEAS_SEAT_ACCEL: "seat", T.MEAS_HEAD_ACCEL: "head", T.MEAS_SEAT_FORCE: "seat",
 }
 SPECTRUM_ROWS = "rows:freq_hz,magnitude,phase_deg,coherence"
+# live.health's levels 0-3 as the message's byte constants (an int there is taken as something else)
+LEVELS = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR, DiagnosticStatus.STALE)
 
 
 def stamp_to_seconds(stamp: Time) -> float:
@@ -130,11 +132,17 @@ def diagnostics_message(now: Time, pipeline_diag: dict[str, Any], node_diag: dic
     arr = DiagnosticArray()
     arr.header.stamp = now
     statuses = []
-    for topic, s in pipeline_diag["streams"].items():
-        rejected = sum(s["rejected"].values())
-        stale = node_diag.get("stale", {}).get(topic, False)
-        level = DiagnosticStatus.WARN if (rejected or stale or s["events"]) else DiagnosticStatus.OK
-        text = "stale: no sample recently" if stale else (f"{rejected} rejected" if rejected else "ok")
+    health = node_diag.get("health") or {}
+    for topic in sorted(set(pipeline_diag["streams"]) | set(health)):
+        s = pipeline_diag["streams"].get(topic, {"rate_hz": 0.0, "accepted": 0, "rejected": {}, "events": {}})
+        h = health.get(topic)
+        if h is not None:  # windowed: a warning clears after a clean period
+            level, text = LEVELS[h.level], h.message
+        else:
+            rejected = sum(s["rejected"].values())
+            stale = node_diag.get("stale", {}).get(topic, False)
+            level = DiagnosticStatus.WARN if (rejected or stale or s["events"]) else DiagnosticStatus.OK
+            text = "stale: no sample recently" if stale else (f"{rejected} rejected" if rejected else "ok")
         values = [KeyValue(key="rate_hz", value=f"{s['rate_hz']:.1f}"),
                   KeyValue(key="accepted", value=str(s["accepted"]))]
         values += [KeyValue(key=f"rejected.{k}", value=str(v)) for k, v in s["rejected"].items()]
@@ -148,8 +156,10 @@ def diagnostics_message(now: Time, pipeline_diag: dict[str, Any], node_diag: dic
     values += [KeyValue(key="mode", value=pipeline_diag["mode"]), KeyValue(key="model", value=pipeline_diag["model"])]
     if "scheduling" in node_diag:
         values.append(KeyValue(key="scheduling", value=node_diag["scheduling"]))
-    statuses.append(DiagnosticStatus(level=DiagnosticStatus.OK, name=f"{node_name}: model", message="running",
-                                     hardware_id=node_name, values=values))
+    mh = node_diag.get("model_health")
+    level, text = (LEVELS[mh.level], mh.message) if mh is not None else (DiagnosticStatus.OK, "running")
+    statuses.append(DiagnosticStatus(level=level, name=f"{node_name}: model", message=text, hardware_id=node_name,
+                                     values=values))
     for side, ex in pipeline_diag.get("exposure", {}).items():
         level = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)[ex["level"]]
         text = ("below the action values", "at or above the EU action value (A(8) 0.5 m/s^2 or VDV 9.1)",

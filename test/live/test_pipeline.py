@@ -172,15 +172,79 @@ def test_bad_values_are_rejected_and_counted():
 
 
 def test_jump_backwards_resets_and_replays_identically():
-    """A looped replay (stamps jump back): the state resets, the second pass predicts the same."""
+    """A looped replay (stamps jump back): once JUMP_CONFIRM samples confirm the new time line the state
+    resets, and the second pass predicts what a fresh pipeline predicts from the confirming sample on."""
+    from moto_vib_ros.dsp.conditioning import JUMP_CONFIRM
+
     t = np.arange(2000) / 1000.0
     road = _road(t.size, 1000.0, 6)
     p = LivePipeline()
-    first = _values(_feed(p, [(T.ROAD_FRONT, a, b) for a, b in zip(t, road, strict=True)]), T.PRED_HEAD_ACCEL)
+    _feed(p, [(T.ROAD_FRONT, a, b) for a, b in zip(t, road, strict=True)])
     second = _values(_feed(p, [(T.ROAD_FRONT, a, b) for a, b in zip(t, road, strict=True)]), T.PRED_HEAD_ACCEL)
-    assert p.diagnostics()["counters"]["resets"] == 1
-    assert p.diagnostics()["streams"][T.ROAD_FRONT]["events"] == {"time_jump_backwards": 1}
-    np.testing.assert_array_equal(first, second)
+    k = JUMP_CONFIRM - 1  # samples held back while the jump is unconfirmed
+    fresh = _values(_feed(LivePipeline(), [(T.ROAD_FRONT, a, b) for a, b in zip(t[k:], road[k:], strict=True)]),
+                    T.PRED_HEAD_ACCEL)
+    d = p.diagnostics()
+    assert d["counters"]["resets"] == 1
+    assert d["streams"][T.ROAD_FRONT]["events"] == {"time_jump_backwards": 1}
+    assert d["streams"][T.ROAD_FRONT]["rejected"] == {"outlier_stamp": k}
+    np.testing.assert_array_equal(second, fresh)
+
+
+@pytest.mark.parametrize("outlier", [1e8, 0.0, -1.0, 1.0e9 + 86400.0])
+def test_single_outlier_stamps_are_rejected_not_obeyed(outlier):
+    """20 single far-off stamps in 2 s of 1 kHz road (far future, zero, negative, a day later): each is
+    rejected and counted, nothing resets, and the predictions equal those of the clean stream."""
+    t = 1.0e9 + np.arange(2000) / 1000.0
+    road = _road(t.size, 1000.0, 8)
+    clean = [(T.ROAD_FRONT, a, b) for a, b in zip(t, road, strict=True)]
+    dirty = list(clean)
+    for i in range(50, 2000, 100):
+        dirty.insert(i + len(dirty) - len(clean), (T.ROAD_FRONT, outlier, 1e-3))
+    p = LivePipeline()
+    got = _values(_feed(p, dirty), T.PRED_HEAD_ACCEL)
+    ref = _values(_feed(LivePipeline(), clean), T.PRED_HEAD_ACCEL)
+    d = p.diagnostics()
+    assert d["counters"]["resets"] == 0 and d["counters"]["gap_restarts"] == 0
+    assert d["streams"][T.ROAD_FRONT]["rejected"] == {"outlier_stamp": 20}
+    assert d["streams"][T.ROAD_FRONT]["accepted"] == 2000
+    np.testing.assert_array_equal(got, ref)
+
+
+@pytest.mark.parametrize("mode", ["road", "imu_seat", "imu_axles"])
+def test_a_sample_a_day_later_costs_no_memory_in_any_mode(mode):
+    """A stamp a day later - alone, then continued - never makes work or memory grow with the stamp
+    difference (the spectrum resamplers used to fill the whole gap): bounded by configuration."""
+    import tracemalloc
+
+    drivers = {"road": [T.ROAD_FRONT, T.ROAD_REAR], "imu_seat": [T.IMU_SEAT],
+               "imu_axles": [T.IMU_FRONT_AXLE, T.IMU_REAR_AXLE]}[mode]
+    inputs = drivers + [t for t in (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE) if t not in drivers]
+    p = LivePipeline(PipelineConfig(mode=mode))
+
+    def sample(topic, stamp, k):
+        base = 9.80665 if "imu" in topic else 700.0 if topic == T.SEAT_FORCE else 0.0
+        return p.push(topic, stamp, base + 1e-3 * math.sin(0.3 * k))
+
+    for k in range(4000):
+        for topic in inputs:
+            sample(topic, 1.0e9 + k / 1000.0, k)
+    tracemalloc.start()
+    before = tracemalloc.take_snapshot()
+    for topic in inputs:
+        sample(topic, 1.0e9 + 4.0 + 86400.0, 0)  # alone: an outlier
+    for k in range(4001, 4100):
+        for topic in inputs:
+            sample(topic, 1.0e9 + k / 1000.0, k)  # the old time line goes on
+    for k in range(200):
+        for topic in inputs:
+            sample(topic, 1.0e9 + 86400.0 + k / 1000.0, k)  # continued: a confirmed jump forwards
+    grown = sum(s.size_diff for s in tracemalloc.take_snapshot().compare_to(before, "filename"))
+    tracemalloc.stop()
+    assert grown < 2_000_000, f"{grown / 1e6:.1f} MB"  # a day at 200 Hz of grid points would be ~1 GB
+    d = p.diagnostics()
+    assert d["counters"]["resets"] == 1
+    assert d["streams"][inputs[0]]["events"].get("time_jump_forwards") == 1
 
 
 def test_gap_restarts_from_rest():

@@ -63,10 +63,92 @@ def test_truncated_file_is_salvaged(tmp_path):
     os.truncate(f, f.stat().st_size - 2500)  # the writer died inside its last chunk (~1.6 kB of index after it)
     with pytest.raises(BagError, match="moto-vib recover"):
         list(read_messages(bag))
+    damaged = f.read_bytes()
     report = recover_bag(bag)
-    assert not report["files"]["bag_0.mcap"]["complete"]
-    assert 1800 <= report["message_count"] < 2000  # only the damaged last chunk(s) of 100 messages are lost
+    entry = report["files"]["bag_0.mcap"]
+    assert entry["status"] == "truncated" and not report["damaged"]
+    # the small last chunk is one zstd block, cut: its 100 messages cannot be decoded, all others are kept
+    assert report["message_count"] == 1900
     assert len(list(read_messages(bag))) == report["message_count"]
+    assert (bag / entry["kept_as"]).read_bytes() == damaged  # nothing destroyed
+    assert (bag / "metadata.yaml.before_recover").exists()
+
+
+def _chunked_bag(path, n=20000, per_chunk=2000):
+    """A bag of ``n`` road messages in chunks of ``per_chunk`` (each flush closes a chunk)."""
+    rec = BagRecorder(path, split_duration_s=0)
+    rec.add_topic(T.ROAD_FRONT, T.INPUT_TYPES[T.ROAD_FRONT])
+    for k in range(n):
+        rec.write(T.ROAD_FRONT, 1_000_000 * k, _point(k / 1000, 1e-6 * k))
+        if k % per_chunk == per_chunk - 1:
+            rec.flush()
+    rec.close()
+    return path / f"{path.name}_0.mcap"
+
+
+def _chunk_spans(data: bytes) -> list[tuple[int, int]]:
+    """(start, end) of every Chunk record's body, walking the MCAP records by their length prefixes."""
+    pos, spans = 8, []
+    while pos + 9 <= len(data):
+        op, length = data[pos], int.from_bytes(data[pos + 1:pos + 9], "little")
+        if op == 0x06:
+            spans.append((pos + 9, pos + 9 + length))
+        if op == 0x02:
+            break
+        pos += 9 + length
+    return spans
+
+
+def test_a_ten_percent_truncation_keeps_the_cut_chunk(tmp_path):
+    """A file of one large chunk (a 4 MB writer chunk, zstd) cut 10 % before its end: the whole messages
+    of the cut chunk are kept (the chunk used to be dropped whole, leaving 0 messages)."""
+    from mcap.writer import CompressionType, Writer
+
+    from moto_vib_ros.recording.bagio import TYPESTORE
+
+    bag = tmp_path / "big"
+    bag.mkdir()
+    f = bag / "big_0.mcap"
+    msgdef, _ = TYPESTORE.generate_msgdef(T.INPUT_TYPES[T.ROAD_FRONT])
+    rng = __import__("numpy").random.default_rng(3)  # noisy values: the chunk does not compress to nothing
+    with open(f, "wb") as fh:
+        w = Writer(fh, chunk_size=4 * 2**20, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="test")
+        sid = w.register_schema(T.INPUT_TYPES[T.ROAD_FRONT], "ros2msg", msgdef.encode())
+        cid = w.register_channel(T.ROAD_FRONT, "cdr", sid)
+        for k in range(20000):
+            w.add_message(cid, 1_000_000 * k, _point(k / 1000, float(rng.normal())), 1_000_000 * k, k)
+        w.finish()
+    (start, end), = _chunk_spans(f.read_bytes())
+    os.truncate(f, start + int(0.9 * (end - start)))  # the writer died with 90 % of its chunk on disk
+    report = recover_bag(bag)
+    entry = report["files"]["big_0.mcap"]
+    assert entry["status"] == "truncated" and entry["from_partial_chunk"] == report["message_count"]
+    assert report["message_count"] >= 0.75 * 20000
+    stamps = [t for _, _, t, _ in read_messages(bag)]
+    assert stamps == [1_000_000 * k for k in range(len(stamps))]  # a prefix, in order, none invented
+
+
+def test_a_bit_flip_is_reported_damaged_and_the_other_chunks_kept(tmp_path, capsys):
+    from moto_vib_ros.cli import main
+
+    f = _chunked_bag(tmp_path / "flip", n=20000, per_chunk=2000)
+    data = bytearray(f.read_bytes())
+    spans = _chunk_spans(bytes(data))
+    assert len(spans) == 10
+    start, end = spans[4]
+    data[(start + end) // 2] ^= 0x10  # inside the fifth chunk's compressed records
+    f.write_bytes(bytes(data))
+    assert main(["recover", str(tmp_path / "flip")]) == 0
+    out = capsys.readouterr().out
+    assert "damaged" in out and "DAMAGED" in out and "flip_0.mcap.damaged" in out
+    report_again = recover_bag(tmp_path / "flip")  # now complete: left as it is, nothing more kept
+    entry = report_again["files"]["flip_0.mcap"]
+    assert entry["status"] == "complete" and "kept_as" not in entry
+    n = report_again["message_count"]
+    assert n == 20000 - 2000  # exactly the one chunk whose CRC failed is lost
+    assert (tmp_path / "flip" / "flip_0.mcap.damaged").read_bytes() == bytes(data)
+    assert (tmp_path / "flip" / "metadata.yaml.before_recover.1").exists()  # each recover keeps the last
 
 
 WRITER = textwrap.dedent("""

@@ -63,6 +63,11 @@ def test_replay_node_recording_end_to_end(tmp_path):
     ride = load_bag(rec)
     s = ride.streams
     front, rear = s[T.ROAD_FRONT], s[T.ROAD_REAR]
+    # The bag's clock is the ride's (use_sim_time): it starts at the first sample and lasts the ride,
+    # nothing logged at time 0 before the first /clock.
+    meta = yaml.safe_load((rec / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    start_s = meta["starting_time"]["nanoseconds_since_epoch"] * 1e-9
+    assert abs(start_s - front.t[0]) < 1.0 and meta["duration"]["nanoseconds"] * 1e-9 < 40.0
     assert front.t.size >= 0.99 * 15000, "the node lost more than 1 % of the road samples"
     # The node's predictions equal the batch model on the inputs it received (the recorded ones).
     common = np.intersect1d(front.t, rear.t)
@@ -234,7 +239,7 @@ def test_namespace_read_only_parameters_and_latched_spectra(tmp_path):
         deadline = time.monotonic() + 30
         while not (rec / "metadata.yaml").exists() and time.monotonic() < deadline and node.poll() is None:
             time.sleep(0.1)
-        rp = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(bag), "--rate", "2",
+        rp = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(bag), "--rate", "1",
                              "--namespace", "/bike1"], env=env, capture_output=True, text=True, timeout=120,
                             check=False)
         assert rp.returncode == 0, rp.stderr
