@@ -78,6 +78,14 @@ def _doubles_start(msgtype: str, data: bytes) -> tuple[float, int]:
     return sec + nsec * 1e-9, start
 
 
+def header_stamp_ns(data: bytes) -> int:
+    """``header.stamp`` [ns] of little-endian CDR bytes that start with a std_msgs/Header; 0 otherwise."""
+    if len(data) < _HEAD.size:
+        return 0
+    enc, sec, nsec, _ = _HEAD.unpack_from(data)
+    return max(sec * 1_000_000_000 + nsec, 0) if enc == ENCAPSULATION else 0
+
+
 def decode_scalar(msgtype: str, data: bytes) -> tuple[float, float]:
     """(stamp [s], the contract scalar) from CDR bytes of an input or prediction message."""
     stamp, start = _doubles_start(msgtype, data)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import gc
 import os
-import struct
 import sys
 import threading
 import time
@@ -35,7 +34,7 @@ from moto_vib_ros.live.foxglove_server import FoxgloveForwarder
 from moto_vib_ros.live.health import StreamHealth, model_health
 from moto_vib_ros.live.parameters import NODE_PARAMETERS
 from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
-from moto_vib_ros.recording.cdr import CdrError, decode_scalar
+from moto_vib_ros.recording.cdr import CdrError, decode_scalar, header_stamp_ns
 from moto_vib_ros.recording.recorder_process import RecorderProcess
 from moto_vib_ros.ros.rosconv import (
     INPUT_CLASSES,
@@ -82,9 +81,10 @@ class MotoVibNode(Node):
         self.pipeline = LivePipeline(cfg)
         self.recorder: RecorderProcess | None = None
         self.record_error = ""
+        all_topics = topics_all()
         if p["record"]:
             path = p["record_dir"] or f"moto_vib_{time.strftime('%Y%m%d_%H%M%S')}"
-            topics = {t: m for t, m in topics_all().items() if t not in T.DASHBOARD_ONLY_TOPICS}
+            topics = {t: m for t, m in all_topics.items() if t not in T.DASHBOARD_ONLY_TOPICS}
             # A process of its own: MCAP writing costs more Python time per sample than the model.
             self.recorder = RecorderProcess(path, topics, split_duration_s=p["record_split_duration_s"],
                                             split_size_bytes=p["record_split_size_mb"] * 2**20,
@@ -92,8 +92,8 @@ class MotoVibNode(Node):
         self.foxglove: FoxgloveForwarder | None = None
         self.foxglove_errors = 0
         if p["foxglove_port"] > 0:
-            wire = {self.resolve_topic_name(T.ros_name(t)): m for t, m in topics_all().items()}
-            self._wire_name = {t: self.resolve_topic_name(T.ros_name(t)) for t in topics_all()}
+            self._wire_name = {t: self.resolve_topic_name(T.ros_name(t)) for t in all_topics}
+            wire = {self._wire_name[t]: m for t, m in all_topics.items()}
             self.foxglove = FoxgloveForwarder(wire, host=p["foxglove_host"], port=p["foxglove_port"],
                                               name=self.get_fully_qualified_name())
         in_qos = qos_profile_sensor_data if p["input_reliability"] == "sensor_data" else QoSProfile(
@@ -252,7 +252,7 @@ class MotoVibNode(Node):
         self._last_wall[topic] = time.monotonic()
         # Before the first /clock (use_sim_time) the node's time is 0: the sample's own stamp is the best
         # log time then (a bag logged at 0 claimed to start in 1970 and last 55 years).
-        t_ns = self._now_ns() or _header_stamp_ns(data)
+        t_ns = self._now_ns() or header_stamp_ns(data)
         self._record(topic, data, t_ns)  # byte for byte, before anything can fail
         try:
             try:
@@ -282,7 +282,7 @@ class MotoVibNode(Node):
             self.internal_errors += 1
             self.get_logger().warning(f"{topic}: message not processed ({exc})", throttle_duration_sec=5.0)
 
-    def node_diagnostics(self, pipeline_diag: dict[str, Any] | None = None) -> dict[str, Any]:
+    def node_diagnostics(self, pipeline_diag: dict[str, Any]) -> dict[str, Any]:
         lat = np.fromiter(self._latency, float, len(self._latency)) * 1e3
         stamp_lat = np.fromiter(self._stamp_latency, float, len(self._stamp_latency)) * 1e3
         now = time.monotonic()
@@ -291,13 +291,9 @@ class MotoVibNode(Node):
         # a topic someone publishes on that has sent nothing for a while (a dead IMU is not green)
         silent = {t: (t not in self._last_wall or now - self._last_wall[t] > after) and now - self._started > after
                   and sub.get_publisher_count() > 0 for t, (sub, _cls) in self._subs.items()}
-        health: dict[str, Any] = {}
-        model: Any = None
-        if pipeline_diag is not None:
-            health = self._health.update(now, pipeline_diag["streams"], stale, silent, self.pipeline.primary_topic)
-            driving = health.get(self.pipeline.primary_topic)
-            model = model_health(pipeline_diag["nrmse"], self.internal_errors,
-                                 driving.level if driving is not None else None)
+        health = self._health.update(now, pipeline_diag["streams"], stale, silent, self.pipeline.primary_topic)
+        driving = health.get(self.pipeline.primary_topic)
+        model = model_health(pipeline_diag["nrmse"], self.internal_errors, driving.level if driving else None)
         rec: dict[str, Any] = {"state": "off"}
         if self.recorder is not None:
             rec = {"state": "error" if self.record_error else "recording", "path": str(self.recorder.path),
@@ -364,14 +360,6 @@ class MotoVibNode(Node):
 def _p50_p99(name: str, values_ms: np.ndarray) -> dict[str, float]:
     p50, p99 = np.percentile(values_ms, [50, 99])  # one partition for both
     return {f"{name}_p50": float(p50), f"{name}_p99": float(p99)}
-
-
-def _header_stamp_ns(data: bytes) -> int:
-    """header.stamp of a CDR message that starts with a std_msgs/Header (every contract input) [ns]."""
-    if len(data) < 12 or data[1] != 1:  # little-endian CDR only; 0 otherwise
-        return 0
-    sec, nsec = struct.unpack_from("<iI", data, 4)
-    return max(sec * 1_000_000_000 + nsec, 0)
 
 
 def _never_called(_msg: Any) -> None:

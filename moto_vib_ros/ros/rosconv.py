@@ -132,17 +132,10 @@ def diagnostics_message(now: Time, pipeline_diag: dict[str, Any], node_diag: dic
     arr = DiagnosticArray()
     arr.header.stamp = now
     statuses = []
-    health = node_diag.get("health") or {}
-    for topic in sorted(set(pipeline_diag["streams"]) | set(health)):
+    # live.health's windowed levels (a warning clears after a clean period): one per stream it saw
+    for topic, h in sorted(node_diag["health"].items()):
         s = pipeline_diag["streams"].get(topic, {"rate_hz": 0.0, "accepted": 0, "rejected": {}, "events": {}})
-        h = health.get(topic)
-        if h is not None:  # windowed: a warning clears after a clean period
-            level, text = LEVELS[h.level], h.message
-        else:
-            rejected = sum(s["rejected"].values())
-            stale = node_diag.get("stale", {}).get(topic, False)
-            level = DiagnosticStatus.WARN if (rejected or stale or s["events"]) else DiagnosticStatus.OK
-            text = "stale: no sample recently" if stale else (f"{rejected} rejected" if rejected else "ok")
+        level, text = LEVELS[h.level], h.message
         values = [KeyValue(key="rate_hz", value=f"{s['rate_hz']:.1f}"),
                   KeyValue(key="accepted", value=str(s["accepted"]))]
         values += [KeyValue(key=f"rejected.{k}", value=str(v)) for k, v in s["rejected"].items()]
@@ -156,10 +149,9 @@ def diagnostics_message(now: Time, pipeline_diag: dict[str, Any], node_diag: dic
     values += [KeyValue(key="mode", value=pipeline_diag["mode"]), KeyValue(key="model", value=pipeline_diag["model"])]
     if "scheduling" in node_diag:
         values.append(KeyValue(key="scheduling", value=node_diag["scheduling"]))
-    mh = node_diag.get("model_health")
-    level, text = (LEVELS[mh.level], mh.message) if mh is not None else (DiagnosticStatus.OK, "running")
-    statuses.append(DiagnosticStatus(level=level, name=f"{node_name}: model", message=text, hardware_id=node_name,
-                                     values=values))
+    mh = node_diag["model_health"]
+    statuses.append(DiagnosticStatus(level=LEVELS[mh.level], name=f"{node_name}: model", message=mh.message,
+                                     hardware_id=node_name, values=values))
     for side, ex in pipeline_diag.get("exposure", {}).items():
         level = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR)[ex["level"]]
         text = ("below the action values", "at or above the EU action value (A(8) 0.5 m/s^2 or VDV 9.1)",
