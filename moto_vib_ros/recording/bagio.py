@@ -291,10 +291,6 @@ def recover_bag(path: str | Path) -> dict[str, Any]:
             f.rename(kept)
             _rewrite(f, sv)
             entry["kept_as"] = kept.name
-        with open(f, "rb") as fh:  # read back with the mcap library
-            n = sum(1 for _ in make_reader(fh).iter_messages())
-        if n != len([m for m in sv.messages if m.channel_id in {c.id for c in sv.channels}]):
-            raise BagError(f"{f}: the recovered file holds {n} messages, {len(sv.messages)} were salvaged")
         fs = _FileStats(f.name)
         by_sid = {s.id: s for s in sv.schemas}
         cid_topic = {c.id: c.topic for c in sv.channels}
@@ -305,6 +301,10 @@ def recover_bag(path: str | Path) -> dict[str, Any]:
             if m.channel_id in cid_topic:
                 fs.add(cid_topic[m.channel_id], m.log_time)
         stats.append(fs)
+        with open(f, "rb") as fh:  # read back with the mcap library
+            n = sum(1 for _ in make_reader(fh).iter_messages())
+        if n != sum(fs.counts.values()):
+            raise BagError(f"{f}: the recovered file holds {n} messages, {sum(fs.counts.values())} were salvaged")
         report["files"][f.name] = entry
     if meta.exists():
         meta.replace(_kept_name(meta, ".before_recover"))
