@@ -254,7 +254,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     """Every numeric topic of a bag as one CSV (or Parquet) table each, with a provenance sidecar."""
     from moto_vib_ros.recording.export import export_bag
 
-    meta = export_bag(args.bag, args.out, args.format, show_progress=not args.quiet)
+    meta = export_bag(args.bag, args.out, args.format)  # --quiet: no bag-reading bar (main)
     print(f"wrote {len(meta['topics'])} tables and export.json to {args.out}")
     for topic, reason in meta["skipped"].items():
         print(f"  left out {topic}: {reason}")

@@ -11,13 +11,11 @@ carry no numbers, e.g. ``/diagnostics``) goes to the sidecar ``export.json``.
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from moto_vib_ros.progress import LazyBar
 from moto_vib_ros.recording.bagio import BagError, deserialize, read_raw
 
 
@@ -50,14 +48,13 @@ def _stamp(msg: Any, log_ns: int) -> float:
     return log_ns * 1e-9
 
 
-def topic_tables(bag: str | Path, progress: Callable[[int], None] | None = None
-                 ) -> tuple[dict[str, tuple[str, list[str], np.ndarray]], dict[str, str]]:
+def topic_tables(bag: str | Path) -> tuple[dict[str, tuple[str, list[str], np.ndarray]], dict[str, str]]:
     """``{topic: (msgtype, columns, rows)}`` of the numeric topics, and ``{topic: reason}`` of the others."""
     columns: dict[str, list[str]] = {}
     rows: dict[str, list[list[float]]] = {}
     types: dict[str, str] = {}
     skipped: dict[str, str] = {}
-    for n, (topic, msgtype, log_ns, data) in enumerate(read_raw(bag)):
+    for topic, msgtype, log_ns, data in read_raw(bag):  # read_raw shows the bag-reading bar
         if topic in skipped:
             continue
         try:
@@ -76,8 +73,6 @@ def topic_tables(bag: str | Path, progress: Callable[[int], None] | None = None
             skipped[topic] = "its messages have different fields"
             continue
         rows[topic].append([_stamp(msg, log_ns), *(v for _, v in flat)])
-        if progress is not None and n % 10000 == 9999:
-            progress(10000)
     tables = {t: (types[t], columns[t], np.array(rows[t])) for t in columns if t not in skipped}
     return tables, skipped
 
@@ -86,7 +81,7 @@ def file_name(topic: str) -> str:
     return topic.strip("/").replace("/", "_") or "root"
 
 
-def export_bag(bag: str | Path, out: str | Path, fmt: str = "csv", show_progress: bool = False) -> dict[str, Any]:
+def export_bag(bag: str | Path, out: str | Path, fmt: str = "csv") -> dict[str, Any]:
     """Write one table per topic into the new folder ``out`` and ``export.json``; returns the latter."""
     if fmt not in ("csv", "parquet"):
         raise ValueError(f"--format: got {fmt!r}, expected csv or parquet")
@@ -99,8 +94,7 @@ def export_bag(bag: str | Path, out: str | Path, fmt: str = "csv", show_progress
     out = Path(out)
     if out.exists() and any(out.iterdir()):
         raise ValueError(f"{out}: exists and is not empty; expected a new folder (nothing was overwritten)")
-    with LazyBar(show_progress, desc="export", unit="msg") as bar:
-        tables, skipped = topic_tables(bag, bar.update)
+    tables, skipped = topic_tables(bag)
     if not tables:
         raise BagError(f"{bag}: no topic with numeric fields to export")
     out.mkdir(parents=True, exist_ok=True)

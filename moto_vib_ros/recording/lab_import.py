@@ -230,10 +230,9 @@ def import_files(files: Sequence[str | Path], mappings: Sequence[LoggerMapping],
     streams: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     report = ImportReport(str(out), [str(f) for f, _ in pairs])
     total = sum(os.path.getsize(f) for f, _ in pairs if f.exists())
+    shared = len(pairs) > 1 and len(mappings) == 1  # one mapping for several files: each has some columns
     with LazyBar(show_progress, total=total, unit="B", unit_scale=True, desc="import") as bar:
         for path, mp in pairs:
-            # with one mapping for several files, each file carries the columns it has
-            shared = len(pairs) > 1 and len(mappings) == 1
             topic_cols = [tm.column for tm in mp.topics]
             needed = ([mp.time_column] if mp.time_column else []) + ([] if shared else topic_cols)
             try:
