@@ -1,5 +1,8 @@
 """SYNTHETIC reference plants for tests, computed by methods independent of the code under test.
 
+The plant's netlist is its own (:class:`Plant`): masses and elements read from the model's data, or
+from the model YAML with ``yaml`` directly, and ``M``, ``C``, ``K``, ``Bk``, ``Bc`` built here as sums of
+element incidence outer products (the package stamps matrix entries in :mod:`moto_vib_ros.model.assembly`).
 The road is an analytic multi-sine, and the plant's response is the exact periodic steady state
 ``sum_k Re(H(j w_k) a_k e^{j(w_k t + phi_k - pi/2)})`` from the impedance matrix (eq. 9), so it
 involves no time discretisation at all (no inverse crime against the FOH engines). Everything here
@@ -8,12 +11,95 @@ is synthetic data.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
+import yaml
 
-from moto_vib_ros.dynamics.frequency import node_displacement_frf
-from moto_vib_ros.model import Model
+PAPER_YAML = Path(__file__).resolve().parents[1] / "config" / "paper_model.yaml"
+
+
+@dataclass(frozen=True)
+class Plant:
+    """SYNTHETIC plant netlist: node masses [kg], elements ``(name, a, b, k [N/m], c [N s/m])`` with ``b`` a
+    node or a road input, the seat, head and rider nodes, gravity."""
+
+    nodes: tuple[str, ...]
+    mass: tuple[float, ...]
+    elements: tuple[tuple[str, str, str, float, float], ...]
+    inputs: tuple[str, ...]
+    seat: str
+    head: str
+    rider: tuple[str, ...]
+    gravity: float = 9.80665
+    wheels: dict[str, str] = field(default_factory=dict)
+
+    @classmethod
+    def paper(cls) -> Plant:
+        """The paper's netlist, read from ``config/paper_model.yaml`` by ``yaml`` (no package code)."""
+        d = yaml.safe_load(PAPER_YAML.read_text())
+        return cls(tuple(n["name"] for n in d["nodes"]), tuple(float(n["mass"]) for n in d["nodes"]),
+                   tuple((e["name"], e["between"][0], e["between"][1], float(e["stiffness"]), float(e["damping"]))
+                         for e in d["elements"]),
+                   tuple(i["name"] for i in d["inputs"]), d["seat"], d["head"], tuple(d["rider"]),
+                   float(d["gravity_m_s2"]), {i["name"]: i["wheel"] for i in d["inputs"]})
+
+    @classmethod
+    def from_model(cls, model) -> Plant:
+        return cls(tuple(n.name for n in model.nodes), tuple(float(n.mass) for n in model.nodes),
+                   tuple((e.name, e.a, e.b, float(e.stiffness), float(e.damping)) for e in model.elements),
+                   tuple(i.name for i in model.inputs), model.seat, model.head, tuple(model.rider),
+                   float(model.gravity), {i.name: i.wheel for i in model.inputs})
+
+    def idx(self, node: str) -> int:
+        return self.nodes.index(node)
+
+    # -- changes a real bike may have (SYNTHETIC) ------------------------------------------------
+    def element_changed(self, name: str, k_factor: float = 1.0, c_factor: float = 1.0) -> Plant:
+        els = tuple((n, a, b, k * k_factor, c * c_factor) if n == name else (n, a, b, k, c)
+                    for n, a, b, k, c in self.elements)
+        assert els != self.elements, name
+        return replace(self, elements=els)
+
+    def element_added(self, a: str, b: str, k: float, c: float) -> Plant:
+        return replace(self, elements=(*self.elements, (f"plant_{a}_{b}", a, b, k, c)))
+
+    def mass_changed(self, node: str, factor: float) -> Plant:
+        m = list(self.mass)
+        m[self.idx(node)] *= factor
+        return replace(self, mass=tuple(m))
+
+    # -- matrices ---------------------------------------------------------------------------------
+    def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``M, C, K, Bk, Bc`` of ``M z'' + C z' + K z = Bk u + Bc u'``: ``K = sum k d d'`` with the element's
+        incidence ``d = e_b - e_a`` (a road end contributes ``k e_a`` to ``Bk`` instead)."""
+        n = len(self.nodes)
+        M = np.diag(self.mass)
+        C, K = np.zeros((n, n)), np.zeros((n, n))
+        Bk, Bc = np.zeros((n, len(self.inputs))), np.zeros((n, len(self.inputs)))
+        for _, a, b, k, c in self.elements:
+            d = np.zeros(n)
+            d[self.idx(a)] = -1.0
+            if b in self.nodes:
+                d[self.idx(b)] = 1.0
+            else:
+                j = self.inputs.index(b)
+                Bk[self.idx(a), j] += k
+                Bc[self.idx(a), j] += c
+            K += k * np.outer(d, d)
+            C += c * np.outer(d, d)
+        return M, C, K, Bk, Bc
+
+    def outputs(self, acc: np.ndarray) -> dict[str, np.ndarray]:
+        """Seat and head accelerations and the seat force ``sum m_k a_k`` over the rider (eq. 14)."""
+        rider = [self.idx(r) for r in self.rider]
+        return {"seat": acc[:, self.idx(self.seat)], "head": acc[:, self.idx(self.head)],
+                "force": acc[:, rider] @ np.asarray(self.mass)[rider]}
+
+
+def as_plant(model_or_plant) -> Plant:
+    return model_or_plant if isinstance(model_or_plant, Plant) else Plant.from_model(model_or_plant)
 
 
 @dataclass(frozen=True)
@@ -51,18 +137,23 @@ class MultiSine:
         t = np.asarray(t, dtype=float)
         return np.sin(2 * np.pi * np.multiply.outer(t, self.freqs) + self.phases) @ self.amps
 
+    def plus(self, other: MultiSine) -> MultiSine:
+        return MultiSine(np.concatenate([self.freqs, other.freqs]), np.concatenate([self.amps, other.amps]),
+                         np.concatenate([self.phases, other.phases]))
 
-def steady_state_road_plant(model: Model, roads: list[MultiSine], t: np.ndarray) -> dict[str, np.ndarray]:
+
+def steady_state_road_plant(model, roads: list[MultiSine], t: np.ndarray) -> dict[str, np.ndarray]:
     """SYNTHETIC: exact steady-state ``disp.*``, ``vel.*``, ``acc.*`` of every node at times ``t``."""
-    out = {f"{q}.{n}": np.zeros(t.size) for q in ("disp", "vel", "acc") for n in model.node_names}
+    plant = as_plant(model)
+    M, C, K, Bk, Bc = plant.matrices()
+    out = {f"{q}.{n}": np.zeros(t.size) for q in ("disp", "vel", "acc") for n in plant.nodes}
     for j, road in enumerate(roads):
-        weights = np.zeros(len(roads))
-        weights[j] = 1.0
-        Z = node_displacement_frf(model, road.freqs, weights)  # (K, n) per metre of road j
-        phasor = np.exp(1j * (2 * np.pi * np.multiply.outer(t, road.freqs) + road.phases - np.pi / 2))  # (N, K)
-        jw = 1j * 2 * np.pi * road.freqs
-        for q, factor in (("disp", 1.0), ("vel", jw), ("acc", jw**2)):
+        w = 2 * np.pi * road.freqs
+        # Z(jw) z = (Bk + jw Bc) u: one solve per line, displacement per metre of road j
+        Z = np.array([np.linalg.solve(-wk**2 * M + 1j * wk * C + K, Bk[:, j] + 1j * wk * Bc[:, j]) for wk in w])
+        phasor = np.exp(1j * (np.multiply.outer(t, w) + road.phases - np.pi / 2))  # (N, K)
+        for q, factor in (("disp", 1.0), ("vel", 1j * w), ("acc", -(w**2))):
             resp = np.real((phasor * (road.amps * factor)) @ Z)  # (N, n)
-            for i, name in enumerate(model.node_names):
+            for i, name in enumerate(plant.nodes):
                 out[f"{q}.{name}"] += resp[:, i]
     return out

@@ -10,6 +10,8 @@ time = stamp - offset) costs no resampling.
 
 from __future__ import annotations
 
+import copy
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -55,19 +57,38 @@ class AlignedRide:
         self.means: dict[str, float] = {}
         self._splines: dict[str, interpolate.CubicSpline] = {}
         for topic in used:
-            s = ride.streams[topic]
-            v = s.v.astype(float)
-            if topic in ROAD_TOPICS and s.rate_hz > 2.2 * ROAD_LOWPASS_HZ:
-                v = signal.sosfiltfilt(signal.butter(8, ROAD_LOWPASS_HZ, fs=s.rate_hz, output="sos"), v)
-            elif s.rate_hz > 2.5 * fs:  # anti-alias before the coarser grid
-                v = signal.sosfiltfilt(signal.butter(4, 0.4 * fs, fs=s.rate_hz, output="sos"), v)
-            self.means[topic] = float(np.mean(v))
-            self._splines[topic] = interpolate.CubicSpline(s.t, v - self.means[topic], extrapolate=True)
+            self._splines[topic] = self._spline(topic, ride.streams[topic].v.astype(float), ride)
         sp = ride.streams.get(T.SPEED)
         self.speed = float(np.median(sp.v)) if sp is not None and sp.v.size else None
         self._cache: dict[tuple[str, float, int, int], np.ndarray] = {}
         self._ride = ride
         self._floors: dict[str, float | None] = {}
+
+    def _spline(self, topic: str, v: np.ndarray, ride: Ride) -> interpolate.CubicSpline:
+        """The stream's samples ``v`` conditioned for the grid (road low-pass, anti-alias), mean removed."""
+        s = ride.streams[topic]
+        if topic in ROAD_TOPICS and s.rate_hz > 2.2 * ROAD_LOWPASS_HZ:
+            v = signal.sosfiltfilt(signal.butter(8, ROAD_LOWPASS_HZ, fs=s.rate_hz, output="sos"), v)
+        elif s.rate_hz > 2.5 * self.fs:  # anti-alias before the coarser grid
+            v = signal.sosfiltfilt(signal.butter(4, 0.4 * self.fs, fs=s.rate_hz, output="sos"), v)
+        self.means[topic] = float(np.mean(v))
+        return interpolate.CubicSpline(s.t, v - self.means[topic], extrapolate=True)
+
+    def with_added_noise(self, topics: Sequence[str], scale: float, rng: np.random.Generator) -> AlignedRide:
+        """A copy whose ``topics`` carry extra white noise of ``scale`` times their own floor
+        (:meth:`noise_density`), added to the raw samples and conditioned as they were (SIMEX)."""
+        out = copy.copy(self)
+        out._splines = dict(self._splines)
+        out.means = dict(self.means)
+        out._cache = {}
+        for topic in topics:
+            floor = self.noise_density(topic)
+            if floor is None or topic not in self._splines:
+                continue
+            s = self._ride.streams[topic]
+            sd = math.sqrt(scale * floor * s.rate_hz / 2)  # one-sided density -> variance of white samples
+            out._splines[topic] = out._spline(topic, s.v.astype(float) + rng.normal(0.0, sd, s.v.size), self._ride)
+        return out
 
     def has(self, topic: str) -> bool:
         return topic in self._splines

@@ -178,7 +178,8 @@ def model_from_dict(data: Any, source: str = "<model>", comment: str = "") -> Mo
                       "gravity [m/s^2]")
     try:
         effects = effects_from_list(data.get("effects"), source,
-                                    ModelNames(names, [e.name for e in elements], input_names))
+                                    ModelNames(names, [e.name for e in elements], input_names,
+                                               [(e.a, e.b) for e in elements]))
     except EffectConfigError as exc:
         raise ModelConfigError(str(exc)) from None
     model = Model(

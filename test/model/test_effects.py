@@ -6,13 +6,38 @@ import numpy as np
 import pytest
 
 from moto_vib_ros.model import ModelConfigError, load_model, model_from_dict, model_to_dict, save_model
-from moto_vib_ros.model.effects import AsymmetricDamping, CoulombFriction, ProgressiveStiffness, WheelbaseDelay
+from moto_vib_ros.model.effects import (
+    AsymmetricDamping,
+    CoulombFriction,
+    ElementChange,
+    MassChange,
+    MissingElement,
+    ProgressiveStiffness,
+    WheelbaseDelay,
+)
 
 
 def test_effects_round_trip_through_yaml(tmp_path):
-    m = load_model().with_effects(WheelbaseDelay(0.19, 1.23), AsymmetricDamping("rear_suspension", 3000.0, 6000.0))
+    m = load_model().with_effects(WheelbaseDelay(0.19, 1.23), AsymmetricDamping("rear_suspension", 3000.0, 6000.0),
+                                  ElementChange("seat_cushion", damping_factor=1.5), MassChange("head", 1.3),
+                                  MissingElement(("chassis", "road_front"), stiffness=5000.0))
     back = load_model(save_model(m, tmp_path / "m.yaml"))
     assert back.effects == m.effects
+
+
+def test_structural_effects_change_the_netlist_every_command_uses():
+    """The linear stage: the matrices are the paper's with the element, mass and new element changed."""
+    from moto_vib_ros.model import assemble
+
+    base = load_model()
+    m = base.with_effects(ElementChange("seat_cushion", 0.5, 2.0), MassChange("chassis", 1.2),
+                          MissingElement(("front_wheel", "chassis"), 30000.0, 800.0))
+    a, b = assemble(base), assemble(m)
+    i, j, s = (base.node_index(n) for n in ("front_wheel", "chassis", "seat"))
+    assert b.M[j, j] == pytest.approx(69.0 * 1.2)
+    assert b.K[s, s] - a.K[s, s] == pytest.approx(-0.5 * 19600.0)  # the cushion is the seat node's lower spring
+    assert b.C[j, s] - a.C[j, s] == pytest.approx(-1.0 * 1500.0)  # coupling -c: c doubled
+    assert b.K[i, j] - a.K[i, j] == pytest.approx(-30000.0) and b.C[i, i] - a.C[i, i] == pytest.approx(800.0)
 
 
 @pytest.mark.parametrize("effect,message", [
@@ -21,6 +46,13 @@ def test_effects_round_trip_through_yaml(tmp_path):
     ({"effect": "progressive_stiffness", "element": "neck", "d0_m": -0.01}, "a reference deflection > 0 m"),
     ({"effect": "engine_harmonic", "node": "chassis", "freq_hz": 12.0}, "effects[0].force_n' is missing"),
     ({"effect": "sensor_time_offset", "topic": "imu/seat", "offset_s": 0.01}, "starting with '/'"),
+    ({"effect": "element_change", "element": "neck"}, "sets neither stiffness_factor nor damping_factor"),
+    ({"effect": "element_change", "element": "neck", "damping_factor": 0.0}, "a damping factor > 0"),
+    ({"effect": "mass_change", "node": "head", "factor": 1e-300}, "a mass factor > 0"),
+    ({"effect": "missing_element", "between": ["seat", "chassis"], "stiffness": 1.0}, "already joined"),
+    ({"effect": "missing_element", "between": ["road_front", "chassis"], "stiffness": 1.0}, "[node, node or road"),
+    ({"effect": "missing_element", "between": ["head", "chassis"]}, "sets neither stiffness nor damping"),
+    ({"effect": "missing_element", "between": ["head", "chassis"], "stiffness": 1e300}, "a stiffness >= 0 N/m"),
 ])
 def test_bad_effects_name_the_field(effect, message):
     data = model_to_dict(load_model())

@@ -6,6 +6,7 @@ share."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -32,18 +33,29 @@ def _element_kinematics(model: Model, data: RideData, stop: int, realisation: st
                         ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Predicted (elongation, rate) of each element along the path (linear part of the model)."""
     lin = linear_part(model)
-    t = data.t[:stop]
+    res, u = _path_motion(model, data, stop, realisation)
+    return _pair_kinematics(lin, res, u, data.t[:stop], realisation,
+                            {name: element_ends(lin, name) for name in elements})
+
+
+def _path_motion(model: Model, data: RideData, stop: int, realisation: str) -> tuple[Any, np.ndarray]:
+    """The linear part's response on the path (every output) and its driving inputs."""
+    lin = linear_part(model)
     ss = mode_state_space(lin, realisation)
     if realisation == "road":
         u = road_inputs(model, data, stop)
-        pre, q = "disp", "vel"
     else:
         u = data.true(T.IMU_SEAT, InputTransform(model), slice(0, stop))[:, None]
-        pre, q = "rel_disp", "rel_vel"
-    res = simulate(ss, t, u)
+    return simulate(ss, data.t[:stop], u), u
+
+
+def _pair_kinematics(lin: Model, res: Any, u: np.ndarray, t: np.ndarray, realisation: str,
+                     pairs: dict[str, tuple[str, str]]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """(elongation, rate) of ``upper - lower`` for each named pair of ends (nodes or road inputs)."""
+    pre, q = ("disp", "vel") if realisation == "road" else ("rel_disp", "rel_vel")
+    stop = t.size
     out = {}
-    for name in elements:
-        lower, upper = element_ends(lin, name)
+    for name, (lower, upper) in pairs.items():
         e = np.zeros(stop)
         v = np.zeros(stop)
         for node, sign in ((upper, 1.0), (lower, -1.0)):
@@ -111,3 +123,87 @@ def element_dictionary(model: Model, data: RideData, stop: int, realisation: str
     return out
 
 
+
+
+@dataclass
+class StructuralResponses:
+    """First-order responses of a path's compared outputs to a change of the linear netlist.
+
+    ``kind`` ``element`` (an existing element's ``k``, ``c``: bases ``e``, ``v``), ``pair`` (a new element
+    between two unjoined ends: bases ``e``, ``v``) or ``mass`` (a node's mass: basis ``a``, the node's
+    absolute acceleration, entering as the inertia force ``-dm a``). A response is per unit coefficient.
+    """
+
+    kind: str
+    target: str | tuple[str, str]
+    path: str
+    basis: dict[str, dict[str, np.ndarray]]
+
+
+def unjoined_pairs(model: Model, realisation: str) -> list[tuple[str, str]]:
+    """``(lower, upper)`` ends no element joins, on one side of the seat: motorcycle nodes and road inputs
+    for the road path, the seat and rider segments for the rider path (a new element across the seat
+    would join the two paths the diagnosis keeps apart)."""
+    lin = linear_part(model)
+    rider = set(free_nodes_for(lin, [lin.seat]))
+    side = ([n for n in lin.node_names if n not in rider] + list(lin.input_names) if realisation == "road"
+            else [lin.seat] + [n for n in lin.node_names if n in rider])
+    joined = {frozenset((e.a, e.b)) for e in lin.elements}
+    pairs = []
+    for i, a in enumerate(side):
+        for b in side[i + 1:]:
+            if frozenset((a, b)) in joined or (a in lin.input_names and b in lin.input_names):
+                continue
+            road = next((x for x in (a, b) if x in lin.input_names), None)
+            if road is not None and any(i.wheel in (a, b) for i in lin.inputs if i.name != road):
+                continue  # one axle's road cannot touch the other wheel
+            pairs.append((b, a) if b in lin.input_names else (a, b))  # (lower, upper): a road input is lower
+    return pairs
+
+
+def path_masses(model: Model, realisation: str) -> list[str]:
+    """Nodes whose mass change is screened on the path (the rider's on the rider path)."""
+    lin = linear_part(model)
+    rider = set(free_nodes_for(lin, [lin.seat]))
+    return [n for n in lin.node_names if (n in rider) == (realisation == "imu_seat")]
+
+
+def structural_dictionary(model: Model, data: RideData, stop: int, realisation: str, keys: list[str],
+                          elements: list[str]) -> list[StructuralResponses]:
+    """Born responses of ``keys`` to ``k``, ``c`` of each of ``elements``, to a new element between each
+    unjoined pair, and to each path node's mass (all on the linear part of ``model``)."""
+    lin = linear_part(model)
+    t = data.t[:stop]
+    names = output_names(lin)
+    res, u = _path_motion(model, data, stop, realisation)
+    targets: list[tuple[str, str | tuple[str, str], tuple[str, str] | None]] = (
+        [("element", el, element_ends(lin, el)) for el in elements]
+        + [("pair", p, p) for p in unjoined_pairs(model, realisation)]
+        + [("mass", n, None) for n in path_masses(model, realisation)])
+    kin = _pair_kinematics(lin, res, u, t, realisation,
+                           {str(i): ends for i, (_, _, ends) in enumerate(targets) if ends is not None})
+    out = []
+    for i, (kind, target, ends) in enumerate(targets):
+        vec = np.zeros(len(lin.nodes))
+        if ends is not None:
+            lower, upper = ends
+            vec[lin.node_index(upper)] -= 1.0  # a tension pulls the upper end down, the lower end up
+            if lower in lin.node_names:
+                vec[lin.node_index(lower)] += 1.0
+            e, v = kin[str(i)]
+            phis = {"e": e, "v": v}
+        else:
+            vec[lin.node_index(str(target))] = 1.0
+            phis = {"a": res[f"acc.{target}"]}
+        ss = mode_state_space(lin, realisation, [("change", vec)]).select_outputs(
+            [names[k.split(".")[1]] for k in keys])
+        basis = {}
+        for bname, phi in phis.items():
+            U = np.zeros((stop, ss.n_inputs))
+            U[:, -1] = phi
+            y = simulate(ss, t, U, x0="zero").y
+            basis[bname] = {k: bandpass(y[:, j], data.fs) for j, k in enumerate(keys)}
+        if max(float(np.std(b[k])) for b in basis.values() for k in keys) < 1e-12:
+            continue  # no path from this change to what is measured
+        out.append(StructuralResponses(kind, target, realisation, basis))
+    return out

@@ -33,14 +33,16 @@ class Round:
     bic_before: float
     bic_after: float
     candidates: list[dict[str, Any]] = field(default_factory=list)
+    intervals: dict[str, list[float]] = field(default_factory=dict)  # 95 % interval per fitted parameter
+    alternatives: list[dict[str, Any]] = field(default_factory=list)  # equally good on the held-out part
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.effect.name, "parameters": effect_parameters(self.effect),
+        return {"name": self.effect.name, "parameters": effect_parameters(self.effect), "intervals": self.intervals,
                 "error_before": self.error_before, "error_after": self.error_after,
                 "holdout_cost_before": round(self.holdout_cost_before, 6),
                 "holdout_cost_after": round(self.holdout_cost_after, 6),
                 "bic_before": round(self.bic_before, 2), "bic_after": round(self.bic_after, 2),
-                "candidates": self.candidates}
+                "candidates": self.candidates, "alternatives": self.alternatives}
 
 
 @dataclass

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -13,8 +14,16 @@ import numpy as np
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose.classify import ResidualStats, classify_residual, noise_only_residual_psd
-from moto_vib_ros.analysis.diagnose.dictionary import BASES, LINEAR_BASES, ElementResponses, element_dictionary
-from moto_vib_ros.analysis.diagnose.element_fits import refine_element_effect, screen_element_effects
+from moto_vib_ros.analysis.diagnose.dictionary import (
+    BASES,
+    LINEAR_BASES,
+    ElementResponses,
+    StructuralResponses,
+    element_dictionary,
+    path_elements,
+    structural_dictionary,
+)
+from moto_vib_ros.analysis.diagnose.element_fits import screen_element_effects
 from moto_vib_ros.analysis.diagnose.fitters import (
     Context,
     Fit,
@@ -23,24 +32,38 @@ from moto_vib_ros.analysis.diagnose.fitters import (
     fit_sensor_time_offsets,
     fit_wheelbase_delay,
 )
+from moto_vib_ros.analysis.diagnose.refinement import (
+    BLOCK_S,
+    Intervals,
+    parameter_intervals,
+    refine_effect,
+    simex_correct,
+)
 from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, measured, predict, span_len
 from moto_vib_ros.analysis.diagnose.result import DiagnosisResult, Round, effect_parameters
 from moto_vib_ros.analysis.diagnose.settings import (
     ANALYSIS_RATE_HZ,
     BAND_HZ,
+    CHECKED_CANDIDATES,
     CLASSIFY_SPAN_S,
+    FIT_SPAN_S,
     MAX_EFFECTS,
     MIN_GAIN,
+    NONLINEAR_FIT_SPAN_S,
     PATHS,
     PRIOR,
     QUICK_FIT_SPAN_S,
     REFINE_CANDIDATES,
+    STRUCTURAL_CANDIDATES,
+    TIE,
     WARMUP_S,
 )
+from moto_vib_ros.analysis.diagnose.structural_fits import screen_structural_effects
 from moto_vib_ros.analysis.validate import measured_curves, model_magnitude
 from moto_vib_ros.dsp.spectra import log_band_grid
 from moto_vib_ros.dynamics.frequency import goodness_of_fit
 from moto_vib_ros.model import Model, load_model
+from moto_vib_ros.model.effects import Effect, Stage
 from moto_vib_ros.model.realisation import InputTransform, linear_part
 from moto_vib_ros.recording.dataset import Ride, load_bag
 
@@ -57,6 +80,10 @@ class Diagnosis:
         self.base_model = model
         self.progress = progress or (lambda s: None)
         self._dictionaries: dict[tuple[Any, ...], list[ElementResponses]] = {}
+        self._structural: dict[tuple[Any, ...], list[StructuralResponses]] = {}
+        self.structural: list[StructuralResponses] = []
+        self.rejected: list[dict[str, Any]] = []  # candidates not reported, and why (for the report)
+        self.sample_period_s = {tp: float(np.median(np.diff(s.t))) for tp, s in ride.streams.items() if s.t.size > 1}
 
     def context(self, model: Model) -> Context:
         return Context(model, self.data, self.split, self.scorer, measured(model, self.data),
@@ -95,6 +122,27 @@ class Diagnosis:
     def holdout_cost(self, ctx: Context) -> float:
         return self.scorer.cost(ctx.meas, ctx.pred, self.split.hold)
 
+    def holdout_block_costs(self, ctx: Context) -> np.ndarray:
+        """The held-out cost per BLOCK_S block (their mean is :meth:`holdout_cost`): for paired comparisons."""
+        hold = self.split.hold
+        blk = (np.arange(span_len(hold)) / self.data.fs // BLOCK_S).astype(int)
+        total = np.zeros(max(int(span_len(hold) / self.data.fs // BLOCK_S), 1))  # whole blocks only
+        inside = blk < total.size
+        blk = np.where(inside, blk, 0)
+        for key, p in ctx.pred.items():
+            m = self.scorer.bp(ctx.meas[key.split(".")[1]][: p.size])[hold]
+            r2 = (m - self.scorer.bp(p)[hold]) ** 2 / max(float(np.mean(m**2)), 1e-30)
+            total += np.bincount(blk, r2 * inside, total.size) / np.bincount(blk, inside, total.size)
+        return total
+
+    @staticmethod
+    def equally_good(a: np.ndarray, best: np.ndarray) -> bool:
+        """Whether ``a``'s held-out block costs are as good as the best's: within the noise (paired t below 2)
+        or within TIE of it (a difference no one would act on, however consistent)."""
+        d = a - best
+        se = float(np.std(d, ddof=1) / math.sqrt(d.size)) if d.size > 1 else 0.0
+        return bool(np.mean(d) <= max(2.0 * se, TIE * float(np.mean(best))))
+
     def bic(self, ctx: Context, n_params: int) -> float:
         """BIC on the training part; effective samples 2 B T of the analysis band."""
         n_eff = 2 * (BAND_HZ[1] - BAND_HZ[0]) * span_len(self.split.train) / self.data.fs
@@ -110,6 +158,7 @@ class Diagnosis:
         inputs_tf = InputTransform(ctx.model)
         stats = {}
         dicts: dict[str, list[ElementResponses]] = {}
+        structural: dict[str, list[StructuralResponses]] = {}
         for path, (side, out) in PATHS.items():
             key = f"{side}.{out}"
             if key not in ctx.pred:
@@ -123,7 +172,12 @@ class Diagnosis:
                 cache_key = (realisation, stop, tuple(keys), repr(linear_part(ctx.model)), repr(inputs_tf.effects))
                 if cache_key not in self._dictionaries:
                     self._dictionaries[cache_key] = element_dictionary(ctx.model, d, stop, realisation, keys)
+                    netlist = {e.name for e in ctx.model.elements}  # an added element is not changed again
+                    self._structural[cache_key] = structural_dictionary(
+                        ctx.model, d, stop, realisation, keys,
+                        [e for e in path_elements(ctx.model, realisation) if e in netlist])
                 dicts[realisation] = self._dictionaries[cache_key]
+                structural[realisation] = self._structural[cache_key]
             # Coherence is taken with the exogenous inputs: on the rider path the seat motion is partly
             # the rider's own doing (feedback), so a rider-made residual is coherent with it but not
             # with the road; the road is the instrument whenever it was measured.
@@ -137,6 +191,7 @@ class Diagnosis:
                 path, resid, inputs, d.fs, nr[key], noise_only_residual_psd(ctx.model, d, side, out), floors,
                 np.column_stack(lin) if lin else np.zeros((resid.size, 0)),
                 np.column_stack(nl) if nl else np.zeros((resid.size, 0)))
+        self.structural = [sr for srs in structural.values() for sr in srs]
         return stats, [er for ers in dicts.values() for er in ers]
 
     def candidates(self, ctx: Context, stats: dict[str, ResidualStats], dictionaries: list[ElementResponses]
@@ -175,13 +230,91 @@ class Diagnosis:
         quick = []
         for eff in promising[:REFINE_CANDIDATES]:
             self.progress(f"screen {eff.label}")
-            quick.append(refine_element_effect(ctx, eff, QUICK_FIT_SPAN_S, max_nfev=4))
+            q = refine_effect(ctx, eff, QUICK_FIT_SPAN_S, max_nfev=4)
+            quick.append((q, ctx.cost_of(ctx.model.with_effects(q), self._span(QUICK_FIT_SPAN_S))))
         if quick:
             eff = min(quick, key=lambda q: q[1])[0]
             self.progress(f"refine {eff.label}")
-            eff, _ = refine_element_effect(ctx, eff, with_cost=False)  # scored below on the whole fit span
+            eff = refine_effect(ctx, eff, NONLINEAR_FIT_SPAN_S, max_nfev=8)
             fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
+        # Structural changes are ranked after the element screening, which compares its first-order costs
+        # with the integrated ones of the fits above only (first order underrates a strong nonlinearity).
+        self.progress("structural changes")
+        seen_s: set[tuple[str, str]] = set()
+        for _, first_order in screen_structural_effects(ctx, self.structural):
+            key = (first_order.name, str(first_order.target))
+            if key in seen_s:
+                continue
+            seen_s.add(key)
+            self.progress(f"refine {first_order.label}")
+            eff = refine_effect(ctx, first_order, FIT_SPAN_S, max_nfev=12)
+            fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
+            if len(seen_s) == STRUCTURAL_CANDIDATES:
+                break
         return fits
+
+    def _span(self, span_s: float) -> slice:
+        fit = self.split.fit
+        return slice(fit.start, min(fit.stop, fit.start + int(span_s * self.data.fs)))
+
+    def significant(self, ctx: Context, effect: Effect) -> tuple[Effect, Intervals] | None:
+        """The effect as far as the data resolve it, with its 95 % intervals; None when they do not.
+
+        Not resolved: below the streams' resolution (:meth:`Effect.below_resolution`), a parameter's
+        interval containing its null value, or a null contrast's (equal compression and rebound). An
+        effect with optional parts keeps those that are resolved, refitted without the others.
+        """
+        if effect.below_resolution(self.sample_period_s):
+            return self._reject(effect, "below the resolution of the streams (a tenth of a sample period)")
+        span_s = NONLINEAR_FIT_SPAN_S if effect.stage is Stage.ELEMENT else FIT_SPAN_S
+        self.progress(f"intervals {effect.label}")
+        effect, iv = self.corrected_with_intervals(ctx, effect, span_s)
+        nulls = [k for k in iv.names if effect.PARAMETERS[k].null is not None
+                 and iv.contains(k, float(effect.PARAMETERS[k].null))]  # type: ignore[arg-type]
+        if effect.OPTIONAL_PARTS and nulls:
+            keep = [k for k in iv.names if k not in nulls]
+            if not keep:
+                return self._reject(effect, f"every interval contains its null ({', '.join(nulls)})", iv)
+            effect = refine_effect(ctx, effect.reduced(keep), span_s, max_nfev=12)
+            effect, iv = self.corrected_with_intervals(ctx, effect, span_s)
+            nulls = [k for k in iv.names if iv.contains(k, float(effect.PARAMETERS[k].null))]  # type: ignore[arg-type]
+        if nulls:
+            return self._reject(effect, f"interval contains the null value of {', '.join(nulls)}", iv)
+        for a, null, meaning in effect.NULL_CONTRASTS:
+            if iv.contrast_contains(dict(a), null):
+                return self._reject(effect, f"not resolved: {meaning} within the interval", iv)
+        return effect, iv
+
+    @staticmethod
+    def corrected_with_intervals(ctx: Context, effect: Effect, span_s: float) -> tuple[Effect, Intervals]:
+        """The fit corrected for input noise (SIMEX, linear-stage effects) and its 95 % intervals."""
+        corrected, extra = simex_correct(ctx, effect, span_s)
+        if not all(corrected.PARAMETERS[k].check(v) is not None for k, v in zip(
+                corrected.fitted_parameters(), corrected.vector(), strict=True)):
+            corrected, extra = effect, None  # an extrapolation outside the bounds is no correction
+        return corrected, parameter_intervals(ctx, corrected, span_s, extra)
+
+    def _reject(self, effect: Effect, why: str, iv: Intervals | None = None) -> None:
+        self.rejected.append({"name": effect.name, "parameters": effect_parameters(effect), "reason": why,
+                              **({"intervals": iv.as_dict()} if iv is not None else {})})
+
+    def drop_traded_off(self, model: Model, ctx: Context, current: dict[str, Any], rounds: list[Round]
+                        ) -> tuple[Model, Context, dict[str, Any]]:
+        """Backward elimination: an earlier effect the held-out part does as well without (equally good, see
+        :meth:`equally_good`) only traded off against a later one; it is removed."""
+        n0 = len(self.base_model.effects)
+        if len(model.effects) - n0 < 2:
+            return model, ctx, current
+        with_all = self.holdout_block_costs(ctx)
+        for eff in model.effects[n0:-1]:
+            self.progress(f"still needed? {eff.name}")
+            c2 = self.context(replace(model, effects=tuple(e for e in model.effects if e is not eff)))
+            if self.equally_good(self.holdout_block_costs(c2), with_all):
+                self._reject(eff, f"trades off against {model.effects[-1].label}: the held-out part is as good "
+                             "without it")
+                rounds[:] = [r for r in rounds if r.effect is not eff]
+                return c2.model, c2, self.errors(c2)
+        return model, ctx, current
 
     def run(self, max_effects: int = MAX_EFFECTS) -> DiagnosisResult:
         base_ctx = ctx = self.context(self.base_model)
@@ -200,25 +333,37 @@ class Diagnosis:
                 hc = self.holdout_cost(ctx)
                 n_params = sum(len(e.fitted_parameters()) for e in model.effects)
                 bic0 = self.bic(ctx, n_params)
-                checked: list[tuple[float, Context, Fit]] = []
-                for fit in fits[:3]:
-                    if fit.cost_fit > 1.5 * fits[0].cost_fit:
+                checked: list[tuple[float, Context, Effect, Intervals, np.ndarray]] = []
+                for fit in fits[:CHECKED_CANDIDATES]:
+                    if fit.cost_fit > 1.5 * fits[0].cost_fit or fit.cost_fit > (1 - MIN_GAIN) * ctx.fit_cost:
                         break
-                    self.progress(f"held-out check {fit.effect.name}")
-                    c2 = self.context(model.with_effects(fit.effect))
-                    checked.append((self.holdout_cost(c2), c2, fit))
-                # Equal explanations (within 2 %) go to the more common physical cause (PRIOR order).
-                top = min(c[0] for c in checked)
-                h2, c2, fit = min((c for c in checked if c[0] <= 1.02 * top),
-                                  key=lambda c: PRIOR.index(c[2].effect.name))
-                bic1 = self.bic(c2, n_params + len(fit.effect.fitted_parameters()))
+                    sig = self.significant(ctx, fit.effect)
+                    if sig is None:
+                        continue
+                    eff, iv = sig
+                    self.progress(f"held-out check {eff.name}")
+                    c2 = self.context(model.with_effects(eff))
+                    checked.append((self.holdout_cost(c2), c2, eff, iv, self.holdout_block_costs(c2)))
+                if not checked:
+                    break
+                # Equally good explanations (within the noise of the held-out blocks): the simpler kind
+                # (PRIOR: a changed element before a new one, linear before nonlinear), then fewer parameters.
+                best = min(checked, key=lambda c: c[0])
+                tied = [c for c in checked if self.equally_good(c[4], best[4])]
+                h2, c2, eff, iv, _ = min(tied, key=lambda c: (PRIOR.index(c[2].name), len(c[2].fitted_parameters()),
+                                                              c[0]))
+                alternatives = [{"name": c[2].name, "parameters": effect_parameters(c[2]),
+                                 "holdout_cost": round(c[0], 6)} for c in tied if c[2] is not eff]
+                bic1 = self.bic(c2, n_params + len(eff.fitted_parameters()))
                 if not (h2 < (1 - MIN_GAIN) * hc and bic1 < bic0):
                     break
                 errors_after = self.errors(c2)
-                rounds.append(Round(fit.effect, current, errors_after, hc, h2, bic0, bic1,
+                rounds.append(Round(eff, current, errors_after, hc, h2, bic0, bic1,
                                     [{"name": f.effect.name, "parameters": effect_parameters(f.effect),
-                                      "fit_cost": round(f.cost_fit, 6)} for f in fits[:8]]))
+                                      "fit_cost": round(f.cost_fit, 6)} for f in fits[:8]], iv.as_dict(),
+                                    alternatives))
                 model, ctx, current = c2.model, c2, errors_after
+                model, ctx, current = self.drop_traded_off(model, ctx, current, rounds)
                 self.progress("residual statistics")
                 stats, dictionaries = self.classify(ctx)
                 if all(s.residual_class == "noise" for s in stats.values()):

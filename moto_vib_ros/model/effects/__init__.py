@@ -26,16 +26,23 @@ from moto_vib_ros.model.effects.base import (
     Stage,
 )
 from moto_vib_ros.model.effects.coulomb_friction import CoulombFriction
+from moto_vib_ros.model.effects.element_change import ElementChange
 from moto_vib_ros.model.effects.engine_harmonic import EngineHarmonic
+from moto_vib_ros.model.effects.mass_change import MassChange
+from moto_vib_ros.model.effects.missing_element import MissingElement
 from moto_vib_ros.model.effects.progressive_stiffness import ProgressiveStiffness
 from moto_vib_ros.model.effects.rider_mass_scale import RiderMassScale
 from moto_vib_ros.model.effects.sensor_time_offset import SensorTimeOffset
 from moto_vib_ros.model.effects.wheelbase_delay import WheelbaseDelay
 
 # The registry, in the order equally good explanations are preferred (the more common physical cause first).
+# Linear changes of the netlist come before the nonlinear laws that could mimic them (fewer assumptions).
 EFFECT_TYPES: dict[str, type[Effect]] = {cls.name: cls for cls in (
     WheelbaseDelay,
     RiderMassScale,
+    ElementChange,
+    MassChange,
+    MissingElement,
     AsymmetricDamping,
     ProgressiveStiffness,
     CoulombFriction,
@@ -43,9 +50,10 @@ EFFECT_TYPES: dict[str, type[Effect]] = {cls.name: cls for cls in (
     SensorTimeOffset,
 )}
 
-__all__ = ["EFFECT_TYPES", "AsymmetricDamping", "CoulombFriction", "Effect", "EffectConfigError", "ElementEffect",
-           "EngineHarmonic", "ModelNames", "Parameter", "ProgressiveStiffness", "RiderMassScale",
-           "SensorTimeOffset", "Stage", "WheelbaseDelay", "effect_from_dict", "effects_from_list"]
+__all__ = ["EFFECT_TYPES", "AsymmetricDamping", "CoulombFriction", "Effect", "EffectConfigError", "ElementChange",
+           "ElementEffect", "EngineHarmonic", "MassChange", "MissingElement", "ModelNames", "Parameter",
+           "ProgressiveStiffness", "RiderMassScale", "SensorTimeOffset", "Stage", "WheelbaseDelay",
+           "effect_from_dict", "effects_from_list"]
 
 
 def effect_from_dict(data: Any, where: str, source: str, names: ModelNames) -> Effect:

@@ -61,6 +61,7 @@ class Parameter:
     log: bool = False
     fit_scale: float = 1.0
     fitted: bool = True
+    circular: bool = False  # a phase [rad] of a sinusoid in stamp time (2 pi periodic)
 
     def check(self, value: Any) -> float | None:
         """The value as float, or None when it is not a finite number inside the bounds."""
@@ -82,6 +83,7 @@ class ModelNames:
     nodes: Sequence[str]
     elements: Sequence[str]
     inputs: Sequence[str] = ()
+    joined: Sequence[tuple[str, str]] = ()  # the ends of every element (what a new element must not join)
 
 
 TARGETS = {"element": "elements", "node": "nodes"}
@@ -95,6 +97,11 @@ class Effect:
     stage: ClassVar[Stage] = Stage.LINEAR
     PARAMETERS: ClassVar[Mapping[str, Parameter]] = {}
     ONCE: ClassVar[bool] = False  # at most one per model (a second would be the same thing twice)
+    OWN_FIELDS: ClassVar[tuple[str, ...]] = ()  # fields the subclass's from_dict validates itself
+    # Linear combinations of the fitted parameters whose null value means "no such effect", beyond each
+    # parameter's own null: ({parameter: coefficient}, null value, what the null means).
+    NULL_CONTRASTS: ClassVar[tuple[tuple[Mapping[str, float], float, str], ...]] = ()
+    OPTIONAL_PARTS: ClassVar[bool] = False  # parameters may be left out (None); see :meth:`reduced`
 
     # -- data ------------------------------------------------------------------------------------
     def parameters(self) -> dict[str, Any]:
@@ -136,7 +143,9 @@ class Effect:
                     raise EffectConfigError(f"{source}: field '{where}.{f.name}' is missing (needed by {cls.name})")
                 continue
             v = data[f.name]
-            if f.name in TARGETS:
+            if f.name in cls.OWN_FIELDS:
+                pass
+            elif f.name in TARGETS:
                 options = getattr(names, TARGETS[f.name])
                 if v not in options:
                     raise fail(f.name, v, f"one of the {TARGETS[f.name]} ({', '.join(options)})")
@@ -153,9 +162,9 @@ class Effect:
         return cls(**values)
 
     # -- what a fitter needs --------------------------------------------------------------------
-    @classmethod
-    def fitted_parameters(cls) -> tuple[str, ...]:
-        return tuple(k for k, p in cls.PARAMETERS.items() if p.fitted)
+    def fitted_parameters(self) -> tuple[str, ...]:
+        """The parameters a fitter varies: declared fitted, and set (an optional part left out is not)."""
+        return tuple(k for k, p in self.PARAMETERS.items() if p.fitted and getattr(self, k, None) is not None)
 
     def vector(self) -> np.ndarray:
         """The fitted parameters' values (the start of a fit)."""
@@ -171,8 +180,9 @@ class Effect:
         xs = np.clip(np.asarray(x, float), lo, hi)
         return replace(self, **{k: float(v) for k, v in zip(self.fitted_parameters(), xs, strict=True)})
 
-    def to_fit_space(self) -> tuple[np.ndarray, Callable[[np.ndarray], Effect]]:
-        """``(z0, build)``: scaled (log where declared) variables of order 1 and their effect."""
+    def to_fit_space(self, t_ref: float = 0.0) -> tuple[np.ndarray, Callable[[np.ndarray], Effect]]:
+        """``(z0, build)``: scaled (log where declared) variables of order 1 and their effect; ``t_ref`` [s]
+        is the stamp time a fit starts at (an effect with a phase in stamp time refers it there)."""
         names = self.fitted_parameters()
         ps = [self.PARAMETERS[k] for k in names]
         x0 = self.vector()
@@ -184,6 +194,16 @@ class Effect:
             return self.with_vector(np.where(logs, np.exp(np.asarray(z, float)), np.asarray(z, float) * scale))
 
         return z0, build
+
+    def reduced(self, keep: Sequence[str]) -> Effect:
+        """The same effect with only the parameters in ``keep`` (effects with :attr:`OPTIONAL_PARTS`)."""
+        if not self.OPTIONAL_PARTS:
+            raise TypeError(f"{self.name} has no optional parameters")
+        return replace(self, **{k: None for k in self.PARAMETERS if k not in keep})
+
+    def below_resolution(self, sample_period_s: Mapping[str, float]) -> bool:
+        """Whether the data cannot resolve this effect, given each topic's sample period [s]."""
+        return False
 
     # -- stage hooks (neutral defaults) ----------------------------------------------------------
     def apply_linear(self, model: Model) -> Model:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -23,6 +24,10 @@ class SensorTimeOffset(Effect):
     @property
     def target(self) -> str:
         return self.topic
+
+    def below_resolution(self, sample_period_s: Mapping[str, float]) -> bool:
+        # a tenth of the stream's sample period: below it the stamps' own quantisation and jitter rule
+        return abs(self.offset_s) < 0.1 * sample_period_s.get(self.topic, 0.0)
 
     def stamp_offset_s(self, topic: str) -> float:
         return self.offset_s if topic == self.topic else 0.0

@@ -1,0 +1,253 @@
+"""Least-squares refinement of one effect on the full integration, its correction for noisy inputs, and
+its parameters' 95 % intervals.
+
+The residual is the band-passed, per-comparison normalised difference of measurement and prediction on
+a span of the training part (every 4th sample: the band ends at 20 Hz). Intervals come from a
+cluster-robust ("sandwich") covariance over 3 s blocks of the ride,
+``(J'J)^-1 (sum_b J_b' r_b r_b' J_b) (J'J)^-1``: the linearised form of a block bootstrap over ride
+segments. It needs one Jacobian (no refits), and unlike ``s^2 (J'J)^-1`` it does not assume the residual
+white - the band-passed residual is correlated over ~1/0.5 Hz = 2 s, and any effect not yet in the model
+is left in it. The quantile is Student's t with (blocks - 1) degrees of freedom.
+
+The model is driven by *measured* inputs (the road profile, the seat IMU), whose sensor noise biases a
+least-squares fit (errors in variables: a profilometer's 0.2 mm floor made a 30 kN/m element 1.7 % softer
+in every one of ten seeds, outside its interval). Linear-stage effects are corrected by SIMEX (Cook &
+Stefanski 1994): refitted with the inputs' own measured noise floor added once and twice more (four
+replicates each), and the fit extrapolated quadratically to no input noise; the replicates' spread is
+added to the interval. Element (nonlinear) effects are not corrected (each refit integrates the
+nonlinear model), and the README says so.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize, stats
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose.fitters import Context
+from moto_vib_ros.analysis.diagnose.residuals import predict
+from moto_vib_ros.dynamics.statespace import free_nodes_for
+from moto_vib_ros.model.effects import Effect, Stage
+from moto_vib_ros.model.realisation import element_ends, linear_part
+
+SIMEX_SCALES = (1.0, 2.0)  # added input noise variance, in units of the measured floor
+SIMEX_REPLICATES = 4
+BLOCK_S = 3.0  # the residual's correlation time is ~2 s (the band's low edge): blocks a little longer
+SUB = 4  # every 4th sample of the 400 Hz grid: 100 Hz, five times the band's upper edge
+LEVEL = 0.95
+
+
+def effect_paths(ctx: Context, effect: Effect) -> tuple[str, ...]:
+    """The paths an effect changes: the rider path (driven by the measured seat) only when it acts on the
+    rider's side of the seat; a model-wide or input effect changes both."""
+    lin = linear_part(ctx.model)
+    rider = set(free_nodes_for(lin, [lin.seat]))
+    target = effect.target
+    ends: tuple[str, ...]
+    if getattr(effect, "element", None) is not None:
+        ends = element_ends(lin, str(effect.element))  # type: ignore[attr-defined]
+    elif getattr(effect, "between", None) is not None:
+        ends = tuple(effect.between)  # type: ignore[attr-defined]
+    elif getattr(effect, "node", None) is not None:
+        ends = (str(target),)
+    else:
+        return ("road", "rider")
+    return ("road", "rider") if any(x in rider for x in ends) else ("road",)
+
+
+@dataclass
+class SpanProblem:
+    """The weighted residual of ``ctx.model`` plus one effect on a span of the fit part."""
+
+    ctx: Context
+    span: slice
+    paths: tuple[str, ...]
+
+    @classmethod
+    def of(cls, ctx: Context, effect: Effect, span_s: float) -> SpanProblem:
+        fit = ctx.split.fit
+        span = slice(fit.start, min(fit.stop, fit.start + int(span_s * ctx.data.fs)))
+        return cls(ctx, span, effect_paths(ctx, effect))
+
+    def __post_init__(self) -> None:
+        stop = self.span.stop
+        from moto_vib_ros.analysis.diagnose.residuals import measured
+
+        self.keys = [k for k in self.ctx.pred if k.split(".")[0] in self.paths]
+        self._stop = stop
+        self._meas_cache: dict[tuple[tuple[str, float], ...], dict[str, np.ndarray]] = {}
+        self._measured = measured
+
+    def _meas_bp(self, model) -> dict[str, np.ndarray]:
+        from moto_vib_ros.model.realisation import InputTransform
+
+        offs = tuple(sorted(InputTransform(model).offsets(self.ctx.data.topics).items()))
+        if offs not in self._meas_cache:  # only a stamp offset moves the measurement
+            meas = self._measured(model, self.ctx.data, self._stop)
+            self._meas_cache[offs] = {k: self.ctx.scorer.bp(meas[k.split(".")[1]])[self.span] for k in self.keys}
+        return self._meas_cache[offs]
+
+    @property
+    def n(self) -> int:
+        return len(self.keys) * len(range(0, self.span.stop - self.span.start, SUB))
+
+    def residual(self, effect: Effect) -> np.ndarray:
+        """Per comparison ``(measured - predicted) / rms(measured)``, band-passed, every SUB-th sample."""
+        model = self.ctx.model.with_effects(effect)
+        m_bp = self._meas_bp(model)
+        try:
+            pred = predict(model, self.ctx.data, self._stop, self.paths)
+        except (ValueError, np.linalg.LinAlgError):
+            return np.full(self.n, 1e3)
+        parts = []
+        for k in self.keys:
+            m = m_bp[k]
+            parts.append(((m - self.ctx.scorer.bp(pred[k])[self.span]) / math.sqrt(np.mean(m**2)))[::SUB])
+        r = np.concatenate(parts)
+        return np.nan_to_num(r, nan=1e3, posinf=1e3, neginf=-1e3)
+
+    def blocks(self) -> np.ndarray:
+        """The ride block of every residual entry (BLOCK_S seconds of stamp time)."""
+        idx = np.arange(0, self.span.stop - self.span.start, SUB)
+        b = (idx / self.ctx.data.fs // BLOCK_S).astype(int)
+        return np.tile(b, len(self.keys))
+
+
+def refine_effect(ctx: Context, effect: Effect, span_s: float, max_nfev: int = 8) -> Effect:
+    """Least squares of the effect's fitted parameters (in its fit space) on the first ``span_s`` of the fit
+    span."""
+    prob = SpanProblem.of(ctx, effect, span_s)
+    z0, build = effect.to_fit_space(ctx.data.t[prob.span.start])
+    scale = 1.0 / math.sqrt(prob.n)
+    res = optimize.least_squares(lambda z: prob.residual(build(z)) * scale, z0, method="trf", diff_step=1e-3,
+                                 max_nfev=max_nfev, x_scale=1.0, xtol=1e-4, ftol=1e-5)
+    return build(res.x)
+
+
+@dataclass
+class Intervals:
+    """95 % intervals of an effect's fitted parameters, and the covariance they come from."""
+
+    names: tuple[str, ...]
+    value: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+    cov: np.ndarray  # of the physical parameters (delta method)
+    dof: int
+    simex_shift: np.ndarray | None = None  # the input-noise correction applied to the fit [physical units]
+
+    def as_dict(self) -> dict[str, list[float]]:
+        return {k: [_round(lo), _round(hi)] for k, lo, hi in zip(self.names, self.low, self.high, strict=True)}
+
+    def contains(self, name: str, x: float) -> bool:
+        i = self.names.index(name)
+        return bool(self.low[i] <= x <= self.high[i])
+
+    def contrast_contains(self, a: dict[str, float], x: float) -> bool:
+        """Whether the interval of ``sum a_i p_i`` contains ``x``."""
+        v = np.array([a.get(k, 0.0) for k in self.names])
+        est = float(v @ self.value)
+        half = stats.t.ppf(0.5 + LEVEL / 2, self.dof) * math.sqrt(max(float(v @ self.cov @ v), 0.0))
+        return est - half <= x <= est + half
+
+
+def _round(x: float) -> float:
+    return float(f"{x:.6g}")
+
+
+def parameter_intervals(ctx: Context, effect: Effect, span_s: float, extra_cov_z: np.ndarray | None = None
+                        ) -> Intervals:
+    """Cluster-robust 95 % intervals of ``effect``'s fitted parameters at their values (see module);
+    ``extra_cov_z`` (e.g. the SIMEX correction's) is added in the effect's fit space (its scaling moves by
+    the correction, a few per cent: neglected)."""
+    prob = SpanProblem.of(ctx, effect, span_s)
+    z0, build = effect.to_fit_space(ctx.data.t[prob.span.start])
+    names = effect.fitted_parameters()
+    r0 = prob.residual(build(z0))
+    h = 1e-3 * np.maximum(np.abs(z0), 1.0)
+    J = np.empty((r0.size, z0.size))
+    X = np.empty((z0.size, z0.size))  # d(physical) / dz
+    x0 = build(z0).vector()
+    circular = [effect.PARAMETERS[k].circular for k in names]
+    t_ref = float(ctx.data.t[prob.span.start])
+    for j in range(z0.size):
+        zp, zm = z0.copy(), z0.copy()
+        zp[j] += h[j]
+        zm[j] -= h[j]
+        ep, em = build(zp), build(zm)
+        J[:, j] = (prob.residual(ep) - prob.residual(em)) / (2 * h[j])
+        X[:, j] = (ep.vector() - em.vector()) / (2 * h[j])
+    for i, circ in enumerate(circular):  # a wrapped phase's derivatives are analytic, not differenced
+        if circ:
+            X[i] = 0.0
+            X[i, i] = 1.0
+            if "freq_hz" in names:
+                jf = names.index("freq_hz")
+                X[i, jf] = effect.phase_per_freq(t_ref) * X[jf, jf]  # type: ignore[attr-defined]
+    blocks = prob.blocks()
+    g = int(blocks.max()) + 1
+    bread = np.linalg.pinv(J.T @ J)
+    scores = np.zeros((g, z0.size))
+    np.add.at(scores, blocks, J * r0[:, None])
+    meat = scores.T @ scores * g / max(g - 1, 1)
+    cov_z = bread @ meat @ bread
+    if extra_cov_z is not None:
+        cov_z = cov_z + extra_cov_z
+    q = stats.t.ppf(0.5 + LEVEL / 2, max(g - 1, 1))
+    sd_z = np.sqrt(np.maximum(np.diag(cov_z), 0.0))
+    low, high = np.empty(z0.size), np.empty(z0.size)
+    for i in range(z0.size):
+        own = np.abs(X[i]) > 1e-12 * max(np.abs(X[i]).max(), 1e-300)
+        if own.sum() == 1 and own[i]:  # a coordinate of its own (log or scaled): map the z interval
+            zp, zm = z0.copy(), z0.copy()
+            zp[i] += q * sd_z[i]
+            zm[i] -= q * sd_z[i]
+            a, b = float(build(zm).vector()[i]), float(build(zp).vector()[i])
+            low[i], high[i] = min(a, b), max(a, b)
+        else:  # e.g. a phase referred to stamp 0 of a fitted frequency: delta method
+            sd = math.sqrt(max(float(X[i] @ cov_z @ X[i]), 0.0))
+            low[i], high[i] = x0[i] - q * sd, x0[i] + q * sd
+            if circular[i] and q * sd >= math.pi:
+                low[i], high[i] = x0[i] - math.pi, x0[i] + math.pi  # undetermined: any phase
+    return Intervals(names, x0, low, high, X @ cov_z @ X.T, max(g - 1, 1))
+
+
+def simex_correct(ctx: Context, effect: Effect, span_s: float) -> tuple[Effect, np.ndarray | None]:
+    """``(corrected effect, covariance of the correction in fit space)`` for input-noise bias (see module);
+    the effect unchanged and None for a stage not corrected or inputs without a measurable floor."""
+    if effect.stage is not Stage.LINEAR:
+        return effect, None
+    paths = effect_paths(ctx, effect)
+    topics = ([T.ROAD_FRONT, T.ROAD_REAR] if "road" in paths else []) + ([T.IMU_SEAT] if "rider" in paths else [])
+    topics = [tp for tp in topics if ctx.data.has(tp) and ctx.data.noise_density(tp)]
+    if not topics:
+        return effect, None
+    prob = SpanProblem.of(ctx, effect, span_s)
+    t_ref = ctx.data.t[prob.span.start]
+    z0, build = effect.to_fit_space(t_ref)
+    rng = np.random.default_rng(20261217)  # fixed: a diagnosis is reproducible
+    means, sims = [], []
+    for scale in SIMEX_SCALES:
+        zs = []
+        for _ in range(SIMEX_REPLICATES):
+            noisy = ctx.data.with_added_noise(topics, scale, rng)
+            nctx = Context(ctx.model, noisy, ctx.split, ctx.scorer, ctx.meas, ctx.pred)  # type: ignore[arg-type]
+            zs.append(_refit_z(nctx, effect, span_s, t_ref))
+        zs_a = np.array(zs)
+        means.append(zs_a.mean(axis=0))
+        sims.append(np.cov(zs_a.T, ddof=1).reshape(z0.size, z0.size) / SIMEX_REPLICATES)
+    # quadratic through lambda = 0, 1, 2, evaluated at -1
+    z_corr = 3 * z0 - 3 * means[0] + means[1]
+    return build(z_corr), 9 * sims[0] + sims[1]
+
+
+def _refit_z(ctx: Context, effect: Effect, span_s: float, t_ref: float) -> np.ndarray:
+    prob = SpanProblem.of(ctx, effect, span_s)
+    z0, build = effect.to_fit_space(t_ref)
+    scale = 1.0 / math.sqrt(prob.n)
+    res = optimize.least_squares(lambda z: prob.residual(build(z)) * scale, z0, method="trf", diff_step=1e-3,
+                                 max_nfev=12, x_scale=1.0, xtol=1e-5, ftol=1e-6)
+    return np.asarray(res.x, float)

@@ -1,0 +1,80 @@
+"""Structural and parametric effects (an element's ``k``/``c`` changed, an element the model lacks, a node's
+mass changed): screened by first-order fits of the structural dictionary, the best refined by least
+squares on the full (linear) integration."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from moto_vib_ros.analysis.diagnose.dictionary import StructuralResponses
+from moto_vib_ros.analysis.diagnose.fitters import Context
+from moto_vib_ros.analysis.diagnose.residuals import span_len
+from moto_vib_ros.model.effects import Effect, ElementChange, MassChange, MissingElement
+from moto_vib_ros.model.realisation import linear_part
+
+MIN_FACTOR = 0.05  # a first-order change below -95 % is outside what a first-order fit can rank
+
+
+def _already_changed(ctx: Context) -> set[tuple[str, str]]:
+    return {(e.name, str(e.target)) for e in ctx.model.effects}
+
+
+def screen_structural_effects(ctx: Context, dictionaries: list[StructuralResponses]) -> list[tuple[float, Effect]]:
+    """First-order fits of every structural change: (predicted fit cost, effect), best first (the cost as
+    :func:`~.element_fits.screen_element_effects` gives it, so the two rank together)."""
+    span = ctx.split.fit
+    total = ctx.fit_cost
+    lin = linear_part(ctx.model)
+    done = _already_changed(ctx)
+    out: list[tuple[float, Effect]] = []
+    for sr in dictionaries:
+        keys = list(next(iter(sr.basis.values())))
+        m_bp = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]])[span] for k in keys}
+        r_bp = {k: m_bp[k] - ctx.scorer.bp(ctx.pred[k])[span] for k in keys}
+        w = {k: 1.0 / math.sqrt(np.mean(m_bp[k] ** 2)) for k in keys}
+        b = np.concatenate([r_bp[k] * w[k] for k in keys])
+        path_cost = float(np.sum(b**2) / span_len(span))
+        cols = {bn: np.concatenate([sr.basis[bn][k][span] * w[k] for k in keys]) for bn in sr.basis}
+
+        def lsq(bases: tuple[str, ...], cols: dict[str, np.ndarray] = cols, b: np.ndarray = b,
+                path_cost: float = path_cost) -> tuple[np.ndarray, float]:
+            A = np.column_stack([cols[bn] for bn in bases])
+            coef, *_ = np.linalg.lstsq(A, b, rcond=None)
+            return coef, total - path_cost + float(np.sum((b - A @ coef) ** 2) / span_len(span))
+
+        if sr.kind == "element":
+            name = str(sr.target)
+            if (ElementChange.name, name) in done:
+                continue
+            el = lin.element(name)
+            coef, c = lsq(("e", "v"))
+            fk = 1 + coef[0] / el.stiffness if el.stiffness > 0 else 1.0
+            fc = 1 + coef[1] / el.damping if el.damping > 0 else 1.0
+            if fk > MIN_FACTOR and fc > MIN_FACTOR:
+                out.append((c, ElementChange(name, float(fk), float(fc))))
+        elif sr.kind == "pair":
+            lower, upper = sr.target
+            pair = (upper, lower) if lower in lin.input_names else (lower, upper)  # listed as elements are
+            if (MissingElement.name, f"{pair[0]}-{pair[1]}") in done:
+                continue
+            coef, c = lsq(("e", "v"))
+            if coef[0] < 0 or coef[1] < 0:  # a negative part is no element: the other part alone
+                part = "e" if coef[0] >= coef[1] * 1e3 else "v"
+                coef1, c = lsq((part,))
+                if coef1[0] <= 0:
+                    continue
+                coef = np.array([coef1[0], 0.0]) if part == "e" else np.array([0.0, coef1[0]])
+            out.append((c, MissingElement(pair, float(coef[0]) if coef[0] > 0 else None,
+                                          float(coef[1]) if coef[1] > 0 else None)))
+        else:
+            node = str(sr.target)
+            if (MassChange.name, node) in done:
+                continue
+            coef, c = lsq(("a",))
+            factor = 1 - coef[0] / lin.masses[lin.node_index(node)]  # the inertia force is -dm a
+            if factor > MIN_FACTOR:
+                out.append((c, MassChange(node, float(factor))))
+    out.sort(key=lambda x: x[0])
+    return out

@@ -1,0 +1,143 @@
+"""`diagnose` beyond the named nonlinear effects: a changed element, a missing element, a changed mass, on
+SYNTHETIC rides from plants whose netlists are edited in test code (test/plants.py builds their M, C, K
+itself); the code under test gets only the bag and the paper's model.
+
+Tolerances are the issue's for structural effects (k within 30 %, c within 50 %) and the right target;
+the README states what these cases measured. Intervals are the 95 % cluster-robust ones of
+moto_vib_ros.analysis.diagnose.refinement; their coverage is tested over ten noise seeds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from effect_plants import PLANT_RATE_HZ, rear_track, shifted, steady_state_plant, write_ride
+from plants import MultiSine, Plant
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose import diagnose
+from moto_vib_ros.analysis.diagnose.refinement import refine_effect
+from moto_vib_ros.analysis.diagnose.selection import Diagnosis
+from moto_vib_ros.model import load_model
+from moto_vib_ros.model.effects import MissingElement, SensorTimeOffset
+from moto_vib_ros.recording.dataset import load_bag
+
+
+def _rates(road: float, seat: float, head: float, force: float) -> dict[str, float]:
+    return {T.ROAD_FRONT: road, T.ROAD_REAR: road, T.IMU_SEAT: seat, T.IMU_HEAD: head, T.SEAT_FORCE: force}
+
+
+def _ride(tmp_path, plant: Plant, seed: int, rates, duration_s: float = 50.0, **kw):
+    rng = np.random.default_rng(seed)
+    front = MultiSine.random(rng, f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)
+    rear = rear_track(front, 0.15, rng, 0.05) if kw.pop("own_rear_track", False) else shifted(front, 0.15)
+    t = np.arange(0.0, duration_s, 1.0 / PLANT_RATE_HZ)
+    out = steady_state_plant(plant, front, rear, t)
+    return write_ride(tmp_path / f"ride{seed}", plant, out, t, front, rear, rates, seed, **kw)
+
+
+def _diagnose(bag):
+    res = diagnose(bag, load_model()).to_dict()
+    print(f"\nDIAGNOSIS {bag.name}: {res['verdict']}; "  # shown with pytest -s (README figures)
+          f"{[(e['name'], e['parameters'], e['intervals']) for e in res['effects']]}")
+    return res
+
+
+@pytest.mark.parametrize("k_factor,c_factor,rates,seed,kw", [
+    (0.6, 1.8, _rates(400, 400, 400, 400), 1, {}),
+    # another seed, rates at a non-integer ratio to the plant's, jittered stamps, a rear track of its own
+    (0.7, 1.5, _rates(333, 500, 250, 300), 2, {"jitter_s": 2e-4, "own_rear_track": True}),
+])
+def test_a_softer_more_damped_seat_cushion_is_an_element_change(tmp_path, k_factor, c_factor, rates, seed, kw):
+    plant = Plant.paper().element_changed("seat_cushion", k_factor, c_factor)
+    res = _diagnose(_ride(tmp_path, plant, seed, rates, **kw))
+    names = [e["name"] for e in res["effects"]]
+    assert names == ["element_change"], names  # one effect, not an asymmetric damper elsewhere
+    p = res["effects"][0]["parameters"]
+    assert p["element"] == "seat_cushion"
+    assert p["stiffness_factor"] == pytest.approx(k_factor, rel=0.3)
+    assert p["damping_factor"] == pytest.approx(c_factor, rel=0.5)
+    assert set(res["effects"][0]["intervals"]) == {"stiffness_factor", "damping_factor"}
+    assert res["error_after"]["seat_nrmse"] < res["error_before"]["seat_nrmse"]
+
+
+def test_a_spring_damper_between_front_wheel_and_chassis_is_a_missing_element(tmp_path):
+    plant = Plant.paper().element_added("front_wheel", "chassis", 30000.0, 800.0)
+    res = _diagnose(_ride(tmp_path, plant, 3, _rates(500, 400, 400, 250)))
+    assert [e["name"] for e in res["effects"]] == ["missing_element"]
+    p = res["effects"][0]["parameters"]
+    assert sorted(p["between"]) == ["chassis", "front_wheel"]
+    assert p["stiffness"] == pytest.approx(30000.0, rel=0.3)
+    assert p["damping"] == pytest.approx(800.0, rel=0.5)
+    assert res["error_after"]["seat_nrmse"] < 0.5 * res["error_before"]["seat_nrmse"]
+    assert res["verdict"] == "explained"
+
+
+def test_a_missing_element_is_found_through_drifting_sensors(tmp_path):
+    """Half of every sensor's noise variance is drift (0.2 Hz corner): the element is still found; the
+    verdict may stay partial, as the noise class assumes white sensor floors (the README says so)."""
+    plant = Plant.paper().element_added("front_wheel", "chassis", 30000.0, 800.0)
+    res = _diagnose(_ride(tmp_path, plant, 5, _rates(400, 500, 250, 250), coloured=True))
+    assert [e["name"] for e in res["effects"]] == ["missing_element"]
+    p = res["effects"][0]["parameters"]
+    assert sorted(p["between"]) == ["chassis", "front_wheel"]
+    assert p["stiffness"] == pytest.approx(30000.0, rel=0.3)
+    assert p["damping"] == pytest.approx(800.0, rel=0.5)
+
+
+def test_luggage_on_the_chassis_is_a_mass_change(tmp_path):
+    plant = Plant.paper().mass_changed("chassis", 1.3)
+    res = _diagnose(_ride(tmp_path, plant, 4, _rates(400, 1000, 400, 200)))
+    assert [e["name"] for e in res["effects"]] == ["mass_change"]
+    p = res["effects"][0]["parameters"]
+    assert p["node"] == "chassis"
+    assert p["factor"] == pytest.approx(1.3, rel=0.05)
+
+
+@pytest.mark.parametrize("rates,seed,kw", [
+    (_rates(100, 100, 100, 100), 6, {}),
+    (_rates(2000, 1000, 500, 1000), 7, {"jitter_s": 1e-4, "own_rear_track": True}),
+    (_rates(250, 333, 400, 150), 9, {"jitter_s": 5e-4}),
+])
+def test_a_clean_ride_gets_no_effect_at_any_rate(tmp_path, rates, seed, kw):
+    res = _diagnose(_ride(tmp_path, Plant.paper(), seed, rates, **kw))
+    assert res["effects"] == []
+    assert res["verdict"] == "no_significant_residual", res["residual_class"]
+
+
+def test_a_clean_ride_with_drifting_sensors_gets_no_effect(tmp_path):
+    """Drift on the road and seat sensors (inputs of the model) is not white: its in-band tail is a residual
+    the noise class cannot call noise, but nothing may be reported for it."""
+    res = _diagnose(_ride(tmp_path, Plant.paper(), 10, _rates(400, 400, 400, 400), coloured=True))
+    assert res["effects"] == []
+    assert res["verdict"] in ("no_significant_residual", "unexplained")
+
+
+def test_an_offset_below_a_tenth_of_a_sample_is_not_reported(tmp_path):
+    bag = _ride(tmp_path, Plant.paper(), 8, _rates(400, 400, 400, 400))
+    run = Diagnosis(load_bag(bag), load_model())
+    ctx = run.context(run.base_model)
+    assert run.significant(ctx, SensorTimeOffset(T.IMU_SEAT, -40e-6)) is None  # a hundredth of 2.5 ms
+    assert "resolution" in run.rejected[-1]["reason"]
+
+
+def test_intervals_cover_the_true_value_over_ten_noise_seeds(tmp_path):
+    """The 95 % interval of a missing element's k and c holds the plant's value in >= 8 of 10 seeds (the fit,
+    input-noise correction and interval exactly as diagnose makes them for a candidate)."""
+    k, c = 30000.0, 800.0
+    plant = Plant.paper().element_added("front_wheel", "chassis", k, c)
+    hits = {"stiffness": 0, "damping": 0}
+    widths = []
+    for seed in range(10):
+        bag = _ride(tmp_path, plant, 100 + seed, _rates(400, 400, 400, 400), duration_s=40.0)
+        run = Diagnosis(load_bag(bag), load_model())
+        ctx = run.context(run.base_model)
+        eff = refine_effect(ctx, MissingElement(("front_wheel", "chassis"), 20000.0, 500.0), 60.0, max_nfev=20)
+        eff, iv = run.corrected_with_intervals(ctx, eff, 60.0)
+        hits["stiffness"] += iv.contains("stiffness", k)
+        hits["damping"] += iv.contains("damping", c)
+        widths.append((iv.high - iv.low) / iv.value)
+    print(f"\nCOVERAGE of 10 seeds: {hits}; relative widths (median) {np.median(widths, axis=0)}")
+    assert hits["stiffness"] >= 8 and hits["damping"] >= 8, hits
+    # and they are not vacuous: narrower than the issue's tolerance for structural effects (30 %, 50 %)
+    assert np.all(np.median(widths, axis=0) < [0.3, 0.5])
