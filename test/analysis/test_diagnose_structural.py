@@ -141,3 +141,19 @@ def test_intervals_cover_the_true_value_over_ten_noise_seeds(tmp_path):
     assert hits["stiffness"] >= 8 and hits["damping"] >= 8, hits
     # and they are not vacuous: narrower than the issue's tolerance for structural effects (30 %, 50 %)
     assert np.all(np.median(widths, axis=0) < [0.3, 0.5])
+
+
+def test_the_riders_arms_outside_the_library_are_not_explained_and_located(tmp_path):
+    """Arms holding the handlebar: an element across the seat (handlebar - upper torso), which the library
+    leaves out (it would join the two paths the diagnosis keeps apart). The verdict stays short of
+    explained, and the report says where the residual lives and what it resembles."""
+    plant = Plant.paper().element_added("handlebar", "upper_torso", 8000.0, 300.0)
+    res = _diagnose(_ride(tmp_path, plant, 11, _rates(400, 400, 400, 400)))
+    assert res["verdict"] in ("unexplained", "partially_explained")
+    where = {u["path"]: u for u in res["unexplained_residual"]}
+    assert {"road_to_seat", "seat_to_head"} <= set(where), where
+    for u in where.values():
+        lo, hi = u["band_hz"]
+        assert 0.5 <= lo < hi <= 20.0 and u["kind"].startswith(("linear", "nonlinear", "independent"))
+        assert len(u["resembles"]) == 3 and all(0.0 <= r["share"] <= 1.0 for r in u["resembles"])
+    assert any("handlebar" in r["change"] for r in where["road_to_seat"]["resembles"]), where["road_to_seat"]

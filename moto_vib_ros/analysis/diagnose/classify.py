@@ -48,6 +48,8 @@ class ResidualStats:
     peaks_hz: list[float]
     autocorr_outside: float  # fraction of lags 1..50 outside the 99 % bounds
     crosscorr_outside: float  # fraction of lags -50..50 outside the 99 % bounds (residual vs input)
+    excess_band_hz: list[float] | None = None  # where 10 %..90 % of the power above noise lies
+    excess_peak_hz: float | None = None  # the bin with the most power above noise
 
     def to_dict(self) -> dict[str, Any]:
         return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in self.__dict__.items()}
@@ -179,6 +181,14 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
             nb += float(np.sum(np.clip(s_inc[lo:hi] - med[lo:hi], 0, None)))
             peaks_hz.append(round(float(f[grp[np.argmax(s_inc[grp])]]), 3))
     narrowband_share = min(1.0, nb / excess)
+    ex = np.clip(Srr[band] - (noise_psd(f[band]) if noise_psd is not None else 0.0), 0, None)
+    excess_band = excess_peak = None
+    if ex.sum() > 0:
+        cum = np.cumsum(ex) / ex.sum()
+        fb = f[band]
+        excess_band = [round(float(fb[np.searchsorted(cum, 0.1)]), 3), round(float(fb[min(np.searchsorted(cum, 0.9),
+                                                                                            fb.size - 1)]), 3)]
+        excess_peak = round(float(fb[int(np.argmax(ex))]), 3)
     rb = bandpass(resid, fs)
     lin_r2 = _holdout_r2(rb, lin_dict)
     full_r2 = _holdout_r2(rb, np.hstack([lin_dict, nl_dict])) if nl_dict.shape[1] else lin_r2
@@ -206,6 +216,6 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
         else:  # above the noise floor, but neither coherent with the inputs nor a function of the motion
             cls = "independent_excitation" if auto_out > 0.1 else "noise"
     return ResidualStats(path, cls, nrmse, floor_ratio, linear_share, nonlinear_share, narrowband_share,
-                         peaks_hz, auto_out, cross_out)
+                         peaks_hz, auto_out, cross_out, excess_band, excess_peak)
 
 

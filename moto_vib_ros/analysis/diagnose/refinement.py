@@ -21,7 +21,7 @@ nonlinear model), and the README says so.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import optimize, stats
@@ -137,10 +137,11 @@ class Intervals:
     high: np.ndarray
     cov: np.ndarray  # of the physical parameters (delta method)
     dof: int
-    simex_shift: np.ndarray | None = None  # the input-noise correction applied to the fit [physical units]
+    derived: dict[str, list[float]] = field(default_factory=dict)  # of parameters derived from fitted ones
 
     def as_dict(self) -> dict[str, list[float]]:
-        return {k: [_round(lo), _round(hi)] for k, lo, hi in zip(self.names, self.low, self.high, strict=True)}
+        out = {k: [_round(lo), _round(hi)] for k, lo, hi in zip(self.names, self.low, self.high, strict=True)}
+        return {**out, **self.derived}
 
     def contains(self, name: str, x: float) -> bool:
         i = self.names.index(name)

@@ -49,9 +49,30 @@ def markdown(res: dict[str, Any]) -> str:
     if not res["effects"]:
         lines.append("none")
     for e in res["effects"]:
-        params = ", ".join(f"{k}={fmt(v)}" for k, v in e["parameters"].items())
+        params = ", ".join(f"{k}={fmt(v)}" + (f" [{fmt(e['intervals'][k][0])}, {fmt(e['intervals'][k][1])}]"
+                                              if k in e.get("intervals", {}) else "")
+                           for k, v in e["parameters"].items())
         lines.append(f"- `{e['name']}` ({params}): held-out cost {e['holdout_cost_before']:.4g} -> "
                      f"{e['holdout_cost_after']:.4g}, BIC {e['bic_before']:.1f} -> {e['bic_after']:.1f}")
+        for alt in e.get("alternatives", []):
+            lines.append(f"  - equally good on the held-out part: `{alt['name']}` "
+                         f"({', '.join(f'{k}={fmt(v)}' for k, v in alt['parameters'].items())})")
+    if res["effects"]:
+        lines += ["", "Brackets: 95 % intervals (cluster-robust over 3 s blocks; linear-stage fits corrected for "
+                  "input noise by SIMEX)."]
+    if res.get("not_reported"):
+        lines += ["", "## Considered and not reported", ""]
+        for n in res["not_reported"]:
+            lines.append(f"- `{n['name']}` ({', '.join(f'{k}={fmt(v)}' for k, v in n['parameters'].items())}): "
+                         f"{n['reason']}")
+    if res.get("unexplained_residual"):
+        lines += ["", "## Where the unexplained residual lives", "",
+                  "| path | kind | band [Hz] (10-90 % of the power above noise) | peak [Hz] | resembles (share) |",
+                  "|---|---|---|---|---|"]
+        for u in res["unexplained_residual"]:
+            band = "-" if not u["band_hz"] else f"{u['band_hz'][0]:g}-{u['band_hz'][1]:g}"
+            like = "; ".join(f"{r['change']} ({r['share']:.2f})" for r in u["resembles"])
+            lines.append(f"| {u['path']} | {u['kind']} | {band} | {fmt(u['peak_hz'])} | {like} |")
     lines += ["", "## Residual class by path", "", "| path | before | after |", "|---|---|---|"]
     for p, c in res["residual_class"]["before"].items():
         lines.append(f"| {p} | {c} | {res['residual_class']['after'].get(p, '-')} |")

@@ -64,6 +64,8 @@ class DiagnosisResult:
     run: Diagnosis  # the run's data and contexts, for the figures
     base_ctx: Context
     final_ctx: Context
+    residual_location: list[dict[str, Any]] = field(default_factory=list)  # what is left, where (not explained)
+    not_reported: list[dict[str, Any]] = field(default_factory=list)  # candidates refused, and why
 
     @property
     def effects(self) -> list[dict[str, Any]]:
@@ -80,5 +82,6 @@ class DiagnosisResult:
                                "after": {p: s.residual_class for p, s in self.stats_after.items()}},
             "residual_statistics": {"before": {p: s.to_dict() for p, s in self.stats_before.items()},
                                     "after": {p: s.to_dict() for p, s in self.stats_after.items()}},
-            "verdict": self.verdict, "model": model_out, "figures": figures or [],
+            "verdict": self.verdict, "unexplained_residual": self.residual_location,
+            "not_reported": self.not_reported, "model": model_out, "figures": figures or [],
         }

@@ -32,6 +32,7 @@ from moto_vib_ros.analysis.diagnose.fitters import (
     fit_sensor_time_offsets,
     fit_wheelbase_delay,
 )
+from moto_vib_ros.analysis.diagnose.locate import locate_residual
 from moto_vib_ros.analysis.diagnose.refinement import (
     BLOCK_S,
     Intervals,
@@ -287,12 +288,37 @@ class Diagnosis:
 
     @staticmethod
     def corrected_with_intervals(ctx: Context, effect: Effect, span_s: float) -> tuple[Effect, Intervals]:
-        """The fit corrected for input noise (SIMEX, linear-stage effects) and its 95 % intervals."""
-        corrected, extra = simex_correct(ctx, effect, span_s)
+        """The fit corrected for input noise (SIMEX, linear-stage effects) and its 95 % intervals (derived
+        parameters, e.g. a wheelbase from a delay and the speed, get theirs from the fitted ones)."""
+        fitted = effect.fitted_form()
+        corrected, extra = simex_correct(ctx, fitted, span_s)
         if not all(corrected.PARAMETERS[k].check(v) is not None for k, v in zip(
                 corrected.fitted_parameters(), corrected.vector(), strict=True)):
-            corrected, extra = effect, None  # an extrapolation outside the bounds is no correction
-        return corrected, parameter_intervals(ctx, corrected, span_s, extra)
+            corrected, extra = fitted, None  # an extrapolation outside the bounds is no correction
+        iv = parameter_intervals(ctx, corrected, span_s, extra)
+        out = effect.with_fitted(corrected, ctx.data.speed)
+        iv.derived = out.derived_intervals(iv.as_dict(), ctx.data.speed)
+        return out, iv
+
+    def joint_refit(self, model: Model, rounds: list[Round]) -> Model:
+        """Each added effect refitted with all the others in the model (one sweep, in the order added), so no
+        parameter keeps the compromise it made before a later effect explained its share; intervals anew."""
+        n0 = len(self.base_model.effects)
+        if len(model.effects) - n0 < 2:
+            return model
+        effects = list(model.effects)
+        for i in range(n0, len(effects)):
+            eff = effects[i]
+            self.progress(f"joint refit {eff.label}")
+            ctx = self.context(replace(model, effects=tuple(effects[:i] + effects[i + 1:])))
+            span_s = NONLINEAR_FIT_SPAN_S if eff.stage is Stage.ELEMENT else FIT_SPAN_S
+            fitted = eff.with_fitted(refine_effect(ctx, eff.fitted_form(), span_s, max_nfev=12), self.data.speed)
+            new, iv = self.corrected_with_intervals(ctx, fitted, span_s)
+            effects[i] = new
+            for r in rounds:
+                if r.effect is eff:
+                    r.effect, r.intervals = new, iv.as_dict()
+        return replace(model, effects=tuple(effects))
 
     def _reject(self, effect: Effect, why: str, iv: Intervals | None = None) -> None:
         self.rejected.append({"name": effect.name, "parameters": effect_parameters(effect), "reason": why,
@@ -368,6 +394,12 @@ class Diagnosis:
                 stats, dictionaries = self.classify(ctx)
                 if all(s.residual_class == "noise" for s in stats.values()):
                     break
+        if len(rounds) >= 2:
+            model = self.joint_refit(model, rounds)
+            ctx = self.context(model)
+            current = self.errors(ctx)
+            self.progress("residual statistics")
+            stats, dictionaries = self.classify(ctx)
         after = current
         if all(s.residual_class == "noise" for s in stats_before.values()):
             verdict = "no_significant_residual"
@@ -377,13 +409,16 @@ class Diagnosis:
             verdict = "partially_explained"
         else:
             verdict = "unexplained"
+        location = (locate_residual(ctx, stats, dictionaries, self.structural)
+                    if verdict in ("unexplained", "partially_explained") else [])
         return DiagnosisResult(
             bag=self.data.path, synthetic=self.ride.synthetic,
             model_in=self.base_model, final_model=model, analysis_rate_hz=self.data.fs,
             split={"warmup_s": WARMUP_S, "train_s": round(span_len(self.split.train) / self.data.fs, 2),
                    "holdout_s": round(span_len(self.split.hold) / self.data.fs, 2)},
             rounds=rounds, error_before=before, error_after=after, stats_before=stats_before, stats_after=stats,
-            verdict=verdict, run=self, base_ctx=base_ctx, final_ctx=ctx)
+            verdict=verdict, run=self, base_ctx=base_ctx, final_ctx=ctx, residual_location=location,
+            not_reported=self.rejected)
 
 
 def diagnose(bag: str | Path, model: Model | None = None, progress: Callable[[str], None] | None = None,

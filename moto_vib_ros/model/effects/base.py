@@ -201,6 +201,19 @@ class Effect:
             raise TypeError(f"{self.name} has no optional parameters")
         return replace(self, **{k: None for k in self.PARAMETERS if k not in keep})
 
+    def fitted_form(self) -> Effect:
+        """The effect as a fitter varies it (parameters derived from fitted ones left out)."""
+        return self
+
+    def with_fitted(self, fitted: Effect, speed_m_s: float | None) -> Effect:
+        """This effect with the fitted values of ``fitted`` (a :meth:`fitted_form`), derived ones re-derived."""
+        return fitted
+
+    def derived_intervals(self, intervals: Mapping[str, Sequence[float]], speed_m_s: float | None
+                          ) -> dict[str, list[float]]:
+        """Intervals of the derived parameters, from those of the fitted ones."""
+        return {}
+
     def below_resolution(self, sample_period_s: Mapping[str, float]) -> bool:
         """Whether the data cannot resolve this effect, given each topic's sample period [s]."""
         return False

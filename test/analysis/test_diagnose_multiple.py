@@ -1,0 +1,72 @@
+"""`diagnose` on SYNTHETIC rides with two and three undeclared effects of different kinds at once (plants in
+test/effect_plants.py; nothing declared to the code under test). Every effect found is asserted, with its
+parameters within the issue's 5 %, and nothing else may be reported."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from effect_plants import PLANT_RATE_HZ, rk4_plant, shifted, steady_state_plant, write_ride
+from plants import MultiSine, Plant
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose import diagnose
+from moto_vib_ros.model import load_model
+
+
+def _rates(road: float, seat: float, head: float, force: float) -> dict[str, float]:
+    return {T.ROAD_FRONT: road, T.ROAD_REAR: road, T.IMU_SEAT: seat, T.IMU_HEAD: head, T.SEAT_FORCE: force}
+
+
+def _by_name(res):
+    effects = {e["name"]: e for e in res["effects"]}
+    assert len(effects) == len(res["effects"]), res["effects"]
+    print(f"\nDIAGNOSIS: {res['verdict']}; {[(e['name'], e['parameters'], e['intervals']) for e in res['effects']]}")
+    return effects
+
+
+def test_luggage_and_a_wheelbase_delay(tmp_path):
+    """Chassis mass x 1.3 and the rear road a 1.3 m wheelbase behind the front at 10 m/s (rear not measured)."""
+    t = np.arange(0.0, 50.0, 1 / PLANT_RATE_HZ)
+    front = MultiSine.random(np.random.default_rng(201), f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)
+    speed, wheelbase = 10.0, 1.3
+    plant = Plant.paper().mass_changed("chassis", 1.3)
+    out = steady_state_plant(plant, front, shifted(front, wheelbase / speed), t)
+    bag = write_ride(tmp_path / "ride", plant, out, t, front, None, _rates(400, 400, 400, 250), 201, speed=speed,
+                     label="two undeclared effects")
+    res = diagnose(bag, load_model()).to_dict()
+    found = _by_name(res)
+    assert set(found) == {"wheelbase_delay", "mass_change"}
+    assert found["wheelbase_delay"]["parameters"]["wheelbase_m"] == pytest.approx(wheelbase, rel=0.05)
+    assert found["mass_change"]["parameters"]["node"] == "chassis"
+    assert found["mass_change"]["parameters"]["factor"] == pytest.approx(1.3, rel=0.05)
+    assert res["verdict"] == "explained"
+
+
+def test_an_asymmetric_damper_an_engine_harmonic_and_a_late_helmet_clock(tmp_path):
+    """Rear damper 2000 / 7000 N s/m, 80 N at 14.3 Hz on the chassis, /imu/head stamps 30 ms late; an RK4
+    plant on an ISO 8608 class C road at 8 m/s."""
+    t = np.arange(0.0, 50.0, 1 / PLANT_RATE_HZ)
+    speed = 8.0
+    front = MultiSine.iso8608(np.random.default_rng(202), "C", speed)
+    rear = shifted(front, 1.25 / speed)
+    cc, cr, c_lin = 2000.0, 7000.0, 4000.0
+    out = rk4_plant(Plant.paper(), front, rear, t, "rear_suspension", lambda e, v: ((cc if v < 0 else cr) - c_lin) * v,
+                    node_forces=[("chassis", lambda x: 80.0 * np.sin(2 * np.pi * 14.3 * x + 0.7))])
+    bag = write_ride(tmp_path / "ride", Plant.paper(), out, t, front, rear, _rates(400, 400, 400, 400), 202,
+                     warmup_s=1.0, stamp_offsets={T.IMU_HEAD: 0.03}, label="three undeclared effects")
+    res = diagnose(bag, load_model()).to_dict()
+    found = _by_name(res)
+    assert set(found) == {"asymmetric_damping", "engine_harmonic", "sensor_time_offset"}
+    damper = found["asymmetric_damping"]["parameters"]
+    assert damper["element"] == "rear_suspension"
+    assert damper["c_compression"] == pytest.approx(cc, rel=0.05)
+    assert damper["c_rebound"] == pytest.approx(cr, rel=0.05)
+    engine = found["engine_harmonic"]["parameters"]
+    assert engine["node"] == "chassis"
+    assert engine["freq_hz"] == pytest.approx(14.3, rel=0.001)
+    assert engine["force_n"] == pytest.approx(80.0, rel=0.05)
+    clock = found["sensor_time_offset"]["parameters"]
+    assert clock["topic"] == T.IMU_HEAD
+    assert clock["offset_s"] == pytest.approx(0.03, rel=0.05)
+    assert res["verdict"] == "explained"
