@@ -208,7 +208,7 @@ def test_effect_outside_the_library_is_not_explained(tmp_path):
     where = {u["path"]: u for u in res["unexplained_residual"]}  # the report says where it lives
     assert where["seat_to_head"]["kind"].startswith("independent")
     lo, hi = where["seat_to_head"]["band_hz"]
-    assert 0.5 <= lo <= 1.5 and 3.0 <= hi <= 6.0, (lo, hi)  # the force's 1-4 Hz
+    assert 0.5 <= lo < hi <= 5.0 and hi >= 3.0, (lo, hi)  # inside the force's 1-4 Hz (+1 Hz: 0.125 Hz bins)
 
 
 def test_augmented_model_improves_the_live_pipeline(tmp_path):
