@@ -6,6 +6,9 @@ not part of the measured figures:
 * ``wheelbase``: the bundled sample's recipe (moto_vib_ros.recording.samples): ISO 8608 class C road at
   23.56 km/h, front profile only (the plant's rear wheel meets it a wheelbase later), seat/head IMUs
   at 400 Hz, force at 250 Hz, realistic noise. A linear effect: no nonlinear integration.
+* ``cushion``: a structural change outside the paper's model (the seat cushion 0.7 x as stiff and 1.5 x as
+  damped), exact steady state of the test plants' own netlist (test/plants.py), multisine road, both
+  wheels measured, all streams at 400 Hz: the structural screening and SIMEX-corrected intervals.
 * ``asymmetric``: the test plant of test/effect_plants.py (RK4 at 2 kHz) with asymmetric damping on the
   rear suspension (2000 / 7000 N s/m against the model's 4000), ISO 8608 class C at 8 m/s, all
   streams at 400 Hz. Every candidate check integrates the element law sample by sample.
@@ -52,7 +55,22 @@ def _asymmetric_ride(cache: Path, minutes: float) -> Path:
     return write_ride(cache / "ride", model, out, t, front, rear, rates, seed=8, warmup_s=1.0)
 
 
-RIDES = {"wheelbase": _wheelbase_ride, "asymmetric": _asymmetric_ride}
+def _cushion_ride(cache: Path, minutes: float) -> Path:
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
+    from effect_plants import PLANT_RATE_HZ, shifted, steady_state_plant, write_ride
+    from plants import MultiSine, Plant
+
+    plant = Plant.paper().element_changed("seat_cushion", 0.7, 1.5)
+    front = MultiSine.random(np.random.default_rng(9), f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)
+    rear = shifted(front, 0.15)
+    t = np.arange(0.0, 60.0 * minutes, 1.0 / PLANT_RATE_HZ)
+    parts = [steady_state_plant(plant, front, rear, t[i:i + 200_000]) for i in range(0, t.size, 200_000)]
+    out = {k: np.concatenate([p[k] for p in parts]) for k in ("seat", "head", "force")}
+    rates = {tp: 400.0 for tp in (T.ROAD_FRONT, T.ROAD_REAR, T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)}
+    return write_ride(cache / "ride", plant, out, t, front, rear, rates, seed=9)
+
+
+RIDES = {"wheelbase": _wheelbase_ride, "cushion": _cushion_ride, "asymmetric": _asymmetric_ride}
 
 
 def bench(name: str, minutes: float, cache_root: Path) -> float:

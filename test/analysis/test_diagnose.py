@@ -1,9 +1,11 @@
 """`diagnose` on SYNTHETIC rides with one undeclared effect each (test/effect_plants.py).
 
-The code under test is given only the bag and the paper's model: it must name the effect, recover its
-parameter within 15 %, and at least halve the error. Rates differ per stream and per case (100-2000 Hz),
-noise is the issue's realistic level, amplitudes and seeds vary. Cases marked ``untuned`` were written
-after the method was settled and never used to adjust it.
+The code under test is given only the bag and the paper's model: it must name the effect and nothing else,
+recover its parameters within 5 % (the README's stated precision; Coulomb friction 10 %: the plant's law is
+a tanh of its own width), give each a 95 % interval, and at least halve the error. Rates differ per stream
+and per case (100-2000 Hz), noise is the issue's realistic level, amplitudes and seeds vary. The second
+case of a kind (``variant``) was written before later method changes and is *not* untuned; the untuned
+cases are in test_diagnose_untuned.py.
 """
 
 from __future__ import annotations
@@ -50,14 +52,21 @@ def _check_cut(res, key: str, factor: float = 0.5) -> None:
 
 
 def _param(res, name):
-    assert res["effects"], res["residual_class"]
-    assert res["effects"][0]["name"] == name, [e["name"] for e in res["effects"]]
-    return res["effects"][0]["parameters"]
+    """The parameters of the one effect found, which must be ``name`` (every effect found is checked)."""
+    assert [e["name"] for e in res["effects"]] == [name], (res["effects"], res["residual_class"])
+    eff = res["effects"][0]
+    for k, (lo, hi) in eff["intervals"].items():
+        assert lo <= eff["parameters"][k] <= hi, (k, lo, hi)
+    fitted = {"wheelbase_delay": {"delay_s"}, "sensor_time_offset": {"offset_s"}, "rider_mass_scale": {"scale"},
+              "engine_harmonic": {"freq_hz", "force_n", "phase_rad"}, "asymmetric_damping": {"c_compression",
+              "c_rebound"}, "progressive_stiffness": {"d0_m"}, "coulomb_friction": {"force_n"}}[name]
+    assert fitted <= set(eff["intervals"]), eff["intervals"]
+    return eff["parameters"]
 
 
 @pytest.mark.parametrize("speed,wheelbase,rates,seed", [
     (8.0, 1.30, _rates(250, 500, 500, 200), 11),
-    pytest.param(14.0, 1.45, _rates(1000, 400, 100, 250), 12, id="untuned"),
+    pytest.param(14.0, 1.45, _rates(1000, 400, 100, 250), 12, id="variant"),
 ])
 def test_wheelbase_delay_is_found(tmp_path, speed, wheelbase, rates, seed):
     model = load_model()
@@ -68,15 +77,15 @@ def test_wheelbase_delay_is_found(tmp_path, speed, wheelbase, rates, seed):
     bag = write_ride(tmp_path / "ride", model, out, t, front, None, rates, seed, speed=speed)
     res, _ = _run(bag)
     p = _param(res, "wheelbase_delay")
-    assert p["delay_s"] == pytest.approx(tau, rel=0.15)
-    assert p["wheelbase_m"] == pytest.approx(wheelbase, rel=0.15)
+    assert p["delay_s"] == pytest.approx(tau, rel=0.05)
+    assert p["wheelbase_m"] == pytest.approx(wheelbase, rel=0.05)
     _check_cut(res, "seat_nrmse")
     assert res["residual_class"]["before"]["road_to_seat"] == "linear_coherent"
 
 
 @pytest.mark.parametrize("topic,offset,rates,seed", [
     (T.IMU_HEAD, 0.03, _rates(200, 400, 100, 250), 21),
-    pytest.param(T.SEAT_FORCE, -0.02, _rates(500, 2000, 1000, 500), 22, id="untuned"),
+    pytest.param(T.SEAT_FORCE, -0.02, _rates(500, 2000, 1000, 500), 22, id="variant"),
 ])
 def test_sensor_time_offset_is_found(tmp_path, topic, offset, rates, seed):
     model = load_model()
@@ -88,7 +97,7 @@ def test_sensor_time_offset_is_found(tmp_path, topic, offset, rates, seed):
     res, _ = _run(bag)
     p = _param(res, "sensor_time_offset")
     assert p["topic"] == topic
-    assert p["offset_s"] == pytest.approx(offset, rel=0.15)
+    assert p["offset_s"] == pytest.approx(offset, rel=0.05)
     _check_cut(res, {T.IMU_HEAD: "head_nrmse", T.SEAT_FORCE: "force_nrmse"}[topic])
 
 
@@ -105,7 +114,7 @@ def test_rider_mass_scale_is_found(tmp_path):
     bag = write_ride(tmp_path / "ride", model, out, t, front, rear, _rates(500, 500, 250, 200), 31)
     res, _ = _run(bag)
     p = _param(res, "rider_mass_scale")
-    assert p["scale"] == pytest.approx(scale, rel=0.15)
+    assert p["scale"] == pytest.approx(scale, rel=0.05)
     _check_cut(res, "force_nrmse")
 
 
@@ -121,8 +130,8 @@ def test_engine_harmonic_is_found(tmp_path):
     res, _ = _run(bag)
     p = _param(res, "engine_harmonic")
     assert p["node"] == "chassis"
-    assert p["freq_hz"] == pytest.approx(f, rel=0.01)
-    assert p["force_n"] == pytest.approx(amp, rel=0.15)
+    assert p["freq_hz"] == pytest.approx(f, rel=0.001)
+    assert p["force_n"] == pytest.approx(amp, rel=0.05)
     _check_cut(res, "seat_nrmse")
     assert res["residual_class"]["before"]["road_to_seat"] == "independent_excitation"
 
@@ -139,7 +148,7 @@ def _element_ride(tmp_path, element, tension, seed, rates, road_class="C", speed
 
 @pytest.mark.parametrize("cc,cr,rates,road_class,speed,seed", [
     (2000.0, 7000.0, _rates(400, 400, 400, 400), "C", 8.0, 51),
-    pytest.param(1500.0, 5500.0, _rates(1000, 2000, 200, 100), "B", 14.0, 52, id="untuned"),
+    pytest.param(1500.0, 5500.0, _rates(1000, 2000, 200, 100), "B", 14.0, 52, id="variant"),
 ])
 def test_asymmetric_damping_is_found(tmp_path, cc, cr, rates, road_class, speed, seed):
     c_lin = 4000.0
@@ -148,22 +157,22 @@ def test_asymmetric_damping_is_found(tmp_path, cc, cr, rates, road_class, speed,
     res, _ = _run(bag)
     p = _param(res, "asymmetric_damping")
     assert p["element"] == "rear_suspension"
-    assert p["c_compression"] == pytest.approx(cc, rel=0.15)
-    assert p["c_rebound"] == pytest.approx(cr, rel=0.15)
+    assert p["c_compression"] == pytest.approx(cc, rel=0.05)
+    assert p["c_rebound"] == pytest.approx(cr, rel=0.05)
     _check_cut(res, "seat_nrmse")
 
 
 @pytest.mark.parametrize("element,k,d0,rates,road_class,speed,seed,key", [
     ("rear_suspension", 60000.0, 0.0025, _rates(500, 1000, 500, 250), "C", 8.0, 61, "seat_nrmse"),
     # the rider's tissue stiffening under the pelvis: on both paths, the rider one driven by the seat
-    pytest.param("buttocks", 49340.0, 0.0015, _rates(200, 250, 1000, 500), "D", 6.0, 62, "head_nrmse", id="untuned"),
+    pytest.param("buttocks", 49340.0, 0.0015, _rates(200, 250, 1000, 500), "D", 6.0, 62, "head_nrmse", id="variant"),
 ])
 def test_progressive_stiffness_is_found(tmp_path, element, k, d0, rates, road_class, speed, seed, key):
     bag = _element_ride(tmp_path, element, lambda e, v: k * e**3 / d0**2, seed, rates, road_class, speed)
     res, _ = _run(bag)
     p = _param(res, "progressive_stiffness")
     assert p["element"] == element
-    assert p["d0_m"] == pytest.approx(d0, rel=0.15)
+    assert p["d0_m"] == pytest.approx(d0, rel=0.05)
     _check_cut(res, key)
 
 
@@ -174,7 +183,7 @@ def test_coulomb_friction_is_found(tmp_path):
     res, _ = _run(bag)
     p = _param(res, "coulomb_friction")
     assert p["element"] == "rear_suspension"
-    assert p["force_n"] == pytest.approx(F, rel=0.15)
+    assert p["force_n"] == pytest.approx(F, rel=0.10)
     _check_cut(res, "seat_nrmse")
 
 

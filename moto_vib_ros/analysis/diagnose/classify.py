@@ -45,7 +45,7 @@ class ResidualStats:
     linear_share: float  # multiple coherence with the inputs, bias corrected
     nonlinear_share: float  # held-out share explained by the nonlinear dictionary beyond the linear one
     narrowband_share: float  # incoherent spectral peaks
-    peaks_hz: list[float]
+    peaks_hz: list[float]  # narrowband peaks of the incoherent spectrum, strongest first
     autocorr_outside: float  # fraction of lags 1..50 outside the 99 % bounds
     crosscorr_outside: float  # fraction of lags -50..50 outside the 99 % bounds (residual vs input)
     excess_band_hz: list[float] | None = None  # where 10 %..90 % of the power above noise lies
@@ -176,10 +176,13 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
     if peak.any():
         idx = np.flatnonzero(peak)
         groups = np.split(idx, np.flatnonzero(np.diff(idx) > 2) + 1)
+        strength = []
         for grp in groups:
             lo, hi = max(grp[0] - 2, 0), min(grp[-1] + 3, f.size)
             nb += float(np.sum(np.clip(s_inc[lo:hi] - med[lo:hi], 0, None)))
             peaks_hz.append(round(float(f[grp[np.argmax(s_inc[grp])]]), 3))
+            strength.append(float(np.max(s_inc[grp])))
+        peaks_hz = [p for _, p in sorted(zip(strength, peaks_hz, strict=True), reverse=True)]  # strongest first
     narrowband_share = min(1.0, nb / excess)
     ex = np.clip(Srr[band] - (noise_psd(f[band]) if noise_psd is not None else 0.0), 0, None)
     excess_band = excess_peak = None

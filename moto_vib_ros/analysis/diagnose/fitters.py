@@ -161,6 +161,9 @@ def fit_rider_mass_scale(ctx: Context) -> Fit | None:
     return Fit(RiderMassScale(round(float(res.x), 4)), float(res.fun))
 
 
+MAX_HARMONIC_PEAKS = 3  # the strongest narrowband peaks tried as engine harmonics
+
+
 def fit_engine_harmonics(ctx: Context, peaks_hz: list[float]) -> list[Fit]:
     """Sinusoidal forces at motorcycle nodes, at the residual's narrowband peaks (road path)."""
     d = ctx.data
@@ -170,7 +173,7 @@ def fit_engine_harmonics(ctx: Context, peaks_hz: list[float]) -> list[Fit]:
     rider = set(free_nodes_for(lin, [lin.seat])) | {lin.seat}
     keys = [k for k in ctx.pred if k.startswith("road.")]
     names = output_names(lin)
-    span = ctx.split.train
+    span = ctx.split.fit  # 60 s at most: a frequency to 1e-3 Hz needs no more, and the grid search scans it
     tt = d.t[span]
     resid = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]] - ctx.pred[k])[span] for k in keys}
     w = {k: 1.0 / math.sqrt(np.mean(ctx.scorer.bp(ctx.meas[k.split(".")[1]])[span] ** 2)) for k in keys}
@@ -192,7 +195,7 @@ def fit_engine_harmonics(ctx: Context, peaks_hz: list[float]) -> list[Fit]:
             coef, *_ = np.linalg.lstsq(A, b, rcond=None)
             return float(np.sum((b - A @ coef) ** 2)), complex(coef[0], coef[1])
 
-        for f0 in peaks_hz:
+        for f0 in peaks_hz[:MAX_HARMONIC_PEAKS]:
             fine = np.arange(f0 - 0.25, f0 + 0.25, 0.1 / (tt[-1] - tt[0]))
             costs = [solve(f)[0] for f in fine]
             i = int(np.argmin(costs))
