@@ -13,15 +13,21 @@
    incoherent spectrum (independent excitation); and the level against the white floor above the
    band (noise). Class: ``linear_coherent``, ``nonlinear``, ``independent_excitation`` or ``noise``.
 3. **Trace** it to an effect of :mod:`moto_vib_ros.model.effects`: every candidate is fitted
-   (``scipy.optimize``) on the training part; element effects are screened first by their
-   first-order (Born) regression and the best refined by nonlinear least squares on the full
-   integration. Forward selection adds the candidate with the best held-out error while it lowers
-   that error by ``MIN_GAIN`` and the Bayesian information criterion on the training part.
-4. **Report**: ``diagnosis.json``, ``report.md``, figures, and the augmented model YAML.
+   (``scipy.optimize``) on the training part; element and structural effects (an element's k, c; a new
+   element; a node's mass) are screened first by their first-order (Born) regression and the best refined
+   by least squares on the full integration. A candidate is reported only when resolved (95 % interval
+   without its null, above the streams' resolution) and significant on the held-out part (``MIN_GAIN`` of
+   the cost above noise of the comparisons it changes, paired t over 3 s blocks, BIC); equally good ones
+   go to the simpler kind. Added effects are refitted together at the end, and one that only trades off
+   is removed.
+4. **Report**: ``diagnosis.json``, ``report.md``, figures, and the augmented model YAML; where the verdict
+   falls short, where the residual lives (:mod:`.locate`).
 
 Modules: :mod:`.residuals` (alignment, predictions per path, NRMSE), :mod:`.classify` (residual
-statistics), :mod:`.dictionary` (element dictionary), :mod:`.fitters` and :mod:`.element_fits`
-(candidate fits), :mod:`.selection` (the loop), :mod:`.result`, :mod:`.report`, :mod:`.figures`.
+statistics), :mod:`.dictionary` (element and structural dictionaries), :mod:`.fitters`,
+:mod:`.element_fits` and :mod:`.structural_fits` (candidate fits), :mod:`.refinement` (least squares,
+SIMEX, intervals), :mod:`.selection` (the loop), :mod:`.locate`, :mod:`.result`, :mod:`.report`,
+:mod:`.figures`.
 """
 
 from moto_vib_ros.analysis.diagnose.report import make_diagnosis_report

@@ -94,9 +94,10 @@ class SpanProblem:
     def n(self) -> int:
         return len(self.keys) * len(range(0, self.span.stop - self.span.start, SUB))
 
-    def residual(self, effect: Effect) -> np.ndarray:
-        """Per comparison ``(measured - predicted) / rms(measured)``, band-passed, every SUB-th sample."""
-        model = self.ctx.model.with_effects(effect)
+    def residual(self, effect: Effect | tuple[Effect, ...]) -> np.ndarray:
+        """Per comparison ``(measured - predicted) / rms(measured)``, band-passed, every SUB-th sample, of the
+        context's model with ``effect`` (or several) added."""
+        model = self.ctx.model.with_effects(*(effect if isinstance(effect, tuple) else (effect,)))
         m_bp = self._meas_bp(model)
         try:
             pred = predict(model, self.ctx.data, self._stop, self.paths)
@@ -124,6 +125,25 @@ def refine_effect(ctx: Context, effect: Effect, span_s: float, max_nfev: int = 8
     scale = 1.0 / math.sqrt(prob.n)
     res = optimize.least_squares(lambda z: prob.residual(build(z)) * scale, z0, method="trf", diff_step=1e-3,
                                  max_nfev=max_nfev, x_scale=1.0, xtol=1e-4, ftol=1e-5)
+    return build(res.x)
+
+
+def refine_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: float, max_nfev: int = 12
+                   ) -> tuple[Effect, ...]:
+    """Least squares of several effects' fitted parameters at once, added to ``ctx.model`` in this order."""
+    prob = SpanProblem(ctx, SpanProblem.of(ctx, effects[0], span_s).span,
+                       tuple(sorted({p for e in effects for p in effect_paths(ctx, e)})))
+    t_ref = ctx.data.t[prob.span.start]
+    spaces = [e.to_fit_space(t_ref) for e in effects]
+    cuts = np.cumsum([0] + [z.size for z, _ in spaces])
+    z0 = np.concatenate([z for z, _ in spaces])
+
+    def build(z: np.ndarray) -> tuple[Effect, ...]:
+        return tuple(b(z[cuts[i]:cuts[i + 1]]) for i, (_, b) in enumerate(spaces))
+
+    scale = 1.0 / math.sqrt(prob.n)
+    res = optimize.least_squares(lambda z: prob.residual(build(z)) * scale, z0, method="trf", diff_step=1e-3,
+                                 max_nfev=max_nfev, x_scale=1.0, xtol=1e-5, ftol=1e-6)
     return build(res.x)
 
 

@@ -1,6 +1,8 @@
-"""Selection: forward selection of effects. Every candidate is fitted on the training part; the one with
-the best held-out error is added while it lowers that error by ``MIN_GAIN`` and the Bayesian information
-criterion on the training part; equally good explanations go to the more common physical cause."""
+"""Selection: forward selection of effects. Every candidate is fitted on the training part and checked for
+resolution (:meth:`Diagnosis.significant`); the best on the held-out part is added while it improves it
+(:meth:`Diagnosis.improves`) and lowers the Bayesian information criterion on the training part; equally
+good explanations go to the simpler kind, then to fewer parameters. At the end the added effects are
+refitted together and any that only trades off is removed (:meth:`Diagnosis.joint_refit`)."""
 
 from __future__ import annotations
 
@@ -38,6 +40,7 @@ from moto_vib_ros.analysis.diagnose.refinement import (
     Intervals,
     parameter_intervals,
     refine_effect,
+    refine_jointly,
     simex_correct,
 )
 from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, measured, predict, span_len
@@ -53,8 +56,10 @@ from moto_vib_ros.analysis.diagnose.settings import (
     NONLINEAR_FIT_SPAN_S,
     PATHS,
     PRIOR,
+    PROMISE,
     QUICK_FIT_SPAN_S,
     REFINE_CANDIDATES,
+    SIGNIFICANCE_T,
     STRUCTURAL_CANDIDATES,
     TIE,
     WARMUP_S,
@@ -84,6 +89,7 @@ class Diagnosis:
         self._structural: dict[tuple[Any, ...], list[StructuralResponses]] = {}
         self.structural: list[StructuralResponses] = []
         self.rejected: list[dict[str, Any]] = []  # candidates not reported, and why (for the report)
+        self._noise_cost: dict[str, float] = {}
         self.sample_period_s = {tp: float(np.median(np.diff(s.t))) for tp, s in ride.streams.items() if s.t.size > 1}
 
     def context(self, model: Model) -> Context:
@@ -135,6 +141,39 @@ class Diagnosis:
             r2 = (m - self.scorer.bp(p)[hold]) ** 2 / max(float(np.mean(m**2)), 1e-30)
             total += np.bincount(blk, r2 * inside, total.size) / np.bincount(blk, inside, total.size)
         return total
+
+    def improves(self, before: Context, after: Context) -> bool:
+        """Whether ``after`` is a real improvement on the held-out part: the comparisons it changes lose at
+        least MIN_GAIN of their cost (an effect on one path is not diluted by the others' noise), and the
+        held-out blocks improve significantly (paired t >= SIGNIFICANCE_T)."""
+        hold = self.split.hold
+        c0 = {k: v**2 for k, v in self.scorer.nrmse(before.meas, before.pred, hold).items()}
+        c1 = {k: v**2 for k, v in self.scorer.nrmse(after.meas, after.pred, hold).items()}
+        changed = [k for k in c0 if abs(c1[k] - c0[k]) > 1e-3 * c0[k]]
+        if not changed:
+            return False
+        # of the cost above what sensor noise alone leaves: an effect must explain a share of what can be
+        # explained (a noise-dominated comparison does not dilute it, a large foreign residual does not hide
+        # a proxy's tiny gain)
+        above = sum(max(c0[k] - self.noise_cost(before, k), 0.05 * c0[k]) for k in changed)
+        gain = (sum(c0[k] for k in changed) - sum(c1[k] for k in changed)) / above
+        d = self.holdout_block_costs(before) - self.holdout_block_costs(after)
+        t = float(np.mean(d) / (np.std(d, ddof=1) / math.sqrt(d.size))) if d.size > 1 and np.std(d) > 0 else 0.0
+        return gain >= MIN_GAIN and t >= SIGNIFICANCE_T
+
+    def noise_cost(self, ctx: Context, key: str) -> float:
+        """The held-out cost sensor noise alone would leave on comparison ``key`` (0 when no floor is read):
+        the noise-only residual PSD (:func:`noise_only_residual_psd`) over the band, over the measured power."""
+        if key not in self._noise_cost:
+            side, out = key.split(".")
+            psd = noise_only_residual_psd(ctx.model, self.data, side, out)
+            cost = 0.0
+            if psd is not None:
+                f = np.linspace(BAND_HZ[0], BAND_HZ[1], 400)
+                m = self.scorer.bp(ctx.meas[out])[self.split.hold]
+                cost = float(np.trapezoid(psd(f), f) / max(np.mean(m**2), 1e-300))
+            self._noise_cost[key] = cost
+        return self._noise_cost[key]
 
     @staticmethod
     def equally_good(a: np.ndarray, best: np.ndarray) -> bool:
@@ -223,7 +262,7 @@ class Diagnosis:
             # Integrating is what costs: only first-order fits that promise the gain selection asks
             # for and could beat what is already found. First order underrates a strong nonlinearity
             # (it ranks, it does not measure), so the best few distinct ones are integrated.
-            if key in seen or screened_cost > (1 - MIN_GAIN) * total or screened_cost > 1.2 * best_other:
+            if key in seen or screened_cost > (1 - PROMISE) * total or screened_cost > 1.2 * best_other:
                 continue
             seen.add(key)
             promising.append(eff)
@@ -242,16 +281,16 @@ class Diagnosis:
         # with the integrated ones of the fits above only (first order underrates a strong nonlinearity).
         self.progress("structural changes")
         seen_s: set[tuple[str, str]] = set()
-        for _, first_order in screen_structural_effects(ctx, self.structural):
+        per_path: dict[str, int] = {}
+        for _, first_order, path in screen_structural_effects(ctx, self.structural):
             key = (first_order.name, str(first_order.target))
-            if key in seen_s:
+            if key in seen_s or per_path.get(path, 0) == STRUCTURAL_CANDIDATES:
                 continue
             seen_s.add(key)
+            per_path[path] = per_path.get(path, 0) + 1
             self.progress(f"refine {first_order.label}")
             eff = refine_effect(ctx, first_order, FIT_SPAN_S, max_nfev=12)
             fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
-            if len(seen_s) == STRUCTURAL_CANDIDATES:
-                break
         return fits
 
     def _span(self, span_s: float) -> slice:
@@ -301,24 +340,56 @@ class Diagnosis:
         return out, iv
 
     def joint_refit(self, model: Model, rounds: list[Round]) -> Model:
-        """Each added effect refitted with all the others in the model (one sweep, in the order added), so no
-        parameter keeps the compromise it made before a later effect explained its share; intervals anew."""
+        """The added effects refitted all at once (one least squares over every fitted parameter), so no
+        parameter keeps the compromise it made before a later effect explained its share; then each must
+        still improve the held-out part over the model without it (:meth:`improves`), or it is removed as
+        one that only traded off against the others. Intervals anew, each with the others in the model."""
         n0 = len(self.base_model.effects)
         if len(model.effects) - n0 < 2:
             return model
-        effects = list(model.effects)
-        for i in range(n0, len(effects)):
-            eff = effects[i]
-            self.progress(f"joint refit {eff.label}")
-            ctx = self.context(replace(model, effects=tuple(effects[:i] + effects[i + 1:])))
-            span_s = NONLINEAR_FIT_SPAN_S if eff.stage is Stage.ELEMENT else FIT_SPAN_S
-            fitted = eff.with_fitted(refine_effect(ctx, eff.fitted_form(), span_s, max_nfev=12), self.data.speed)
-            new, iv = self.corrected_with_intervals(ctx, fitted, span_s)
-            effects[i] = new
-            for r in rounds:
-                if r.effect is eff:
-                    r.effect, r.intervals = new, iv.as_dict()
-        return replace(model, effects=tuple(effects))
+        base = replace(model, effects=model.effects[:n0])
+        added = model.effects[n0:]
+        span_s = NONLINEAR_FIT_SPAN_S if any(e.stage is Stage.ELEMENT for e in added) else FIT_SPAN_S
+        self.progress("joint refit")
+        if any(e.stage is Stage.ELEMENT for e in added):
+            # a piecewise element law makes the joint finite-difference Jacobian rough: one effect at a time,
+            # each with all the others in the model (one sweep in the order added)
+            for i, eff in enumerate(added):
+                others = self.context(replace(model, effects=model.effects[:n0] + added[:i] + added[i + 1:]))
+                span_i = NONLINEAR_FIT_SPAN_S if eff.stage is Stage.ELEMENT else FIT_SPAN_S
+                new = eff.with_fitted(refine_effect(others, eff.fitted_form(), span_i, max_nfev=12), self.data.speed)
+                added = (*added[:i], new, *added[i + 1:])
+        else:
+            fitted = refine_jointly(self.context(base), tuple(e.fitted_form() for e in added), span_s)
+            added = tuple(e.with_fitted(f, self.data.speed) for e, f in zip(added, fitted, strict=True))
+        full = self.context(replace(model, effects=model.effects[:n0] + added))
+        nonlinear = any(e.stage is Stage.ELEMENT for e in added)
+        for eff in added:
+            self.progress(f"still needed? {eff.name}")
+            rest = tuple(e for e in added if e is not eff)
+            if not nonlinear and len(rest) > 1:  # the others refitted without it: a trade-off shows
+                rest = tuple(e.with_fitted(f, self.data.speed) for e, f in zip(rest, refine_jointly(
+                    self.context(base), tuple(e.fitted_form() for e in rest), span_s), strict=True))
+            elif not nonlinear:
+                rest = tuple(e.with_fitted(refine_effect(self.context(base), e.fitted_form(), span_s, max_nfev=12),
+                                           self.data.speed) for e in rest)
+            without = self.context(replace(model, effects=model.effects[:n0] + rest))
+            if not self.improves(without, full):
+                self._reject(eff, "only trades off against the other effects: the held-out part is not better with "
+                             "it once all are refitted together")
+                added = rest
+                full = without
+                break  # one removal per refit: the rest are judged again with the refit of the next run
+        kept: list[Round] = []
+        for r, new in zip([r for r in rounds if any(r.effect.label == e.label for e in added)], added, strict=True):
+            self.progress(f"intervals {new.label}")
+            others = self.context(replace(model, effects=model.effects[:n0] + tuple(e for e in added if e is not new)))
+            span = NONLINEAR_FIT_SPAN_S if new.stage is Stage.ELEMENT else FIT_SPAN_S
+            new_c, iv = self.corrected_with_intervals(others, new, span)
+            r.effect, r.intervals = new_c, iv.as_dict()
+            kept.append(r)
+        rounds[:] = kept
+        return replace(model, effects=model.effects[:n0] + tuple(r.effect for r in kept))
 
     def _reject(self, effect: Effect, why: str, iv: Intervals | None = None) -> None:
         self.rejected.append({"name": effect.name, "parameters": effect_parameters(effect), "reason": why,
@@ -361,7 +432,7 @@ class Diagnosis:
                 bic0 = self.bic(ctx, n_params)
                 checked: list[tuple[float, Context, Effect, Intervals, np.ndarray]] = []
                 for fit in fits[:CHECKED_CANDIDATES]:
-                    if fit.cost_fit > 1.5 * fits[0].cost_fit or fit.cost_fit > (1 - MIN_GAIN) * ctx.fit_cost:
+                    if fit.cost_fit > 1.5 * fits[0].cost_fit or fit.cost_fit > (1 - PROMISE) * ctx.fit_cost:
                         break
                     sig = self.significant(ctx, fit.effect)
                     if sig is None:
@@ -381,7 +452,7 @@ class Diagnosis:
                 alternatives = [{"name": c[2].name, "parameters": effect_parameters(c[2]),
                                  "holdout_cost": round(c[0], 6)} for c in tied if c[2] is not eff]
                 bic1 = self.bic(c2, n_params + len(eff.fitted_parameters()))
-                if not (h2 < (1 - MIN_GAIN) * hc and bic1 < bic0):
+                if not (self.improves(ctx, c2) and bic1 < bic0):
                     break
                 errors_after = self.errors(c2)
                 rounds.append(Round(eff, current, errors_after, hc, h2, bic0, bic1,

@@ -21,14 +21,16 @@ def _already_changed(ctx: Context) -> set[tuple[str, str]]:
     return {(e.name, str(e.target)) for e in ctx.model.effects}
 
 
-def screen_structural_effects(ctx: Context, dictionaries: list[StructuralResponses]) -> list[tuple[float, Effect]]:
-    """First-order fits of every structural change: (predicted fit cost, effect), best first (the cost as
-    :func:`~.element_fits.screen_element_effects` gives it, so the two rank together)."""
+def screen_structural_effects(ctx: Context, dictionaries: list[StructuralResponses]
+                              ) -> list[tuple[float, Effect, str]]:
+    """First-order fits of every structural change: (predicted fit cost, effect, path realisation), best
+    first (the cost as :func:`~.element_fits.screen_element_effects` gives it, so the two rank together; a
+    change screened on the rider path is credited there only, so paths are best compared within)."""
     span = ctx.split.fit
     total = ctx.fit_cost
     lin = linear_part(ctx.model)
     done = _already_changed(ctx)
-    out: list[tuple[float, Effect]] = []
+    out: list[tuple[float, Effect, str]] = []
     for sr in dictionaries:
         keys = list(next(iter(sr.basis.values())))
         m_bp = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]])[span] for k in keys}
@@ -53,7 +55,7 @@ def screen_structural_effects(ctx: Context, dictionaries: list[StructuralRespons
             fk = 1 + coef[0] / el.stiffness if el.stiffness > 0 else 1.0
             fc = 1 + coef[1] / el.damping if el.damping > 0 else 1.0
             if fk > MIN_FACTOR and fc > MIN_FACTOR:
-                out.append((c, ElementChange(name, float(fk), float(fc))))
+                out.append((c, ElementChange(name, float(fk), float(fc)), sr.path))
         elif sr.kind == "pair":
             lower, upper = sr.target
             pair = (upper, lower) if lower in lin.input_names else (lower, upper)  # listed as elements are
@@ -67,7 +69,7 @@ def screen_structural_effects(ctx: Context, dictionaries: list[StructuralRespons
                     continue
                 coef = np.array([coef1[0], 0.0]) if part == "e" else np.array([0.0, coef1[0]])
             out.append((c, MissingElement(pair, float(coef[0]) if coef[0] > 0 else None,
-                                          float(coef[1]) if coef[1] > 0 else None)))
+                                          float(coef[1]) if coef[1] > 0 else None), sr.path))
         else:
             node = str(sr.target)
             if (MassChange.name, node) in done:
@@ -75,6 +77,6 @@ def screen_structural_effects(ctx: Context, dictionaries: list[StructuralRespons
             coef, c = lsq(("a",))
             factor = 1 - coef[0] / lin.masses[lin.node_index(node)]  # the inertia force is -dm a
             if factor > MIN_FACTOR:
-                out.append((c, MassChange(node, float(factor))))
+                out.append((c, MassChange(node, float(factor)), sr.path))
     out.sort(key=lambda x: x[0])
     return out
