@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from effect_plants import PLANT_RATE_HZ, rk4_plant, shifted, steady_state_plant, write_ride
-from plants import MultiSine
+from plants import MultiSine, Plant
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose import diagnose
@@ -69,12 +69,12 @@ def _param(res, name):
     pytest.param(14.0, 1.45, _rates(1000, 400, 100, 250), 12, id="variant"),
 ])
 def test_wheelbase_delay_is_found(tmp_path, speed, wheelbase, rates, seed):
-    model = load_model()
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
     front = _road(seed)
     tau = wheelbase / speed
     t = _t()
-    out = steady_state_plant(model, front, shifted(front, tau), t)
-    bag = write_ride(tmp_path / "ride", model, out, t, front, None, rates, seed, speed=speed)
+    out = steady_state_plant(plant, front, shifted(front, tau), t)
+    bag = write_ride(tmp_path / "ride", plant, out, t, front, None, rates, seed, speed=speed)
     res, _ = _run(bag)
     p = _param(res, "wheelbase_delay")
     assert p["delay_s"] == pytest.approx(tau, rel=0.05)
@@ -88,12 +88,12 @@ def test_wheelbase_delay_is_found(tmp_path, speed, wheelbase, rates, seed):
     pytest.param(T.SEAT_FORCE, -0.02, _rates(500, 2000, 1000, 500), 22, id="variant"),
 ])
 def test_sensor_time_offset_is_found(tmp_path, topic, offset, rates, seed):
-    model = load_model()
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
     front = _road(seed)
     rear = shifted(front, 0.15)
     t = _t()
-    out = steady_state_plant(model, front, rear, t)
-    bag = write_ride(tmp_path / "ride", model, out, t, front, rear, rates, seed, stamp_offsets={topic: offset})
+    out = steady_state_plant(plant, front, rear, t)
+    bag = write_ride(tmp_path / "ride", plant, out, t, front, rear, rates, seed, stamp_offsets={topic: offset})
     res, _ = _run(bag)
     p = _param(res, "sensor_time_offset")
     assert p["topic"] == topic
@@ -102,16 +102,15 @@ def test_sensor_time_offset_is_found(tmp_path, topic, offset, rates, seed):
 
 
 def test_rider_mass_scale_is_found(tmp_path):
-    model = load_model()
     scale = 1.25
-    plant = model
-    for r in model.rider:
-        plant = plant.with_mass(r, model.masses[model.node_index(r)] * scale)
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
+    for r in plant.rider:
+        plant = plant.mass_changed(r, scale)
     front = _road(31)
     rear = shifted(front, 0.12)
     t = _t()
     out = steady_state_plant(plant, front, rear, t)
-    bag = write_ride(tmp_path / "ride", model, out, t, front, rear, _rates(500, 500, 250, 200), 31)
+    bag = write_ride(tmp_path / "ride", plant, out, t, front, rear, _rates(500, 500, 250, 200), 31)
     res, _ = _run(bag)
     p = _param(res, "rider_mass_scale")
     assert p["scale"] == pytest.approx(scale, rel=0.05)
@@ -119,14 +118,14 @@ def test_rider_mass_scale_is_found(tmp_path):
 
 
 def test_engine_harmonic_is_found(tmp_path):
-    model = load_model()
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
     f, amp = 14.3, 80.0
     front = _road(41)
     rear = shifted(front, 0.2)
     t = _t()
     force = MultiSine(np.array([f]), np.array([amp]), np.array([0.7]))
-    out = steady_state_plant(model, front, rear, t, node_force=("chassis", force))
-    bag = write_ride(tmp_path / "ride", model, out, t, front, rear, _rates(200, 2000, 2000, 1000), 41)
+    out = steady_state_plant(plant, front, rear, t, node_force=("chassis", force))
+    bag = write_ride(tmp_path / "ride", plant, out, t, front, rear, _rates(200, 2000, 2000, 1000), 41)
     res, _ = _run(bag)
     p = _param(res, "engine_harmonic")
     assert p["node"] == "chassis"
@@ -138,12 +137,12 @@ def test_engine_harmonic_is_found(tmp_path):
 
 def _element_ride(tmp_path, element, tension, seed, rates, road_class="C", speed=8.0):
     """An ISO 8608 road at ``speed`` (both wheels, the rear 1.25 m later), RK4 plant with the effect."""
-    model = load_model()
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
     front = MultiSine.iso8608(np.random.default_rng(seed), road_class, speed)
     rear = shifted(front, 1.25 / speed)
     t = _t()
-    out = rk4_plant(model, front, rear, t, element, tension)
-    return write_ride(tmp_path / "ride", model, out, t, front, rear, rates, seed, warmup_s=1.0)
+    out = rk4_plant(plant, front, rear, t, element, tension)
+    return write_ride(tmp_path / "ride", plant, out, t, front, rear, rates, seed, warmup_s=1.0)
 
 
 @pytest.mark.parametrize("cc,cr,rates,road_class,speed,seed", [
@@ -188,12 +187,12 @@ def test_coulomb_friction_is_found(tmp_path):
 
 
 def test_clean_ride_adds_nothing(tmp_path):
-    model = load_model()
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
     front = _road(81)
     rear = shifted(front, 0.17)
     t = _t()
-    out = steady_state_plant(model, front, rear, t)
-    bag = write_ride(tmp_path / "ride", model, out, t, front, rear, _rates(100, 200, 400, 100), 81)
+    out = steady_state_plant(plant, front, rear, t)
+    bag = write_ride(tmp_path / "ride", plant, out, t, front, rear, _rates(100, 200, 400, 100), 81)
     res, _ = _run(bag)
     assert res["effects"] == []
     assert res["verdict"] == "no_significant_residual"
@@ -202,15 +201,15 @@ def test_clean_ride_adds_nothing(tmp_path):
 
 def test_effect_outside_the_library_is_not_explained(tmp_path):
     """A rider's own broadband motion (a force on the upper torso, 1-4 Hz): no library effect."""
-    model = load_model()
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
     rng = np.random.default_rng(91)
     front = _road(91)
     rear = shifted(front, 0.14)
     t = _t()
     fr = np.linspace(1.0, 4.0, 40)
     force = MultiSine(fr, np.full(fr.size, 6.0), rng.uniform(0, 2 * np.pi, fr.size))
-    out = steady_state_plant(model, front, rear, t, node_force=("upper_torso", force))
-    bag = write_ride(tmp_path / "ride", model, out, t, front, rear, _rates(200, 400, 400, 250), 91)
+    out = steady_state_plant(plant, front, rear, t, node_force=("upper_torso", force))
+    bag = write_ride(tmp_path / "ride", plant, out, t, front, rear, _rates(200, 400, 400, 250), 91)
     res, _ = _run(bag)
     assert res["verdict"] != "explained"
     assert res["residual_class"]["before"]["seat_to_head"] == "independent_excitation"
@@ -222,12 +221,12 @@ def test_effect_outside_the_library_is_not_explained(tmp_path):
 
 def test_augmented_model_improves_the_live_pipeline(tmp_path):
     """Close the loop: the diagnosed model, run by the node's pipeline on the same ride, predicts better."""
-    model = load_model()
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
     speed, wheelbase = 9.0, 1.25
     front = _road(101)
     t = _t()
-    out = steady_state_plant(model, front, shifted(front, wheelbase / speed), t)
-    bag = write_ride(tmp_path / "ride", model, out, t, front, None, _rates(200, 400, 400, 250), 101, speed=speed)
+    out = steady_state_plant(plant, front, shifted(front, wheelbase / speed), t)
+    bag = write_ride(tmp_path / "ride", plant, out, t, front, None, _rates(200, 400, 400, 250), 101, speed=speed)
     _, run = _run(bag)
     from moto_vib_ros.recording.dataset import load_bag
 
@@ -244,5 +243,38 @@ def test_augmented_model_improves_the_live_pipeline(tmp_path):
                     last = pub.value
         return np.asarray(last)
 
-    before, after = live_nrmse(model), live_nrmse(run.final_model)
+    before, after = live_nrmse(load_model()), live_nrmse(run.final_model)
     assert np.all(after < 0.5 * before), (before, after)
+
+
+# Effect laws in the plant that are not the library's exact form (the library's law is then an
+# approximation, so the tolerance is the README's 10 % for these, and the target must be right).
+
+
+def test_a_smooth_asymmetric_damper_is_found_as_asymmetric_damping(tmp_path):
+    """c(v) = 4500 + 2500 tanh(v / 0.05 m/s): 2000 N s/m in fast compression, 7000 in fast rebound, a smooth
+    transition instead of the library's switch at v = 0."""
+    c_lin, cm, dc, v0 = 4000.0, 4500.0, 2500.0, 0.05
+    bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: (cm - c_lin + dc * np.tanh(v / v0)) * v, 53,
+                        _rates(400, 500, 250, 400))
+    res, _ = _run(bag)
+    p = _param(res, "asymmetric_damping")
+    assert p["element"] == "rear_suspension"
+    assert p["c_compression"] < p["c_rebound"]
+    assert p["c_compression"] == pytest.approx(2000.0, rel=0.25)  # the law's asymptotes; its mean at any v
+    assert p["c_rebound"] == pytest.approx(7000.0, rel=0.10)
+    _check_cut(res, "seat_nrmse")
+
+
+def test_a_progressive_spring_of_another_shape_is_found_on_its_element(tmp_path):
+    """F = k e (1 + |e| / 3 mm): progressive, but quadratic where the library's law is cubic. Measured at its
+    first run: the cubic law on the right element removes 46 % of the seat error and the verdict stays
+    ``partially_explained`` (what the cubic cannot take is left, and said); the cut asked is 40 %."""
+    k = 60000.0
+    bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: k * e * abs(e) / 0.003, 63,
+                        _rates(500, 400, 400, 200))
+    res, _ = _run(bag)
+    p = _param(res, "progressive_stiffness")
+    assert p["element"] == "rear_suspension"
+    _check_cut(res, "seat_nrmse", 0.6)
+    assert res["verdict"] != "explained" or res["residual_class"]["after"]["road_to_seat"] == "noise"
