@@ -26,8 +26,8 @@
 Modules: :mod:`.residuals` (alignment, predictions per path, NRMSE), :mod:`.classify` (residual
 statistics), :mod:`.dictionary` (element and structural dictionaries), :mod:`.fitters`,
 :mod:`.element_fits` and :mod:`.structural_fits` (candidate fits), :mod:`.refinement` (least squares,
-SIMEX, intervals), :mod:`.selection` (the loop), :mod:`.locate`, :mod:`.result`, :mod:`.report`,
-:mod:`.figures`.
+SIMEX, intervals), :mod:`.judging` (what is reported), :mod:`.selection` (the loop), :mod:`.locate`,
+:mod:`.result`, :mod:`.report`, :mod:`.figures`.
 """
 
 from moto_vib_ros.analysis.diagnose.report import make_diagnosis_report

@@ -1,0 +1,230 @@
+"""Judging a candidate: resolution, 95 % intervals with the input-noise correction, significance on the
+held-out part, equally good explanations, and the joint refit that removes effects which only trade off
+(:class:`Judging`, the half of :class:`~.selection.Diagnosis` that decides what is reported)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+from moto_vib_ros.analysis.diagnose.classify import noise_only_residual_psd
+from moto_vib_ros.analysis.diagnose.fitters import Context
+from moto_vib_ros.analysis.diagnose.refinement import (
+    BLOCK_S,
+    Intervals,
+    parameter_intervals,
+    refine_effect,
+    refine_jointly,
+    simex_correct,
+)
+from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, span_len
+from moto_vib_ros.analysis.diagnose.result import Round, effect_parameters
+from moto_vib_ros.analysis.diagnose.settings import (
+    BAND_HZ,
+    FIT_SPAN_S,
+    MIN_GAIN,
+    NONLINEAR_FIT_SPAN_S,
+    SIGNIFICANCE_T,
+    TIE,
+)
+from moto_vib_ros.model import Model
+from moto_vib_ros.model.effects import Effect, Stage
+
+
+class Judging:
+    """What decides whether a fitted effect is reported (mixed into :class:`~.selection.Diagnosis`)."""
+
+    data: RideData
+    split: Split
+    scorer: Scorer
+    base_model: Model
+    sample_period_s: dict[str, float]
+    rejected: list[dict[str, Any]]
+    _noise_cost: dict[str, float]
+
+    def progress(self, msg: str) -> None:  # replaced per instance by the caller's callback
+        pass
+
+    def context(self, model: Model) -> Context:
+        raise NotImplementedError
+
+    def errors(self, ctx: Context) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def holdout_cost(self, ctx: Context) -> float:
+        return self.scorer.cost(ctx.meas, ctx.pred, self.split.hold)
+
+    def holdout_block_costs(self, ctx: Context) -> np.ndarray:
+        """The held-out cost per BLOCK_S block (their mean is :meth:`holdout_cost`): for paired comparisons."""
+        hold = self.split.hold
+        blk = (np.arange(span_len(hold)) / self.data.fs // BLOCK_S).astype(int)
+        total = np.zeros(max(int(span_len(hold) / self.data.fs // BLOCK_S), 1))  # whole blocks only
+        inside = blk < total.size
+        blk = np.where(inside, blk, 0)
+        for key, p in ctx.pred.items():
+            m = self.scorer.bp(ctx.meas[key.split(".")[1]][: p.size])[hold]
+            r2 = (m - self.scorer.bp(p)[hold]) ** 2 / max(float(np.mean(m**2)), 1e-30)
+            total += np.bincount(blk, r2 * inside, total.size) / np.bincount(blk, inside, total.size)
+        return total
+
+    def improves(self, before: Context, after: Context) -> bool:
+        """Whether ``after`` is a real improvement on the held-out part: the comparisons it changes lose at
+        least MIN_GAIN of their cost (an effect on one path is not diluted by the others' noise), and the
+        held-out blocks improve significantly (paired t >= SIGNIFICANCE_T)."""
+        hold = self.split.hold
+        c0 = {k: v**2 for k, v in self.scorer.nrmse(before.meas, before.pred, hold).items()}
+        c1 = {k: v**2 for k, v in self.scorer.nrmse(after.meas, after.pred, hold).items()}
+        changed = [k for k in c0 if abs(c1[k] - c0[k]) > 1e-3 * c0[k]]
+        if not changed:
+            return False
+        # of the cost above what sensor noise alone leaves: an effect must explain a share of what can be
+        # explained (a noise-dominated comparison does not dilute it, a large foreign residual does not hide
+        # a proxy's tiny gain)
+        above = sum(max(c0[k] - self.noise_cost(before, k), 0.05 * c0[k]) for k in changed)
+        gain = (sum(c0[k] for k in changed) - sum(c1[k] for k in changed)) / above
+        d = self.holdout_block_costs(before) - self.holdout_block_costs(after)
+        t = float(np.mean(d) / (np.std(d, ddof=1) / math.sqrt(d.size))) if d.size > 1 and np.std(d) > 0 else 0.0
+        return gain >= MIN_GAIN and t >= SIGNIFICANCE_T
+
+    def noise_cost(self, ctx: Context, key: str) -> float:
+        """The held-out cost sensor noise alone would leave on comparison ``key`` (0 when no floor is read):
+        the noise-only residual PSD (:func:`noise_only_residual_psd`) over the band, over the measured power."""
+        if key not in self._noise_cost:
+            side, out = key.split(".")
+            psd = noise_only_residual_psd(ctx.model, self.data, side, out)
+            cost = 0.0
+            if psd is not None:
+                f = np.linspace(BAND_HZ[0], BAND_HZ[1], 400)
+                m = self.scorer.bp(ctx.meas[out])[self.split.hold]
+                cost = float(np.trapezoid(psd(f), f) / max(np.mean(m**2), 1e-300))
+            self._noise_cost[key] = cost
+        return self._noise_cost[key]
+
+    @staticmethod
+    def equally_good(a: np.ndarray, best: np.ndarray) -> bool:
+        """Whether ``a``'s held-out block costs are as good as the best's: within the noise (paired t below 2)
+        or within TIE of it (a difference no one would act on, however consistent)."""
+        d = a - best
+        se = float(np.std(d, ddof=1) / math.sqrt(d.size)) if d.size > 1 else 0.0
+        return bool(np.mean(d) <= max(2.0 * se, TIE * float(np.mean(best))))
+
+
+    def significant(self, ctx: Context, effect: Effect) -> tuple[Effect, Intervals] | None:
+        """The effect as far as the data resolve it, with its 95 % intervals; None when they do not.
+
+        Not resolved: below the streams' resolution (:meth:`Effect.below_resolution`), a parameter's
+        interval containing its null value, or a null contrast's (equal compression and rebound). An
+        effect with optional parts keeps those that are resolved, refitted without the others.
+        """
+        if effect.below_resolution(self.sample_period_s):
+            return self._reject(effect, "below the resolution of the streams (a tenth of a sample period)")
+        span_s = NONLINEAR_FIT_SPAN_S if effect.stage is Stage.ELEMENT else FIT_SPAN_S
+        self.progress(f"intervals {effect.label}")
+        effect, iv = self.corrected_with_intervals(ctx, effect, span_s)
+        nulls = [k for k in iv.names if effect.PARAMETERS[k].null is not None
+                 and iv.contains(k, float(effect.PARAMETERS[k].null))]  # type: ignore[arg-type]
+        if effect.OPTIONAL_PARTS and nulls:
+            keep = [k for k in iv.names if k not in nulls]
+            if not keep:
+                return self._reject(effect, f"every interval contains its null ({', '.join(nulls)})", iv)
+            effect = refine_effect(ctx, effect.reduced(keep), span_s, max_nfev=12)
+            effect, iv = self.corrected_with_intervals(ctx, effect, span_s)
+            nulls = [k for k in iv.names if iv.contains(k, float(effect.PARAMETERS[k].null))]  # type: ignore[arg-type]
+        if nulls:
+            return self._reject(effect, f"interval contains the null value of {', '.join(nulls)}", iv)
+        for a, null, meaning in effect.NULL_CONTRASTS:
+            if iv.contrast_contains(dict(a), null):
+                return self._reject(effect, f"not resolved: {meaning} within the interval", iv)
+        return effect, iv
+
+    @staticmethod
+    def corrected_with_intervals(ctx: Context, effect: Effect, span_s: float) -> tuple[Effect, Intervals]:
+        """The fit corrected for input noise (SIMEX, linear-stage effects) and its 95 % intervals (derived
+        parameters, e.g. a wheelbase from a delay and the speed, get theirs from the fitted ones)."""
+        fitted = effect.fitted_form()
+        corrected, extra = simex_correct(ctx, fitted, span_s)
+        if not all(corrected.PARAMETERS[k].check(v) is not None for k, v in zip(
+                corrected.fitted_parameters(), corrected.vector(), strict=True)):
+            corrected, extra = fitted, None  # an extrapolation outside the bounds is no correction
+        iv = parameter_intervals(ctx, corrected, span_s, extra)
+        out = effect.with_fitted(corrected, ctx.data.speed)
+        iv.derived = out.derived_intervals(iv.as_dict(), ctx.data.speed)
+        return out, iv
+
+    def joint_refit(self, model: Model, rounds: list[Round]) -> Model:
+        """The added effects refitted all at once (one least squares over every fitted parameter), so no
+        parameter keeps the compromise it made before a later effect explained its share; then each must
+        still improve the held-out part over the model without it (:meth:`improves`), or it is removed as
+        one that only traded off against the others. Intervals anew, each with the others in the model."""
+        n0 = len(self.base_model.effects)
+        if len(model.effects) - n0 < 2:
+            return model
+        base = replace(model, effects=model.effects[:n0])
+        added = model.effects[n0:]
+        span_s = NONLINEAR_FIT_SPAN_S if any(e.stage is Stage.ELEMENT for e in added) else FIT_SPAN_S
+        self.progress("joint refit")
+        if any(e.stage is Stage.ELEMENT for e in added):
+            # a piecewise element law makes the joint finite-difference Jacobian rough: one effect at a time,
+            # each with all the others in the model (one sweep in the order added)
+            for i, eff in enumerate(added):
+                others = self.context(replace(model, effects=model.effects[:n0] + added[:i] + added[i + 1:]))
+                span_i = NONLINEAR_FIT_SPAN_S if eff.stage is Stage.ELEMENT else FIT_SPAN_S
+                new = eff.with_fitted(refine_effect(others, eff.fitted_form(), span_i, max_nfev=12), self.data.speed)
+                added = (*added[:i], new, *added[i + 1:])
+        else:
+            fitted = refine_jointly(self.context(base), tuple(e.fitted_form() for e in added), span_s)
+            added = tuple(e.with_fitted(f, self.data.speed) for e, f in zip(added, fitted, strict=True))
+        full = self.context(replace(model, effects=model.effects[:n0] + added))
+        nonlinear = any(e.stage is Stage.ELEMENT for e in added)
+        for eff in added:
+            self.progress(f"still needed? {eff.name}")
+            rest = tuple(e for e in added if e is not eff)
+            if not nonlinear and len(rest) > 1:  # the others refitted without it: a trade-off shows
+                rest = tuple(e.with_fitted(f, self.data.speed) for e, f in zip(rest, refine_jointly(
+                    self.context(base), tuple(e.fitted_form() for e in rest), span_s), strict=True))
+            elif not nonlinear:
+                rest = tuple(e.with_fitted(refine_effect(self.context(base), e.fitted_form(), span_s, max_nfev=12),
+                                           self.data.speed) for e in rest)
+            without = self.context(replace(model, effects=model.effects[:n0] + rest))
+            if not self.improves(without, full):
+                self._reject(eff, "only trades off against the other effects: the held-out part is not better with "
+                             "it once all are refitted together")
+                added = rest
+                full = without
+                break  # one removal per refit: the rest are judged again with the refit of the next run
+        kept: list[Round] = []
+        for r, new in zip([r for r in rounds if any(r.effect.label == e.label for e in added)], added, strict=True):
+            self.progress(f"intervals {new.label}")
+            others = self.context(replace(model, effects=model.effects[:n0] + tuple(e for e in added if e is not new)))
+            span = NONLINEAR_FIT_SPAN_S if new.stage is Stage.ELEMENT else FIT_SPAN_S
+            new_c, iv = self.corrected_with_intervals(others, new, span)
+            r.effect, r.intervals = new_c, iv.as_dict()
+            kept.append(r)
+        rounds[:] = kept
+        return replace(model, effects=model.effects[:n0] + tuple(r.effect for r in kept))
+
+    def _reject(self, effect: Effect, why: str, iv: Intervals | None = None) -> None:
+        self.rejected.append({"name": effect.name, "parameters": effect_parameters(effect), "reason": why,
+                              **({"intervals": iv.as_dict()} if iv is not None else {})})
+
+    def drop_traded_off(self, model: Model, ctx: Context, current: dict[str, Any], rounds: list[Round]
+                        ) -> tuple[Model, Context, dict[str, Any]]:
+        """Backward elimination: an earlier effect the held-out part does as well without (equally good, see
+        :meth:`equally_good`) only traded off against a later one; it is removed."""
+        n0 = len(self.base_model.effects)
+        if len(model.effects) - n0 < 2:
+            return model, ctx, current
+        with_all = self.holdout_block_costs(ctx)
+        for eff in model.effects[n0:-1]:
+            self.progress(f"still needed? {eff.name}")
+            c2 = self.context(replace(model, effects=tuple(e for e in model.effects if e is not eff)))
+            if self.equally_good(self.holdout_block_costs(c2), with_all):
+                self._reject(eff, f"trades off against {model.effects[-1].label}: the held-out part is as good "
+                             "without it")
+                rounds[:] = [r for r in rounds if r.effect is not eff]
+                return c2.model, c2, self.errors(c2)
+        return model, ctx, current
+
