@@ -15,6 +15,7 @@ from moto_vib_ros.analysis.diagnose.fitters import Context
 from moto_vib_ros.analysis.diagnose.refinement import (
     BLOCK_S,
     Intervals,
+    fit_span_s,
     parameter_intervals,
     refine_effect,
     refine_jointly,
@@ -24,9 +25,7 @@ from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, sp
 from moto_vib_ros.analysis.diagnose.result import Round, effect_parameters
 from moto_vib_ros.analysis.diagnose.settings import (
     BAND_HZ,
-    FIT_SPAN_S,
     MIN_GAIN,
-    NONLINEAR_FIT_SPAN_S,
     SIGNIFICANCE_T,
     TIE,
 )
@@ -121,7 +120,7 @@ class Judging:
         """
         if effect.below_resolution(self.sample_period_s):
             return self._reject(effect, "below the resolution of the streams (a tenth of a sample period)")
-        span_s = NONLINEAR_FIT_SPAN_S if effect.stage is Stage.ELEMENT else FIT_SPAN_S
+        span_s = fit_span_s(effect)
         self.progress(f"intervals {effect.label}")
         effect, iv = self.corrected_with_intervals(ctx, effect, span_s)
         nulls = [k for k in iv.names if effect.PARAMETERS[k].null is not None
@@ -164,21 +163,21 @@ class Judging:
             return model
         base = replace(model, effects=model.effects[:n0])
         added = model.effects[n0:]
-        span_s = NONLINEAR_FIT_SPAN_S if any(e.stage is Stage.ELEMENT for e in added) else FIT_SPAN_S
+        nonlinear = any(e.stage is Stage.ELEMENT for e in added)
+        span_s = fit_span_s(*added)
         self.progress("joint refit")
-        if any(e.stage is Stage.ELEMENT for e in added):
+        if nonlinear:
             # a piecewise element law makes the joint finite-difference Jacobian rough: one effect at a time,
             # each with all the others in the model (one sweep in the order added)
             for i, eff in enumerate(added):
                 others = self.context(replace(model, effects=model.effects[:n0] + added[:i] + added[i + 1:]))
-                span_i = NONLINEAR_FIT_SPAN_S if eff.stage is Stage.ELEMENT else FIT_SPAN_S
-                new = eff.with_fitted(refine_effect(others, eff.fitted_form(), span_i, max_nfev=12), self.data.speed)
+                new = eff.with_fitted(refine_effect(others, eff.fitted_form(), fit_span_s(eff), max_nfev=12),
+                                      self.data.speed)
                 added = (*added[:i], new, *added[i + 1:])
         else:
             fitted = refine_jointly(self.context(base), tuple(e.fitted_form() for e in added), span_s)
             added = tuple(e.with_fitted(f, self.data.speed) for e, f in zip(added, fitted, strict=True))
         full = self.context(replace(model, effects=model.effects[:n0] + added))
-        nonlinear = any(e.stage is Stage.ELEMENT for e in added)
         for eff in added:
             self.progress(f"still needed? {eff.name}")
             rest = tuple(e for e in added if e is not eff)
@@ -199,8 +198,7 @@ class Judging:
         for r, new in zip([r for r in rounds if any(r.effect.label == e.label for e in added)], added, strict=True):
             self.progress(f"intervals {new.label}")
             others = self.context(replace(model, effects=model.effects[:n0] + tuple(e for e in added if e is not new)))
-            span = NONLINEAR_FIT_SPAN_S if new.stage is Stage.ELEMENT else FIT_SPAN_S
-            new_c, iv = self.corrected_with_intervals(others, new, span)
+            new_c, iv = self.corrected_with_intervals(others, new, fit_span_s(new))
             r.effect, r.intervals = new_c, iv.as_dict()
             kept.append(r)
         rounds[:] = kept

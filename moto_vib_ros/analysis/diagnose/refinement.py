@@ -21,17 +21,21 @@ nonlinear model), and the README says so.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy import optimize, stats
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose.fitters import Context
-from moto_vib_ros.analysis.diagnose.residuals import predict
+from moto_vib_ros.analysis.diagnose.residuals import Split, measured, predict
+from moto_vib_ros.analysis.diagnose.settings import FIT_SPAN_S, NONLINEAR_FIT_SPAN_S
 from moto_vib_ros.dynamics.statespace import free_nodes_for
+from moto_vib_ros.model import Model
 from moto_vib_ros.model.effects import Effect, Stage
-from moto_vib_ros.model.realisation import element_ends, linear_part
+from moto_vib_ros.model.realisation import InputTransform, element_ends, linear_part
 
 SIMEX_SCALES = (1.0, 2.0)  # added input noise variance, in units of the measured floor
 SIMEX_REPLICATES = 4
@@ -58,6 +62,27 @@ def effect_paths(ctx: Context, effect: Effect) -> tuple[str, ...]:
     return ("road", "rider") if any(x in rider for x in ends) else ("road",)
 
 
+def fit_subspan(split: Split, fs: float, span_s: float) -> slice:
+    """The first ``span_s`` seconds of the fit span (all of it when shorter)."""
+    fit = split.fit
+    return slice(fit.start, min(fit.stop, fit.start + int(span_s * fs)))
+
+
+def fit_span_s(*effects: Effect) -> float:
+    """Seconds of the fit span a fit of ``effects`` integrates: shorter when an element law is among them
+    (each evaluation integrates it sample by sample)."""
+    return NONLINEAR_FIT_SPAN_S if any(e.stage is Stage.ELEMENT for e in effects) else FIT_SPAN_S
+
+
+def _solve(prob: SpanProblem, z0: np.ndarray, build: Callable[[np.ndarray], Any], max_nfev: int, xtol: float,
+           ftol: float) -> np.ndarray:
+    """Least squares of ``prob``'s residual over the fit-space vector ``z`` (every caller's one solver)."""
+    scale = 1.0 / math.sqrt(prob.n)
+    res = optimize.least_squares(lambda z: prob.residual(build(z)) * scale, z0, method="trf", diff_step=1e-3,
+                                 max_nfev=max_nfev, x_scale=1.0, xtol=xtol, ftol=ftol)
+    return np.asarray(res.x, float)
+
+
 @dataclass
 class SpanProblem:
     """The weighted residual of ``ctx.model`` plus one effect on a span of the fit part."""
@@ -68,25 +93,17 @@ class SpanProblem:
 
     @classmethod
     def of(cls, ctx: Context, effect: Effect, span_s: float) -> SpanProblem:
-        fit = ctx.split.fit
-        span = slice(fit.start, min(fit.stop, fit.start + int(span_s * ctx.data.fs)))
-        return cls(ctx, span, effect_paths(ctx, effect))
+        return cls(ctx, fit_subspan(ctx.split, ctx.data.fs, span_s), effect_paths(ctx, effect))
 
     def __post_init__(self) -> None:
-        stop = self.span.stop
-        from moto_vib_ros.analysis.diagnose.residuals import measured
-
         self.keys = [k for k in self.ctx.pred if k.split(".")[0] in self.paths]
-        self._stop = stop
+        self._stop = self.span.stop
         self._meas_cache: dict[tuple[tuple[str, float], ...], dict[str, np.ndarray]] = {}
-        self._measured = measured
 
-    def _meas_bp(self, model) -> dict[str, np.ndarray]:
-        from moto_vib_ros.model.realisation import InputTransform
-
+    def _meas_bp(self, model: Model) -> dict[str, np.ndarray]:
         offs = tuple(sorted(InputTransform(model).offsets(self.ctx.data.topics).items()))
         if offs not in self._meas_cache:  # only a stamp offset moves the measurement
-            meas = self._measured(model, self.ctx.data, self._stop)
+            meas = measured(model, self.ctx.data, self._stop)
             self._meas_cache[offs] = {k: self.ctx.scorer.bp(meas[k.split(".")[1]])[self.span] for k in self.keys}
         return self._meas_cache[offs]
 
@@ -122,10 +139,7 @@ def refine_effect(ctx: Context, effect: Effect, span_s: float, max_nfev: int = 8
     span."""
     prob = SpanProblem.of(ctx, effect, span_s)
     z0, build = effect.to_fit_space(ctx.data.t[prob.span.start])
-    scale = 1.0 / math.sqrt(prob.n)
-    res = optimize.least_squares(lambda z: prob.residual(build(z)) * scale, z0, method="trf", diff_step=1e-3,
-                                 max_nfev=max_nfev, x_scale=1.0, xtol=1e-4, ftol=1e-5)
-    return build(res.x)
+    return build(_solve(prob, z0, build, max_nfev, xtol=1e-4, ftol=1e-5))
 
 
 def refine_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: float, max_nfev: int = 12
@@ -141,10 +155,7 @@ def refine_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: float, max
     def build(z: np.ndarray) -> tuple[Effect, ...]:
         return tuple(b(z[cuts[i]:cuts[i + 1]]) for i, (_, b) in enumerate(spaces))
 
-    scale = 1.0 / math.sqrt(prob.n)
-    res = optimize.least_squares(lambda z: prob.residual(build(z)) * scale, z0, method="trf", diff_step=1e-3,
-                                 max_nfev=max_nfev, x_scale=1.0, xtol=1e-5, ftol=1e-6)
-    return build(res.x)
+    return build(_solve(prob, z0, build, max_nfev, xtol=1e-5, ftol=1e-6))
 
 
 @dataclass
@@ -268,7 +279,4 @@ def simex_correct(ctx: Context, effect: Effect, span_s: float) -> tuple[Effect, 
 def _refit_z(ctx: Context, effect: Effect, span_s: float, t_ref: float) -> np.ndarray:
     prob = SpanProblem.of(ctx, effect, span_s)
     z0, build = effect.to_fit_space(t_ref)
-    scale = 1.0 / math.sqrt(prob.n)
-    res = optimize.least_squares(lambda z: prob.residual(build(z)) * scale, z0, method="trf", diff_step=1e-3,
-                                 max_nfev=12, x_scale=1.0, xtol=1e-5, ftol=1e-6)
-    return np.asarray(res.x, float)
+    return _solve(prob, z0, build, 12, xtol=1e-5, ftol=1e-6)

@@ -35,10 +35,7 @@ from moto_vib_ros.analysis.diagnose.fitters import (
 )
 from moto_vib_ros.analysis.diagnose.judging import Judging
 from moto_vib_ros.analysis.diagnose.locate import locate_residual
-from moto_vib_ros.analysis.diagnose.refinement import (
-    Intervals,
-    refine_effect,
-)
+from moto_vib_ros.analysis.diagnose.refinement import Intervals, fit_subspan, refine_effect
 from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, measured, predict, span_len
 from moto_vib_ros.analysis.diagnose.result import DiagnosisResult, Round, effect_parameters
 from moto_vib_ros.analysis.diagnose.settings import (
@@ -207,7 +204,8 @@ class Diagnosis(Judging):
         for eff in promising[:REFINE_CANDIDATES]:
             self.progress(f"screen {eff.label}")
             q = refine_effect(ctx, eff, QUICK_FIT_SPAN_S, max_nfev=4)
-            quick.append((q, ctx.cost_of(ctx.model.with_effects(q), self._span(QUICK_FIT_SPAN_S))))
+            quick_span = fit_subspan(self.split, self.data.fs, QUICK_FIT_SPAN_S)
+            quick.append((q, ctx.cost_of(ctx.model.with_effects(q), quick_span)))
         if quick:
             eff = min(quick, key=lambda q: q[1])[0]
             self.progress(f"refine {eff.label}")
@@ -228,10 +226,6 @@ class Diagnosis(Judging):
             eff = refine_effect(ctx, first_order, FIT_SPAN_S, max_nfev=12)
             fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
         return fits
-
-    def _span(self, span_s: float) -> slice:
-        fit = self.split.fit
-        return slice(fit.start, min(fit.stop, fit.start + int(span_s * self.data.fs)))
 
     def run(self, max_effects: int = MAX_EFFECTS) -> DiagnosisResult:
         base_ctx = ctx = self.context(self.base_model)
