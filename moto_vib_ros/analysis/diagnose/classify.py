@@ -155,8 +155,8 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
     power = float(np.sum(Srr[band]))
     floor_ratio = None
     excess = power
+    E = noise_psd(f[band]) if noise_psd is not None else np.zeros(int(band.sum()))  # noise-only, per bin
     if noise_psd is not None:
-        E = noise_psd(f[band])
         # whitened: each bin against its own noise level, so an error where noise is low counts
         floor_ratio = float(np.mean(Srr[band] / np.maximum(E, 1e-300)))
         excess = max(float(np.sum(np.clip(Srr[band] - E, 0, None))), 1e-3 * power)
@@ -184,7 +184,7 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
             strength.append(float(np.max(s_inc[grp])))
         peaks_hz = [p for _, p in sorted(zip(strength, peaks_hz, strict=True), reverse=True)]  # strongest first
     narrowband_share = min(1.0, nb / excess)
-    ex = np.clip(Srr[band] - (noise_psd(f[band]) if noise_psd is not None else 0.0), 0, None)
+    ex = np.clip(Srr[band] - E, 0, None)
     excess_band = excess_peak = None
     if ex.sum() > 0:
         cum = np.cumsum(ex) / ex.sum()

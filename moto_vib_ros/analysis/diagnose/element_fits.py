@@ -4,6 +4,7 @@ fits of the element dictionary (the best are refined by :func:`.refinement.refin
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -14,30 +15,59 @@ from moto_vib_ros.model.effects import AsymmetricDamping, CoulombFriction, Effec
 from moto_vib_ros.model.realisation import linear_part
 
 
+class FirstOrder:
+    """First-order (Born) regressions of the current residual on a dictionary's responses, over the fit span.
+
+    ``of(basis)(names)`` -> ``(coefficients, predicted fit cost)``: the current model's cost over all
+    comparisons, less the reduction the regression achieves on the basis's comparisons (so fits screened on
+    different paths rank together). Each comparison's band-passed measurement and residual are made once.
+    """
+
+    def __init__(self, ctx: Context) -> None:
+        self.ctx = ctx
+        self.span = ctx.split.fit
+        self.total = ctx.fit_cost
+        self._weighted: dict[str, tuple[np.ndarray, float]] = {}
+
+    def _residual(self, key: str) -> tuple[np.ndarray, float]:
+        """(weighted band-passed residual, weight 1 / rms of the measurement) of comparison ``key``."""
+        if key not in self._weighted:
+            ctx, span = self.ctx, self.span
+            m_bp = ctx.scorer.bp(ctx.meas[key.split(".")[1]])[span]
+            w = 1.0 / math.sqrt(np.mean(m_bp**2))
+            self._weighted[key] = ((m_bp - ctx.scorer.bp(ctx.pred[key])[span]) * w, w)
+        return self._weighted[key]
+
+    def of(self, basis: dict[str, dict[str, np.ndarray]]) -> Callable[[Sequence[str]], tuple[np.ndarray, float]]:
+        keys = list(next(iter(basis.values())))
+        b = np.concatenate([self._residual(k)[0] for k in keys])
+        n = span_len(self.span)
+        path_cost = float(np.sum(b**2) / n)
+        cols: dict[str, np.ndarray] = {}
+
+        def column(bn: str) -> np.ndarray:  # weighted like the residual, made when first asked for
+            if bn not in cols:
+                cols[bn] = np.concatenate([basis[bn][k][self.span] * self._residual(k)[1] for k in keys])
+            return cols[bn]
+
+        def lsq(names: Sequence[str]) -> tuple[np.ndarray, float]:
+            A = np.column_stack([column(bn) for bn in names])
+            coef, *_ = np.linalg.lstsq(A, b, rcond=None)
+            return coef, self.total - path_cost + float(np.sum((b - A @ coef) ** 2) / n)
+
+        return lsq
+
+
 def screen_element_effects(ctx: Context, dictionaries: list[ElementResponses]) -> list[tuple[float, Effect]]:
     """First-order fits of every element effect: (predicted fit cost, effect), best first.
 
     The cost is the current model's cost over all comparisons on the fit span, less the reduction the
     first-order fit achieves on the comparisons of the element's path (comparable with other fits).
     """
-    span = ctx.split.fit
-    total = ctx.fit_cost
+    regress = FirstOrder(ctx)
     out = []
     for er in dictionaries:
-        keys = list(er.basis["v"])
-        m_bp = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]])[span] for k in keys}
-        r_bp = {k: m_bp[k] - ctx.scorer.bp(ctx.pred[k])[span] for k in keys}
-        w = {k: 1.0 / math.sqrt(np.mean(m_bp[k] ** 2)) for k in keys}
-        b = np.concatenate([r_bp[k] * w[k] for k in keys])
-        path_cost = float(np.sum(b**2) / span_len(span))
-
-        def lsq(bases: list[str], er: ElementResponses = er, keys: list[str] = keys, b: np.ndarray = b,
-                w: dict[str, float] = w, path_cost: float = path_cost) -> tuple[np.ndarray, float]:
-            # the basis is the response to +phi of the element's tension input (realisation-signed)
-            A = np.column_stack([np.concatenate([er.basis[bn][k][span] * w[k] for k in keys]) for bn in bases])
-            coef, *_ = np.linalg.lstsq(A, b, rcond=None)
-            return coef, total - path_cost + float(np.sum((b - A @ coef) ** 2) / span_len(span))
-
+        lsq = regress.of(er.basis)  # the basis is the response to +phi of the element's tension input
         el = linear_part(ctx.model).element(er.element)
         coef, c = lsq(["v", "vpos"])
         cc, cr = el.damping + coef[0], el.damping + coef[0] + coef[1]

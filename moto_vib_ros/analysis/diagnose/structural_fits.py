@@ -4,13 +4,11 @@ squares on the full (linear) integration."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from moto_vib_ros.analysis.diagnose.dictionary import StructuralResponses
+from moto_vib_ros.analysis.diagnose.element_fits import FirstOrder
 from moto_vib_ros.analysis.diagnose.fitters import Context
-from moto_vib_ros.analysis.diagnose.residuals import span_len
 from moto_vib_ros.model.effects import Effect, ElementChange, MassChange, MissingElement
 from moto_vib_ros.model.realisation import linear_part
 
@@ -26,26 +24,12 @@ def screen_structural_effects(ctx: Context, dictionaries: list[StructuralRespons
     """First-order fits of every structural change: (predicted fit cost, effect, path realisation), best
     first (the cost as :func:`~.element_fits.screen_element_effects` gives it, so the two rank together; a
     change screened on the rider path is credited there only, so paths are best compared within)."""
-    span = ctx.split.fit
-    total = ctx.fit_cost
+    regress = FirstOrder(ctx)
     lin = linear_part(ctx.model)
     done = _already_changed(ctx)
     out: list[tuple[float, Effect, str]] = []
     for sr in dictionaries:
-        keys = list(next(iter(sr.basis.values())))
-        m_bp = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]])[span] for k in keys}
-        r_bp = {k: m_bp[k] - ctx.scorer.bp(ctx.pred[k])[span] for k in keys}
-        w = {k: 1.0 / math.sqrt(np.mean(m_bp[k] ** 2)) for k in keys}
-        b = np.concatenate([r_bp[k] * w[k] for k in keys])
-        path_cost = float(np.sum(b**2) / span_len(span))
-        cols = {bn: np.concatenate([sr.basis[bn][k][span] * w[k] for k in keys]) for bn in sr.basis}
-
-        def lsq(bases: tuple[str, ...], cols: dict[str, np.ndarray] = cols, b: np.ndarray = b,
-                path_cost: float = path_cost) -> tuple[np.ndarray, float]:
-            A = np.column_stack([cols[bn] for bn in bases])
-            coef, *_ = np.linalg.lstsq(A, b, rcond=None)
-            return coef, total - path_cost + float(np.sum((b - A @ coef) ** 2) / span_len(span))
-
+        lsq = regress.of(sr.basis)
         if sr.kind == "element":
             name = str(sr.target)
             if (ElementChange.name, name) in done:

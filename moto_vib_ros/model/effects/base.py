@@ -159,6 +159,9 @@ class Effect:
                     raise fail(f.name, v, p.expected())
                 v = x
             values[f.name] = v
+        if cls.OPTIONAL_PARTS and all(values.get(k) is None for k in cls.PARAMETERS):
+            raise EffectConfigError(f"{source}: field '{where}': {cls.name} sets neither "
+                                    f"{' nor '.join(cls.PARAMETERS)}; expected at least one")
         return cls(**values)
 
     # -- what a fitter needs --------------------------------------------------------------------

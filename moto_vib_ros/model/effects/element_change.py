@@ -3,11 +3,10 @@ softer seat foam, a stiffer tyre at another pressure (``linear`` stage)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
-from moto_vib_ros.model.effects.base import Effect, EffectConfigError, ModelNames, Parameter, Stage
+from moto_vib_ros.model.effects.base import Effect, Parameter, Stage
 
 if TYPE_CHECKING:
     from moto_vib_ros.model.netlist import Model
@@ -35,15 +34,6 @@ class ElementChange(Effect):
     @property
     def target(self) -> str:
         return self.element
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any], where: str, source: str, names: ModelNames) -> Effect:
-        eff = super().from_dict(data, where, source, names)
-        assert isinstance(eff, ElementChange)
-        if eff.stiffness_factor is None and eff.damping_factor is None:
-            raise EffectConfigError(f"{source}: field '{where}': element_change sets neither stiffness_factor nor "
-                                    "damping_factor; expected at least one")
-        return eff
 
     def apply_linear(self, model: Model) -> Model:
         el = model.element(self.element)

@@ -60,12 +60,7 @@ class MissingElement(Effect):
             raise EffectConfigError(f"{source}: field '{where}.between': {between[0]} and {between[1]} are already "
                                     "joined by an element; expected two ends no element joins (element_change "
                                     "changes an existing one)")
-        eff = super().from_dict({**data, "between": (str(between[0]), str(between[1]))}, where, source, names)
-        assert isinstance(eff, MissingElement)
-        if eff.stiffness is None and eff.damping is None:
-            raise EffectConfigError(f"{source}: field '{where}': missing_element sets neither stiffness nor damping; "
-                                    "expected at least one")
-        return eff
+        return super().from_dict({**data, "between": (str(between[0]), str(between[1]))}, where, source, names)
 
     def apply_linear(self, model: Model) -> Model:
         from moto_vib_ros.model.netlist import Element
