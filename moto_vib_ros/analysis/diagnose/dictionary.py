@@ -129,9 +129,9 @@ def element_dictionary(model: Model, data: RideData, stop: int, realisation: str
 class StructuralResponses:
     """First-order responses of a path's compared outputs to a change of the linear netlist.
 
-    ``kind`` ``element`` (an existing element's ``k``, ``c``: bases ``e``, ``v``), ``pair`` (a new element
-    between two unjoined ends: bases ``e``, ``v``) or ``mass`` (a node's mass: basis ``a``, the node's
-    absolute acceleration, entering as the inertia force ``-dm a``). A response is per unit coefficient.
+    ``kind`` ``pair`` (a new element between two unjoined ends: bases ``e``, ``v``) or ``mass`` (a node's
+    mass: basis ``a``, the node's absolute acceleration, entering as the inertia force ``-dm a``). A response
+    is per unit coefficient. (An existing element's k and c use :class:`ElementResponses`' ``e``, ``v``.)
     """
 
     kind: str
@@ -168,17 +168,16 @@ def path_masses(model: Model, realisation: str) -> list[str]:
     return [n for n in lin.node_names if (n in rider) == (realisation == "imu_seat")]
 
 
-def structural_dictionary(model: Model, data: RideData, stop: int, realisation: str, keys: list[str],
-                          elements: list[str]) -> list[StructuralResponses]:
-    """Born responses of ``keys`` to ``k``, ``c`` of each of ``elements``, to a new element between each
-    unjoined pair, and to each path node's mass (all on the linear part of ``model``)."""
+def structural_dictionary(model: Model, data: RideData, stop: int, realisation: str, keys: list[str]
+                          ) -> list[StructuralResponses]:
+    """Born responses of ``keys`` to a new element between each unjoined pair and to each path node's mass
+    (on the linear part of ``model``)."""
     lin = linear_part(model)
     t = data.t[:stop]
     names = output_names(lin)
     res, u = _path_motion(model, data, stop, realisation)
     targets: list[tuple[str, str | tuple[str, str], tuple[str, str] | None]] = (
-        [("element", el, element_ends(lin, el)) for el in elements]
-        + [("pair", p, p) for p in unjoined_pairs(model, realisation)]
+        [("pair", p, p) for p in unjoined_pairs(model, realisation)]
         + [("mass", n, None) for n in path_masses(model, realisation)])
     kin = _pair_kinematics(lin, res, u, t, realisation,
                            {str(i): ends for i, (_, _, ends) in enumerate(targets) if ends is not None})

@@ -26,7 +26,7 @@ def _patterns(elements: list[ElementResponses], structural: list[StructuralRespo
             out.append((f"a nonlinear law of {er.element}", [er.basis[b][key] for b in er.basis]))
     for sr in structural:
         first = next(iter(sr.basis.values()))
-        if key not in first or sr.kind == "element":
+        if key not in first:
             continue
         label = (f"an element between {sr.target[0]} and {sr.target[1]}" if sr.kind == "pair"
                  else f"the mass of {sr.target}")

@@ -21,7 +21,6 @@ from moto_vib_ros.analysis.diagnose.dictionary import (
     ElementResponses,
     StructuralResponses,
     element_dictionary,
-    path_elements,
     structural_dictionary,
 )
 from moto_vib_ros.analysis.diagnose.element_fits import screen_element_effects
@@ -145,10 +144,7 @@ class Diagnosis(Judging):
                 cache_key = (realisation, stop, tuple(keys), repr(linear_part(ctx.model)), repr(inputs_tf.effects))
                 if cache_key not in self._dictionaries:
                     self._dictionaries[cache_key] = element_dictionary(ctx.model, d, stop, realisation, keys)
-                    netlist = {e.name for e in ctx.model.elements}  # an added element is not changed again
-                    self._structural[cache_key] = structural_dictionary(
-                        ctx.model, d, stop, realisation, keys,
-                        [e for e in path_elements(ctx.model, realisation) if e in netlist])
+                    self._structural[cache_key] = structural_dictionary(ctx.model, d, stop, realisation, keys)
                 dicts[realisation] = self._dictionaries[cache_key]
                 structural[realisation] = self._structural[cache_key]
             # Coherence is taken with the exogenous inputs: on the rider path the seat motion is partly
@@ -216,7 +212,7 @@ class Diagnosis(Judging):
         self.progress("structural changes")
         seen_s: set[tuple[str, str]] = set()
         per_path: dict[str, int] = {}
-        for _, first_order, path in screen_structural_effects(ctx, self.structural):
+        for _, first_order, path in screen_structural_effects(ctx, dictionaries, self.structural):
             key = (first_order.name, str(first_order.target))
             if key in seen_s or per_path.get(path, 0) == STRUCTURAL_CANDIDATES:
                 continue

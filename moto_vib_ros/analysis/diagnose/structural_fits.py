@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from moto_vib_ros.analysis.diagnose.dictionary import StructuralResponses
+from moto_vib_ros.analysis.diagnose.dictionary import ElementResponses, StructuralResponses
 from moto_vib_ros.analysis.diagnose.element_fits import FirstOrder
 from moto_vib_ros.analysis.diagnose.fitters import Context
 from moto_vib_ros.model.effects import Effect, ElementChange, MassChange, MissingElement
@@ -19,28 +19,32 @@ def _already_changed(ctx: Context) -> set[tuple[str, str]]:
     return {(e.name, str(e.target)) for e in ctx.model.effects}
 
 
-def screen_structural_effects(ctx: Context, dictionaries: list[StructuralResponses]
-                              ) -> list[tuple[float, Effect, str]]:
+def screen_structural_effects(ctx: Context, elements: list[ElementResponses],
+                              dictionaries: list[StructuralResponses]) -> list[tuple[float, Effect, str]]:
     """First-order fits of every structural change: (predicted fit cost, effect, path realisation), best
     first (the cost as :func:`~.element_fits.screen_element_effects` gives it, so the two rank together; a
-    change screened on the rider path is credited there only, so paths are best compared within)."""
+    change screened on the rider path is credited there only, so paths are best compared within).
+
+    An element's k and c are regressed on the element dictionary's ``e`` and ``v`` responses (the same Born
+    responses, made once); new elements and masses on the structural dictionary.
+    """
     regress = FirstOrder(ctx)
     lin = linear_part(ctx.model)
     done = _already_changed(ctx)
+    netlist = {e.name for e in ctx.model.elements}  # an added element is not changed again
     out: list[tuple[float, Effect, str]] = []
+    for er in elements:
+        if er.element not in netlist or (ElementChange.name, er.element) in done:
+            continue
+        el = lin.element(er.element)
+        coef, c = regress.of(er.basis)(("e", "v"))
+        fk = 1 + coef[0] / el.stiffness if el.stiffness > 0 else 1.0
+        fc = 1 + coef[1] / el.damping if el.damping > 0 else 1.0
+        if fk > MIN_FACTOR and fc > MIN_FACTOR:
+            out.append((c, ElementChange(er.element, float(fk), float(fc)), er.path))
     for sr in dictionaries:
         lsq = regress.of(sr.basis)
-        if sr.kind == "element":
-            name = str(sr.target)
-            if (ElementChange.name, name) in done:
-                continue
-            el = lin.element(name)
-            coef, c = lsq(("e", "v"))
-            fk = 1 + coef[0] / el.stiffness if el.stiffness > 0 else 1.0
-            fc = 1 + coef[1] / el.damping if el.damping > 0 else 1.0
-            if fk > MIN_FACTOR and fc > MIN_FACTOR:
-                out.append((c, ElementChange(name, float(fk), float(fc)), sr.path))
-        elif sr.kind == "pair":
+        if sr.kind == "pair":
             lower, upper = sr.target
             pair = (upper, lower) if lower in lin.input_names else (lower, upper)  # listed as elements are
             if (MissingElement.name, f"{pair[0]}-{pair[1]}") in done:
