@@ -59,7 +59,7 @@ def main() -> None:
         print(f"measured STH peak {e['measured_magnitude'][i]:.3f} at {f[i]:.2f} Hz; model "
               f"{np.abs(rider_responses(model, [f[i]]).sth.value[0]):.3f}; eps {e['eps_model_vs_measured']:.4f}")
     if T.IMU_SEAT in ride.streams:
-        ex, _, _ = exposure_of_bag(args.bag, gravity=model.gravity)
+        ex, _ = exposure_of_bag(args.bag, gravity=model.gravity)
         print(f"ISO 2631-1: a_w {ex['offline']['aw_rms']:.3f} m/s^2, VDV {ex['offline']['vdv']:.3f} m/s^1.75, "
               f"time to the EU action value {ex['offline']['time_to_action_a8_s'] / 3600:.2f} h")
 

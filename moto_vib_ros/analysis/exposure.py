@@ -20,6 +20,7 @@ from moto_vib_ros.dsp.iso2631 import (
     EIGHT_HOURS_S,
     HEALTH_CAUTION_A8,
     LIMIT_A8,
+    combine_periods,
     comfort_reactions,
     health_guidance_zone,
     running_rms,
@@ -51,32 +52,56 @@ def bridge_missing(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray
 
 
 def exposure_of_bag(bag: str | Path, topic: str = T.IMU_SEAT, gravity: float = STANDARD_GRAVITY,
-                    daily_exposure_s: float = EIGHT_HOURS_S) -> tuple[dict[str, Any], np.ndarray, np.ndarray]:
+                    daily_exposure_s: float = EIGHT_HOURS_S
+                    ) -> tuple[dict[str, Any], list[tuple[np.ndarray, np.ndarray]]]:
+    """ISO 2631-1 exposure of ``topic``: the result dictionary and the weighted record of every time-line
+    segment, ``[(t [s], a_w [m/s^2]), ...]`` (one unless stamp jumps split the ride)."""
     ride = load_bag(bag)
     if topic not in ride.streams:
         raise ValueError(f"{bag}: no topic {topic}; topics are {', '.join(sorted(ride.streams))}")
-    s = ride.streams[topic]
-    excluded = sum(s.rejected.values())
-    if s.t.size < 2 or excluded > s.t.size:  # more left out than kept: no honest exposure figure
-        raise ValueError(f"{bag}: {topic} has {s.t.size} valid samples and {excluded} left out "
-                         f"({', '.join(f'{k}: {n}' for k, n in s.rejected.items()) or 'none'}); expected a "
+    periods: list[tuple[np.ndarray, np.ndarray]] = []
+    excluded: dict[str, int] = {}
+    kept = 0
+    short: list[float] = []
+    for seg in ride.segments or [ride]:  # a stamp jump: each time line weighted on its own, never stitched
+        if topic not in seg.streams:
+            continue
+        s = seg.streams[topic]
+        for k, n in s.rejected.items():
+            excluded[k] = excluded.get(k, 0) + n
+        kept += s.t.size
+        if s.t.size < 2:
+            continue
+        offset = gravity if s.msgtype == "sensor_msgs/msg/Imu" else 0.0  # IMUs report specific force
+        t, v = bridge_missing(s.t, s.v)
+        aw, fs = weighted_acceleration(t, v - offset)
+        if t.size < fs:  # under 1 s: too short for the weighting filter and the 1 s MTVV
+            short.append(float(t[-1] - t[0]))
+            continue
+        periods.append((t, aw))
+    if kept < 2 or sum(excluded.values()) > kept:  # more left out than kept: no honest exposure figure
+        raise ValueError(f"{bag}: {topic} has {kept} valid samples and {sum(excluded.values())} left out "
+                         f"({', '.join(f'{k}: {n}' for k, n in excluded.items()) or 'none'}); expected a "
                          "mostly valid seat acceleration")
-    offset = gravity if s.msgtype == "sensor_msgs/msg/Imu" else 0.0  # IMUs report specific force
-    t, v = bridge_missing(s.t, s.v)
-    aw, fs = weighted_acceleration(t, v - offset)
-    if t.size < fs:
-        raise ValueError(f"{bag}: {topic} spans {t.size / fs:.2f} s; expected at least 1 s of samples")
-    summary = summarise(t, aw, daily_exposure_s).as_dict()
+    if not periods:
+        raise ValueError(f"{bag}: {topic} spans {max(short, default=0.0):.2f} s; expected at least 1 s of samples")
+    summaries = [summarise(t, aw, daily_exposure_s) for t, aw in periods]
+    summary = (summaries[0] if len(summaries) == 1 else combine_periods(summaries, daily_exposure_s)).as_dict()
     out: dict[str, Any] = {"bag": str(bag), "topic": topic, "weighting": "Wk", "sample_rate_hz": fs,
                            "daily_exposure_h": daily_exposure_s / 3600.0, "offline": summary,
-                           "excluded_samples": dict(s.rejected),
+                           "excluded_samples": excluded,
                            "comfort_reactions": comfort_reactions(summary["aw_rms"]),
                            "health_guidance_zone": health_guidance_zone(summary["a8"])}
+    if len(ride.segments) > 1:
+        out["segments"] = [{"stamp_start_s": float(t[0]), "stamp_end_s": float(t[-1]), **p.as_dict()}
+                           for (t, _), p in zip(periods, summaries, strict=True)]
+        out["segments_too_short_s"] = short
+        out["stamp_jumps"] = ride.stamp_jumps
     for side, live_topic in T.EXPOSURE_TOPICS.items():
         if live_topic in ride.vector3:
             _, v = ride.vector3[live_topic]
             out[f"live_{side}"] = {"running_rms": float(v[-1, 0]), "a8": float(v[-1, 1]), "vdv": float(v[-1, 2])}
-    return out, t, aw
+    return out, periods
 
 
 def make_exposure_report(bag: str | Path, out_dir: str | Path, topic: str = T.IMU_SEAT,
@@ -85,15 +110,21 @@ def make_exposure_report(bag: str | Path, out_dir: str | Path, topic: str = T.IM
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    res, t, aw = exposure_of_bag(bag, topic, daily_exposure_s=daily_exposure_s)
+    res, periods = exposure_of_bag(bag, topic, daily_exposure_s=daily_exposure_s)
     off = res["offline"]
-    plot_exposure(t - t[0], aw, running_rms(t, aw), off["aw_rms"], ACTION_A8, LIMIT_A8,
+    starts = np.cumsum([0.0] + [t[-1] - t[0] for t, _ in periods])  # segments end to end
+    plot_exposure([(t - t[0] + t0, aw, running_rms(t, aw)) for (t, aw), t0 in zip(periods, starts, strict=False)],
+                  off["aw_rms"], ACTION_A8, LIMIT_A8,
                   f"ISO 2631-1 seat vertical exposure: {Path(bag).name}", out / "exposure.png")
     (out / "exposure.json").write_text(json.dumps(res, indent=2, default=float))
     h = lambda s: "never" if not np.isfinite(s) else f"{s / 3600:.2f} h"  # noqa: E731
     excluded = res["excluded_samples"]
     note = (f"Samples left out by the input check and bridged by interpolation: "
             f"{', '.join(f'{k} {n}' for k, n in excluded.items())}." if excluded else "")
+    if "segments" in res:
+        note += (f" Stamp jumps split the record into {len(res['segments'])} segments, each weighted on its own "
+                 "time line and combined by ISO 2631-1 Annex B.3.1 (a_w) and 6.3.2 (VDV); the figure puts them "
+                 "end to end.")
     lines = [f"# ISO 2631-1 exposure: `{bag}` ({topic}, Wk)", "", *([note, ""] if note else []),
              "| quantity | value |", "|---|---|",
              f"| duration | {off['duration_s']:.1f} s |", f"| a_w (r.m.s.) | {off['aw_rms']:.4f} m/s^2 |",

@@ -124,12 +124,16 @@ def plot_residual_nrmse(t: np.ndarray, v: np.ndarray, path: str | Path) -> None:
     plt.close(fig)
 
 
-def plot_exposure(t: np.ndarray, aw: np.ndarray, running: np.ndarray, aw_rms: float, action: float, limit: float,
-                  title: str, path: str | Path) -> None:
-    """Weighted acceleration, its 1 s running r.m.s. and the Directive's daily action and limit values."""
+def plot_exposure(segments: list[tuple[np.ndarray, np.ndarray, np.ndarray]], aw_rms: float, action: float,
+                  limit: float, title: str, path: str | Path) -> None:
+    """Weighted acceleration, its 1 s running r.m.s. and the Directive's daily action and limit values;
+    ``segments`` are (t, a_w, running r.m.s.) of each time-line segment, put end to end."""
     fig, ax = plt.subplots(figsize=(11, 4))
-    ax.plot(t, aw, lw=0.5, color="0.6", label="weighted acceleration a_w(t) (Wk)")
-    ax.plot(t, running, lw=1.2, label="running r.m.s. (1 s)")
+    for i, (t, aw, running) in enumerate(segments):
+        ax.plot(t, aw, lw=0.5, color="0.6", label="weighted acceleration a_w(t) (Wk)" if i == 0 else None)
+        ax.plot(t, running, lw=1.2, color="C0", label="running r.m.s. (1 s)" if i == 0 else None)
+        if i:
+            ax.axvline(t[0], color="0.3", lw=0.8, ls=":", label="stamp jump (segments end to end)" if i == 1 else None)
     ax.axhline(action, color="orange", ls="--", label=f"EU action value A(8) {action} m/s^2")
     ax.axhline(limit, color="red", ls="--", label=f"EU limit value A(8) {limit} m/s^2")
     ax.axhline(aw_rms, color="k", lw=0.8, label=f"a_w = {aw_rms:.3f} m/s^2")

@@ -47,6 +47,8 @@ def make_report(bag: str | Path, out: str | Path, model: Model | None = None) ->
     analytic = rider_responses(model, grid)
     summary: dict[str, Any] = {"bag": str(bag), "model": model.name, "streams": ride.report(),
                                "linearisation": list(analytic.linearisation),
+                               **({"segments": ride.segments_summary(), "stamp_jumps": ride.stamp_jumps,
+                                   "segments_note": ride.segments_note()} if ride.segments else {}),
                                "analytic": {"freq_hz": grid.tolist(), "sth": analytic.sth.magnitude.tolist(),
                                             "am": analytic.am.magnitude.tolist()}}
     s = ride.streams
@@ -107,6 +109,7 @@ def make_report(bag: str | Path, out: str | Path, model: Model | None = None) ->
 
 def _markdown(s: dict[str, Any]) -> str:
     lines = [f"# moto_vib session report: `{s['bag']}`", "", f"Model: `{s['model']}`", "",
+             *([s["segments_note"], ""] if s.get("segments_note") else []),
              *[f"Linearised for the analytic curves: {note}" for note in s.get("linearisation", [])], "",
              "| topic | samples | rate [Hz] | gaps |", "|---|---|---|---|"]
     for topic, st in s["streams"].items():

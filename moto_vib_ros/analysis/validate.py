@@ -69,6 +69,9 @@ def validate(bag: str | Path, model: Model | None = None, references: list[Refer
     curves = rider_responses(model, centres)
     result: dict[str, Any] = {"bag": str(bag), "model": model.name, "min_coherence": min_coherence,
                               "linearisation": list(curves.linearisation), "quantities": {}}
+    if ride.segments:  # stamp jumps: the longest time-line segment is scored, the others named
+        result.update(segments=ride.segments_summary(), stamp_jumps=ride.stamp_jumps,
+                      segments_note=ride.segments_note())
     for q, est in meas.items():
         ok = est.coherent(min_coherence)
         model_at = model_magnitude(model, q, est.freq_hz)
@@ -119,6 +122,8 @@ def make_validation_report(bag: str | Path, out: str | Path, model: Model | None
     out.mkdir(parents=True, exist_ok=True)
     dense = model_curves(model)
     lines = [f"# Validation: `{bag}` against model `{model.name}`", ""]
+    if res.get("segments_note"):
+        lines += [res["segments_note"], ""]
     if dense.linearisation:
         lines += ["Nonlinear effects enter the model curves by their equivalent linearisation:", "",
                   *[f"- {note}" for note in dense.linearisation], ""]

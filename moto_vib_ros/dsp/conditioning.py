@@ -163,6 +163,44 @@ class InputGate:
         return False
 
 
+def time_lines(stamps, gap_s: float = 0.5, jump_back_s: float = 1.0) -> np.ndarray:
+    """The offline twin of :class:`InputGate`'s stamp rules over a stream in arrival order: the time line
+    of every sample (0, then 1, 2, ... after each confirmed jump) and -1 for an outlier stamp.
+
+    A stamp back by more than ``jump_back_s`` or on by more than :data:`JUMP_FORWARD_S` from the last
+    sample on the line starts a new line only when it and the next ones (:data:`JUMP_CONFIRM` in all)
+    follow each other within ``gap_s``; otherwise it is an outlier. Unlike the live gate, the samples
+    that confirm a jump are kept on the new line (offline, nothing forces a decision before they come).
+    """
+    t = np.asarray(stamps, dtype=float)
+    n = t.size
+    line = np.zeros(n, np.int64)
+    fwd = max(JUMP_FORWARD_S, gap_s)
+    d = np.diff(t)
+    off = np.flatnonzero((d < -jump_back_s) | (d > fwd)) + 1  # samples off their predecessor's line
+    k, last, i = 0, 0, 1
+    while i < n:
+        if last == i - 1:  # on the line: skip to the next suspicious sample at once
+            j = int(np.searchsorted(off, i))
+            if j == off.size:
+                line[i:] = k
+                break
+            line[i:off[j]] = k
+            last, i = off[j] - 1, int(off[j])
+        step = t[i] - t[last]
+        if -jump_back_s <= step <= fwd:
+            line[i], last = k, i
+        else:
+            run = np.diff(t[i : i + JUMP_CONFIRM])
+            if run.size == JUMP_CONFIRM - 1 and np.all((run > 0) & (run <= gap_s)):
+                k += 1
+                line[i], last = k, i
+            else:
+                line[i] = -1
+        i += 1
+    return line
+
+
 class RunningMean:
     """Exponentially weighted mean with time constant ``tau_s`` on irregular stamps."""
 

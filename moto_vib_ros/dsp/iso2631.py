@@ -183,6 +183,22 @@ def summarise(t: np.ndarray, aw: np.ndarray, daily_exposure_s: float = EIGHT_HOU
     vdv = float(np.sum(aw**4 * dt)) ** 0.25
     mtvv = float(np.max(running_rms(t, aw, tau)[t - t[0] >= tau - 1e-9])) if T >= tau else rms
     peak = float(np.max(np.abs(aw)))
+    return _summary(T, rms, vdv, mtvv, peak, daily_exposure_s)
+
+
+def combine_periods(parts: list[ExposureSummary], daily_exposure_s: float = EIGHT_HOURS_S) -> ExposureSummary:
+    """The exposure of several periods analysed each on its own (ISO 2631-1 Annex B.3.1: the energy-
+    equivalent a_w = [sum a_wi^2 T_i / sum T_i]^1/2; VDV by its fourth power, [sum VDV_i^4]^1/4, clause
+    6.3.2; MTVV and peak are the largest of the periods')."""
+    if not parts:
+        raise ValueError("combine_periods: expected at least one period")
+    T = sum(p.duration_s for p in parts)
+    rms = math.sqrt(sum(p.aw_rms**2 * p.duration_s for p in parts) / T)
+    vdv = sum(p.vdv**4 for p in parts) ** 0.25
+    return _summary(T, rms, vdv, max(p.mtvv for p in parts), max(p.peak for p in parts), daily_exposure_s)
+
+
+def _summary(T: float, rms: float, vdv: float, mtvv: float, peak: float, daily_exposure_s: float) -> ExposureSummary:
     vdv_day = vdv * (daily_exposure_s / T) ** 0.25
     return ExposureSummary(
         duration_s=T, aw_rms=rms, mtvv=mtvv, vdv=vdv, peak=peak,

@@ -5,6 +5,11 @@
 >>> ride.streams["/imu/seat"].t, ride.streams["/imu/seat"].v  # stamps [s], values (SI)
 >>> ride.report()                                          # rates, gaps, counts per topic
 
+A stamp jump (a clock step of the logger or a sensor: back by more than 1 s or on by more than 10 s,
+confirmed by the next samples, the live gate's rule) splits the ride into segments, each on its own
+time line, never sorted into one: ``ride.segments`` lists them all and ``ride`` itself holds the
+longest; a single stamp off its stream's line is left out as ``outlier_stamp``.
+
 Values are the scalars of the topic contract (``point.z``, ``linear_acceleration.z``,
 ``wrench.force.z``, ``twist.linear.x``, ``accel.linear.z``); spectra topics are kept as the list of
 their last published rows.
@@ -19,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.dsp.conditioning import reject_values, topic_limits
+from moto_vib_ros.dsp.conditioning import reject_values, time_lines, topic_limits
 from moto_vib_ros.recording.bagio import BagError, read_custom_data, read_raw
 from moto_vib_ros.recording.cdr import SCALAR_INDEX, CdrError, decode_scalars, decode_vector3
 
@@ -60,10 +65,33 @@ class Ride:
     spectra: dict[str, list[tuple[float, np.ndarray]]] = field(default_factory=dict)
     vector3: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     custom_data: dict[str, str] = field(default_factory=dict)  # metadata.yaml custom_data (synthetic: 'true')
+    segments: list[Ride] = field(default_factory=list, repr=False)  # every time-line segment, in log order
+    stamp_jumps: list[dict[str, float | str]] = field(default_factory=list)  # topic, log time, stamps
+    log_span_s: tuple[float, float] = (0.0, 0.0)  # log (recording) times of this segment's first and last sample
 
     @property
     def synthetic(self) -> bool:
         return self.custom_data.get("synthetic") == "true"
+
+    def segments_summary(self) -> list[dict[str, Any]]:
+        """One entry per time-line segment: log span [s], samples, and whether it is this ride's."""
+        return [{"index": i, "log_start_s": seg.log_span_s[0], "log_end_s": seg.log_span_s[1],
+                 "samples": sum(st.t.size for st in seg.streams.values()),
+                 "analysed": seg.log_span_s == self.log_span_s} for i, seg in enumerate(self.segments)]
+
+    def segments_note(self) -> str:
+        """One sentence for reports when stamp jumps split the ride ('' when they did not)."""
+        if len(self.segments) < 2:
+            return ""
+        i = next(e["index"] for e in self.segments_summary() if e["analysed"])
+        steps: dict[float, list[tuple[str, float]]] = {}  # per clock step (log time): topics, stamp steps
+        for j in self.stamp_jumps:
+            steps.setdefault(round(float(j["log_time_s"]), 1), []).append(
+                (str(j["topic"]), float(j["to_stamp_s"]) - float(j["from_stamp_s"])))
+        jumps = "; ".join(f"at log time {lt:.1f} s, {float(np.median([d for _, d in tops])):+.1f} s on "
+                          f"{', '.join(t for t, _ in tops)}" for lt, tops in list(steps.items())[:4])
+        return (f"Stamp jumps ({jumps}) split the ride into {len(self.segments)} time-line segments; segment "
+                f"{i} (the longest) is analysed, the others are left out, never stitched.")
 
     def to_dataframe(self, topic: str | None = None) -> Any:
         """The scalar streams as a pandas DataFrame (pandas is an optional extra: ``[data]``).
@@ -98,7 +126,7 @@ def load_bag(path: str | Path, topics: list[str] | None = None) -> Ride:
     """Read a rosbag2 bag; scalar topics become :class:`Stream` (sorted by stamp, duplicates dropped)."""
     from moto_vib_ros.recording.bagio import deserialize
 
-    raw: dict[str, tuple[str, list[bytes]]] = {}
+    raw: dict[str, tuple[str, list[bytes], list[int]]] = {}
     ride = Ride(str(path), custom_data=read_custom_data(path))
     spectrum_topics = set(T.SPECTRUM_TOPICS.values())
     vectors: dict[str, tuple[list[float], list[tuple[float, float, float]]]] = {}
@@ -123,21 +151,84 @@ def load_bag(path: str | Path, topics: list[str] | None = None) -> Ride:
                 continue
         except (CdrError, ValueError):
             continue  # a damaged message is skipped, not fatal
-        raw.setdefault(topic, (msgtype, []))[1].append(data)
-    for topic, (msgtype, datas) in raw.items():
+        entry = raw.setdefault(topic, (msgtype, [], []))
+        entry[1].append(data)
+        entry[2].append(t_log)
+    samples: dict[str, tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, int]]] = {}
+    for topic, (msgtype, datas, logs) in raw.items():
         t, v, ok = decode_scalars(msgtype, datas)  # a damaged message is skipped, not fatal
-        t, v = t[ok], v[ok]
+        t, v, t_log = t[ok], v[ok], np.asarray(logs, np.int64)[ok] * 1e-9
         rejected: dict[str, int] = {}
         if topic in T.INPUT_TYPES:  # the node's value check: NaN, Inf and absurd samples left out, counted
             keep_v, rejected = reject_values(v, *topic_limits(topic))
             stamp_ok = np.isfinite(t) & (t > 0)
             if np.count_nonzero(~stamp_ok & keep_v):
                 rejected["bad_stamp"] = int(np.count_nonzero(~stamp_ok & keep_v))
-            t, v = t[keep_v & stamp_ok], v[keep_v & stamp_ok]
-        order = np.argsort(t, kind="stable")
-        t, v = t[order], v[order]
-        keep = np.concatenate([[True], np.diff(t) > 0]) if t.size else np.zeros(0, bool)
-        ride.streams[topic] = Stream(topic, msgtype, t[keep], v[keep], int(np.count_nonzero(~keep)), rejected)
+            t, v, t_log = t[keep_v & stamp_ok], v[keep_v & stamp_ok], t_log[keep_v & stamp_ok]
+        line = time_lines(t)  # in arrival order, the live gate's rule
+        if np.any(line < 0):
+            rejected["outlier_stamp"] = int(np.count_nonzero(line < 0))
+        samples[topic] = (msgtype, t, v, t_log, line, rejected)
+        for k in range(1, int(line.max(initial=0)) + 1):
+            first = int(np.flatnonzero(line == k)[0])
+            before = t[np.flatnonzero((line >= 0) & (np.arange(t.size) < first))[-1]]
+            ride.stamp_jumps.append({"topic": topic, "log_time_s": float(t_log[first]),
+                                     "from_stamp_s": float(before), "to_stamp_s": float(t[first])})
     for topic, (ts, vs) in vectors.items():
         ride.vector3[topic] = (np.asarray(ts), np.asarray(vs).reshape(-1, 3))
-    return ride
+    return _segmented(ride, samples)
+
+
+JUMPS_APART_S = 1.0  # jumps of several streams closer than this in log time are one clock step
+
+
+def _segmented(ride: Ride, samples: dict) -> Ride:
+    """Split the streams at the ride's stamp jumps (in log time) into one :class:`Ride` per segment; in
+    each segment a stream keeps the time line most of its samples there are on (a stream that jumped a
+    moment after another leaves its few samples of the other line out, counted as ``other_time_line``)."""
+    ride.stamp_jumps.sort(key=lambda j: j["log_time_s"])
+    bounds: list[float] = []
+    for j in ride.stamp_jumps:
+        if not bounds or float(j["log_time_s"]) - bounds[-1] > JUMPS_APART_S:
+            bounds.append(float(j["log_time_s"]))
+    edges = np.asarray(bounds)
+    parts: list[Ride] = []
+    for s in range(len(bounds) + 1):
+        seg = Ride(ride.path, custom_data=ride.custom_data, stamp_jumps=ride.stamp_jumps)
+        logs: list[np.ndarray] = []
+        for topic, (msgtype, t, v, t_log, line, rejected) in samples.items():
+            here = (np.searchsorted(edges, t_log, side="right") == s) & (line >= 0)
+            if not np.any(here):
+                continue
+            main_line = np.bincount(line[here]).argmax()
+            keep = here & (line == main_line)
+            counts = dict(rejected) if s == 0 else {}  # whole-stream reasons are counted once, in segment 0
+            if np.count_nonzero(here & ~keep):
+                counts["other_time_line"] = int(np.count_nonzero(here & ~keep))
+            tk, vk = t[keep], v[keep]
+            order = np.argsort(tk, kind="stable")
+            tk, vk = tk[order], vk[order]
+            uniq = np.concatenate([[True], np.diff(tk) > 0])
+            seg.streams[topic] = Stream(topic, msgtype, tk[uniq], vk[uniq], int(np.count_nonzero(~uniq)), counts)
+            logs.append(t_log[keep])
+        if logs:
+            all_logs = np.concatenate(logs)
+            seg.log_span_s = (float(all_logs.min()), float(all_logs.max()))
+        parts.append(seg)
+    parts = [p for p in parts if p.streams] or parts[:1]
+    if len(parts) == 1:
+        out = parts[0]
+    else:
+        longest = max(parts, key=lambda p: sum(st.t.size for st in p.streams.values()))
+        out = Ride(ride.path, dict(longest.streams), custom_data=ride.custom_data, stamp_jumps=ride.stamp_jumps,
+                   log_span_s=longest.log_span_s)
+        for topic, st in out.streams.items():  # the analysed part counts what every segment left out
+            total: dict[str, int] = {}
+            for p in parts:
+                if topic in p.streams:
+                    for k, n in p.streams[topic].rejected.items():
+                        total[k] = total.get(k, 0) + n
+            st.rejected = total
+    out.spectra, out.vector3 = ride.spectra, ride.vector3
+    out.segments = parts if len(parts) > 1 else []
+    return out

@@ -137,7 +137,7 @@ def test_live_exposure_on_sample_bag_matches_offline():
             if pub.topic in T.EXPOSURE_TOPICS.values():
                 last[pub.topic] = pub.value
     p.exposure["measured"].flush()
-    offline, _, _ = exposure_of_bag(bag)
+    offline, _ = exposure_of_bag(bag)
     off = offline["offline"]
     live = p.exposure["measured"]
     assert live.a8 == pytest.approx(off["a8"], rel=0.01)

@@ -41,6 +41,8 @@ def markdown(res: dict[str, Any]) -> str:
     lines = [f"# Diagnosis of `{res['bag']}`", ""]
     if res.get("synthetic"):
         lines += ["**SYNTHETIC data** (the bag's metadata says so).", ""]
+    if res.get("segments_note"):
+        lines += [res["segments_note"], ""]
     lines += [f"Verdict: **{res['verdict']}**", "", "## Error before / after (held-out part, 0.5-20 Hz)", "",
               "| metric | before | after |", "|---|---|---|"]
     for k in ("seat_nrmse", "head_nrmse", "force_nrmse", "sth_eps", "am_eps"):

@@ -84,4 +84,6 @@ class DiagnosisResult:
                                     "after": {p: s.to_dict() for p, s in self.stats_after.items()}},
             "verdict": self.verdict, "unexplained_residual": self.residual_location,
             "not_reported": self.not_reported, "model": model_out, "figures": figures or [],
+            **({"segments": self.run.ride.segments_summary(), "stamp_jumps": self.run.ride.stamp_jumps,
+                "segments_note": self.run.ride.segments_note()} if self.run.ride.segments else {}),
         }
