@@ -28,12 +28,14 @@ class StreamHealth:
 
     def __init__(self, window_s: float = WINDOW_S) -> None:
         self.window_s = window_s
-        self._history: dict[str, deque[tuple[float, int, int]]] = {}  # topic -> (wall s, rejected, events)
+        # topic -> (wall s, rejected, events, lost)
+        self._history: dict[str, deque[tuple[float, int, int, int]]] = {}
 
     def update(self, now: float, streams: Mapping[str, Mapping[str, Any]], stale: Mapping[str, bool],
-               silent: Mapping[str, bool], driving: str) -> dict[str, Health]:
+               silent: Mapping[str, bool], driving: str, lost: Mapping[str, int] | None = None) -> dict[str, Health]:
         """Per topic: STALE if it has a publisher and no sample for a while (ERROR for the driving input),
-        WARN if samples were rejected or events (gap, time jump) happened within the window, else OK."""
+        WARN if samples were rejected or lost before the node took them (``lost``: sequence gaps) or
+        events (gap, time jump) happened within the window, else OK."""
         out: dict[str, Health] = {}
         for topic in sorted(set(streams) | {t for t, s in silent.items() if s}):
             s = streams.get(topic)
@@ -43,16 +45,18 @@ class StreamHealth:
                                     "stale: no sample recently")
                 continue
             rejected, events = sum(s["rejected"].values()), sum(s["events"].values())
+            n_lost = (lost or {}).get(topic, 0)
             hist = self._history.setdefault(topic, deque())
-            hist.append((now, rejected, events))
+            hist.append((now, rejected, events, n_lost))
             while len(hist) > 1 and hist[1][0] <= now - self.window_s:
                 hist.popleft()
             then = hist[0]
-            new_rej, new_ev = rejected - then[1], events - then[2]
+            new_rej, new_ev, new_lost = rejected - then[1], events - then[2], n_lost - then[3]
             if stale.get(topic, False):
                 out[topic] = Health(ERROR if topic == driving else STALE, "stale: no sample recently")
-            elif new_rej or new_ev:
+            elif new_rej or new_ev or new_lost:
                 what = [f"{new_rej} rejected"] if new_rej else []
+                what += [f"{new_lost} lost before the node took them"] if new_lost else []
                 what += [f"{new_ev} events"] if new_ev else []
                 out[topic] = Health(WARN, f"{', '.join(what)} in the last {self.window_s:g} s")
             else:

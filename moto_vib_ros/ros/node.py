@@ -30,6 +30,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.dsp.conditioning import LatencyHistogram
+from moto_vib_ros.live.accounting import SequenceGaps
 from moto_vib_ros.live.foxglove_server import FoxgloveForwarder
 from moto_vib_ros.live.health import StreamHealth, model_health
 from moto_vib_ros.live.parameters import NODE_PARAMETERS
@@ -131,6 +132,7 @@ class MotoVibNode(Node):
         self._last_wall: dict[str, float] = {}
         self._started = time.monotonic()
         self._health = StreamHealth()
+        self._gaps = SequenceGaps()  # samples lost before they were taken, from DDS sequence numbers
         self.internal_errors = 0
         self.scheduling = "normal"
         self._secondary_checked = False  # whether the secondary driving input has publishers, asked once
@@ -187,6 +189,7 @@ class MotoVibNode(Node):
         by_pointer = {entry[0].handle.pointer: (topic, entry) for topic, entry in subs}
         polled = subs  # topics with a publisher, or with a message since the last refresh
         took: set[str] = set()
+        publishers: dict[str, int] = {}  # publisher count per input, as of the last refresh
         period = self.params["diagnostics_period_s"]
         now = time.monotonic()
         next_diag, next_refresh = now + period, now
@@ -204,12 +207,15 @@ class MotoVibNode(Node):
                             taken = sub.handle.take_message(sub.msg_type, True)
                             if taken is None:
                                 break
+                            self._gaps.observe(topic, taken[1].get("publication_sequence_number"),
+                                               publishers.get(topic, 1))
                             self._on_input(topic, cls, taken[0])
                             got += 1
                             took.add(topic)
                     now = time.monotonic()
                     if now >= next_refresh:  # an empty take costs ~2 us; most of the 8 topics have no publisher
-                        polled = [(t, h) for t, h in subs if t in took or h[0].get_publisher_count() > 0]
+                        publishers = {t: h[0].get_publisher_count() for t, h in subs}
+                        polled = [(t, h) for t, h in subs if t in took or publishers[t] > 0]
                         took.clear()
                         next_refresh = now + POLL_REFRESH_S
                     if now >= next_diag:
@@ -291,7 +297,8 @@ class MotoVibNode(Node):
         # a topic someone publishes on that has sent nothing for a while (a dead IMU is not green)
         silent = {t: (t not in self._last_wall or now - self._last_wall[t] > after) and now - self._started > after
                   and sub.get_publisher_count() > 0 for t, (sub, _cls) in self._subs.items()}
-        health = self._health.update(now, pipeline_diag["streams"], stale, silent, self.pipeline.primary_topic)
+        health = self._health.update(now, pipeline_diag["streams"], stale, silent, self.pipeline.primary_topic,
+                                     dict(self._gaps.lost))
         driving = health.get(self.pipeline.primary_topic)
         model = model_health(pipeline_diag["nrmse"], self.internal_errors, driving.level if driving else None)
         rec: dict[str, Any] = {"state": "off"}
@@ -316,6 +323,7 @@ class MotoVibNode(Node):
             "scheduling": self.scheduling,
             "recording": rec,
             "internal_errors": self.internal_errors,
+            "lost": {t: self._gaps.as_dict(t) for t in pipeline_diag["streams"]},
         }
 
     def _since_start(self) -> dict[str, float]:

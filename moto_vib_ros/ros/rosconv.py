@@ -140,6 +140,7 @@ def diagnostics_message(now: Time, pipeline_diag: dict[str, Any], node_diag: dic
                   KeyValue(key="accepted", value=str(s["accepted"]))]
         values += [KeyValue(key=f"rejected.{k}", value=str(v)) for k, v in s["rejected"].items()]
         values += [KeyValue(key=f"event.{k}", value=str(v)) for k, v in s["events"].items()]
+        values += [KeyValue(key=k, value=str(v)) for k, v in node_diag.get("lost", {}).get(topic, {}).items()]
         statuses.append(DiagnosticStatus(level=level, name=f"{node_name}: input {topic}", message=text,
                                          hardware_id=node_name, values=values))
     c = pipeline_diag["counters"]

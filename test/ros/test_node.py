@@ -308,3 +308,60 @@ def test_foxglove_client_receives_the_live_node_without_ros(tmp_path):
     pred = [m.accel.linear.z for _, m in s.messages[T.PRED_SEAT_ACCEL]]
     assert len(seat) >= 200 and len(pred) >= 200
     assert 8.0 < np.mean(seat) < 11.6 and np.all(np.isfinite(pred)) and np.std(pred) > 0  # specific force; dynamic
+
+
+FLOOD = textwrap.dedent("""
+    import sys, time, rclpy
+    from geometry_msgs.msg import PointStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    n_flood = int(sys.argv[1])
+    rclpy.init()
+    node = rclpy.create_node("flood_publisher")
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    pub = node.create_publisher(PointStamped, "/road/front", qos)
+    while pub.get_subscription_count() == 0:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    m = PointStamped()
+    sent = 0
+    def send(k, z):
+        global sent
+        t = 1000.0 + k * 1e-4  # 10 kHz of stamps
+        m.header.stamp.sec, m.header.stamp.nanosec = int(t), int(round((t % 1) * 1e9)) % 1000000000
+        m.point.z = z
+        pub.publish(m)
+        sent += 1
+    send(0, 0.0)  # one sample first: the node takes it and knows where the numbering starts
+    time.sleep(0.5)
+    t0 = time.perf_counter()
+    for k in range(1, n_flood + 1):
+        send(k, float("nan") if k % 100 == 0 else 1e-3)
+    print(f"sent {sent} in {time.perf_counter() - t0:.3f} s", flush=True)
+    time.sleep(3.0)
+""")
+
+
+def test_every_message_of_a_flood_is_accounted_for(tmp_path):
+    """A ~10 k msg/s flood into a 10-deep input queue: accepted + rejected + lost (DDS sequence gaps) = sent."""
+    env = ros_env(7)
+    rec = tmp_path / "flood"
+    node = start_node(rec, env, "input_queue_depth:=10", "input_reliability:=reliable", "diagnostics_period_s:=0.5")
+    n_flood = 30000
+    pub = subprocess.Popen([sys.executable, "-c", FLOOD, str(n_flood)], env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        line = pub.stdout.readline().strip()
+        assert line.startswith(f"sent {n_flood + 1} in"), line
+        pub.wait(timeout=30)
+        time.sleep(1.0)
+    finally:
+        pub.kill()
+        out = stop_node(node)
+    diag = [m for _, _, _, m in read_messages(rec, [T.DIAGNOSTICS])][-1]
+    road = next(st for st in diag.status if st.name == f"moto_vib: input {T.ROAD_FRONT}")
+    kv = {v.key: int(v.value) for v in road.values if v.key != "rate_hz"}
+    rejected = sum(v for k, v in kv.items() if k.startswith("rejected."))
+    print(line, kv)
+    assert "lost_not_counted_for" not in kv and "publisher_restarts" not in kv, (kv, out)
+    assert kv["lost"] > 0, kv  # the queue did overflow: the count is exercised
+    assert kv["accepted"] + rejected + kv["lost"] == n_flood + 1, kv
+    assert kv["rejected.non_finite"] <= n_flood // 100
