@@ -117,7 +117,8 @@ class BagRecorder:
     path : the bag directory (must not exist yet).
     split_duration_s : start a new file after this much message time (0 = never).
     split_size_bytes : start a new file after this many bytes (0 = never).
-    flush_period_s : close the open chunk and flush to the OS at least this often (wall clock).
+    flush_period_s : close the open chunk and flush to the OS at least this often, in wall time and in
+        log time (a replay at rate 4 runs log time 4x faster than the wall).
     """
 
     def __init__(self, path: str | Path, split_duration_s: float = 60.0, split_size_bytes: int = 256 * 2**20,
@@ -138,6 +139,9 @@ class BagRecorder:
         self._stream: Any = None
         self._channels: dict[str, int] = {}
         self._last_flush = time.monotonic()
+        self._unflushed_from_ns: int | None = None  # log time of the first message since the last flush
+        self.durable_t_ns: int | None = None  # newest log time handed to the OS (survives a SIGKILL)
+        self._newest_ns: int | None = None
         self.messages_written = 0
         self.closed = False
         self._open_file()
@@ -186,8 +190,11 @@ class BagRecorder:
         self._writer.add_message(channel_id=self._channels[topic], log_time=t_ns, data=data, publish_time=t_ns)
         cur.add(topic, t_ns)
         self.messages_written += 1
-        now = time.monotonic()
-        if now - self._last_flush >= self.flush_period:
+        self._newest_ns = t_ns if self._newest_ns is None else max(self._newest_ns, t_ns)
+        if self._unflushed_from_ns is None:
+            self._unflushed_from_ns = t_ns
+        if (time.monotonic() - self._last_flush >= self.flush_period
+                or t_ns - self._unflushed_from_ns >= self.flush_period * 1e9):
             self.flush()
 
     def flush(self) -> None:
@@ -195,6 +202,8 @@ class BagRecorder:
         if self._writer is not None:
             self._writer.flush()
         self._last_flush = time.monotonic()
+        self._unflushed_from_ns = None
+        self.durable_t_ns = self._newest_ns
 
     def _close_file(self) -> None:
         if self._writer is not None:

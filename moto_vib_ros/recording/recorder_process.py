@@ -11,13 +11,16 @@ Crash safety (what a SIGKILL loses):
 
 * the node killed, the recorder alive: the child reads what the socket holds, then closes the bag
   properly (summary and metadata) - at most the last ``send_period_s`` is lost;
-* both killed: the bag needs ``moto-vib recover``; at most ``send_period_s`` plus the child's
-  ``flush_period_s`` is lost.
+* both killed: the bag needs ``moto-vib recover``; at most ``send_period_s`` plus ``max_backlog_s``
+  (in log time) is lost: the child reports the newest log time it has handed to the OS, and when what
+  the node sent is further ahead than ``max_backlog_s`` the node waits for it (up to ``BACKLOG_WAIT_S``
+  a time, counted in ``backlog_waits``), so a starved recorder never holds seconds in the socket.
 
 The child ignores SIGINT and SIGTERM (a Ctrl-C reaches the whole process group): it stops when the
 node closes the socket, after writing everything it was sent. It runs at nice ``RECORDER_NICE``: its
 MCAP bursts must not delay the node's input thread. Back-pressure, not loss: when the child falls
-behind by more than the socket buffers hold, the node's send blocks until the socket drains.
+behind, the node waits (above), and its inputs queue meanwhile in DDS (what overflows there is counted
+as lost, ``live/accounting.py``).
 """
 
 from __future__ import annotations
@@ -39,8 +42,10 @@ from moto_vib_ros.recording.bagio import BagError, BagRecorder
 SEND_PERIOD_S = 0.05  # batch hand-over period [s] (what a SIGKILL of the node alone can lose)
 SEND_BATCH = 1024  # hand over at least this often [messages]
 SOCKET_BUFFER_BYTES = 4 * 2**20
-RECORDER_NICE = 10  # throughput, not latency: the socket buffers absorb its lag; it must not delay the samples
+RECORDER_NICE = 5  # below the node, above starving: at 10 it fell seconds behind under `replay --rate 4` on 2 cores
 START_TIMEOUT_S = 30.0
+MAX_BACKLOG_S = 0.75  # log time sent but not yet on the OS side (a flush period 0.5 s, plus a margin)
+BACKLOG_WAIT_S = 0.25  # the longest the node waits for the recorder at once (it must never hang on it)
 
 
 class RecorderProcess:
@@ -52,16 +57,22 @@ class RecorderProcess:
     topics : ``{topic: message type}`` of everything that will be written.
     split_duration_s, split_size_bytes, flush_period_s : as :class:`~moto_vib_ros.recording.bagio.BagRecorder`.
     send_period_s : hand buffered messages to the child at least this often [s].
+    max_backlog_s : wait for the child when it is this far behind in log time [s] (at least ``flush_period_s``).
     """
 
     def __init__(self, path: str | Path, topics: dict[str, str], split_duration_s: float = 60.0,
                  split_size_bytes: int = 256 * 2**20, flush_period_s: float = 0.5,
-                 send_period_s: float = SEND_PERIOD_S) -> None:
+                 send_period_s: float = SEND_PERIOD_S, max_backlog_s: float = MAX_BACKLOG_S) -> None:
         self.path = Path(path)
         if self.path.exists():
             raise BagError(f"{self.path}: bag directory exists already; expected a new path")
         self._topic_index = {t: i for i, t in enumerate(topics)}
         self.send_period = float(send_period_s)
+        self.max_backlog_ns = int(1e9 * max(max_backlog_s, flush_period_s + send_period_s))
+        self._sent_ns: int | None = None  # newest log time sent to the child
+        self.durable_ns: int | None = None  # newest log time the child has handed to the OS
+        self.backlog_waits = 0  # times the node waited for the recorder
+        self.backlog_wait_s = 0.0
         config = {"path": str(self.path), "topics": dict(topics), "split_duration_s": split_duration_s,
                   "split_size_bytes": int(split_size_bytes), "flush_period_s": flush_period_s}
         ours, theirs = socket.socketpair()
@@ -73,6 +84,7 @@ class RecorderProcess:
         theirs.close()
         self._conn = Connection(ours.detach())
         self._buffer: list[tuple[int, int, bytes]] = []
+        self._first_ns: int | None = None
         self._last_send = time.monotonic()
         self.messages_written = 0  # acknowledged by the child
         self.messages_lost = 0  # handed over after the child died
@@ -90,6 +102,8 @@ class RecorderProcess:
         """Queue one serialized message received (or stamped) at ``t_ns``; sent with the next batch."""
         if self.closed:
             raise BagError(f"{self.path}: recorder is closed")
+        if self._first_ns is None:
+            self._first_ns = t_ns
         self._buffer.append((self._topic_index[topic], t_ns, data))
         if len(self._buffer) >= SEND_BATCH or time.monotonic() - self._last_send >= self.send_period:
             self.flush()
@@ -118,12 +132,34 @@ class RecorderProcess:
         if not self._buffer:
             return
         batch, self._buffer = self._buffer, []
+        newest = max(t for _, t, _ in batch)
+        self._sent_ns = newest if self._sent_ns is None else max(self._sent_ns, newest)
         try:
             self._conn.send(batch)
         except OSError as exc:
             self.error = f"{self.path}: the recorder process is gone ({exc}; exit code {self._proc.poll()})"
             self.messages_lost += len(batch)
             raise BagError(self.error) from exc
+        self._bound_backlog()
+
+    def backlog_ns(self) -> int:
+        """Log time sent to the child but not yet on the OS side [ns] (what a SIGKILL of both would lose)."""
+        if self._sent_ns is None:
+            return 0
+        return max(0, self._sent_ns - (self.durable_ns if self.durable_ns is not None else self._first_ns))
+
+    def _bound_backlog(self) -> None:
+        """Wait for the child's reports while it is more than ``max_backlog_s`` behind (at most BACKLOG_WAIT_S)."""
+        if self.backlog_ns() <= self.max_backlog_ns:
+            return
+        start = time.monotonic()
+        self.backlog_waits += 1
+        while self.backlog_ns() > self.max_backlog_ns and not self.error:
+            left = BACKLOG_WAIT_S - (time.monotonic() - start)
+            if left <= 0 or not self._conn.poll(left):
+                break
+            self._receive()
+        self.backlog_wait_s += time.monotonic() - start
 
     def _receive(self) -> tuple[Any, ...] | None:
         try:
@@ -133,6 +169,8 @@ class RecorderProcess:
             return None
         if msg[0] == "stats":
             self.messages_written, self.n_files = msg[1], msg[2]
+            if msg[3] is not None:
+                self.durable_ns = msg[3] if self.durable_ns is None else max(self.durable_ns, msg[3])
         elif msg[0] == "error":
             self.error = msg[1]
         return msg
@@ -181,7 +219,10 @@ def _serve(conn: Connection, config: dict[str, Any]) -> int:
         while True:
             try:
                 if not conn.poll(config["flush_period_s"]):
+                    reported = rec.durable_t_ns
                     rec.flush()  # the node is quiet: what arrived reaches the disk all the same
+                    if rec.durable_t_ns != reported:  # only news: an idle node reads no reports
+                        conn.send(("stats", rec.messages_written, len(rec.files), rec.durable_t_ns))
                     continue
                 msg = conn.recv()
             except (EOFError, OSError):  # the node died: keep what arrived
@@ -191,7 +232,7 @@ def _serve(conn: Connection, config: dict[str, Any]) -> int:
             for i, t_ns, data in msg:
                 rec.write(names[i], t_ns, data)
             try:
-                conn.send(("stats", rec.messages_written, len(rec.files)))
+                conn.send(("stats", rec.messages_written, len(rec.files), rec.durable_t_ns))
             except OSError:
                 pass  # the node is gone; go on writing what the socket still holds
     except Exception as exc:  # noqa: BLE001 - e.g. a full disk: say so, then close what was written
@@ -203,7 +244,7 @@ def _serve(conn: Connection, config: dict[str, Any]) -> int:
     finally:
         rec.close()
         try:
-            conn.send(("stats", rec.messages_written, len(rec.files)))
+            conn.send(("stats", rec.messages_written, len(rec.files), rec.durable_t_ns))
             conn.send(("closed",))
         except OSError:
             pass

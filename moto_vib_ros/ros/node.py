@@ -305,7 +305,10 @@ class MotoVibNode(Node):
         if self.recorder is not None:
             rec = {"state": "error" if self.record_error else "recording", "path": str(self.recorder.path),
                    "files": self.recorder.n_files, "messages": self.recorder.messages_written,
-                   "messages_lost": self.recorder.messages_lost}
+                   "messages_lost": self.recorder.messages_lost,
+                   "backlog_ms": round(self.recorder.backlog_ns() / 1e6, 1),
+                   "backlog_waits": self.recorder.backlog_waits,
+                   "backlog_wait_s": round(self.recorder.backlog_wait_s, 3)}
             if self.record_error:
                 rec["error"] = self.record_error
         fox: dict[str, Any] = {"state": "off"}

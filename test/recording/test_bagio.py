@@ -76,7 +76,7 @@ def test_truncated_file_is_salvaged(tmp_path):
 
 def _chunked_bag(path, n=20000, per_chunk=2000):
     """A bag of ``n`` road messages in chunks of ``per_chunk`` (each flush closes a chunk)."""
-    rec = BagRecorder(path, split_duration_s=0)
+    rec = BagRecorder(path, split_duration_s=0, flush_period_s=1e9)  # only the flushes below close chunks
     rec.add_topic(T.ROAD_FRONT, T.INPUT_TYPES[T.ROAD_FRONT])
     for k in range(n):
         rec.write(T.ROAD_FRONT, 1_000_000 * k, _point(k / 1000, 1e-6 * k))

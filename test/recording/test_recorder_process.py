@@ -143,3 +143,40 @@ def test_both_killed_loses_at_most_one_second(tmp_path):
     lost = (killed_at - last) / 1e9
     print(f"RECORDER both killed: salvaged {report['message_count']} messages, last {lost:.3f} s lost")
     assert killed_at - last <= 1_000_000_000, f"lost {(killed_at - last) / 1e9:.2f} s"
+
+
+def test_a_starved_recorder_holds_at_most_max_backlog_s(tmp_path):
+    """The recorder stopped (SIGSTOP: a child that gets no CPU) while messages arrive at 4x real time: the
+    node waits for it once it is max_backlog_s behind, never longer than BACKLOG_WAIT_S a time, and a
+    SIGKILL of the recorder then loses at most max_backlog_s plus one hand-over of log time."""
+    from moto_vib_ros.recording.recorder_process import BACKLOG_WAIT_S
+
+    rec = RecorderProcess(tmp_path / "starved", {T.ROAD_FRONT: T.INPUT_TYPES[T.ROAD_FRONT]}, flush_period_s=0.5,
+                          max_backlog_s=0.75)
+    child = rec._proc.pid
+    t_ns, step = 10**18, 4_000_000  # a sample every ms of wall time, 4 ms of log time (replay at rate 4)
+    worst_write, backlog = 0.0, []
+    end = time.monotonic() + 4.0
+    os.kill(child, signal.SIGSTOP)
+    stopped_until = time.monotonic() + 1.5
+    while time.monotonic() < end:
+        if stopped_until and time.monotonic() > stopped_until:
+            os.kill(child, signal.SIGCONT)
+            stopped_until = 0.0
+        t_ns += step
+        start = time.monotonic()
+        rec.write(T.ROAD_FRONT, t_ns, _msg(T.ROAD_FRONT, t_ns * 1e-9, 0.001))
+        worst_write = max(worst_write, time.monotonic() - start)
+        backlog.append(rec.backlog_ns())
+        time.sleep(0.001)
+    sent_ns = t_ns - len(rec._buffer) * step  # what was handed over (the rest is in the node's batch)
+    os.kill(child, signal.SIGKILL)
+    rec._proc.wait(timeout=10)
+    report = recover_bag(tmp_path / "starved")
+    last = max(t for _, _, t, _ in read_messages(tmp_path / "starved"))
+    print(f"RECORDER starved 1.5 s: {rec.backlog_waits} waits ({rec.backlog_wait_s:.2f} s), longest write "
+          f"{worst_write * 1e3:.0f} ms, largest backlog {max(backlog) / 1e9:.3f} s, lost on SIGKILL "
+          f"{(sent_ns - last) / 1e9:.3f} s of log time, {report['message_count']} messages salvaged")
+    assert rec.backlog_waits > 0 and worst_write <= BACKLOG_WAIT_S + 0.1
+    hand_over_ns = int(rec.send_period * 1e9 * 4) + 1024 * step  # one batch of log time at 4x, or SEND_BATCH
+    assert sent_ns - last <= rec.max_backlog_ns + hand_over_ns

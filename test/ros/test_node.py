@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,12 +21,13 @@ from moto_vib_ros import topics as T
 from moto_vib_ros.dynamics.frequency import rider_responses
 from moto_vib_ros.dynamics.simulate import simulate
 from moto_vib_ros.dynamics.statespace import road_state_space
-from moto_vib_ros.model import load_model
+from moto_vib_ros.model import load_model, package_share
 from moto_vib_ros.recording.bagio import read_messages, recover_bag
 from moto_vib_ros.recording.dataset import load_bag
 from moto_vib_ros.recording.samples import T0_S, write_input_bag
 
 pytestmark = requires_ros
+NATIVE_BAG = package_share() / "bags" / "iso8608_class_c"  # the bundled SYNTHETIC sample ride
 
 
 def _synthetic_ride(path, duration=30.0, seed=11):
@@ -365,3 +368,63 @@ def test_every_message_of_a_flood_is_accounted_for(tmp_path):
     assert kv["lost"] > 0, kv  # the queue did overflow: the count is exercised
     assert kv["accepted"] + rejected + kv["lost"] == n_flood + 1, kv
     assert kv["rejected.non_finite"] <= n_flood // 100
+
+
+PROBE = textwrap.dedent("""
+    import json, signal, sys, time, rclpy
+    from geometry_msgs.msg import PointStamped
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    rclpy.init()
+    n = rclpy.create_node("probe")
+    log = []
+    def got(m):
+        log.append((time.time_ns(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec))
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    n.create_subscription(PointStamped, "/road/front", got, qos)
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *a: stop.append(1))
+    print("ready", flush=True)
+    while not stop:
+        rclpy.spin_once(n, timeout_sec=0.05)
+    json.dump(log[-20000:], open(sys.argv[1], "w"))
+""")
+
+
+def _parent(proc_dir: Path) -> int:
+    try:
+        return int((proc_dir / "stat").read_text().rsplit(")", 1)[1].split()[1])
+    except (OSError, IndexError, ValueError):
+        return -1
+
+
+def test_sigkill_of_node_and_recorder_during_a_rate_4_replay_loses_under_one_second(tmp_path):
+    """2 cores, `replay --rate 4` of the sample ride under use_sim_time: the newest /road/front stamp a probe
+    had received when node and recorder were SIGKILLed, against the newest in the recovered bag."""
+    env = ros_env(9)
+    rec = tmp_path / "killed4"
+    probe = subprocess.Popen([sys.executable, "-c", PROBE, str(tmp_path / "probe.json")], env=env,
+                             stdout=subprocess.PIPE, text=True)
+    assert probe.stdout.readline().strip() == "ready"
+    node = start_node(rec, env, "use_sim_time:=true")
+    replay = subprocess.Popen([sys.executable, "-m", "moto_vib_ros", "replay", str(NATIVE_BAG), "--rate", "4"],
+                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        time.sleep(10.0)
+        recorder = [int(d.name) for d in Path("/proc").iterdir() if d.name.isdigit() and _parent(d) == node.pid]
+        assert recorder, "the recorder process was not found"
+        killed_at = time.time_ns()
+        for pid in (node.pid, *recorder):
+            os.kill(pid, signal.SIGKILL)
+        node.wait(timeout=10)
+    finally:
+        replay.kill()
+        replay.wait()
+        probe.send_signal(signal.SIGTERM)
+        probe.communicate(timeout=30)
+    seen = max(s for w, s in json.loads((tmp_path / "probe.json").read_text()) if w <= killed_at)
+    report = recover_bag(rec)
+    last = max(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+               for _, _, _, m in read_messages(rec, [T.ROAD_FRONT]))
+    print(f"SIGKILL at rate 4: {report['message_count']} messages salvaged, {(seen - last) / 1e9:.3f} s of stamp "
+          "time lost")
+    assert seen - last <= 1_000_000_000, f"lost {(seen - last) / 1e9:.3f} s of stamp time"
