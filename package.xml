@@ -35,6 +35,7 @@
   <exec_depend>python3-lz4</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
