@@ -1,5 +1,5 @@
-"""``moto-vib``: the command line - frf, simulate, validate, report, exposure, sensitivity, diagnose, recover,
-replay and make-samples; each command a thin wrapper over the package's functions.
+"""``moto-vib``: the command line - frf, simulate, validate, report, exposure, sensitivity, diagnose, fleet,
+recover, replay and make-samples; each command a thin wrapper over the package's functions.
 
 Every error a user can cause ends as one line ``moto-vib: error: ...`` and exit status 2.
 """
@@ -31,6 +31,7 @@ SPEED_KMH = number("a speed [km/h]", 0.0, 400.0, open_low=True)
 WHEELBASE_M = number("a wheelbase [m]", 0.0, 10.0)
 ROWS = number("a number of rows", 0, 1e6, integer=True)
 FACTOR = number("a factor", 0.0, 1e3)
+WORKERS = number("a number of worker processes", 1, 256, integer=True)
 FRF_COLUMNS = ("freq_hz", "sth_mag", "sth_phase_deg", "am_mag", "am_phase_deg", "dpmi_mag", "dpmi_phase_deg")
 
 
@@ -238,6 +239,33 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_fleet(args: argparse.Namespace) -> int:
+    """Diagnose every ride under a folder on Dask; fleet.json, fleet.csv, the spread and a consensus model."""
+    from moto_vib_ros.analysis.fleet import find_rides, fleet
+    from moto_vib_ros.progress import LazyBar
+
+    if args.model:
+        load_model(args.model)  # a bad model file is one line here, not one per ride
+    total = len(find_rides(args.bag_dir))
+    with LazyBar(not args.quiet, total=total, desc="fleet", unit="ride") as bar:
+        bar.update(0)
+        doc = fleet(args.bag_dir, args.out, args.workers, args.scheduler, args.model,
+                    progress=lambda ride: bar.update(1, ride))
+    s = doc["summary"]
+    print(f"wrote {Path(args.out) / 'fleet.json'}, fleet.csv: {s['rides']} rides, {s['diagnosed']} diagnosed, "
+          f"{s['failed']} failed, {s['skipped_as_done']} already done")
+    for r in doc["rides"]:
+        what = r.get("error") or ", ".join(f"{e['name']}" + (f"({e['target']})" if e["target"] else "")
+                                          for e in r["effects"]) or "no effect"
+        print(f"  {r['verdict']:24s} {r['bag']}: {what}")
+    for e in s["recurring_effects"]:
+        print(f"  recurring: {e['name']}" + (f" ({e['target']})" if e["target"] else "") +
+              f" in {e['rides']} rides ({e['share']:.0%})")
+    if s["consensus_model"]:
+        print(f"  consensus model: {s['consensus_model']}")
+    return 0
+
+
 def cmd_import(args: argparse.Namespace) -> int:
     """A lab's logger files into a bag on the topic contract."""
     from moto_vib_ros.recording.lab_import import import_files, load_mapping
@@ -359,6 +387,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", help="model YAML (default: the paper's model)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_diagnose)
+
+    p = sub.add_parser("fleet", help="diagnose every bag under a folder, one Dask task per ride (needs [fleet])")
+    p.add_argument("bag_dir", help="folder holding the rides (rosbag2 folders or .mcap files, at any depth)")
+    p.add_argument("--out", required=True, help="folder for fleet.json, fleet.csv, rides/ (a rerun skips rides done)")
+    p.add_argument("--workers", type=WORKERS, default=2, help="LocalCluster worker processes (default 2)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler (tcp:// or tls://) instead")
+    p.add_argument("--model", help="model YAML (default: the paper's model)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_fleet)
 
     p = sub.add_parser("import", help="a lab's logger files (CSV, TDMS, MDF) into a bag on the topic contract")
     p.add_argument("files", nargs="+", help="logger files: CSV with a header row (any delimiter), TDMS (.tdms) or "

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -145,3 +146,45 @@ def plot_exposure(segments: list[tuple[np.ndarray, np.ndarray, np.ndarray]], aw_
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_fleet_parameters(recurring: list[dict[str, Any]], rides: list[dict[str, Any]], path: str | Path) -> None:
+    """The spread over a fleet of every recurring effect's parameters: one panel each, a point per ride
+    (with its 95 % interval), the median as a line."""
+    panels = [(r, p) for r in recurring for p in r["parameters"]][:12]
+    cols = min(3, len(panels))
+    rows = -(-len(panels) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.0 * rows), squeeze=False)
+    for ax, (r, p) in zip(axes.flat, panels, strict=False):
+        values, lows, highs = [], [], []
+        for ride in rides:
+            for e in ride["effects"]:
+                if e["name"] == r["name"] and e["target"] == r["target"] and p in e["parameters"]:
+                    v = float(e["parameters"][p])
+                    lo, hi = e.get("intervals", {}).get(p, [v, v])
+                    values.append(v)
+                    lows.append(v - lo)
+                    highs.append(hi - v)
+        x = np.arange(len(values))
+        ax.errorbar(x, values, yerr=[lows, highs], fmt="o", ms=4, capsize=3, label="ride (95 % interval)")
+        ax.axhline(r["parameters"][p]["median"], color="k", lw=0.8, label="median")
+        ax.set_title(f"{r['name']}" + (f" ({r['target']})" if r["target"] else "") + f": {p}", fontsize=8)
+        ax.set_xticks(x)
+        ax.set_xlabel("ride [index]")
+        ax.set_ylabel(f"{p} [{_parameter_unit(r['name'], p)}]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6)
+    for ax in list(axes.flat)[len(panels):]:
+        ax.set_visible(False)
+    fig.suptitle(f"Fleet: spread of recurring effects over {sum(r['verdict'] != 'failed' for r in rides)} rides")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _parameter_unit(effect: str, name: str) -> str:
+    """The unit the effect library gives a parameter."""
+    from moto_vib_ros.model.effects import EFFECT_TYPES
+
+    par = EFFECT_TYPES[effect].PARAMETERS.get(name) if effect in EFFECT_TYPES else None
+    return par.unit if par is not None and par.unit else "-"

@@ -1,0 +1,252 @@
+"""``moto-vib fleet DIR --out OUT``: diagnose every ride under a folder, one Dask task per ride.
+
+A season of rides is many independent diagnoses: each ride is one task on Dask distributed (the
+optional extra ``[fleet]``), on a :class:`~distributed.LocalCluster` of ``workers`` processes bound to
+localhost, or on a lab's scheduler at ``scheduler`` (Dask's own configuration supplies its security,
+e.g. ``distributed.comm.tls.*`` for a ``tls://`` address). Workers read the bags by path (a shared
+filesystem for a remote cluster) and send the results back; this process writes them, as they
+arrive, under ``OUT/rides/<ride>/`` (``diagnosis.json``, ``report.md``, figures, the augmented model).
+A ride that fails is reported with its one-line error and the others go on; a rerun skips every ride
+whose ``diagnosis.json`` is there. At the end ``OUT/fleet.json`` holds every ride and a summary of the
+effects that recur (how often, the spread of their parameters, and a consensus augmented model of
+the effects found in at least half the diagnosed rides, at their median parameters), ``OUT/fleet.csv``
+one row per ride and effect, and ``OUT/fleet_parameters.png`` the spread.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+CONSENSUS_SHARE = 0.5  # an effect in at least this share of the diagnosed rides enters the consensus model
+METRICS = ("seat_nrmse", "head_nrmse", "force_nrmse", "sth_eps", "am_eps")
+
+
+class FleetError(ValueError):
+    """A fleet that cannot start (no rides, no Dask, a scheduler that does not answer)."""
+
+
+def find_rides(root: str | Path) -> list[Path]:
+    """Every bag under ``root``: rosbag2 folders (``metadata.yaml``) and ``.mcap`` files outside them."""
+    root = Path(root)
+    if not root.is_dir():
+        raise FleetError(f"{root}: no such folder; expected a folder of bags")
+    folders = sorted(p.parent for p in root.rglob("metadata.yaml"))
+    loose = sorted(p for p in root.rglob("*.mcap") if not any(f in p.parents for f in folders))
+    rides = folders + loose
+    if not rides:
+        raise FleetError(f"{root}: no bags found; expected rosbag2 folders (metadata.yaml + .mcap) or .mcap files")
+    return rides
+
+
+def ride_key(root: Path, bag: Path) -> str:
+    """The ride's folder name under ``OUT/rides`` (its path under ``root``, made one name)."""
+    rel = bag.relative_to(root) if bag != root else Path(bag.name)
+    return "__".join(rel.parts) or bag.name
+
+
+def diagnose_ride(bag: str, model_path: str | None) -> dict[str, Any]:
+    """One task (runs on a worker): ``{"files": {name: bytes}}`` of the diagnosis, or ``{"error": line}``."""
+    from moto_vib_ros.analysis.diagnose import make_diagnosis_report
+    from moto_vib_ros.model import load_model
+
+    try:
+        model = load_model(model_path)
+        with tempfile.TemporaryDirectory() as tmp:
+            make_diagnosis_report(bag, tmp, model, model_path, show_progress=False)
+            return {"files": {p.name: p.read_bytes() for p in Path(tmp).iterdir() if p.is_file()}}
+    except Exception as exc:  # noqa: BLE001 - one ride's failure is reported, the fleet goes on
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        return {"error": text[:300]}
+
+
+def _client(workers: int, scheduler: str | None) -> tuple[Any, Any]:
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise FleetError("moto-vib fleet needs Dask distributed: pip install -e '.[fleet]' "
+                         "(or pip install 'dask[distributed]')") from None
+    import logging
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="20s"), None  # security from Dask's configuration
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise FleetError(f"--scheduler {scheduler}: no Dask scheduler answered ({exc}); expected an address "
+                             "such as tcp://host:8786 or tls://host:8786") from None
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    return Client(cluster), cluster
+
+
+def fleet(root: str | Path, out: str | Path, workers: int = 2, scheduler: str | None = None,
+          model_path: str | None = None, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Diagnose every ride under ``root`` on Dask; write and return the fleet summary (``fleet.json``)."""
+    root, out = Path(root), Path(out)
+    rides = find_rides(root)
+    if out.exists() and not out.is_dir():
+        raise FleetError(f"{out}: is a file; expected a folder for the fleet's results")
+    keys = {ride_key(root, b): b for b in rides}
+    todo = {k: b for k, b in keys.items() if not (out / "rides" / k / "diagnosis.json").exists()}
+    (out / "rides").mkdir(parents=True, exist_ok=True)
+    if todo:
+        client, cluster = _client(workers, scheduler)
+        try:
+            from distributed import as_completed
+
+            futures = {client.submit(diagnose_ride, str(b), model_path, key=f"diagnose-{k}", pure=False): k
+                       for k, b in todo.items()}
+            for fut in as_completed(futures):
+                k = futures[fut]
+                res = fut.result()
+                ride_dir = out / "rides" / k
+                ride_dir.mkdir(parents=True, exist_ok=True)
+                if "error" in res:
+                    (ride_dir / "error.txt").write_text(res["error"] + "\n")
+                else:
+                    (ride_dir / "error.txt").unlink(missing_ok=True)
+                    for name, data in sorted(res["files"].items(), key=lambda kv: kv[0] == "diagnosis.json"):
+                        (ride_dir / name).write_bytes(data)  # diagnosis.json last: its presence means done
+                if progress is not None:
+                    progress(k)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    return write_summary(root, out, keys, len(keys) - len(todo), model_path)
+
+
+def _ride_entry(root: Path, out: Path, key: str, bag: Path) -> dict[str, Any]:
+    ride_dir = out / "rides" / key
+    entry: dict[str, Any] = {"bag": str(bag), "results": str(ride_dir)}
+    doc_path = ride_dir / "diagnosis.json"
+    if not doc_path.exists():
+        err = (ride_dir / "error.txt").read_text().strip() if (ride_dir / "error.txt").exists() else "not run"
+        return {**entry, "verdict": "failed", "error": err, "effects": [], "error_before": {}, "error_after": {}}
+    doc = json.loads(doc_path.read_text())
+    effects = [{"name": e["name"], "target": _target(e["parameters"]), "parameters": e["parameters"],
+                "intervals": e.get("intervals", {})} for e in doc["effects"]]
+    return {**entry, "verdict": doc["verdict"], "effects": effects, "error_before": doc["error_before"],
+            "error_after": doc["error_after"], "synthetic": doc.get("synthetic", False)}
+
+
+def _target(parameters: dict[str, Any]) -> str | None:
+    """What the effect acts on: its element, node, topic or pair of ends (None for a model-wide one)."""
+    for k in ("element", "node", "topic"):
+        if isinstance(parameters.get(k), str):
+            return parameters[k]
+    between = parameters.get("between")
+    return "-".join(between) if isinstance(between, list) else None
+
+
+def recurring_effects(rides: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per effect and target: in how many diagnosed rides it was found, and the spread of each parameter."""
+    diagnosed = [r for r in rides if r["verdict"] != "failed"]
+    groups: dict[tuple[str, str | None], list[dict[str, Any]]] = {}
+    for r in diagnosed:
+        for e in r["effects"]:
+            groups.setdefault((e["name"], e["target"]), []).append({**e, "bag": r["bag"]})
+    out = []
+    for (name, target), found in sorted(groups.items(), key=lambda kv: -len(kv[1])):
+        numeric = sorted({k for e in found for k, v in e["parameters"].items()
+                          if isinstance(v, int | float) and not isinstance(v, bool)})
+        spread = {}
+        for p in numeric:
+            vals = np.array([e["parameters"][p] for e in found if p in e["parameters"]], float)
+            q25, med, q75 = np.percentile(vals, [25, 50, 75])
+            spread[p] = {"median": float(med), "min": float(vals.min()), "max": float(vals.max()),
+                         "q25": float(q25), "q75": float(q75), "rides": int(vals.size)}
+        out.append({"name": name, "target": target, "rides": len(found),
+                    "share": len(found) / max(len(diagnosed), 1), "parameters": spread,
+                    "found_in": [e["bag"] for e in found]})
+    return out
+
+
+def consensus_model(model_path: str | None, recurring: list[dict[str, Any]], path: Path) -> tuple[str | None, list]:
+    """The model with every effect found in at least :data:`CONSENSUS_SHARE` of the rides, at its median
+    parameters (validated like any model file); its path, or None when no effect recurs that often."""
+    from moto_vib_ros.model import load_model, save_model
+    from moto_vib_ros.model.effects import EFFECT_TYPES
+    from moto_vib_ros.model.files import model_from_dict, model_to_dict
+
+    chosen = [r for r in recurring if r["share"] >= CONSENSUS_SHARE]
+    seen_once: set[str] = set()
+    effects = []
+    for r in chosen:  # effects that may appear once per model keep their most frequent instance
+        if EFFECT_TYPES[r["name"]].ONCE and r["name"] in seen_once:
+            continue
+        seen_once.add(r["name"])
+        fields: dict[str, Any] = {"effect": r["name"]}
+        if r["target"] is not None:
+            fields.update(_target_fields(r))
+        fields.update({p: s["median"] for p, s in r["parameters"].items()})
+        effects.append(fields)
+    if not effects:
+        return None, []
+    base = load_model(model_path)
+    data = model_to_dict(base)
+    data["effects"] = list(data.get("effects") or []) + effects
+    data["name"] = f"{base.name}+fleet_consensus"
+    model = model_from_dict(data, str(path))
+    return str(save_model(model, path)), effects
+
+
+def _target_fields(r: dict[str, Any]) -> dict[str, Any]:
+    name, target = r["name"], r["target"]
+    from moto_vib_ros.model.effects import EFFECT_TYPES
+
+    fields = EFFECT_TYPES[name].__dataclass_fields__
+    for k in ("element", "node", "topic"):
+        if k in fields:
+            return {k: target}
+    return {"between": target.split("-")} if "between" in fields else {}
+
+
+def write_summary(root: Path, out: Path, keys: dict[str, Path], skipped: int,
+                  model_path: str | None = None) -> dict[str, Any]:
+    from moto_vib_ros.analysis.figures import plot_fleet_parameters
+
+    rides = [_ride_entry(root, out, k, b) for k, b in keys.items()]
+    recurring = recurring_effects(rides)
+    consensus, effects = consensus_model(model_path, recurring, out / "consensus_model.yaml")
+    verdicts: dict[str, int] = {}
+    for r in rides:
+        verdicts[r["verdict"]] = verdicts.get(r["verdict"], 0) + 1
+    figures = []
+    if any(r["parameters"] for r in recurring):
+        plot_fleet_parameters(recurring, rides, out / "fleet_parameters.png")
+        figures.append("fleet_parameters.png")
+    doc = {"root": str(root), "rides": rides,
+           "summary": {"rides": len(rides), "diagnosed": sum(r["verdict"] != "failed" for r in rides),
+                       "failed": sum(r["verdict"] == "failed" for r in rides), "skipped_as_done": skipped,
+                       "verdicts": verdicts, "recurring_effects": recurring,
+                       "consensus_rule": f"effects found in at least {CONSENSUS_SHARE:.0%} of the diagnosed rides, "
+                                         "at their median parameters",
+                       "consensus_effects": effects, "consensus_model": consensus},
+           "figures": figures}
+    (out / "fleet.json").write_text(json.dumps(doc, indent=2))
+    _write_csv(rides, out / "fleet.csv")
+    return doc
+
+
+def _write_csv(rides: list[dict[str, Any]], path: Path) -> None:
+    params = sorted({k for r in rides for e in r["effects"] for k, v in e["parameters"].items()
+                     if isinstance(v, int | float) and not isinstance(v, bool)})
+    head = ["bag", "verdict", "effect", "target", *params, *(f"error_before.{m}" for m in METRICS),
+            *(f"error_after.{m}" for m in METRICS), "error"]
+    with path.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(head)
+        for r in rides:
+            errs = [r["error_before"].get(m) for m in METRICS] + [r["error_after"].get(m) for m in METRICS]
+            for e in r["effects"] or [None]:
+                vals = [e["parameters"].get(p) if e else None for p in params]
+                w.writerow([r["bag"], r["verdict"], e["name"] if e else "", (e["target"] or "") if e else "",
+                            *("" if v is None else v for v in vals), *("" if v is None else v for v in errs),
+                            r.get("error", "")])
