@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from moto_vib_ros.analysis.reference import ReferenceFileError, load_reference
-from moto_vib_ros.cli_args import OneLineParser, number
+from moto_vib_ros.cli_args import OneLineParser, error_line, number
 from moto_vib_ros.dynamics.frequency import default_grid, goodness_of_fit, peak, rider_responses
 from moto_vib_ros.model import ModelConfigError, load_model
 from moto_vib_ros.progress import reading_progress
@@ -441,12 +441,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(args.func(args))
     except (CliError, ModelConfigError, ReferenceFileError, BagError, LabImportError, KeyError, ValueError) as exc:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-        print(f"moto-vib: error: {msg}", file=sys.stderr)
+        print(error_line("moto-vib", msg), file=sys.stderr)
         return 2
     except OSError as exc:  # an output that cannot be written: a read-only place, a file where a folder goes
         where = exc.filename or ""
         msg = f"{where}: cannot write ({exc.strerror or exc}); expected a writable new path for --out"
-        print(f"moto-vib: error: {msg}", file=sys.stderr)
+        print(error_line("moto-vib", msg), file=sys.stderr)
         return 2
 
 

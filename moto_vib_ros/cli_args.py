@@ -9,11 +9,23 @@ from collections.abc import Callable
 from typing import NoReturn
 
 
+def one_line(message: object) -> str:
+    """``message`` with line breaks and other control characters escaped (a file name may hold them), so
+    that an error stays one line."""
+    text = str(message)
+    return text if text.isprintable() else "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+def error_line(prog: str, message: object) -> str:
+    """The one line ``PROG: error: MESSAGE`` every command ends a user error with."""
+    return f"{prog}: error: {one_line(message)}"
+
+
 class OneLineParser(argparse.ArgumentParser):
     """An error is one line, ``PROG: error: ...``, and exit status 2 (no usage block)."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog.split()[0]}: error: {message} (see {self.prog} --help)\n")
+        self.exit(2, error_line(self.prog.split()[0], f"{message} (see {self.prog} --help)") + "\n")
 
 
 def number(kind: str, low: float | None = None, high: float | None = None, *, open_low: bool = False,
@@ -39,5 +51,5 @@ POSITIVE = number("a positive number", 0.0, open_low=True)
 
 
 def fail(prog: str, message: str) -> int:
-    print(f"{prog}: error: {message}", file=sys.stderr)
+    print(error_line(prog, message), file=sys.stderr)
     return 2

@@ -117,21 +117,26 @@ class BagRecorder:
     path : the bag directory (must not exist yet).
     split_duration_s : start a new file after this much message time (0 = never).
     split_size_bytes : start a new file after this many bytes (0 = never).
+    compression : chunk compression, ``"zstd"`` (or True, the default), ``"lz4"`` or ``"none"`` (or False).
     flush_period_s : close the open chunk and flush to the OS at least this often, in wall time and in
         log time (a replay at rate 4 runs log time 4x faster than the wall).
     """
 
     def __init__(self, path: str | Path, split_duration_s: float = 60.0, split_size_bytes: int = 256 * 2**20,
-                 flush_period_s: float = 0.5, compression: bool = True,
+                 flush_period_s: float = 0.5, compression: bool | str = True,
                  custom_data: dict[str, str] | None = None) -> None:
         self.path = Path(path)
+        kinds = {True: CompressionType.ZSTD, False: CompressionType.NONE, "zstd": CompressionType.ZSTD,
+                 "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+        if compression not in kinds:
+            raise BagError(f"{self.path}: compression {compression!r}; expected 'zstd', 'lz4' or 'none'")
         if self.path.exists():
             raise BagError(f"{self.path}: bag directory exists already; expected a new path")
         self.path.mkdir(parents=True)
         self.split_ns = int(split_duration_s * 1e9)
         self.split_size = int(split_size_bytes)
         self.flush_period = float(flush_period_s)
-        self.compression = CompressionType.ZSTD if compression else CompressionType.NONE
+        self.compression = kinds[compression]
         self.topics: dict[str, str] = {}
         self.custom = dict(custom_data or {})
         self.files: list[_FileStats] = []
@@ -360,6 +365,19 @@ def check_bag_path(path: str | Path) -> Path:
                            f"run 'moto-vib recover {bag}'")
         raise BagError(f"{bag}: an empty folder or not a bag (no metadata.yaml, no .mcap); expected a rosbag2 folder")
     return bag
+
+
+def bag_files(path: str | Path) -> tuple[list[Path], int]:
+    """The MCAP files of a bag, in order (``metadata.yaml``'s list, or the file itself), and its message
+    total as the metadata gives it (0 when unknown). Raises BagError or OSError when they are not there."""
+    bag = check_bag_path(path)
+    if bag.is_file():
+        return [bag], 0
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    files = [bag / name for name in info["relative_file_paths"]]
+    if not files or not all(f.is_file() and f.suffix == ".mcap" for f in files):
+        raise BagError(f"{bag}: metadata.yaml names files that are not MCAP files on disk")
+    return files, int(info.get("message_count") or 0)
 
 
 def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, str, int, bytes]]:

@@ -93,6 +93,38 @@ def decode_scalar(msgtype: str, data: bytes) -> tuple[float, float]:
     return stamp, value
 
 
+def field_at(buf: np.ndarray, dtype: str, positions: np.ndarray) -> np.ndarray:
+    """The ``dtype`` values that start at byte ``positions`` of the uint8 array ``buf`` (unaligned reads
+    through a view whose stride is one byte: a single gather, no index array per byte)."""
+    dt = np.dtype(dtype)
+    view = np.ndarray((buf.size - dt.itemsize + 1,), dt, buffer=buf, strides=(1,))
+    return view[positions]
+
+
+_ENCAPSULATION_U32 = int(np.frombuffer(ENCAPSULATION, "<u4")[0])
+
+
+def decode_at(msgtype: str, buf: np.ndarray, starts: np.ndarray, length: int
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(stamps [s], values, ok) of the messages of one ``length`` that start at byte offsets ``starts`` of
+    the uint8 array ``buf``, read in place (only their header and value fields); ``ok`` is False where a
+    message is not the plain layout (those are left to :func:`decode_scalar`)."""
+    n = starts.size
+    stamps, values, fast = np.zeros(n), np.zeros(n), np.zeros(n, bool)
+    if length < 16 or n == 0:
+        return stamps, values, fast
+    n_str = field_at(buf, "<u4", starts + 12)
+    common = int(np.bincount(n_str).argmax()) if n_str.max() < 1 << 16 else int(n_str[0])
+    start = _doubles_offset(common)
+    if start + 8 * DOUBLES[msgtype] > length:
+        return stamps, values, fast
+    fast = (field_at(buf, "<u4", starts) == _ENCAPSULATION_U32) & (n_str == common)
+    s = starts[fast]
+    stamps[fast] = field_at(buf, "<i4", s + 4) + field_at(buf, "<u4", s + 8) * 1e-9
+    values[fast] = field_at(buf, "<f8", s + start + 8 * SCALAR_INDEX[msgtype])
+    return stamps, values, fast
+
+
 def decode_scalars(msgtype: str, datas: list[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Vectorised :func:`decode_scalar` of many messages of one type: (stamps [s], values, ok mask).
 
@@ -104,22 +136,11 @@ def decode_scalars(msgtype: str, datas: list[bytes]) -> tuple[np.ndarray, np.nda
     by_len: dict[int, list[int]] = {}
     for i, d in enumerate(datas):
         by_len.setdefault(len(d), []).append(i)
-    enc = np.frombuffer(ENCAPSULATION, np.uint8)
     for length, idx_list in by_len.items():
         idx = np.asarray(idx_list)
-        fast = np.zeros(idx.size, bool)
-        if length >= 16:
-            rows = np.frombuffer(b"".join(datas[i] for i in idx_list), np.uint8).reshape(idx.size, length)
-            n_str = rows[:, 12:16].copy().view("<u4")[:, 0]
-            common = int(np.bincount(n_str).argmax()) if n_str.max() < 1 << 16 else int(n_str[0])
-            start = _doubles_offset(common)
-            if start + 8 * DOUBLES[msgtype] <= length:
-                fast = np.all(rows[:, :4] == enc, axis=1) & (n_str == common)
-                r = rows[fast]
-                off = start + 8 * SCALAR_INDEX[msgtype]
-                stamps[idx[fast]] = r[:, 4:8].copy().view("<i4")[:, 0] + r[:, 8:12].copy().view("<u4")[:, 0] * 1e-9
-                values[idx[fast]] = r[:, off : off + 8].copy().view("<f8")[:, 0]
-                ok[idx[fast]] = True
+        flat = np.frombuffer(b"".join(datas[i] for i in idx_list), np.uint8)
+        t, v, fast = decode_at(msgtype, flat, np.arange(idx.size) * length, length)
+        stamps[idx[fast]], values[idx[fast]], ok[idx[fast]] = t[fast], v[fast], True
         for i in idx[~fast]:
             try:
                 stamps[i], values[i] = decode_scalar(msgtype, datas[i])

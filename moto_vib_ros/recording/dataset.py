@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.dsp.conditioning import reject_values, time_lines, topic_limits
@@ -123,41 +124,18 @@ class Ride:
 
 
 def load_bag(path: str | Path, topics: list[str] | None = None) -> Ride:
-    """Read a rosbag2 bag; scalar topics become :class:`Stream` (sorted by stamp, duplicates dropped)."""
-    from moto_vib_ros.recording.bagio import deserialize
+    """Read a rosbag2 bag; scalar topics become :class:`Stream` (sorted by stamp, duplicates dropped).
 
-    raw: dict[str, tuple[str, list[bytes], list[int]]] = {}
+    MCAP chunks are decoded straight into arrays (:mod:`~moto_vib_ros.recording.fast_reader`, several
+    times rosbags' per-message reading); a file that reader does not take is read by rosbags, whose
+    errors name a damaged bag and the remedy."""
     ride = Ride(str(path), custom_data=read_custom_data(path))
-    spectrum_topics = set(T.SPECTRUM_TOPICS.values())
-    vectors: dict[str, tuple[list[float], list[tuple[float, float, float]]]] = {}
-    for topic, msgtype, t_log, data in read_raw(path, topics):
-        expected = T.INPUT_TYPES.get(topic)
-        if expected is not None and msgtype != expected:  # e.g. a PointStamped /imu/seat: no gravity, wrong field
-            raise BagError(f"{path}: topic {topic} is {msgtype}; expected {expected} (the topic contract, README)")
-        try:
-            if topic in spectrum_topics:
-                msg = deserialize(data, msgtype)
-                n = msg.layout.dim[1].size if len(msg.layout.dim) > 1 else 0
-                ride.spectra.setdefault(topic, []).append((t_log * 1e-9, np.asarray(msg.data).reshape(4, n)))
-                continue
-            if topic not in T.INPUT_TYPES and msgtype in ("geometry_msgs/msg/Vector3Stamped",
-                                                          "geometry_msgs/msg/PointStamped"):
-                stamp, vec = decode_vector3(msgtype, data)
-                entry_v = vectors.setdefault(topic, ([], []))
-                entry_v[0].append(stamp)
-                entry_v[1].append(vec)
-                continue
-            if msgtype not in SCALAR_INDEX:
-                continue
-        except (CdrError, ValueError):
-            continue  # a damaged message is skipped, not fatal
-        entry = raw.setdefault(topic, (msgtype, [], []))
-        entry[1].append(data)
-        entry[2].append(t_log)
+    decoded = _read_fast(path, topics, ride)
+    if decoded is None:
+        decoded = _read_per_message(path, topics, ride)
     samples: dict[str, tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, int]]] = {}
-    for topic, (msgtype, datas, logs) in raw.items():
-        t, v, ok = decode_scalars(msgtype, datas)  # a damaged message is skipped, not fatal
-        t, v, t_log = t[ok], v[ok], np.asarray(logs, np.int64)[ok] * 1e-9
+    for topic, (msgtype, t_all, v_all, ok, log_ns) in decoded.items():
+        t, v, t_log = t_all[ok], v_all[ok], log_ns[ok] * 1e-9  # a damaged message is skipped, not fatal
         rejected: dict[str, int] = {}
         if topic in T.INPUT_TYPES:  # the node's value check: NaN, Inf and absurd samples left out, counted
             keep_v, rejected = reject_values(v, *topic_limits(topic))
@@ -174,9 +152,95 @@ def load_bag(path: str | Path, topics: list[str] | None = None) -> Ride:
             before = t[np.flatnonzero((line >= 0) & (np.arange(t.size) < first))[-1]]
             ride.stamp_jumps.append({"topic": topic, "log_time_s": float(t_log[first]),
                                      "from_stamp_s": float(before), "to_stamp_s": float(t[first])})
+    return _segmented(ride, samples)
+
+
+Decoded = dict[str, tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]  # msgtype, t, v, ok, log ns
+
+
+def _kind(topic: str, msgtype: str) -> str:
+    """How load_bag keeps a topic: 'spectrum' rows, a 'vector' of 3, a 'scalar' stream, or 'skip'."""
+    if topic in T.SPECTRUM_TOPICS.values():
+        return "spectrum"
+    if topic not in T.INPUT_TYPES and msgtype in ("geometry_msgs/msg/Vector3Stamped", "geometry_msgs/msg/PointStamped"):
+        return "vector"
+    return "scalar" if msgtype in SCALAR_INDEX else "skip"
+
+
+def _check_contract(path: str | Path, topic: str, msgtype: str) -> None:
+    expected = T.INPUT_TYPES.get(topic)
+    if expected is not None and msgtype != expected:  # e.g. a PointStamped /imu/seat: no gravity, wrong field
+        raise BagError(f"{path}: topic {topic} is {msgtype}; expected {expected} (the topic contract, README)")
+
+
+def _keep_other(ride: Ride, topic: str, msgtype: str, kind: str, t_log: int, data: bytes,
+                vectors: dict[str, tuple[list[float], list[tuple[float, float, float]]]]) -> None:
+    """A spectrum row or a 3-vector message into ``ride`` / ``vectors`` (a damaged message is skipped)."""
+    from moto_vib_ros.recording.bagio import deserialize
+
+    try:
+        if kind == "spectrum":
+            msg = deserialize(data, msgtype)
+            n = msg.layout.dim[1].size if len(msg.layout.dim) > 1 else 0
+            ride.spectra.setdefault(topic, []).append((t_log * 1e-9, np.asarray(msg.data).reshape(4, n)))
+        elif kind == "vector":
+            stamp, vec = decode_vector3(msgtype, data)
+            entry = vectors.setdefault(topic, ([], []))
+            entry[0].append(stamp)
+            entry[1].append(vec)
+    except (CdrError, ValueError):
+        pass
+
+
+def _set_vectors(ride: Ride, vectors: dict[str, tuple[list[float], list[tuple[float, float, float]]]]) -> None:
     for topic, (ts, vs) in vectors.items():
         ride.vector3[topic] = (np.asarray(ts), np.asarray(vs).reshape(-1, 3))
-    return _segmented(ride, samples)
+
+
+def _read_fast(path: str | Path, topics: list[str] | None, ride: Ride) -> Decoded | None:
+    """The bag's MCAP chunks decoded straight into arrays (:mod:`.fast_reader`); None when that reader does
+    not take the files (cut short, damaged, no index), which the per-message path then reads or refuses."""
+    from moto_vib_ros.progress import reading_bar
+    from moto_vib_ros.recording.bagio import bag_files
+    from moto_vib_ros.recording.fast_reader import FastReadUnsupportedError, read_arrays
+
+    try:
+        files, total = bag_files(path)
+        with reading_bar(total, f"reading {Path(path).name}") as bar:
+            arrays = read_arrays(files, topics, scalar=lambda topic, msgtype: _kind(topic, msgtype) == "scalar",
+                                 progress=bar.update)
+    except (FastReadUnsupportedError, OSError, KeyError, TypeError, yaml.YAMLError, BagError):
+        return None
+    decoded: Decoded = {}
+    vectors: dict[str, tuple[list[float], list[tuple[float, float, float]]]] = {}
+    for topic, entry in arrays.items():
+        _check_contract(path, topic, entry.msgtype)
+        kind = _kind(topic, entry.msgtype)
+        if kind == "scalar" and entry.count:
+            decoded[topic] = (entry.msgtype, *entry.arrays())
+        elif kind in ("spectrum", "vector"):
+            for t_log, data in sorted(entry.raw, key=lambda m: m[0]):
+                _keep_other(ride, topic, entry.msgtype, kind, t_log, data, vectors)
+    _set_vectors(ride, vectors)
+    return decoded
+
+
+def _read_per_message(path: str | Path, topics: list[str] | None, ride: Ride) -> Decoded:
+    """The library reader (rosbags), message by message: every bag it reads, and its errors for the others."""
+    raw: dict[str, tuple[str, list[bytes], list[int]]] = {}
+    vectors: dict[str, tuple[list[float], list[tuple[float, float, float]]]] = {}
+    for topic, msgtype, t_log, data in read_raw(path, topics):
+        _check_contract(path, topic, msgtype)
+        kind = _kind(topic, msgtype)
+        if kind == "scalar":
+            entry = raw.setdefault(topic, (msgtype, [], []))
+            entry[1].append(data)
+            entry[2].append(t_log)
+        elif kind != "skip":
+            _keep_other(ride, topic, msgtype, kind, t_log, data, vectors)
+    _set_vectors(ride, vectors)
+    return {topic: (msgtype, *decode_scalars(msgtype, datas), np.asarray(logs, np.int64))
+            for topic, (msgtype, datas, logs) in raw.items()}
 
 
 JUMPS_APART_S = 1.0  # jumps of several streams closer than this in log time are one clock step

@@ -42,7 +42,7 @@ from moto_vib_ros.recording.bagio import BagError, BagRecorder
 SEND_PERIOD_S = 0.05  # batch hand-over period [s] (what a SIGKILL of the node alone can lose)
 SEND_BATCH = 1024  # hand over at least this often [messages]
 SOCKET_BUFFER_BYTES = 4 * 2**20
-RECORDER_NICE = 5  # below the node, above starving: at 10 it fell seconds behind under `replay --rate 4` on 2 cores
+RECORDER_NICE = 5  # below the node, above starving: at 10 it fell seconds behind with the 2 cores busy
 START_TIMEOUT_S = 30.0
 MAX_BACKLOG_S = 0.75  # log time sent but not yet on the OS side (a flush period 0.5 s, plus a margin)
 BACKLOG_WAIT_S = 0.25  # the longest the node waits for the recorder at once (it must never hang on it)

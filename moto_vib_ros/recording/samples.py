@@ -25,7 +25,7 @@ import numpy as np
 from scipy import signal
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.cli_args import OneLineParser
+from moto_vib_ros.cli_args import OneLineParser, error_line
 from moto_vib_ros.dynamics.simulate import simulate
 from moto_vib_ros.dynamics.statespace import road_state_space
 from moto_vib_ros.model import Model, ModelConfigError, load_model
@@ -203,7 +203,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         model = load_model(args.model)
     except ModelConfigError as exc:
-        print(f"moto-vib: error: {exc}", file=sys.stderr)
+        print(error_line("moto-vib", exc), file=sys.stderr)
         return 2
     existing = [out / name for name in SAMPLE_NAMES if (out / name).exists()]
     if existing and not args.force:

@@ -29,6 +29,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.serialization import deserialize_message, serialize_message
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.cli_args import error_line
 from moto_vib_ros.dsp.conditioning import LatencyHistogram
 from moto_vib_ros.live.accounting import SequenceGaps
 from moto_vib_ros.live.foxglove_server import FoxgloveForwarder
@@ -408,7 +409,7 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # noqa: BLE001 - a bad parameter or model ends with one clear line
-        print(f"moto_vib_node: error: {exc}", file=sys.stderr)
+        print(error_line("moto_vib_node", exc), file=sys.stderr)
         return 2
     finally:
         if node is not None:

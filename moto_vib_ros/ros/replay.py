@@ -12,7 +12,7 @@ import time
 from collections.abc import Sequence
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.cli_args import OneLineParser, number
+from moto_vib_ros.cli_args import OneLineParser, error_line, number
 from moto_vib_ros.recording.bagio import TYPESTORE, BagError, read_raw
 
 RATE = number("a playback speed factor", 0.0, 1000.0, open_low=True)
@@ -120,7 +120,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         return ros_missing("moto-vib replay", exc)
     except (BagError, ValueError) as exc:
-        print(f"moto-vib replay: error: {exc}", file=sys.stderr)
+        print(error_line("moto-vib replay", exc), file=sys.stderr)
         return 2
     return 0
 
