@@ -104,7 +104,10 @@ def fleet(root: str | Path, out: str | Path, workers: int = 2, scheduler: str | 
                        for k, b in todo.items()}
             for fut in as_completed(futures):
                 k = futures[fut]
-                res = fut.result()
+                try:
+                    res = fut.result()
+                except Exception as exc:  # noqa: BLE001 - a worker that died (memory, a crash): this ride failed
+                    res = {"error": f"the Dask worker failed ({type(exc).__name__}: {str(exc)[:200]})"}
                 ride_dir = out / "rides" / k
                 ride_dir.mkdir(parents=True, exist_ok=True)
                 if "error" in res:
@@ -160,12 +163,21 @@ def recurring_effects(rides: list[dict[str, Any]]) -> list[dict[str, Any]]:
         for p in numeric:
             vals = np.array([e["parameters"][p] for e in found if p in e["parameters"]], float)
             q25, med, q75 = np.percentile(vals, [25, 50, 75])
+            if _circular(name, p):  # an angle: its circular mean stands for the middle (a median wraps wrongly)
+                med = float(np.angle(np.mean(np.exp(1j * vals))))
             spread[p] = {"median": float(med), "min": float(vals.min()), "max": float(vals.max()),
                          "q25": float(q25), "q75": float(q75), "rides": int(vals.size)}
         out.append({"name": name, "target": target, "rides": len(found),
                     "share": len(found) / max(len(diagnosed), 1), "parameters": spread,
                     "found_in": [e["bag"] for e in found]})
     return out
+
+
+def _circular(effect: str, parameter: str) -> bool:
+    from moto_vib_ros.model.effects import EFFECT_TYPES
+
+    par = EFFECT_TYPES[effect].PARAMETERS.get(parameter) if effect in EFFECT_TYPES else None
+    return bool(par is not None and par.circular)
 
 
 def consensus_model(model_path: str | None, recurring: list[dict[str, Any]], path: Path) -> tuple[str | None, list]:

@@ -92,3 +92,21 @@ def test_fleet_errors_are_one_line(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["fleet", str(tmp_path), "--out", str(tmp_path / "o"), "--workers", "0"])
     assert exit_.value.code == 2 and "--workers: got '0'" in capsys.readouterr().err
+
+
+def test_recurring_effects_spread_and_the_circular_mean_of_a_phase():
+    from moto_vib_ros.analysis.fleet import recurring_effects
+
+    def ride(bag, phase, force):
+        return {"bag": bag, "verdict": "explained", "effects": [
+            {"name": "engine_harmonic", "target": "chassis",
+             "parameters": {"node": "chassis", "freq_hz": 14.3, "force_n": force, "phase_rad": phase}}]}
+
+    rides = [ride("a", 3.1, 70.0), ride("b", -3.1, 80.0), ride("c", 3.0, 90.0),
+             {"bag": "d", "verdict": "failed", "effects": []}]
+    (e,) = recurring_effects(rides)
+    assert (e["rides"], e["share"]) == (3, 1.0)  # of the diagnosed rides; the failed one does not count
+    assert e["parameters"]["force_n"] == {"median": 80.0, "min": 70.0, "max": 90.0, "q25": 75.0, "q75": 85.0,
+                                          "rides": 3}
+    phase = e["parameters"]["phase_rad"]["median"]  # 3.1, -3.1 and 3.0 rad lie near pi, not near 0
+    assert abs(abs(phase) - np.pi) < 0.1

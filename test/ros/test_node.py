@@ -116,17 +116,23 @@ def test_replay_node_recording_end_to_end(tmp_path):
     assert live[-1, 2] == pytest.approx(offline.vdv, rel=0.01)
 
 
-PUBLISHER = textwrap.dedent("""
-    import math, sys, time, rclpy
-    from geometry_msgs.msg import PointStamped
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
-    rclpy.init()
-    node = rclpy.create_node("bad_input_publisher")
-    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
-    pub = node.create_publisher(PointStamped, "/road/front", qos)
-    while pub.get_subscription_count() == 0:
-        time.sleep(0.05)
-    time.sleep(0.5)
+def _road_publisher(name: str, depth: int) -> str:
+    """The start of a script that publishes /road/front once the node has subscribed (reliable, ``depth``)."""
+    return textwrap.dedent(f"""
+        import math, sys, time, rclpy
+        from geometry_msgs.msg import PointStamped
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        rclpy.init()
+        node = rclpy.create_node("{name}")
+        qos = QoSProfile(depth={depth}, reliability=ReliabilityPolicy.RELIABLE)
+        pub = node.create_publisher(PointStamped, "/road/front", qos)
+        while pub.get_subscription_count() == 0:
+            time.sleep(0.05)
+        time.sleep(0.5)
+    """)
+
+
+PUBLISHER = _road_publisher("bad_input_publisher", 100) + textwrap.dedent("""
     def send(t, z):
         m = PointStamped()
         m.header.stamp.sec, m.header.stamp.nanosec = int(t), int(round((t % 1) * 1e9)) % 1000000000
@@ -313,18 +319,8 @@ def test_foxglove_client_receives_the_live_node_without_ros(tmp_path):
     assert 8.0 < np.mean(seat) < 11.6 and np.all(np.isfinite(pred)) and np.std(pred) > 0  # specific force; dynamic
 
 
-FLOOD = textwrap.dedent("""
-    import sys, time, rclpy
-    from geometry_msgs.msg import PointStamped
-    from rclpy.qos import QoSProfile, ReliabilityPolicy
+FLOOD = _road_publisher("flood_publisher", 1000) + textwrap.dedent("""
     n_flood = int(sys.argv[1])
-    rclpy.init()
-    node = rclpy.create_node("flood_publisher")
-    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    pub = node.create_publisher(PointStamped, "/road/front", qos)
-    while pub.get_subscription_count() == 0:
-        time.sleep(0.05)
-    time.sleep(0.5)
     m = PointStamped()
     sent = 0
     def send(k, z):
