@@ -145,8 +145,7 @@ class BagRecorder:
         self._channels: dict[str, int] = {}
         self._last_flush = time.monotonic()
         self._unflushed_from_ns: int | None = None  # log time of the first message since the last flush
-        self.durable_t_ns: int | None = None  # newest log time handed to the OS (survives a SIGKILL)
-        self._newest_ns: int | None = None
+        self.newest_t_ns: int | None = None  # newest log time written (flushed within flush_period_s)
         self.messages_written = 0
         self.closed = False
         self._open_file()
@@ -195,7 +194,7 @@ class BagRecorder:
         self._writer.add_message(channel_id=self._channels[topic], log_time=t_ns, data=data, publish_time=t_ns)
         cur.add(topic, t_ns)
         self.messages_written += 1
-        self._newest_ns = t_ns if self._newest_ns is None else max(self._newest_ns, t_ns)
+        self.newest_t_ns = t_ns if self.newest_t_ns is None else max(self.newest_t_ns, t_ns)
         if self._unflushed_from_ns is None:
             self._unflushed_from_ns = t_ns
         if (time.monotonic() - self._last_flush >= self.flush_period
@@ -208,7 +207,6 @@ class BagRecorder:
             self._writer.flush()
         self._last_flush = time.monotonic()
         self._unflushed_from_ns = None
-        self.durable_t_ns = self._newest_ns
 
     def _close_file(self) -> None:
         if self._writer is not None:

@@ -11,10 +11,11 @@ Crash safety (what a SIGKILL loses):
 
 * the node killed, the recorder alive: the child reads what the socket holds, then closes the bag
   properly (summary and metadata) - at most the last ``send_period_s`` is lost;
-* both killed: the bag needs ``moto-vib recover``; at most ``send_period_s`` plus ``max_backlog_s``
-  (in log time) is lost: the child reports the newest log time it has handed to the OS, and when what
-  the node sent is further ahead than ``max_backlog_s`` the node waits for it (up to ``BACKLOG_WAIT_S``
-  a time, counted in ``backlog_waits``), so a starved recorder never holds seconds in the socket.
+* both killed: the bag needs ``moto-vib recover``; at most ``send_period_s``, plus ``max_backlog_s`` of
+  log time in the socket, plus the child's ``flush_period_s`` (wall or log time, whichever comes first)
+  is lost: the child reports the newest log time it has written, and when what the node sent is
+  further ahead than ``max_backlog_s`` the node waits for it (up to ``BACKLOG_WAIT_S`` a time, counted
+  in ``backlog_waits``), so a starved recorder never holds seconds in the socket.
 
 The child ignores SIGINT and SIGTERM (a Ctrl-C reaches the whole process group): it stops when the
 node closes the socket, after writing everything it was sent. It runs at nice ``RECORDER_NICE``: its
@@ -44,7 +45,7 @@ SEND_BATCH = 1024  # hand over at least this often [messages]
 SOCKET_BUFFER_BYTES = 4 * 2**20
 RECORDER_NICE = 5  # below the node, above starving: at 10 it fell seconds behind with the 2 cores busy
 START_TIMEOUT_S = 30.0
-MAX_BACKLOG_S = 0.75  # log time sent but not yet on the OS side (a flush period 0.5 s, plus a margin)
+MAX_BACKLOG_S = 0.25  # log time sent to the child but not yet written by it (what the socket holds)
 BACKLOG_WAIT_S = 0.25  # the longest the node waits for the recorder at once (it must never hang on it)
 
 
@@ -57,7 +58,7 @@ class RecorderProcess:
     topics : ``{topic: message type}`` of everything that will be written.
     split_duration_s, split_size_bytes, flush_period_s : as :class:`~moto_vib_ros.recording.bagio.BagRecorder`.
     send_period_s : hand buffered messages to the child at least this often [s].
-    max_backlog_s : wait for the child when it is this far behind in log time [s] (at least ``flush_period_s``).
+    max_backlog_s : wait for the child when it is this far behind in log time [s] (at least ``send_period_s``).
     """
 
     def __init__(self, path: str | Path, topics: dict[str, str], split_duration_s: float = 60.0,
@@ -68,9 +69,9 @@ class RecorderProcess:
             raise BagError(f"{self.path}: bag directory exists already; expected a new path")
         self._topic_index = {t: i for i, t in enumerate(topics)}
         self.send_period = float(send_period_s)
-        self.max_backlog_ns = int(1e9 * max(max_backlog_s, flush_period_s + send_period_s))
+        self.max_backlog_ns = int(1e9 * max(max_backlog_s, send_period_s))
         self._sent_ns: int | None = None  # newest log time sent to the child
-        self.durable_ns: int | None = None  # newest log time the child has handed to the OS
+        self.written_ns: int | None = None  # newest log time the child has written
         self.backlog_waits = 0  # times the node waited for the recorder
         self.backlog_wait_s = 0.0
         config = {"path": str(self.path), "topics": dict(topics), "split_duration_s": split_duration_s,
@@ -143,10 +144,10 @@ class RecorderProcess:
         self._bound_backlog()
 
     def backlog_ns(self) -> int:
-        """Log time sent to the child but not yet on the OS side [ns] (what a SIGKILL of both would lose)."""
+        """Log time sent to the child but not yet written by it [ns] (what the socket holds)."""
         if self._sent_ns is None:
             return 0
-        return max(0, self._sent_ns - (self.durable_ns if self.durable_ns is not None else self._first_ns))
+        return max(0, self._sent_ns - (self.written_ns if self.written_ns is not None else self._first_ns))
 
     def _bound_backlog(self) -> None:
         """Wait for the child's reports while it is more than ``max_backlog_s`` behind (at most BACKLOG_WAIT_S)."""
@@ -170,7 +171,7 @@ class RecorderProcess:
         if msg[0] == "stats":
             self.messages_written, self.n_files = msg[1], msg[2]
             if msg[3] is not None:
-                self.durable_ns = msg[3] if self.durable_ns is None else max(self.durable_ns, msg[3])
+                self.written_ns = msg[3] if self.written_ns is None else max(self.written_ns, msg[3])
         elif msg[0] == "error":
             self.error = msg[1]
         return msg
@@ -219,10 +220,7 @@ def _serve(conn: Connection, config: dict[str, Any]) -> int:
         while True:
             try:
                 if not conn.poll(config["flush_period_s"]):
-                    reported = rec.durable_t_ns
                     rec.flush()  # the node is quiet: what arrived reaches the disk all the same
-                    if rec.durable_t_ns != reported:  # only news: an idle node reads no reports
-                        conn.send(("stats", rec.messages_written, len(rec.files), rec.durable_t_ns))
                     continue
                 msg = conn.recv()
             except (EOFError, OSError):  # the node died: keep what arrived
@@ -232,7 +230,7 @@ def _serve(conn: Connection, config: dict[str, Any]) -> int:
             for i, t_ns, data in msg:
                 rec.write(names[i], t_ns, data)
             try:
-                conn.send(("stats", rec.messages_written, len(rec.files), rec.durable_t_ns))
+                conn.send(("stats", rec.messages_written, len(rec.files), rec.newest_t_ns))
             except OSError:
                 pass  # the node is gone; go on writing what the socket still holds
     except Exception as exc:  # noqa: BLE001 - e.g. a full disk: say so, then close what was written
@@ -244,7 +242,7 @@ def _serve(conn: Connection, config: dict[str, Any]) -> int:
     finally:
         rec.close()
         try:
-            conn.send(("stats", rec.messages_written, len(rec.files), rec.durable_t_ns))
+            conn.send(("stats", rec.messages_written, len(rec.files), rec.newest_t_ns))
             conn.send(("closed",))
         except OSError:
             pass

@@ -147,12 +147,11 @@ def test_both_killed_loses_at_most_one_second(tmp_path):
 
 def test_a_starved_recorder_holds_at_most_max_backlog_s(tmp_path):
     """The recorder stopped (SIGSTOP: a child that gets no CPU) while messages arrive at 4x real time: the
-    node waits for it once it is max_backlog_s behind, never longer than BACKLOG_WAIT_S a time, and a
-    SIGKILL of the recorder then loses at most max_backlog_s plus one hand-over of log time."""
+    node waits for it once the socket holds max_backlog_s of log time, never longer than BACKLOG_WAIT_S a
+    time, and a SIGKILL of the recorder then loses at most that, its flush period and one hand-over."""
     from moto_vib_ros.recording.recorder_process import BACKLOG_WAIT_S
 
-    rec = RecorderProcess(tmp_path / "starved", {T.ROAD_FRONT: T.INPUT_TYPES[T.ROAD_FRONT]}, flush_period_s=0.5,
-                          max_backlog_s=0.75)
+    rec = RecorderProcess(tmp_path / "starved", {T.ROAD_FRONT: T.INPUT_TYPES[T.ROAD_FRONT]}, flush_period_s=0.5)
     child = rec._proc.pid
     t_ns, step = 10**18, 4_000_000  # a sample every ms of wall time, 4 ms of log time (replay at rate 4)
     worst_write, backlog = 0.0, []
@@ -178,5 +177,6 @@ def test_a_starved_recorder_holds_at_most_max_backlog_s(tmp_path):
           f"{worst_write * 1e3:.0f} ms, largest backlog {max(backlog) / 1e9:.3f} s, lost on SIGKILL "
           f"{(sent_ns - last) / 1e9:.3f} s of log time, {report['message_count']} messages salvaged")
     assert rec.backlog_waits > 0 and worst_write <= BACKLOG_WAIT_S + 0.1
-    hand_over_ns = int(rec.send_period * 1e9 * 4) + 1024 * step  # one batch of log time at 4x, or SEND_BATCH
-    assert sent_ns - last <= rec.max_backlog_ns + hand_over_ns
+    hand_over_ns = int(1.5 * rec.send_period * 1e9 * 4)  # one batch (50 ms at 4x), with room for scheduling
+    assert max(backlog) <= rec.max_backlog_ns + hand_over_ns  # the socket never held more
+    assert sent_ns - last <= rec.max_backlog_ns + 500_000_000 + hand_over_ns  # + the flush period (log time)
