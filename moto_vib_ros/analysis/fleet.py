@@ -133,19 +133,10 @@ def _ride_entry(root: Path, out: Path, key: str, bag: Path) -> dict[str, Any]:
         err = (ride_dir / "error.txt").read_text().strip() if (ride_dir / "error.txt").exists() else "not run"
         return {**entry, "verdict": "failed", "error": err, "effects": [], "error_before": {}, "error_after": {}}
     doc = json.loads(doc_path.read_text())
-    effects = [{"name": e["name"], "target": _target(e["parameters"]), "parameters": e["parameters"],
+    effects = [{"name": e["name"], "target": e["target"], "parameters": e["parameters"],
                 "intervals": e.get("intervals", {})} for e in doc["effects"]]
     return {**entry, "verdict": doc["verdict"], "effects": effects, "error_before": doc["error_before"],
             "error_after": doc["error_after"], "synthetic": doc.get("synthetic", False)}
-
-
-def _target(parameters: dict[str, Any]) -> str | None:
-    """What the effect acts on: its element, node, topic or pair of ends (None for a model-wide one)."""
-    for k in ("element", "node", "topic"):
-        if isinstance(parameters.get(k), str):
-            return parameters[k]
-    between = parameters.get("between")
-    return "-".join(between) if isinstance(between, list) else None
 
 
 def recurring_effects(rides: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -157,8 +148,8 @@ def recurring_effects(rides: list[dict[str, Any]]) -> list[dict[str, Any]]:
             groups.setdefault((e["name"], e["target"]), []).append({**e, "bag": r["bag"]})
     out = []
     for (name, target), found in sorted(groups.items(), key=lambda kv: -len(kv[1])):
-        numeric = sorted({k for e in found for k, v in e["parameters"].items()
-                          if isinstance(v, int | float) and not isinstance(v, bool)})
+        numeric = sorted({k for e in found for k, v in e["parameters"].items() if _numeric(v)})
+        fields = {k: v for k, v in found[0]["parameters"].items() if not _numeric(v)}  # the target, same in all
         spread = {}
         for p in numeric:
             vals = np.array([e["parameters"][p] for e in found if p in e["parameters"]], float)
@@ -167,10 +158,15 @@ def recurring_effects(rides: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 med = float(np.angle(np.mean(np.exp(1j * vals))))
             spread[p] = {"median": float(med), "min": float(vals.min()), "max": float(vals.max()),
                          "q25": float(q25), "q75": float(q75), "rides": int(vals.size)}
-        out.append({"name": name, "target": target, "rides": len(found),
+        out.append({"name": name, "target": target, "fields": fields, "rides": len(found),
                     "share": len(found) / max(len(diagnosed), 1), "parameters": spread,
                     "found_in": [e["bag"] for e in found]})
     return out
+
+
+def _numeric(value: Any) -> bool:
+    """A fitted number (not a target name, a pair of ends or a flag)."""
+    return isinstance(value, int | float) and not isinstance(value, bool)
 
 
 def _circular(effect: str, parameter: str) -> bool:
@@ -194,11 +190,7 @@ def consensus_model(model_path: str | None, recurring: list[dict[str, Any]], pat
         if EFFECT_TYPES[r["name"]].ONCE and r["name"] in seen_once:
             continue
         seen_once.add(r["name"])
-        fields: dict[str, Any] = {"effect": r["name"]}
-        if r["target"] is not None:
-            fields.update(_target_fields(r))
-        fields.update({p: s["median"] for p, s in r["parameters"].items()})
-        effects.append(fields)
+        effects.append({"effect": r["name"], **r["fields"], **{p: s["median"] for p, s in r["parameters"].items()}})
     if not effects:
         return None, []
     base = load_model(model_path)
@@ -207,17 +199,6 @@ def consensus_model(model_path: str | None, recurring: list[dict[str, Any]], pat
     data["name"] = f"{base.name}+fleet_consensus"
     model = model_from_dict(data, str(path))
     return str(save_model(model, path)), effects
-
-
-def _target_fields(r: dict[str, Any]) -> dict[str, Any]:
-    name, target = r["name"], r["target"]
-    from moto_vib_ros.model.effects import EFFECT_TYPES
-
-    fields = EFFECT_TYPES[name].__dataclass_fields__
-    for k in ("element", "node", "topic"):
-        if k in fields:
-            return {k: target}
-    return {"between": target.split("-")} if "between" in fields else {}
 
 
 def write_summary(root: Path, out: Path, keys: dict[str, Path], skipped: int,
@@ -248,8 +229,7 @@ def write_summary(root: Path, out: Path, keys: dict[str, Path], skipped: int,
 
 
 def _write_csv(rides: list[dict[str, Any]], path: Path) -> None:
-    params = sorted({k for r in rides for e in r["effects"] for k, v in e["parameters"].items()
-                     if isinstance(v, int | float) and not isinstance(v, bool)})
+    params = sorted({k for r in rides for e in r["effects"] for k, v in e["parameters"].items() if _numeric(v)})
     head = ["bag", "verdict", "effect", "target", *params, *(f"error_before.{m}" for m in METRICS),
             *(f"error_after.{m}" for m in METRICS), "error"]
     with path.open("w", newline="") as f:

@@ -149,7 +149,7 @@ def load_bag(path: str | Path, topics: list[str] | None = None) -> Ride:
         samples[topic] = (msgtype, t, v, t_log, line, rejected)
         for k in range(1, int(line.max(initial=0)) + 1):
             first = int(np.flatnonzero(line == k)[0])
-            before = t[np.flatnonzero((line >= 0) & (np.arange(t.size) < first))[-1]]
+            before = t[:first][line[:first] >= 0][-1]  # the last sample on the old line
             ride.stamp_jumps.append({"topic": topic, "log_time_s": float(t_log[first]),
                                      "from_stamp_s": float(before), "to_stamp_s": float(t[first])})
     return _segmented(ride, samples)

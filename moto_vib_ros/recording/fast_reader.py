@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from moto_vib_ros.recording.cdr import SCALAR_INDEX, CdrError, decode_at, decode_scalar, field_at
-from moto_vib_ros.recording.salvage import _U64, MAGIC, OP_CHANNEL, OP_CHUNK, OP_SCHEMA, _Cursor, _decompress
+from moto_vib_ros.recording.salvage import _U64, MAGIC, OP_CHUNK, Salvage, _Cursor, _decompress, _records
 
 OP_FOOTER, OP_MESSAGE_INDEX, OP_DATA_END = 0x02, 0x07, 0x0F
 _REC = struct.Struct("<BQ")
@@ -104,9 +104,8 @@ def _read_file(buf: memoryview, wanted: set[str] | None, scalar: Scalar, out: di
     op, _, summary_start, _, _ = _FOOTER.unpack_from(buf, size - 8 - _FOOTER.size)
     if op != OP_FOOTER or not 8 <= summary_start < size:
         raise FastReadUnsupportedError("no summary section")
-    schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, str]] = {}  # id -> (topic, message type)
-    _definitions(buf[summary_start:size - 8 - _FOOTER.size], schemas, channels)
+    _definitions(buf[summary_start:size - 8 - _FOOTER.size], channels)
     for topic, msgtype in channels.values():
         if wanted is None or topic in wanted:
             out.setdefault(topic, TopicArrays(msgtype))
@@ -138,18 +137,12 @@ def _read_file(buf: memoryview, wanted: set[str] | None, scalar: Scalar, out: di
                 b.decode(channels, wanted, scalar, out, progress)
 
 
-def _definitions(buf: memoryview, schemas: dict[int, str], channels: dict[int, tuple[str, str]]) -> None:
-    pos = 0
-    while pos + 9 <= len(buf):
-        op, length = _REC.unpack_from(buf, pos)
-        body = _Cursor(buf[pos + 9:pos + 9 + length])
-        if op == OP_SCHEMA:
-            sid, name = body.u16(), body.string()
-            schemas[sid] = name
-        elif op == OP_CHANNEL:
-            cid, sid, topic = body.u16(), body.u16(), body.string()
-            channels[cid] = (topic, schemas.get(sid, ""))
-        pos += 9 + length
+def _definitions(buf: memoryview, channels: dict[int, tuple[str, str]]) -> None:
+    """Channel id -> (topic, message type) from the summary section's Schema and Channel records."""
+    found = Salvage()
+    _records(buf, found)
+    names = {sch.id: sch.name for sch in found.schemas}
+    channels.update({ch.id: (ch.topic, names.get(ch.schema_id, "")) for ch in found.channels})
     if not channels:
         raise FastReadUnsupportedError("no channels in the summary")
 

@@ -170,8 +170,7 @@ class RecorderProcess:
             return None
         if msg[0] == "stats":
             self.messages_written, self.n_files = msg[1], msg[2]
-            if msg[3] is not None:
-                self.written_ns = msg[3] if self.written_ns is None else max(self.written_ns, msg[3])
+            self.written_ns = msg[3]  # the child's running maximum (None before its first message)
         elif msg[0] == "error":
             self.error = msg[1]
         return msg

@@ -299,7 +299,7 @@ class MotoVibNode(Node):
         silent = {t: (t not in self._last_wall or now - self._last_wall[t] > after) and now - self._started > after
                   and sub.get_publisher_count() > 0 for t, (sub, _cls) in self._subs.items()}
         health = self._health.update(now, pipeline_diag["streams"], stale, silent, self.pipeline.primary_topic,
-                                     dict(self._gaps.lost))
+                                     self._gaps.lost)
         driving = health.get(self.pipeline.primary_topic)
         model = model_health(pipeline_diag["nrmse"], self.internal_errors, driving.level if driving else None)
         rec: dict[str, Any] = {"state": "off"}

@@ -37,7 +37,8 @@ class Round:
     alternatives: list[dict[str, Any]] = field(default_factory=list)  # equally good on the held-out part
 
     def to_dict(self) -> dict[str, Any]:
-        return {"name": self.effect.name, "parameters": effect_parameters(self.effect), "intervals": self.intervals,
+        return {"name": self.effect.name, "target": self.effect.target, "parameters": effect_parameters(self.effect),
+                "intervals": self.intervals,
                 "error_before": self.error_before, "error_after": self.error_after,
                 "holdout_cost_before": round(self.holdout_cost_before, 6),
                 "holdout_cost_after": round(self.holdout_cost_after, 6),
