@@ -40,8 +40,9 @@ setup(
         "lab": ["npTDMS>=1.9", "asammdf>=8"],  # import of TDMS and MDF logger files
         "foxglove": ["foxglove-sdk>=0.14"],  # the node's read-only WebSocket server (foxglove_port)
         "fleet": ["dask[distributed]>=2024.1"],  # moto-vib fleet: one Dask task per ride
+        "fast": ["numba>=0.60"],  # the compiled batch-simulation engine (dynamics/compiled.py)
         "test": ["pytest>=7", "ruff>=0.5", "pandas>=2", "pyarrow>=14", "npTDMS>=1.9", "asammdf>=8", "hypothesis>=6",
-                 "dask[distributed]>=2024.1",
+                 "dask[distributed]>=2024.1", "numba>=0.60",
                  "colcon-core>=0.15", "colcon-ros>=0.4", "foxglove-sdk>=0.14", "websockets>=12"],  # test/ros/test_packaging.py builds with colcon
     },
     zip_safe=True,

@@ -1,4 +1,5 @@
-"""Model-core benchmarks: batch simulation vs scipy.signal.lsim, streaming step cost, FRF cost.
+"""Model-core benchmarks: batch simulation (lfilter and compiled engines) vs scipy.signal.lsim, streaming
+step cost, FRF cost.
 
 Run: ``python benchmarks/bench_model.py [--hours 1.0] [--fs 1000]``. Prints figures and the ratio
 against the named baseline measured in the same run (these machines are noisy: quote ratios).
@@ -14,6 +15,7 @@ import tracemalloc
 import numpy as np
 from scipy import signal
 
+from moto_vib_ros.dynamics import compiled
 from moto_vib_ros.dynamics.frequency import rider_responses
 from moto_vib_ros.dynamics.simulate import StreamingSimulator, simulate
 from moto_vib_ros.dynamics.statespace import road_state_space
@@ -49,23 +51,33 @@ def main() -> None:
     u = np.column_stack([u1, u1])
     print(f"# model-core benchmark: {n:,} samples ({args.hours} h at {args.fs:g} Hz), outputs {OUTPUTS}")
 
-    t0 = time.perf_counter()
-    res = simulate(ss, t, u, outputs=OUTPUTS, x0="zero")
-    t_batch = time.perf_counter() - t0
+    engines = ["lfilter"] + (["compiled"] if compiled.numba_installed() else [])
+    t_engine, y_engine = {}, {}
+    for engine in engines:
+        t0 = time.perf_counter()
+        simulate(ss, t[:1000], u[:1000], outputs=OUTPUTS, x0="zero", engine=engine)  # numba import, kernel load
+        t_first = time.perf_counter() - t0
+        t_engine[engine] = _best_of(lambda e=engine: y_engine.__setitem__(
+            e, simulate(ss, t, u, outputs=OUTPUTS, x0="zero", engine=e).y), 3)
+        print(f"batch simulate ({engine:8s})     : {t_engine[engine]:8.3f} s best of 3 "
+              f"({n / t_engine[engine] / 1e6:.1f} M samples/s; first call {t_first:.2f} s)")
     t0 = time.perf_counter()
     _, y_lsim, _ = signal.lsim((sel.A, sel.B, sel.C, sel.D), u, t, X0=np.zeros(ss.n_states))
     t_lsim = time.perf_counter() - t0
     y_lsim = y_lsim + np.vstack([np.zeros((1, 2)), np.diff(u, axis=0)]) * args.fs @ sel.E.T
-    rel = np.max(np.abs(res.y - y_lsim)) / np.max(np.abs(y_lsim))
-    print(f"batch simulate (modal lfilter) : {t_batch:8.3f} s")
     print(f"scipy.signal.lsim (baseline)   : {t_lsim:8.3f} s")
-    print(f"speed-up vs lsim               : {t_lsim / t_batch:8.1f} x   (max rel. difference {rel:.1e})")
+    for engine in engines:
+        rel = np.max(np.abs(y_engine[engine] - y_lsim)) / np.max(np.abs(y_lsim))
+        print(f"speed-up vs lsim ({engine:8s})   : {t_lsim / t_engine[engine]:8.1f} x   "
+              f"(max rel. difference {rel:.1e})")
 
     tracemalloc.start()
-    simulate(ss, t[: n // 10], u[: n // 10], outputs=OUTPUTS, x0="zero")
-    peak = tracemalloc.get_traced_memory()[1]
+    for engine in engines:
+        tracemalloc.reset_peak()
+        simulate(ss, t[: n // 10], u[: n // 10], outputs=OUTPUTS, x0="zero", engine=engine)
+        peak = tracemalloc.get_traced_memory()[1]
+        print(f"batch peak memory per sample ({engine}): {peak / (n // 10):8.1f} B")
     tracemalloc.stop()
-    print(f"batch peak memory per sample    : {peak / (n // 10):8.1f} B")
 
     for outs, label in ((None, f"all {len(ss.output_names)} outputs"), (OUTPUTS, "node outputs")):
         st = StreamingSimulator(ss, outputs=outs)

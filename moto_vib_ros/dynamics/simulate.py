@@ -6,7 +6,8 @@
 * :func:`simulate` - whole recordings at a uniform rate. The FOH recursion is diagonalised
   (``Ad = V diag(exp(lambda dt)) V^-1``) so that each mode is a first-order IIR filter run by
   ``scipy.signal.lfilter`` in compiled code; it is the same recursion as ``scipy.signal.lsim``
-  (interp=True), not an approximation of it.
+  (interp=True), not an approximation of it. Long recordings (``engine='auto'``, numba installed) run
+  the same recursion compiled, on two threads (:mod:`~moto_vib_ros.dynamics.compiled`).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from typing import Generic, TypeVar
 import numpy as np
 from scipy import signal
 
+from moto_vib_ros.dynamics import compiled
 from moto_vib_ros.dynamics.statespace import (
     DiscreteFOH,
     ModalForm,
@@ -82,6 +84,7 @@ def simulate(
     u: np.ndarray,
     outputs: Sequence[str] | None = None,
     x0: str | np.ndarray | None = "rest",
+    engine: str = "auto",
 ) -> SimulationResult:
     """Simulate a whole recording (inputs linear between samples).
 
@@ -95,7 +98,15 @@ def simulate(
     outputs : names, optional
         Outputs to compute (default all); fewer outputs cost less time and memory.
     x0 : 'rest' (static equilibrium at ``u[0]``), 'zero', or a state vector.
+    engine : 'auto', 'lfilter' or 'compiled'
+        How a uniform recording's modal recursion runs: per mode pair in ``scipy.signal.lfilter``, or
+        compiled by numba (the extra ``[fast]``); 'auto' compiles from
+        :data:`~moto_vib_ros.dynamics.compiled.MIN_SAMPLES` samples when numba is installed.
     """
+    if engine not in ("auto", "lfilter", "compiled"):
+        raise ValueError(f"engine: expected 'auto', 'lfilter' or 'compiled', got {engine!r}")
+    if engine == "compiled" and not compiled.numba_installed():
+        raise ValueError("engine 'compiled' needs numba (pip install 'moto_vib_ros[fast]')")
     t, u = check_inputs(t, u, ss.n_inputs, ss.input_names)
     sel = ss.select_outputs(outputs)
     x_init = _initial_state(ss, u[0], x0)
@@ -107,6 +118,11 @@ def simulate(
     modal = ModalForm.of(ss)  # the stepper's eigendecomposition: Ad = V diag(exp(lam dt)) V^-1
     if modal is None:  # (nearly) defective: the modal form would lose accuracy
         return _simulate_direct(sel, d, t, u, x_init)
+    if engine == "compiled" or (engine == "auto" and compiled.available(t.size)):
+        out = compiled.run_modal(np.exp(modal.lam * dt), modal.V, modal.Vinv, d.B0, d.B1, sel.C, sel.D, sel.E,
+                                 dt, u, x_init)
+        if out is not None:
+            return SimulationResult(t, out[0], sel.output_names, out[1])
     return _simulate_modal(sel, d, t, u, x_init, lam=np.exp(modal.lam * dt), V=modal.V)
 
 

@@ -3,6 +3,10 @@
 
 from __future__ import annotations
 
+import importlib.util
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -49,8 +53,13 @@ def test_steady_state_sine_matches_frf(paper_model, road_ss, f):
         assert np.degrees(np.angle(got / ph)) == pytest.approx(0.0, abs=0.5), name
 
 
+ENGINES = ["lfilter", pytest.param("compiled", marks=pytest.mark.skipif(
+    importlib.util.find_spec("numba") is None, reason="the compiled engine needs numba (extra [fast])"))]
+
+
+@pytest.mark.parametrize("engine", ENGINES)
 @pytest.mark.parametrize(("fs", "seed"), [(1000.0, 1), (237.0, 2)])
-def test_batch_and_streaming_equal_lsim(road_ss, fs, seed):
+def test_batch_and_streaming_equal_lsim(road_ss, fs, seed, engine):
     rng = np.random.default_rng(seed)
     n = 6000
     t = np.arange(n) / fs
@@ -58,13 +67,64 @@ def test_batch_and_streaming_equal_lsim(road_ss, fs, seed):
     x0 = rng.standard_normal(road_ss.n_states) * 1e-3
     ref = _lsim_outputs(road_ss, t, u, x0)
     scale = np.max(np.abs(ref), axis=0)
-    batch = simulate(road_ss, t, u, x0=x0)
+    batch = simulate(road_ss, t, u, x0=x0, engine=engine)
     assert np.max(np.abs(batch.y - ref) / scale) < 1e-9
     st = StreamingSimulator(road_ss)
     y = [st.reset(t[0], u[0], x0)] + [st.step(t[k], u[k]) for k in range(1, n)]
     assert np.max(np.abs(np.array(y)[1:] - ref[1:]) / scale) < 1e-9  # sample 0 has no input slope yet
     _, _, x_ref = signal.lsim((road_ss.A, road_ss.B, road_ss.C, road_ss.D), u, t, X0=x0)
     np.testing.assert_allclose(batch.final_state, x_ref[-1], rtol=1e-9, atol=1e-12 * np.abs(x_ref).max())
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="the compiled engine needs numba (extra [fast])")
+@pytest.mark.parametrize("drive", ["road", "seat IMU", "axle IMUs"])
+def test_compiled_engine_on_two_threads_equals_lsim(paper_model, road_ss, drive, monkeypatch, tmp_path):
+    """The compiled engine splits the modes over two threads from MIN_SAMPLES on (lowered here so a
+    short recording takes that path); the outputs and final state equal lsim's on three realisations
+    (pairs and real modes, one and two inputs)."""
+    from moto_vib_ros.dynamics import compiled
+
+    monkeypatch.setattr(compiled, "MIN_SAMPLES", 1000)
+    monkeypatch.setattr(compiled, "_threads", lambda: 2)
+    monkeypatch.setenv("MOTO_VIB_KERNEL_CACHE", str(tmp_path))
+    shares = []
+    call = compiled._call
+    monkeypatch.setattr(compiled, "_call", lambda job, u: (shares.append(job[1].shape[0] + job[2].shape[0]),
+                                                           call(job, u)))
+    ss = {"road": road_ss, "seat IMU": prescribed_motion_state_space(paper_model, ["seat"]),
+          "axle IMUs": prescribed_motion_state_space(paper_model, ["front_wheel", "rear_wheel"])}[drive]
+    ss = ss.select_outputs(["acc.head", "seat_force"] + (["acc.seat"] if drive != "seat IMU" else []))
+    rng = np.random.default_rng(11)
+    t = np.arange(5003) / 400.0
+    u = signal.lfilter([1.0], [1.0, -0.95], rng.standard_normal((t.size, ss.n_inputs)), axis=0) * 1e-3
+    x0 = rng.standard_normal(ss.n_states) * 1e-4
+    ref = _lsim_outputs(ss, t, u, x0)
+    got = simulate(ss, t, u, x0=x0, engine="compiled")
+    assert np.max(np.abs(got.y - ref) / np.abs(ref).max(axis=0)) < 1e-9
+    _, _, x_ref = signal.lsim((ss.A, ss.B, ss.C, ss.D), u, t, X0=x0)
+    np.testing.assert_allclose(got.final_state, x_ref[-1], rtol=1e-9, atol=1e-12 * np.abs(x_ref).max())
+    assert len(shares) == 2 and min(shares) > 0 and sum(shares) == np.sum(np.linalg.eigvals(ss.A).imag >= 0)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="the compiled engine needs numba (extra [fast])")
+def test_compiled_kernel_loads_from_its_cache_in_a_new_process(tmp_path):
+    """A kernel compiled by one process is loaded by the next from the cache directory (numba finds
+    the generated module by name), and gives the same numbers."""
+    code = ("import numpy as np; from moto_vib_ros.dynamics import compiled as c; k = c.kernel(1, 1, 1, 1); "
+            "y = np.empty((3, 1)); q = np.zeros((1, 2)); rq = np.zeros(1); "
+            "k(np.array([[0.5, 0.5, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0]]), np.array([[0.25, 0.0, 1.0, 1.0]]), "
+            "np.zeros((1, 1)), np.zeros((1, 1)), q, rq, np.ones((3, 1)), y); print(y.ravel().tolist())")
+    env = {**__import__("os").environ, "MOTO_VIB_KERNEL_CACHE": str(tmp_path)}
+    runs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120,
+                           check=False)
+            for _ in range(2)]
+    for run in runs:
+        assert run.returncode == 0, run.stderr
+    # by hand (u = 1, pair lam 0.5+0.5j with P1 = 1 and c = 1; real lam 0.25 with P1 = 1 and c = 1):
+    # q1 = 1, r1 = 1, y1 = 2; q2 = 0.5+0.5j + 1, r2 = 0.25 + 1, y2 = Re(q2) + r2 = 2.75
+    assert [float(v) for v in runs[0].stdout.strip()[1:-1].split(",")] == [0.0, 2.0, 2.75]
+    assert runs[1].stdout == runs[0].stdout
+    assert list(tmp_path.glob("__pycache__/*.nbi")), "numba wrote no cache index"
 
 
 def test_batch_long_recording_crosses_chunks(road_ss):
