@@ -24,6 +24,7 @@ from moto_vib_ros.recording.dataset import Ride
 ROAD_LOWPASS_HZ = 30.0  # zero-phase low-pass of road inputs (order 8: -0.01 dB at 20 Hz)
 FLOOR_BAND_LO_HZ = 25.0  # a stream's white noise floor is read above this
 ROAD_TOPICS = (T.ROAD_FRONT, T.ROAD_REAR)
+CACHE_BYTES = 256 << 20  # evaluated streams kept (an hour at 400 Hz is 11.5 MB a stream): the rest is re-evaluated
 
 
 class AlignmentError(ValueError):
@@ -61,6 +62,7 @@ class AlignedRide:
         sp = ride.streams.get(T.SPEED)
         self.speed = float(np.median(sp.v)) if sp is not None and sp.v.size else None
         self._cache: dict[tuple[str, float, int, int], np.ndarray] = {}
+        self._cache_bytes = 0
         self._ride = ride
         self._floors: dict[str, float | None] = {}
 
@@ -81,6 +83,7 @@ class AlignedRide:
         out._splines = dict(self._splines)
         out.means = dict(self.means)
         out._cache = {}
+        out._cache_bytes = 0
         for topic in topics:
             floor = self.noise_density(topic)
             if floor is None or topic not in self._splines:
@@ -100,8 +103,9 @@ class AlignedRide:
         hit = self._cache.get(key)
         if hit is None:
             hit = self._splines[topic](self.t[span] + offset_s)
-            if len(self._cache) < 64:
+            if len(self._cache) < 64 and self._cache_bytes + hit.nbytes <= CACHE_BYTES:
                 self._cache[key] = hit
+                self._cache_bytes += hit.nbytes
         return hit
 
     def true(self, topic: str, inputs: InputTransform, span: slice | None = None) -> np.ndarray:

@@ -6,8 +6,9 @@ Mode ``i`` obeys ``q_i[k] = lam_i q_i[k-1] + P0_i u[k-1] + P1_i u[k]`` and the o
 ``scipy.signal.lsim`` with ``interp=True``; a conjugate pair is carried once, as ``2 Re(c q)``). The kernel
 is written out for one shape (pairs, real modes, inputs, outputs) so that every state and coefficient lives
 in a register; the modes are split over two threads, each filling its own output array. The generated
-source is kept in a cache directory so numba compiles each shape once per machine (about 6 s), after
-which loading it costs about 1 s: :func:`available` says whether a recording is long enough to pay.
+source is kept in a cache directory so numba compiles each shape once per machine (2-6 s), after which
+a process pays about 1.4 s once (numba's import and first load) and 10-15 ms per further shape:
+:func:`available` says whether a recording is long enough to use it.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-MIN_SAMPLES = 200_000  # below this the lfilter engine finishes before a cached kernel has loaded
+MIN_SAMPLES = 10_000  # below this lfilter's per-call cost is small; from here the kernel's ~5x pays within a process
+TWO_THREADS_FROM = 200_000  # shorter recordings are not worth a second thread's hand-over
 _VERSION = 2  # bump when the generated source changes
 _lock = threading.Lock()
 _kernels: dict[tuple[int, int, int, int], Callable[..., None]] = {}
@@ -199,7 +201,7 @@ def run_modal(lam: np.ndarray, V: np.ndarray, Vinv: np.ndarray, B0: np.ndarray, 
     q = np.column_stack([q0[pos].real, q0[pos].imag])
     rq = np.ascontiguousarray(q0[real].real)
     cost_c, cost_r = 4 + 4 * m + 2 * p, 1 + 2 * m + p
-    parts = _split(cost_c, cost_r, pos.size, real.size, _threads() if N >= MIN_SAMPLES else 1)
+    parts = _split(cost_c, cost_r, pos.size, real.size, _threads() if N >= TWO_THREADS_FROM else 1)
     zero = np.zeros((p, m))
     jobs = []
     for n_part, (ci, ri) in enumerate(parts):

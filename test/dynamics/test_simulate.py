@@ -79,12 +79,12 @@ def test_batch_and_streaming_equal_lsim(road_ss, fs, seed, engine):
 @pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="the compiled engine needs numba (extra [fast])")
 @pytest.mark.parametrize("drive", ["road", "seat IMU", "axle IMUs"])
 def test_compiled_engine_on_two_threads_equals_lsim(paper_model, road_ss, drive, monkeypatch, tmp_path):
-    """The compiled engine splits the modes over two threads from MIN_SAMPLES on (lowered here so a
+    """The compiled engine splits the modes over two threads from TWO_THREADS_FROM on (lowered here so a
     short recording takes that path); the outputs and final state equal lsim's on three realisations
     (pairs and real modes, one and two inputs)."""
     from moto_vib_ros.dynamics import compiled
 
-    monkeypatch.setattr(compiled, "MIN_SAMPLES", 1000)
+    monkeypatch.setattr(compiled, "TWO_THREADS_FROM", 1000)
     monkeypatch.setattr(compiled, "_threads", lambda: 2)
     monkeypatch.setenv("MOTO_VIB_KERNEL_CACHE", str(tmp_path))
     shares = []

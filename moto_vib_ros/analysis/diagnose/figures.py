@@ -13,8 +13,8 @@ from scipy import signal
 
 from moto_vib_ros.analysis.diagnose.result import DiagnosisResult
 from moto_vib_ros.analysis.diagnose.settings import BAND_HZ
-from moto_vib_ros.analysis.validate import measured_curves, model_magnitude
-from moto_vib_ros.dsp.spectra import log_band_grid
+from moto_vib_ros.analysis.validate import model_magnitude
+from moto_vib_ros.model.realisation import InputTransform
 
 UNITS = {"seat": "m/s^2", "head": "m/s^2", "force": "N"}  # the measured outputs' units
 # "before" wide and pale under a narrow "after": both stay visible where the effect changes nothing
@@ -52,7 +52,8 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
     files.append("residual_spectra.png")
     # Curves before/after: STH and AM of the (equivalent linear) model vs measured
     try:
-        curves = measured_curves(run.ride, log_band_grid(BAND_HZ[0], BAND_HZ[1], 30))
+        # the measured curves at the final model's true sample times, as its curve errors were scored
+        curves = run.measured_curves(InputTransform(result.final_model))
     except ValueError:
         curves = {}
     if curves:
@@ -62,7 +63,7 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
             if est is None:
                 continue
             ff = np.geomspace(BAND_HZ[0], BAND_HZ[1], 200)
-            ax.plot(est.freq_hz, est.magnitude, "ko", ms=3, label="measured (H1)")
+            ax.plot(est.freq_hz, est.magnitude, "ko", ms=3, label="measured (H1, the final model's sample times)")
             for m, label, style in ((result.model_in, "model before", BEFORE),
                                     (result.final_model, "model after", AFTER)):
                 ax.plot(ff, model_magnitude(m, q, ff), label=label, **style)

@@ -121,8 +121,11 @@ def fit_sensor_time_offsets(ctx: Context) -> list[Fit]:
     bp_m = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]]) for k in ctx.pred}
     bp_p = {k: ctx.scorer.bp(v) for k, v in ctx.pred.items()}
     norm = {k: float(np.mean(bp_m[k][span] ** 2)) for k in ctx.pred}
-    spl_m = {k: interpolate.CubicSpline(t, v) for k, v in bp_m.items()}
-    spl_p = {k: interpolate.CubicSpline(t, v) for k, v in bp_p.items()}
+    # Splines over the fit span and the search range around it only (a spline's end conditions reach a
+    # few knots in; 0.35 s is 140 knots at 400 Hz): an hour's ride would otherwise hold 46 MB per spline.
+    near = slice(max(span.start - int(0.35 * d.fs), 0), min(span.stop + int(0.35 * d.fs), t.size))
+    spl_m = {k: interpolate.CubicSpline(t[near], v[near]) for k, v in bp_m.items()}
+    spl_p = {k: interpolate.CubicSpline(t[near], v[near]) for k, v in bp_p.items()}
     fits = []
     for topic in d.topics:
         if topic in done or (topic == T.ROAD_FRONT and d.has_rear):

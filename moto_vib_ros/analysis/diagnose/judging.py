@@ -21,7 +21,7 @@ from moto_vib_ros.analysis.diagnose.refinement import (
     refine_jointly,
     simex_correct,
 )
-from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, span_len
+from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, head, span_len
 from moto_vib_ros.analysis.diagnose.result import Round, effect_parameters
 from moto_vib_ros.analysis.diagnose.settings import (
     BAND_HZ,
@@ -64,7 +64,7 @@ class Judging:
         inside = blk < total.size
         blk = np.where(inside, blk, 0)
         for key, p in ctx.pred.items():
-            m = self.scorer.bp(ctx.meas[key.split(".")[1]][: p.size])[hold]
+            m = self.scorer.bp(head(ctx.meas[key.split(".")[1]], p.size))[hold]
             r2 = (m - self.scorer.bp(p)[hold]) ** 2 / max(float(np.mean(m**2)), 1e-30)
             total += np.bincount(blk, r2 * inside, total.size) / np.bincount(blk, inside, total.size)
         return total

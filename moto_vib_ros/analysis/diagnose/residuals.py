@@ -5,6 +5,7 @@ measured seat -> head, force with the rider chain, ``imu_seat``)."""
 from __future__ import annotations
 
 import functools
+import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -57,6 +58,11 @@ class RideData(AlignedRide):
             raise DiagnosisError(f"{ride.path}: no measured output; expected /imu/seat, /imu/head or /seat/force")
         if not self.has_road and "seat" not in self.measured:
             raise DiagnosisError(f"{ride.path}: no model input; expected /road/front or /imu/seat")
+
+
+def head(x: np.ndarray, n: int) -> np.ndarray:
+    """The first ``n`` samples of ``x``: ``x`` itself when that is all of it (so its band-pass is reused)."""
+    return x if x.size == n else x[:n]
 
 
 def span_len(span: slice) -> int:
@@ -139,14 +145,23 @@ class Scorer:
 
     def __init__(self, data: RideData) -> None:
         self.data = data
+        self._bp: dict[int, tuple[weakref.ref, np.ndarray]] = {}
 
     def bp(self, x: np.ndarray) -> np.ndarray:
-        return bandpass(x, self.data.fs)
+        """:func:`bandpass` of ``x``, remembered while ``x`` lives: a context's measurements and
+        predictions are scored many times (the arrays are never changed in place)."""
+        hit = self._bp.get(id(x))
+        if hit is not None and hit[0]() is x:
+            return hit[1]
+        y = bandpass(x, self.data.fs)
+        key = id(x)
+        self._bp[key] = (weakref.ref(x, lambda _ref: self._bp.pop(key, None)), y)
+        return y
 
     def nrmse(self, meas: dict[str, np.ndarray], pred: Predictions, span: slice) -> dict[str, float]:
         out = {}
         for key, p in pred.items():
-            m = self.bp(meas[key.split(".")[1]][: p.size])[span]
+            m = self.bp(head(meas[key.split(".")[1]], p.size))[span]
             r = m - self.bp(p)[span]
             out[key] = float(np.sqrt(np.mean(r**2) / max(np.mean(m**2), 1e-30)))
         return out

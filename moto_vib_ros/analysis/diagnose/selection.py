@@ -79,6 +79,7 @@ class Diagnosis(Judging):
         self.structural: list[StructuralResponses] = []
         self.rejected: list[dict[str, Any]] = []  # candidates not reported, and why (for the report)
         self._noise_cost: dict[str, float] = {}
+        self._curves: dict[Any, Any] = {}  # measured curves (or the ValueError) per stamp-offset key
         self.sample_period_s = {tp: float(np.median(np.diff(s.t))) for tp, s in ride.streams.items() if s.t.size > 1}
 
     def context(self, model: Model) -> Context:
@@ -102,7 +103,7 @@ class Diagnosis(Judging):
         """eps (eq. 18) of the (equivalent linear) model's STH and AM against the measured curves."""
         out: dict[str, float | None] = {"sth_eps": None, "am_eps": None}
         try:
-            curves = measured_curves(self.ride, log_band_grid(BAND_HZ[0], BAND_HZ[1], 30), inputs=InputTransform(model))
+            curves = self.measured_curves(InputTransform(model))
         except ValueError:
             return out
         for q in ("sth", "am"):
@@ -114,6 +115,20 @@ class Diagnosis(Judging):
                 model_at = model_magnitude(model, q, est.freq_hz)  # the curve validate scores
                 out[f"{q}_eps"] = round(goodness_of_fit(est.magnitude[ok], model_at[ok]), 5)
         return out
+
+    def measured_curves(self, inputs: InputTransform | None) -> dict[str, Any]:
+        """The ride's measured STH/AM/DPMI on the report's grid, once per set of stamp offsets (an hour's
+        Welch estimate costs seconds, and most effects leave the offsets alone)."""
+        key = None if inputs is None else tuple(sorted(inputs.offsets(list(self.ride.streams)).items()))
+        if key not in self._curves:
+            try:
+                self._curves[key] = measured_curves(self.ride, log_band_grid(BAND_HZ[0], BAND_HZ[1], 30), inputs=inputs)
+            except ValueError as exc:
+                self._curves[key] = exc
+        got = self._curves[key]
+        if isinstance(got, ValueError):
+            raise got
+        return got
 
     def bic(self, ctx: Context, n_params: int) -> float:
         """BIC on the training part; effective samples 2 B T of the analysis band."""
