@@ -20,6 +20,7 @@ import os
 import sys
 import tempfile
 import threading
+import warnings
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -38,9 +39,16 @@ def numba_installed() -> bool:
     return importlib.util.find_spec("numba") is not None
 
 
-@functools.cache
+_pools: dict[int, ThreadPoolExecutor] = {}
+
+
 def _pool() -> ThreadPoolExecutor:
-    return ThreadPoolExecutor(2, thread_name_prefix="moto_vib_modal")
+    """The second thread's executor, one per process (a forked child inherits a pool without its threads)."""
+    with _lock:
+        pool = _pools.get(os.getpid())
+        if pool is None:
+            pool = _pools[os.getpid()] = ThreadPoolExecutor(1, thread_name_prefix="moto_vib_modal")
+        return pool
 
 
 def available(n_samples: int) -> bool:
@@ -176,11 +184,11 @@ def _threads() -> int:
 
 
 def run_modal(lam: np.ndarray, V: np.ndarray, Vinv: np.ndarray, B0: np.ndarray, B1: np.ndarray, C: np.ndarray,
-              D: np.ndarray, E: np.ndarray, dt: float, u: np.ndarray, x_init: np.ndarray
+              D: np.ndarray, E: np.ndarray, dt: float, u: np.ndarray, x_init: np.ndarray, strict: bool = False
               ) -> tuple[np.ndarray, np.ndarray] | None:
     """``(y (N, p), x_final)`` of the FOH recursion with discrete poles ``lam`` and eigenvectors ``V``,
-    or None when the modes are not conjugate pairs with conjugate eigenvectors (the caller then uses
-    the lfilter engine)."""
+    or None when the modes are not conjugate pairs with conjugate eigenvectors, or (unless ``strict``)
+    when no kernel can be written or loaded here: the caller then uses the lfilter engine."""
     pos, real = np.flatnonzero(lam.imag > 0), np.flatnonzero(lam.imag == 0)
     neg = np.flatnonzero(lam.imag < 0)
     partner = [int(neg[np.argmin(np.abs(lam[neg] - np.conj(lam[i])))]) for i in pos] if neg.size else []
@@ -203,10 +211,17 @@ def run_modal(lam: np.ndarray, V: np.ndarray, Vinv: np.ndarray, B0: np.ndarray, 
     cost_c, cost_r = 4 + 4 * m + 2 * p, 1 + 2 * m + p
     parts = _split(cost_c, cost_r, pos.size, real.size, _threads() if N >= TWO_THREADS_FROM else 1)
     zero = np.zeros((p, m))
+    try:
+        kernels = [kernel(ci.size, ri.size, m, p) for ci, ri in parts]
+    except (OSError, ImportError) as exc:  # no writable cache, or numba broken: lfilter does the same sums
+        if strict:
+            raise
+        warnings.warn(f"compiled engine unavailable ({exc}); using lfilter", RuntimeWarning, stacklevel=3)
+        return None
     jobs = []
     for n_part, (ci, ri) in enumerate(parts):
         first = n_part == 0  # the first part carries the direct terms D u + E u'
-        jobs.append((kernel(ci.size, ri.size, m, p),
+        jobs.append((kernels[n_part],
                      np.ascontiguousarray(cx[ci].reshape(ci.size, cx.shape[1])),
                      np.ascontiguousarray(rx[ri].reshape(ri.size, rx.shape[1])),
                      np.ascontiguousarray(D if first else zero), np.ascontiguousarray(E / dt if first else zero),

@@ -120,7 +120,7 @@ def simulate(
         return _simulate_direct(sel, d, t, u, x_init)
     if engine == "compiled" or (engine == "auto" and compiled.available(t.size)):
         out = compiled.run_modal(np.exp(modal.lam * dt), modal.V, modal.Vinv, d.B0, d.B1, sel.C, sel.D, sel.E,
-                                 dt, u, x_init)
+                                 dt, u, x_init, strict=engine == "compiled")
         if out is not None:
             return SimulationResult(t, out[0], sel.output_names, out[1])
     return _simulate_modal(sel, d, t, u, x_init, lam=np.exp(modal.lam * dt), V=modal.V)

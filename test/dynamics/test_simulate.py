@@ -127,6 +127,52 @@ def test_compiled_kernel_loads_from_its_cache_in_a_new_process(tmp_path):
     assert list(tmp_path.glob("__pycache__/*.nbi")), "numba wrote no cache index"
 
 
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="the compiled engine needs numba (extra [fast])")
+def test_compiled_engine_without_a_writable_cache_falls_back_to_lfilter(road_ss, monkeypatch):
+    """No directory for the kernels: 'auto' warns and runs lfilter (equal to lsim), 'compiled' says why."""
+    from moto_vib_ros.dynamics import compiled
+
+    def unwritable(name, src):
+        raise OSError("no writable directory for the compiled kernels (set MOTO_VIB_KERNEL_CACHE)")
+
+    monkeypatch.setattr(compiled, "_write_source", unwritable)
+    monkeypatch.setattr(compiled, "_kernels", {})
+    rng = np.random.default_rng(3)
+    t = np.arange(12_000) / 400.0
+    u = np.cumsum(rng.standard_normal((t.size, 2)), axis=0) * 1e-4
+    ref = _lsim_outputs(road_ss.select_outputs(["acc.head", "acc.seat"]), t, u, np.zeros(road_ss.n_states))
+    with pytest.warns(RuntimeWarning, match="compiled engine unavailable"):
+        got = simulate(road_ss, t, u, outputs=["acc.head", "acc.seat"], x0="zero")
+    assert np.max(np.abs(got.y - ref) / np.abs(ref).max(axis=0)) < 1e-9
+    with pytest.raises(OSError, match="MOTO_VIB_KERNEL_CACHE"):
+        simulate(road_ss, t, u, outputs=["acc.head"], x0="zero", engine="compiled")
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="the compiled engine needs numba (extra [fast])")
+def test_two_thread_engine_works_in_a_forked_child(road_ss, monkeypatch):
+    """A process forked after the two-thread path ran (its pool's thread is not inherited) still finishes."""
+    import multiprocessing as mp
+
+    from moto_vib_ros.dynamics import compiled
+
+    monkeypatch.setattr(compiled, "TWO_THREADS_FROM", 1000)
+    rng = np.random.default_rng(4)
+    t = np.arange(12_000) / 400.0
+    u = np.cumsum(rng.standard_normal((t.size, 2)), axis=0) * 1e-4
+    parent = simulate(road_ss, t, u, outputs=["acc.seat"], x0="zero", engine="compiled").y
+    ctx = mp.get_context("fork")
+    with ctx.Pool(1) as pool:
+        child = pool.apply_async(_simulate_in_child, (road_ss, t, u)).get(timeout=120)
+    np.testing.assert_array_equal(child, parent)
+
+
+def _simulate_in_child(ss, t, u):
+    from moto_vib_ros.dynamics import compiled
+
+    compiled.TWO_THREADS_FROM = 1000
+    return simulate(ss, t, u, outputs=["acc.seat"], x0="zero", engine="compiled").y
+
+
 def test_batch_long_recording_crosses_chunks(road_ss):
     """Longer than the engine's internal chunk: the chunk seams must be invisible."""
     rng = np.random.default_rng(7)
