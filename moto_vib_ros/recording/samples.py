@@ -77,8 +77,9 @@ def _plant_measurements(model: Model, t_fine: np.ndarray, road_front: np.ndarray
                         warmup: int) -> dict[str, np.ndarray]:
     """SYNTHETIC plant at ``PLANT_RATE_HZ``: seat/head specific force and seat force (with weight)."""
     ss = road_state_space(model)
+    # lfilter on every machine, numba or not: the committed sample bags are regenerated to 1e-12
     res = simulate(ss, t_fine, np.column_stack([road_front, road_rear]),
-                   outputs=[f"acc.{model.seat}", f"acc.{model.head}", "seat_force"])
+                   outputs=[f"acc.{model.seat}", f"acc.{model.head}", "seat_force"], engine="lfilter")
     g = model.gravity
     rider_mass = sum(model.masses[model.node_index(r)] for r in model.rider)
     return {
