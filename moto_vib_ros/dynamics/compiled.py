@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from moto_vib_ros.dynamics.statespace import conjugate_pairs
+
 MIN_SAMPLES = 10_000  # below this lfilter's per-call cost is small; from here the kernel's ~5x pays within a process
 TWO_THREADS_FROM = 200_000  # shorter recordings are not worth a second thread's hand-over
 _VERSION = 2  # bump when the generated source changes
@@ -189,10 +191,11 @@ def run_modal(lam: np.ndarray, V: np.ndarray, Vinv: np.ndarray, B0: np.ndarray, 
     """``(y (N, p), x_final)`` of the FOH recursion with discrete poles ``lam`` and eigenvectors ``V``,
     or None when the modes are not conjugate pairs with conjugate eigenvectors, or (unless ``strict``)
     when no kernel can be written or loaded here: the caller then uses the lfilter engine."""
-    pos, real = np.flatnonzero(lam.imag > 0), np.flatnonzero(lam.imag == 0)
-    neg = np.flatnonzero(lam.imag < 0)
-    partner = [int(neg[np.argmin(np.abs(lam[neg] - np.conj(lam[i])))]) for i in pos] if neg.size else []
-    if (len(partner) != neg.size or len(set(partner)) != neg.size
+    pairs = conjugate_pairs(lam)
+    pos = np.array([i for i, _ in pairs], dtype=int)
+    partner = np.array([j for _, j in pairs], dtype=int)
+    real = np.flatnonzero(lam.imag == 0)
+    if (2 * len(pairs) + real.size != lam.size
             or not np.allclose(V[:, partner], np.conj(V[:, pos]), rtol=0, atol=1e-12 * np.max(np.abs(V)))):
         return None
     u = np.ascontiguousarray(u, dtype=float)
@@ -241,7 +244,7 @@ def run_modal(lam: np.ndarray, V: np.ndarray, Vinv: np.ndarray, B0: np.ndarray, 
     for (ci, ri), job in zip(parts, jobs, strict=True):
         qc = job[5][:, 0] + 1j * job[5][:, 1]
         q_last[pos[ci]] = qc
-        q_last[np.asarray(partner, dtype=int)[ci]] = np.conj(qc)
+        q_last[partner[ci]] = np.conj(qc)
         q_last[real[ri]] = job[6]
     return y, np.real(V @ q_last)
 

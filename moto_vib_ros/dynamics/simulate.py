@@ -26,6 +26,7 @@ from moto_vib_ros.dynamics.statespace import (
     ModalForm,
     ModalStepper,
     StateSpace,
+    conjugate_pairs,
     discretize_foh,
     discretize_foh_by,
 )
@@ -118,23 +119,18 @@ def simulate(
     modal = ModalForm.of(ss)  # the stepper's eigendecomposition: Ad = V diag(exp(lam dt)) V^-1
     if modal is None:  # (nearly) defective: the modal form would lose accuracy
         return _simulate_direct(sel, d, t, u, x_init)
+    lam = np.exp(modal.lam * dt)
     if engine == "compiled" or (engine == "auto" and compiled.available(t.size)):
-        out = compiled.run_modal(np.exp(modal.lam * dt), modal.V, modal.Vinv, d.B0, d.B1, sel.C, sel.D, sel.E,
+        out = compiled.run_modal(lam, modal.V, modal.Vinv, d.B0, d.B1, sel.C, sel.D, sel.E,
                                  dt, u, x_init, strict=engine == "compiled")
         if out is not None:
             return SimulationResult(t, out[0], sel.output_names, out[1])
-    return _simulate_modal(sel, d, t, u, x_init, lam=np.exp(modal.lam * dt), V=modal.V)
+    return _simulate_modal(sel, d, t, u, x_init, lam=lam, V=modal.V)
 
 
 def _mode_groups(lam: np.ndarray) -> list[tuple[int, ...]]:
     """Pairs of modes sharing one real second-order filter: conjugate pairs, then real poles two by two."""
-    groups: list[tuple[int, ...]] = []
-    used: set[int] = set()
-    for j in np.flatnonzero(lam.imag > 0):
-        partner = min((i for i in np.flatnonzero(lam.imag < 0) if i not in used),
-                      key=lambda i: abs(lam[i] - np.conj(lam[j])))
-        used.update((int(j), int(partner)))
-        groups.append((int(j), int(partner)))
+    groups: list[tuple[int, ...]] = list(conjugate_pairs(lam))
     real = [int(i) for i in np.flatnonzero(lam.imag == 0)]
     groups += [tuple(real[i : i + 2]) for i in range(0, len(real), 2)]
     return groups

@@ -301,6 +301,20 @@ class ModalForm:
         return cls(lam, V, Vinv @ ss.B, Vinv)
 
 
+def conjugate_pairs(lam: np.ndarray) -> list[tuple[int, int]]:
+    """``(i, j)`` for each pole ``lam[i]`` above the real axis and its nearest unused conjugate ``lam[j]``."""
+    pairs: list[tuple[int, int]] = []
+    used: set[int] = set()
+    for i in np.flatnonzero(lam.imag > 0):
+        j = min((k for k in np.flatnonzero(lam.imag < 0) if k not in used),
+                key=lambda k: abs(lam[k] - np.conj(lam[i])), default=None)
+        if j is None:
+            break
+        used.add(int(j))
+        pairs.append((int(i), int(j)))
+    return pairs
+
+
 def _foh_mode_weights(lam: np.ndarray, dt: float, out: np.ndarray | None = None) -> np.ndarray:
     """Rows ``e^{lam h}`` and the weights of ``u[k]`` and ``u[k+1]``, ``h (phi1 - phi2)`` and ``h phi2``,
     with ``phi1 = (e^z - 1)/z`` and ``phi2 = (phi1 - 1)/z`` at ``z = lam h`` (``out``: a (3, n) complex array)."""

@@ -79,7 +79,7 @@ class Diagnosis(Judging):
         self.structural: list[StructuralResponses] = []
         self.rejected: list[dict[str, Any]] = []  # candidates not reported, and why (for the report)
         self._noise_cost: dict[str, float] = {}
-        self._curves: dict[Any, Any] = {}  # measured curves (or the ValueError) per stamp-offset key
+        self._curves: dict[tuple, Any] = {}  # measured curves (or the ValueError) per stamp-offset key
         self.sample_period_s = {tp: float(np.median(np.diff(s.t))) for tp, s in ride.streams.items() if s.t.size > 1}
 
     def context(self, model: Model) -> Context:
@@ -116,10 +116,10 @@ class Diagnosis(Judging):
                 out[f"{q}_eps"] = round(goodness_of_fit(est.magnitude[ok], model_at[ok]), 5)
         return out
 
-    def measured_curves(self, inputs: InputTransform | None) -> dict[str, Any]:
-        """The ride's measured STH/AM/DPMI on the report's grid, once per set of stamp offsets (an hour's
-        Welch estimate costs seconds, and most effects leave the offsets alone)."""
-        key = None if inputs is None else tuple(sorted(inputs.offsets(list(self.ride.streams)).items()))
+    def measured_curves(self, inputs: InputTransform) -> dict[str, Any]:
+        """The ride's measured STH/AM/DPMI on the report's grid at the true sample times ``inputs`` gives,
+        once per set of stamp offsets (an hour's Welch estimate costs seconds; most effects leave them alone)."""
+        key = tuple(sorted(inputs.offsets(list(self.ride.streams)).items()))
         if key not in self._curves:
             try:
                 self._curves[key] = measured_curves(self.ride, log_band_grid(BAND_HZ[0], BAND_HZ[1], 30), inputs=inputs)
