@@ -1,6 +1,7 @@
 """Live-node benchmark: drops, latency (input stamp -> prediction received), CPU and memory.
 
-Run: ``python benchmarks/bench_node.py [--seconds 60] [--rates 1000 5000] [--soak-minutes 0]``.
+Run: ``python benchmarks/bench_node.py [--seconds 60] [--rates 1000 5000] [--repeats 3]
+[--publish-decimation 5] [--soak-minutes 0]``.
 A load process publishes ``/road/front`` (SYNTHETIC sine road) stamped with the wall clock; this
 process subscribes to ``/moto_vib/predicted/head_accel`` and measures ``receive time - stamp``.
 Baselines, measured in the same run under the same load:
@@ -137,7 +138,7 @@ def _rss_mb(pid: int) -> float:
 
 
 def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: Path,
-             realtime_priority: int = 0) -> dict[str, float]:
+             realtime_priority: int = 0, decimation: int = 1) -> dict[str, float]:
     import rclpy
     from geometry_msgs.msg import AccelStamped
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -146,7 +147,8 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
         rec = tmp / f"bench_{int(rate)}_{time.time_ns()}"
         target = subprocess.Popen([sys.executable, "-m", "moto_vib_ros.ros.node", "--ros-args", "-p",
                                    f"record_dir:={rec}", "-p", "input_reliability:=reliable",
-                                   "-p", f"realtime_priority:={realtime_priority}"],
+                                   "-p", f"realtime_priority:={realtime_priority}",
+                                   "-p", f"publish_decimation:={decimation}"],
                                   env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     else:
         target = subprocess.Popen([sys.executable, "-c", RELAY if kind == "relay" else TAKE_RELAY], env=env,
@@ -231,7 +233,9 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
     rss_a = np.array(rss)
     half = rss_a[len(rss_a) // 2 :]
     d_steal, d_total = steal1[0] - steal0[0], steal1[1] - steal0[1]
-    return {"sent": sent, "received": len(lat), "drops": sent - len(lat),
+    # Every input has its prediction published, or every decimation-th one (the node counts from 1).
+    expected = sent // decimation
+    return {"sent": sent, "received": len(lat), "drops": expected - len(lat),
             "steal_percent": 100.0 * d_steal / d_total if d_total > 0 else float("nan"),
             "p50_ms": float(np.percentile(a, 50)) if a.size else float("nan"),
             "p99_ms": float(np.percentile(a, 99)) if a.size else float("nan"),
@@ -266,6 +270,9 @@ def main() -> None:
                     help="run the cases this many times in turn; ratios are taken within each round, whose "
                          "cases are minutes apart (the machine's steal time changes over tens of minutes)")
     ap.add_argument("--soak-minutes", type=float, default=0.0, help="extra soak run at the first rate")
+    ap.add_argument("--publish-decimation", type=int, default=0,
+                    help="also run the node publishing every n-th prediction (its publish_decimation); drops "
+                         "then count the expected sent/n predictions not received")
     ap.add_argument("--realtime-priority", type=int, default=0,
                     help="also run the node with this SCHED_FIFO priority (its realtime_priority parameter)")
     args = ap.parse_args()
@@ -278,15 +285,18 @@ def main() -> None:
         print(f"{'case':40s} {'sent':>7s} {'drops':>6s} {'p50 ms':>8s} {'p99 ms':>8s} {'CPU %':>6s} "
               f"{'steal %':>7s} {'RSS MB':>13s}")
         labels = {"take": "take-loop relay (baseline)", "relay": "executor relay (baseline)",
-                  "node": "moto_vib node", "node_rt": f"moto_vib node, SCHED_FIFO {args.realtime_priority}"}
-        kinds = ("take", "relay", "node") + (("node_rt",) if args.realtime_priority > 0 else ())
+                  "node": "moto_vib node", "node_rt": f"moto_vib node, SCHED_FIFO {args.realtime_priority}",
+                  "node_dec": f"moto_vib node, publish_decimation {args.publish_decimation}"}
+        kinds = (("take", "relay", "node") + (("node_rt",) if args.realtime_priority > 0 else ())
+                 + (("node_dec",) if args.publish_decimation > 1 else ()))
         for rate in args.rates:
             rounds = []
             for rep in range(args.repeats):
                 res = {}
                 for kind in kinds:
                     res[kind] = run_case(kind, rate, args.seconds, env, tmp,
-                                         args.realtime_priority if kind == "node_rt" else 0)
+                                         args.realtime_priority if kind == "node_rt" else 0,
+                                         args.publish_decimation if kind == "node_dec" else 1)
                     _print_case(f"{labels[kind]} @{rate:g} Hz" + (f" #{rep + 1}" if args.repeats > 1 else ""),
                                 res[kind])
                 for node_kind in kinds[2:]:

@@ -330,6 +330,17 @@ class LatencyHistogram:
         self.n += 1
         self.max_s = max(self.max_s, seconds)
 
+    def add_many(self, seconds: np.ndarray) -> None:
+        """:meth:`add` for each of ``seconds`` (one histogram update)."""
+        s = np.asarray(seconds, dtype=float)
+        if not s.size:
+            return
+        i = np.where(s > self.LOWEST_S, np.log(np.maximum(s, self.LOWEST_S) / self.LOWEST_S) // self._log_ratio + 1, 0)
+        for b, c in zip(*np.unique(np.minimum(i.astype(int), len(self.counts) - 1), return_counts=True), strict=True):
+            self.counts[int(b)] += int(c)
+        self.n += int(s.size)
+        self.max_s = max(self.max_s, float(s.max()))
+
     def percentile(self, q: float) -> float:
         """Upper edge [s] of the bin holding the ``q``-th percentile (at most 2 % above it)."""
         rank = math.ceil(q / 100.0 * self.n)

@@ -19,6 +19,7 @@ the 0.4 Hz high-pass to round-off at kHz rates).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -284,8 +285,17 @@ class RunningExposure:
     def push(self, t: float, a: float) -> None:
         self._pending_t.append(t)
         self._pending_a.append(a)
+        self._after_push()
+
+    def push_many(self, t: Sequence[float], a: Sequence[float]) -> None:
+        """:meth:`push` for many samples: the same result, one list extension."""
+        self._pending_t.extend(t)
+        self._pending_a.extend(a)
+        self._after_push()
+
+    def _after_push(self) -> None:
         if self._sos is None and len(self._pending_t) >= self.n_rate:
-            fs = 1.0 / float(np.median(np.diff(self._pending_t)))
+            fs = 1.0 / float(np.median(np.diff(self._pending_t[: self.n_rate])))
             self._sos = weighting_sos(fs, self.weighting)
             self._zi = np.zeros((self._sos.shape[0], 2))
             self._dt0 = 1.0 / fs

@@ -29,6 +29,8 @@ from moto_vib_ros.dynamics.statespace import (
     conjugate_pairs,
     discretize_foh,
     discretize_foh_by,
+    foh_mode_weights_block,
+    linear_recurrence,
 )
 
 
@@ -269,6 +271,28 @@ class StepLengthCache(Generic[Entry]):
         return entry
 
 
+@dataclass(frozen=True)
+class _BlockModes:
+    """The modes :meth:`StreamingSimulator.step_block` carries: one of each conjugate pair (its twin's
+    share is the conjugate, so ``V`` and ``C V`` take it twice) and every real mode."""
+
+    lam: np.ndarray
+    Vinv_B: np.ndarray
+    Vinv: np.ndarray
+    V: np.ndarray  # columns of the kept modes, x2 for a pair
+    CV: np.ndarray
+
+    @classmethod
+    def of(cls, modal: ModalForm, C: np.ndarray) -> _BlockModes:
+        pairs = conjugate_pairs(modal.lam)
+        twins = {j for _, j in pairs}
+        upper = {i for i, _ in pairs}
+        keep = [i for i in range(modal.lam.size) if i not in twins]
+        weight = np.array([2.0 if i in upper else 1.0 for i in keep])
+        V = modal.V[:, keep] * weight
+        return cls(modal.lam[keep], modal.Vinv_B[keep], modal.Vinv[keep], V, C @ V)
+
+
 class StreamingSimulator:
     """Sample-by-sample integration for a live node: ``step(t, u)`` returns the outputs at ``t``.
 
@@ -309,6 +333,7 @@ class StreamingSimulator:
         self._E_zero = not np.any(self.ss.E)
         self._cache = StepLengthCache(self._step_matrix, cache_size, dt_resolution, always_build=modal is None)
         self._modal = modal
+        self._block = None if modal is None else _BlockModes.of(modal, self.ss.C)
 
     @property
     def state(self) -> np.ndarray:
@@ -362,3 +387,32 @@ class StreamingSimulator:
         np.dot(W, self._buf, out=self._out)
         self._x[:] = self._out_x
         return self._out_y.copy()
+
+    def step_block(self, t: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Advance through the increasing stamps ``t`` [s] (all after the current time) with inputs ``u``
+        (one row per stamp); the outputs, one row per stamp. The same FOH recursion as :meth:`step`, for
+        every sample at once (:func:`~moto_vib_ros.dynamics.statespace.linear_recurrence` over the modes):
+        a live node takes every waiting sample and steps them together. Needs a started simulator."""
+        t = np.asarray(t, dtype=float)
+        u = np.asarray(u, dtype=float).reshape(t.size, self._m)
+        if self._t is None:
+            raise ValueError("step_block: expected a started simulator (reset or step first)")
+        dts = np.diff(t, prepend=self._t)
+        if not (dts > 0).all():
+            raise ValueError(f"t: expected increasing times after {self._t!r} s")
+        if self._modal is None or t.size == 1:  # a defective A has no modal recursion: one by one
+            return np.array([self.step(tk, uk) for tk, uk in zip(t, u, strict=True)])
+        blk = self._block
+        assert blk is not None
+        U = np.vstack([self._u_new, u])
+        bu = U @ blk.Vinv_B.T  # inputs in modal coordinates, one row per sample
+        e, w0, w1 = foh_mode_weights_block(blk.lam, dts)
+        xi = linear_recurrence(e, w0 * bu[:-1] + w1 * bu[1:], blk.Vinv @ self._x)
+        y = (xi @ blk.CV.T).real + u @ self.ss.D.T
+        if not self._E_zero:
+            y += (np.diff(U, axis=0) / dts[:, None]) @ self.ss.E.T
+        self._x[:] = (blk.V @ xi[-1]).real
+        self._u_prev[:] = U[-2]
+        self._u_new[:] = U[-1]
+        self._t = float(t[-1])
+        return y

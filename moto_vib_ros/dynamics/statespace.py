@@ -330,6 +330,33 @@ def _foh_mode_weights(lam: np.ndarray, dt: float, out: np.ndarray | None = None)
     return w
 
 
+def foh_mode_weights_block(lam: np.ndarray, dt: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_foh_mode_weights` for many steps at once: ``(e, w0, w1)``, each (steps, modes)."""
+    h = np.asarray(dt, dtype=float)[:, None]
+    z = lam[None, :] * h
+    em1 = np.expm1(z)
+    phi1 = em1 / z
+    w1 = (phi1 - 1.0) * (h / z)
+    return em1 + 1.0, phi1 * h - w1, w1
+
+
+def linear_recurrence(a: np.ndarray, b: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """``x[k] = a[k] x[k-1] + b[k]`` for k = 0..N-1 from ``x[-1] = x0``, every row at once.
+
+    A Hillis-Steele scan over the affine maps ``x -> a x + b`` (composition is associative):
+    log2(N) vectorised passes, only products of the step factors (|a| < 1 for a stable model), no
+    division by them - so no growth of rounding error, whatever the fastest mode.
+    """
+    A, B = a.copy(), b.copy()
+    B[0] += A[0] * x0
+    s, n = 1, A.shape[0]
+    while s < n:
+        B[s:] = A[s:] * B[:-s] + B[s:]  # the right side is evaluated first: old values of the pass
+        A[s:] = A[s:] * A[:-s]
+        s *= 2
+    return B
+
+
 def discretize_foh_modal(modal: ModalForm, dt: float) -> DiscreteFOH:
     """The same FOH discretisation as :func:`discretize_foh`, per mode in closed form:
     ``e^{lam h}``, ``int_0^h e^{lam s} ds = h phi1(lam h)``, ``int_0^h e^{lam s}(h - s) ds / h = h phi2(lam h)``.

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, NamedTuple
 
@@ -37,6 +37,7 @@ from moto_vib_ros.dynamics.nonlinear import REALISATIONS, EffectRealisation, Eff
 from moto_vib_ros.dynamics.simulate import StreamingSimulator
 from moto_vib_ros.dynamics.statespace import MODES, driving_nodes, mode_state_space
 from moto_vib_ros.live.parameters import default_float, default_int, default_str, pipeline_values
+from moto_vib_ros.live.running_spectra import GridResampler, PairedEstimator, band_means
 from moto_vib_ros.model import Model, load_model
 from moto_vib_ros.model.effects import Stage
 from moto_vib_ros.model.realisation import InputTransform, linear_part
@@ -44,6 +45,7 @@ from moto_vib_ros.model.realisation import InputTransform, linear_part
 NRMSE_RATE_HZ = 20.0  # running-NRMSE publications per second of stamp time
 HISTORY_S = 10.0  # predictions kept for residuals of measurements that arrive late
 MAX_PENDING = 50_000  # measured samples waiting for a prediction (the oldest go first, counted)
+BLOCK_MIN_STEPS = 24  # fewer waiting driving samples step one by one: the block step's fixed cost is ~20 steps
 
 
 @dataclass
@@ -82,17 +84,6 @@ class PipelineConfig:
             raise ValueError(f"publish_decimation: got {self.publish_decimation}, expected >= 1")
 
 
-def band_means(freq_hz: np.ndarray, magnitude: np.ndarray) -> tuple[float, float, float] | None:
-    """Mean gain over the bins in each of :data:`~moto_vib_ros.topics.BANDS_HZ` (x, y, z); None if one is empty."""
-    out = []
-    for _, lo, hi in T.BANDS_HZ.values():
-        inside = (freq_hz >= lo) & (freq_hz < hi)
-        if not inside.any():
-            return None
-        out.append(float(np.mean(magnitude[inside])))
-    return out[0], out[1], out[2]
-
-
 MATCHED_TOPICS = {  # residual topic, measured-dynamic topic, kind
     "seat": (T.RESID_SEAT_ACCEL, T.MEAS_SEAT_ACCEL, "accel"),
     "head": (T.RESID_HEAD_ACCEL, T.MEAS_HEAD_ACCEL, "accel"),
@@ -111,93 +102,13 @@ class Publication(NamedTuple):
     value: Any
 
 
-class GridResampler:
-    """Interval averages of a piecewise-linear signal on the grid ``k / rate``.
+class PublicationBlock(NamedTuple):
+    """One message per stamp on one topic, from :meth:`LivePipeline.push_block`; kind 'accel' | 'force'."""
 
-    ``g_k = (1/h) int_{(k-1)h}^{kh} v(t) dt`` - a boxcar anti-alias filter that works on irregular
-    samples; the same filter on both signals of a ratio cancels out of STH and AM.
-    """
-
-    def __init__(self, rate_hz: float, max_step_s: float = 1.0) -> None:
-        self.h = 1.0 / rate_hz
-        self.max_step_s = max_step_s  # a longer step starts over: work per sample never grows with a stamp gap
-        self.reset()
-
-    def reset(self) -> None:
-        self._t: float | None = None
-        self._v = 0.0
-        self._acc = 0.0  # integral since the last grid point
-        self._k: int | None = None  # index of the next grid point
-
-    def push(self, t: float, v: float) -> list[tuple[int, float]]:
-        out: list[tuple[int, float]] = []
-        if self._t is None:
-            self._t, self._v = t, v
-            self._k = math.floor(t / self.h) + 1
-            return out
-        t0, v0, h = self._t, self._v, self.h
-        if not 0 < t - t0 <= self.max_step_s:
-            self.reset()
-            return self.push(t, v)
-        slope = (v - v0) / (t - t0)
-        k = self._k
-        assert k is not None
-        a = t0
-        while k * h <= t:
-            b = k * h
-            va, vb = v0 + slope * (a - t0), v0 + slope * (b - t0)
-            self._acc += 0.5 * (va + vb) * (b - a)
-            out.append((k, self._acc / h))
-            self._acc = 0.0
-            a = b
-            k += 1
-        va = v0 + slope * (a - t0)
-        self._acc += 0.5 * (va + v) * (t - a)
-        self._t, self._v, self._k = t, v, k
-        return out
-
-
-class PairedEstimator:
-    """Matches two resampled signals by grid index and feeds a running H1 estimator."""
-
-    def __init__(self, quantity: str, side: str, x: str, y: str, est: RunningTransferEstimator) -> None:
-        self.quantity, self.side, self.x_name, self.y_name = quantity, side, x, y
-        self.est = est
-        self._x: dict[int, float] = {}
-        self._y: dict[int, float] = {}
-        self._px: list[float] = []
-        self._py: list[float] = []
-
-    def add(self, name: str, samples: Iterable[tuple[int, float]]) -> None:
-        into, other = (self._x, self._y) if name == self.x_name else (self._y, self._x)
-        x_first = into is self._x
-        for k, v in samples:
-            ov = other.pop(k, None)
-            if ov is None:
-                into[k] = v
-                continue
-            self._px.append(v if x_first else ov)
-            self._py.append(ov if x_first else v)
-        if len(self._px) >= 64:  # batch the FFT bookkeeping
-            self.flush()
-
-    def flush(self) -> None:
-        if self._px:
-            self.est.push(np.array(self._px), np.array(self._py))
-            self._px.clear()
-            self._py.clear()
-        for d in (self._x, self._y):  # points far behind the other signal can no longer pair
-            if len(d) > 256:
-                kmin = max(d) - 256
-                for key in [key for key in d if key < kmin]:
-                    del d[key]
-
-    def restart(self) -> None:
-        self._x.clear()
-        self._y.clear()
-        self._px.clear()
-        self._py.clear()
-        self.est.restart_signal()
+    topic: str
+    stamps: np.ndarray
+    kind: str
+    values: np.ndarray
 
 
 @dataclass
@@ -277,19 +188,55 @@ class LivePipeline:
         self._next_spectrum = -math.inf
         self._next_nrmse = -math.inf
         self._n_pred = 0
+        self._emit_blocks = False  # push_block's predictions come back as PublicationBlock
 
     # -- input ------------------------------------------------------------------------------------
     def push(self, topic: str, stamp: float, value: float) -> list[Publication]:
         """Feed one sample; returns what to publish. Never raises on bad data."""
-        gate = self.gates.get(topic)
-        if gate is None:
+        if topic not in self.gates:
             return []
+        out: list[Publication] = []
+        self._accept(topic, stamp, value, out)
+        self._maybe_spectra(out)
+        self._maybe_exposure(out)
+        return out
+
+    def push_block(self, topic: str, stamps: Sequence[float], values: Sequence[float]
+                   ) -> list[Publication | PublicationBlock]:
+        """Feed several samples of one topic in arrival order (every one waiting in a live node's queue).
+
+        The driving input's samples are gated one by one, then the model steps them together
+        (:meth:`~moto_vib_ros.dynamics.simulate.StreamingSimulator.step_block`), the spectra resample
+        them together, and the predictions come back as one :class:`PublicationBlock` per topic. The
+        values equal :meth:`push`'s sample by sample (to rounding); spectra, exposure and NRMSE are
+        published at the block's end, and the secondary input's sync timeout counts from the block's
+        newest sample. Other topics go through :meth:`push`. Never raises on bad data.
+        """
+        if topic != self.driver.primary or topic not in self.gates:
+            return [q for s, v in zip(stamps, values, strict=True) for q in self.push(topic, s, v)]
+        out: list[Publication | PublicationBlock] = []
+        self._emit_blocks = True
+        try:
+            for s, v in zip(stamps, values, strict=True):
+                self._accept(topic, s, v, out, drain=False)  # type: ignore[arg-type]
+            self._drain_driver(out)  # type: ignore[arg-type]
+        finally:
+            self._emit_blocks = False
+        self._maybe_spectra(out)  # type: ignore[arg-type]
+        self._maybe_exposure(out)  # type: ignore[arg-type]
+        return out
+
+    def _accept(self, topic: str, stamp: float, value: float, out: list[Publication], drain: bool = True) -> None:
+        """Gate one sample and route it; ``drain=False`` leaves driving samples queued for one block step."""
+        gate = self.gates[topic]
         if self._offsets:
             stamp -= self._offsets.get(topic, 0.0)  # sensor_time_offset effects: the true sample time
         verdict = gate.check(stamp, value)
         if verdict is Verdict.REJECT:
-            return []
-        out: list[Publication] = []
+            return
+        d = self.driver
+        if not drain and verdict is not Verdict.ACCEPT:
+            self._drain_driver(out)  # what came before a gap or a jump is stepped before the restart
         if verdict is Verdict.TIME_JUMP:
             self._reset_all()
             self.latest_stamp = stamp
@@ -299,13 +246,13 @@ class LivePipeline:
         self.latest_stamp = max(self.latest_stamp, stamp)
         if topic == T.SPEED:
             self.speed = value
-            return out
-        d = self.driver
+            return
         if topic == d.primary:
             if verdict is Verdict.GAP:
                 self._restart_integration()
             d.queue.append((stamp, self._drive_value(topic, value)))
-            self._drain_driver(out)
+            if drain:
+                self._drain_driver(out)
         elif topic == d.secondary:
             if verdict is Verdict.GAP:
                 d.sec_hist.clear()
@@ -314,9 +261,6 @@ class LivePipeline:
             self._drain_driver(out)
         if topic in self.measured_topics:
             self._measured(topic, stamp, value, verdict, out)
-        self._maybe_spectra(out)
-        self._maybe_exposure(out)
-        return out
 
     @property
     def primary_topic(self) -> str:
@@ -366,6 +310,9 @@ class LivePipeline:
 
     def _drain_driver(self, out: list[Publication]) -> None:
         d = self.driver
+        ts: list[float] = []
+        vps: list[float] = []
+        vss: list[float] = []
         while d.queue:
             t, vp = d.queue[0]
             vs, ready = self._secondary_at(t)
@@ -374,7 +321,20 @@ class LivePipeline:
             d.queue.popleft()
             if vs is None and self._delay_rear:
                 vs = self._delayed_front(t, vp)
-            self._step(t, vp, vp if vs is None else vs, out)
+            ts.append(t)
+            vps.append(vp)
+            vss.append(vp if vs is None else vs)
+        if len(ts) >= BLOCK_MIN_STEPS and isinstance(self.stepper, StreamingSimulator):
+            if self.stepper.time is None:
+                self._step(ts[0], vps[0], vss[0], out)
+                del ts[0], vps[0], vss[0]
+            t = np.array(ts)
+            start = self.stepper.time
+            if t.size >= BLOCK_MIN_STEPS and start is not None and t[0] > start and (np.diff(t) > 0).all():
+                self._step_block(t, np.array(vps), np.array(vss), out)
+                return
+        for t, vp, vs in zip(ts, vps, vss, strict=True):
+            self._step(t, vp, vs, out)
 
     def _new_stepper(self) -> StreamingSimulator | EffectStepper:
         if self._with_forces:
@@ -425,6 +385,44 @@ class LivePipeline:
             self.exposure["predicted"].push(t, seat)
         self._match_pending(out)
 
+    def _step_block(self, t: np.ndarray, vp: np.ndarray, vs: np.ndarray, out: list[Publication]) -> None:
+        """:meth:`_step` for increasing stamps after the stepper's time, all at once (a linear model)."""
+        assert isinstance(self.stepper, StreamingSimulator)
+        u = vp[:, None] if self.driver.secondary is None else np.column_stack([vp, vs])
+        y = self.stepper.step_block(t, u)
+        if not np.isfinite(y).all():
+            self.counters["nan_suppressed"] += 1  # cannot happen for a stable model; never publish it
+            self._restart_integration()
+            return
+        seat, head, force = y[:, 0], y[:, 1], y[:, 2]
+        n = t.size
+        self.counters["predictions"] += n
+        tl, seat_l = t.tolist(), seat.tolist()
+        self.history.extend(zip(tl, seat_l, head.tolist(), force.tolist(), strict=True))
+        while self.history and self.history[0][0] < tl[-1] - HISTORY_S:
+            self.history.popleft()
+        dec = self.config.publish_decimation
+        first = (-self._n_pred - 1) % dec  # the samples whose running count is a multiple of dec
+        self._n_pred += n
+        if self._emit_blocks:
+            pick = slice(first, None, dec)
+            out.extend([PublicationBlock(T.PRED_SEAT_ACCEL, t[pick], "accel", seat[pick]),  # type: ignore[list-item]
+                        PublicationBlock(T.PRED_HEAD_ACCEL, t[pick], "accel", head[pick]),
+                        PublicationBlock(T.PRED_SEAT_FORCE, t[pick], "force", force[pick])])
+        else:
+            for k in range(first, n, dec):
+                out.append(Publication(T.PRED_SEAT_ACCEL, tl[k], "accel", seat_l[k]))
+                out.append(Publication(T.PRED_HEAD_ACCEL, tl[k], "accel", float(head[k])))
+                out.append(Publication(T.PRED_SEAT_FORCE, tl[k], "force", float(force[k])))
+        for name, v in (("pred_seat", seat), ("pred_head", head), ("pred_force", force)):
+            self._feed_spectra_block(name, t, v)
+        if self.config.mode == "imu_seat":
+            self._feed_spectra_block("meas_seat", t, vp)
+            self.exposure["measured"].push_many(tl, vp.tolist())
+        else:
+            self.exposure["predicted"].push_many(tl, seat_l)
+        self._match_pending(out)
+
     # -- measurements and residuals ----------------------------------------------------------------
     def _measured(self, topic: str, stamp: float, value: float, verdict: Verdict, out: list[Publication]) -> None:
         key = self.measured_topics[topic]
@@ -444,6 +442,15 @@ class LivePipeline:
     def _feed_spectra(self, name: str, t: float, v: float) -> None:
         """Resample one signal onto the spectrum grid and hand it to the estimators that use it."""
         samples = self.resamplers[name].push(t, v)
+        if samples:
+            for e in self.estimators:
+                if name in (e.x_name, e.y_name):
+                    e.add(name, samples)
+
+    def _feed_spectra_block(self, name: str, t: np.ndarray, v: np.ndarray) -> None:
+        # sample by sample: ~1 us each, cheaper than any vectorised form up to hundreds of samples
+        push = self.resamplers[name].push
+        samples = [s for ti, vi in zip(t.tolist(), v.tolist(), strict=True) for s in push(ti, vi)]
         if samples:
             for e in self.estimators:
                 if name in (e.x_name, e.y_name):

@@ -35,7 +35,7 @@ from moto_vib_ros.live.accounting import SequenceGaps
 from moto_vib_ros.live.foxglove_server import FoxgloveForwarder
 from moto_vib_ros.live.health import StreamHealth, model_health
 from moto_vib_ros.live.parameters import NODE_PARAMETERS
-from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
+from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig, PublicationBlock
 from moto_vib_ros.recording.cdr import CdrError, decode_scalar, header_stamp_ns
 from moto_vib_ros.recording.recorder_process import RecorderProcess
 from moto_vib_ros.ros.rosconv import (
@@ -43,11 +43,14 @@ from moto_vib_ros.ros.rosconv import (
     OUTPUT_CLASSES,
     diagnostics_message,
     input_value,
+    publication_block_bytes,
     publication_bytes,
     stamp_to_seconds,
 )
 
-POLL_BATCH = 8  # messages taken per topic and round: streams stay within a few samples of each other
+# Driving samples taken and stepped as one block at most: at 5 kHz 12.8 ms of stamps, and the first of
+# them waits for the whole block's processing before its prediction is published (docs/live_node.md).
+BLOCK_MAX = 64
 WAIT_MAX_S = 0.05  # longest idle wait: stale-input, diagnostics and recorder deadlines are checked this often
 POLL_REFRESH_S = 0.2  # how often the set of polled topics (those with a publisher) is renewed
 MAX_STAMP_LATENCY_S = 60.0  # input stamp -> publish beyond this: the stamp is not on this machine's clock
@@ -187,6 +190,7 @@ class MotoVibNode(Node):
         """
         self._set_realtime_priority()
         subs = list(self._subs.items())
+        primary = self.pipeline.primary_topic
         by_pointer = {entry[0].handle.pointer: (topic, entry) for topic, entry in subs}
         polled = subs  # topics with a publisher, or with a message since the last refresh
         took: set[str] = set()
@@ -204,7 +208,21 @@ class MotoVibNode(Node):
                 got = 0
                 try:
                     for topic, (sub, cls) in polled:
-                        for _ in range(POLL_BATCH):
+                        if topic == primary:  # every waiting driving sample, stepped as one block
+                            block = []
+                            for _ in range(BLOCK_MAX):
+                                taken = sub.handle.take_message(sub.msg_type, True)
+                                if taken is None:
+                                    break
+                                self._gaps.observe(topic, taken[1].get("publication_sequence_number"),
+                                                   publishers.get(topic, 1))
+                                block.append(taken[0])
+                            if block:
+                                self._on_block(topic, cls, block)
+                                got += len(block)
+                                took.add(topic)
+                            continue
+                        for _ in range(BLOCK_MAX):  # as many as the driving input's: no stream falls behind
                             taken = sub.handle.take_message(sub.msg_type, True)
                             if taken is None:
                                 break
@@ -273,10 +291,7 @@ class MotoVibNode(Node):
                 if sec is not None and self._subs[sec][0].get_publisher_count() == 0:
                     self.pipeline.secondary_absent()  # no one to wait for
             pubs = self.pipeline.push(topic, stamp, value)
-            for pub in pubs:
-                out = publication_bytes(pub)
-                self._publish_raw[pub.topic](out)
-                self._record(pub.topic, out, t_ns)
+            self._publish(pubs, t_ns)
             if pubs:
                 self._latency.append(time.perf_counter() - t_wall)
                 # Meaningful when inputs are stamped with this machine's wall clock (live sensors); a stamp
@@ -288,6 +303,65 @@ class MotoVibNode(Node):
         except Exception as exc:  # noqa: BLE001 - a bad message is counted, never fatal
             self.internal_errors += 1
             self.get_logger().warning(f"{topic}: message not processed ({exc})", throttle_duration_sec=5.0)
+
+    def _on_block(self, topic: str, cls: type, block: list[bytes]) -> None:
+        """:meth:`_on_input` for the waiting samples of the driving input: each recorded and decoded, then
+        stepped together (:meth:`~moto_vib_ros.live.pipeline.LivePipeline.push_block`)."""
+        if len(block) == 1:
+            self._on_input(topic, cls, block[0])
+            return
+        t_wall = time.perf_counter()
+        now_wall = time.monotonic()
+        self._last_wall[topic] = now_wall
+        stamps: list[float] = []
+        values: list[float] = []
+        t_ns = 0
+        for data in block:
+            t_ns = self._now_ns() or header_stamp_ns(data)
+            self._record(topic, data, t_ns)  # byte for byte, before anything can fail
+            try:
+                try:
+                    stamp, value = decode_scalar(T.INPUT_TYPES[topic], data)
+                except CdrError:  # not the plain layout (e.g. big-endian): let the type support decide
+                    msg = deserialize_message(data, cls)
+                    stamp, value = stamp_to_seconds(msg.header.stamp), input_value(topic, msg)
+            except Exception as exc:  # noqa: BLE001 - a bad message is counted, never fatal
+                self.internal_errors += 1
+                self.get_logger().warning(f"{topic}: message not processed ({exc})", throttle_duration_sec=5.0)
+                continue
+            stamps.append(stamp)
+            values.append(value)
+        try:
+            if not self._secondary_checked:
+                self._secondary_checked = True
+                sec = self.pipeline.secondary_topic
+                if sec is not None and self._subs[sec][0].get_publisher_count() == 0:
+                    self.pipeline.secondary_absent()
+            pubs = self.pipeline.push_block(topic, stamps, values)
+            self._publish(pubs, t_ns)
+            if pubs:
+                done = time.perf_counter() - t_wall
+                self._latency.extend([done] * len(stamps))  # each sample waited for the whole block
+                lag = time.time() - np.asarray(stamps)
+                lag = lag[(lag > 0) & (lag < MAX_STAMP_LATENCY_S)]
+                self._stamp_latency.extend(lag.tolist())
+                self._stamp_latency_all.add_many(lag)
+        except Exception as exc:  # noqa: BLE001 - a bad message is counted, never fatal
+            self.internal_errors += 1
+            self.get_logger().warning(f"{topic}: block not processed ({exc})", throttle_duration_sec=5.0)
+
+    def _publish(self, pubs: list[Any], t_ns: int) -> None:
+        """Send and record the pipeline's publications (a block: one message per stamp, encoded at once)."""
+        for pub in pubs:
+            if isinstance(pub, PublicationBlock):
+                send = self._publish_raw[pub.topic]
+                for out in publication_block_bytes(pub):
+                    send(out)
+                    self._record(pub.topic, out, t_ns)
+                continue
+            out = publication_bytes(pub)
+            self._publish_raw[pub.topic](out)
+            self._record(pub.topic, out, t_ns)
 
     def node_diagnostics(self, pipeline_diag: dict[str, Any]) -> dict[str, Any]:
         lat = np.fromiter(self._latency, float, len(self._latency)) * 1e3

@@ -9,6 +9,7 @@ import json
 import math
 from typing import Any
 
+import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import (
@@ -26,8 +27,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.dsp.response import FrequencyResponse
-from moto_vib_ros.live.pipeline import Publication
-from moto_vib_ros.recording.cdr import encode
+from moto_vib_ros.live.pipeline import Publication, PublicationBlock
+from moto_vib_ros.recording.cdr import encode, encode_block
 
 INPUT_CLASSES: dict[str, type] = {
     T.ROAD_FRONT: PointStamped,
@@ -100,6 +101,14 @@ def publication_bytes(pub: Publication) -> bytes:
     if kind == "curve":
         return bytes(serialize_message(curve_message(pub.stamp, *pub.value)))
     raise ValueError(f"unknown publication kind {pub.kind!r}")
+
+
+def publication_block_bytes(block: PublicationBlock) -> list[bytes]:
+    """Serialized CDR of each stamp of a :class:`~moto_vib_ros.live.pipeline.PublicationBlock` (the
+    bytes :func:`publication_bytes` gives for each of its samples)."""
+    doubles = np.zeros((block.values.size, 6))
+    doubles[:, 2] = block.values  # linear.z / force.z
+    return encode_block(FAST_TYPES[block.kind], FRAMES.get(block.topic, ""), np.round(block.stamps * 1e9), doubles)
 
 
 def curve_message(stamp: float, freq_hz: Any, gain: Any, coherence: Any) -> PolygonStamped:

@@ -228,6 +228,62 @@ def test_streaming_wall_clock_jitter_equals_block_exponential_steps(road_ss):
     np.testing.assert_allclose(st.state, x, rtol=1e-9, atol=1e-12 * np.abs(x).max())
 
 
+@pytest.mark.parametrize("mode", ["road", "imu_seat", "imu_axles"])
+def test_block_steps_equal_block_exponential_steps(paper_model, mode):
+    """step_block over blocks of 1-300 wall-clock-jittered samples (5 kHz, the node's block path) equals
+    Van Loan's expm discretisation computed afresh for every step, outputs and final state."""
+    from moto_vib_ros.dynamics.statespace import discretize_foh, mode_state_space
+
+    ss = mode_state_space(paper_model, mode)
+    rng = np.random.default_rng(17)
+    t = 3.0 + np.cumsum(2e-4 * rng.uniform(0.7, 1.3, 1500))
+    u = np.cumsum(rng.standard_normal((t.size, ss.n_inputs)), axis=0) * 1e-4
+    st = StreamingSimulator(ss)
+    ys, k = [st.reset(t[0], u[0])[None, :]], 1
+    while k < t.size:
+        n = int(rng.integers(1, 300))
+        ys.append(st.step_block(t[k : k + n], u[k : k + n]))
+        k += n
+    y = np.vstack(ys)
+    x = ss.rest_state(u[0])
+    ref = [ss.C @ x + ss.D @ u[0]]
+    for j in range(1, t.size):
+        h = t[j] - t[j - 1]
+        d = discretize_foh(ss, h)
+        x = d.Ad @ x + d.B0 @ u[j - 1] + d.B1 @ u[j]
+        ref.append(ss.C @ x + ss.D @ u[j] + ss.E @ (u[j] - u[j - 1]) / h)
+    ref = np.array(ref)
+    scale = np.maximum(np.abs(ref).max(axis=0), 1e-300)
+    assert np.max(np.abs(y - ref) / scale) < 1e-10
+    np.testing.assert_allclose(st.state, x, rtol=0, atol=1e-10 * np.abs(x).max())
+
+
+def test_block_steps_on_a_lattice_equal_lsim_on_the_fine_grid(road_ss):
+    """Irregular stamps on a 0.1 ms lattice stepped in blocks equal lsim on the 0.1 ms grid (an
+    integrator the package does not share) of the same piecewise-linear input."""
+    rng = np.random.default_rng(5)
+    t_irr = np.concatenate([[0.0], np.cumsum(rng.integers(1, 12, size=3000) * 1e-4)])
+    u_irr = np.cumsum(rng.standard_normal((t_irr.size, 2)), axis=0) * 2e-4
+    fine = np.round(t_irr / 1e-4).astype(int)
+    t_fine = np.arange(fine[-1] + 1) * 1e-4
+    u_fine = np.column_stack([np.interp(t_fine, t_irr, u_irr[:, j]) for j in range(2)])
+    outs = ["acc.seat", "acc.head", "vel.chassis"]  # no feedthrough: the slope term is the interval's
+    ref = _lsim_outputs(road_ss.select_outputs(outs), t_fine, u_fine, np.zeros(road_ss.n_states))[fine]
+    st = StreamingSimulator(road_ss, outputs=outs)
+    st.reset(t_irr[0], u_irr[0], x0="zero")
+    y = np.vstack([st.step_block(t_irr[k : k + 64], u_irr[k : k + 64]) for k in range(1, t_irr.size, 64)])
+    assert np.max(np.abs(y - ref[1:]) / np.abs(ref).max(axis=0)) < 1e-9
+
+
+def test_block_step_refuses_stamps_that_do_not_increase(road_ss):
+    st = StreamingSimulator(road_ss)
+    with pytest.raises(ValueError, match="started simulator"):
+        st.step_block(np.array([0.1, 0.2]), np.zeros((2, 2)))
+    st.reset(0.0, [0.0, 0.0])
+    with pytest.raises(ValueError, match="increasing"):
+        st.step_block(np.array([0.1, 0.1]), np.zeros((2, 2)))
+
+
 def test_rest_state_is_static(road_ss):
     t = np.arange(2000) / 1000.0
     u = np.full((t.size, 2), 0.02)  # the bike parked on a 20 mm plate

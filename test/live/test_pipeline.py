@@ -73,7 +73,8 @@ def test_front_only_without_rear_publisher_predicts_at_once(paper_model):
         front_only.push(T.ROAD_FRONT, t[k], front[k])
     a, b = _values(pubs_w, T.PRED_HEAD_ACCEL), _values(pubs_t, T.PRED_HEAD_ACCEL)
     assert b.shape[0] == n and a.shape[0] > n - 5
-    np.testing.assert_array_equal(a[:, 1], b[: a.shape[0], 1])
+    # the waiting pipeline steps its queued samples as one block: the same recursion to rounding
+    np.testing.assert_allclose(a[:, 1], b[: a.shape[0], 1], rtol=0, atol=1e-9 * np.max(np.abs(b[:, 1])))
     ref = simulate(told.ss, t, np.column_stack([front, front]), outputs=["acc.head"])
     assert np.max(np.abs(b[:, 1] - ref["acc.head"])) <= 1e-9 * np.max(np.abs(ref["acc.head"]))
     late, late_front_only = [], []
@@ -188,7 +189,9 @@ def test_jump_backwards_resets_and_replays_identically():
     assert d["counters"]["resets"] == 1
     assert d["streams"][T.ROAD_FRONT]["events"] == {"time_jump_backwards": 1}
     assert d["streams"][T.ROAD_FRONT]["rejected"] == {"outlier_stamp": k}
-    np.testing.assert_array_equal(second, fresh)
+    np.testing.assert_array_equal(second[:, 0], fresh[:, 0])
+    # the fresh pipeline steps the samples it held for sync_timeout_s as one block: equal to rounding
+    np.testing.assert_allclose(second[:, 1], fresh[:, 1], rtol=0, atol=1e-9 * np.max(np.abs(fresh[:, 1])))
 
 
 @pytest.mark.parametrize("outlier", [1e8, 0.0, -1.0, 1.0e9 + 86400.0])
@@ -360,6 +363,10 @@ def test_latency_histogram_percentiles_within_its_bin_width():
         exact = np.percentile(x, q, method="inverted_cdf")  # the nearest-rank percentile the bins count
         assert 1.0 <= h.percentile(q) / exact <= LatencyHistogram.RATIO + 1e-9
     assert h.percentile(100.0) == h.max_s == x.max() and h.n == x.size
+    many = LatencyHistogram()  # the block path's one update per block: the same bins
+    for k in range(0, x.size, 64):
+        many.add_many(x[k : k + 64])
+    assert many.counts == h.counts and many.n == h.n and many.max_s == h.max_s
 
 
 def test_dashboard_topics_are_the_recorded_ones_rearranged():

@@ -7,7 +7,7 @@ import pytest
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.recording.bagio import TYPESTORE, serialize
-from moto_vib_ros.recording.cdr import DOUBLES, CdrError, decode_scalar, decode_vector3, encode
+from moto_vib_ros.recording.cdr import DOUBLES, CdrError, decode_scalar, decode_vector3, encode, encode_block
 from moto_vib_ros.recording.samples import message_for
 
 TY = TYPESTORE.types
@@ -42,6 +42,11 @@ def test_encode_matches_rosbags(frame, ns):
     }
     for msgtype, (msg, doubles) in cases.items():
         assert encode(msgtype, frame, ns, doubles) == serialize(msg, msgtype), msgtype
+        # the block encoder of the node's block path: the same bytes for each of several stamps
+        stamps = np.array([ns, ns + 1, ns + 999_999_999, ns + 10**9])
+        many = encode_block(msgtype, frame, stamps, np.tile(doubles, (4, 1)))
+        assert many[0] == serialize(msg, msgtype)
+        assert many == [encode(msgtype, frame, int(s), doubles) for s in stamps]
 
 
 @pytest.mark.parametrize("topic", list(T.INPUT_TYPES))

@@ -366,6 +366,47 @@ def test_every_message_of_a_flood_is_accounted_for(tmp_path):
     assert kv["rejected.non_finite"] <= n_flood // 100
 
 
+BURST = _road_publisher("burst_publisher", 6000) + textwrap.dedent("""
+    n = int(sys.argv[1])
+    m = PointStamped()
+    for k in range(n):  # 1 kHz of stamps sent as fast as possible: samples wait, the node steps blocks
+        t = 1000.0 + k * 1e-3 + 2e-5 * math.sin(7.0 * k)  # wall-clock-like jitter: every step length new
+        m.header.stamp.sec, m.header.stamp.nanosec = int(t), int(round((t % 1) * 1e9)) % 1000000000
+        m.point.z = 1e-3 * math.sin(2 * math.pi * 2.0 * k * 1e-3) + 4e-4 * math.sin(2 * math.pi * 11.0 * k * 1e-3)
+        pub.publish(m)
+    print("sent", flush=True)
+    time.sleep(3.0)
+""")
+
+
+def test_a_burst_stepped_in_blocks_equals_the_batch_model(tmp_path):
+    """6000 road samples sent at once into a deep queue (reliable, no rear publisher): the node takes
+    them in blocks and steps them together; its recorded predictions equal simulate() on the recorded
+    inputs (rear = front, eq. 2) to 1e-6 of their range, and no input is lost."""
+    env = ros_env(9)
+    rec = tmp_path / "burst"
+    node = start_node(rec, env, "input_queue_depth:=6000", "input_reliability:=reliable")
+    pub = subprocess.Popen([sys.executable, "-c", BURST, "6000"], env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        assert pub.stdout.readline().strip() == "sent"
+        pub.wait(timeout=60)
+        time.sleep(1.0)
+    finally:
+        pub.kill()
+        out = stop_node(node)
+    s = load_bag(rec).streams
+    front = s[T.ROAD_FRONT]
+    assert front.t.size == 6000, out
+    ref = simulate(road_state_space(load_model()), front.t, np.column_stack([front.v, front.v]),
+                   outputs=["acc.seat", "acc.head", "seat_force"])
+    for topic, col in ((T.PRED_SEAT_ACCEL, "acc.seat"), (T.PRED_HEAD_ACCEL, "acc.head"),
+                       (T.PRED_SEAT_FORCE, "seat_force")):
+        pred = s[topic]
+        np.testing.assert_allclose(pred.t, front.t, atol=1e-6)
+        rng_ = np.ptp(ref[col])
+        assert np.max(np.abs(pred.v - ref[col])) < 1e-6 * rng_, topic
+
+
 PROBE = textwrap.dedent("""
     import json, signal, sys, time, rclpy
     from geometry_msgs.msg import AccelStamped
