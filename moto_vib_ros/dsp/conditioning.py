@@ -336,8 +336,12 @@ class LatencyHistogram:
         if not s.size:
             return
         i = np.where(s > self.LOWEST_S, np.log(np.maximum(s, self.LOWEST_S) / self.LOWEST_S) // self._log_ratio + 1, 0)
-        for b, c in zip(*np.unique(np.minimum(i.astype(int), len(self.counts) - 1), return_counts=True), strict=True):
-            self.counts[int(b)] += int(c)
+        i = np.minimum(i.astype(np.intp), len(self.counts) - 1)
+        if i.min() == i.max():  # a block's samples usually share one 2 % bin
+            self.counts[int(i[0])] += int(i.size)
+        else:
+            for b in i.tolist():
+                self.counts[b] += 1
         self.n += int(s.size)
         self.max_s = max(self.max_s, float(s.max()))
 

@@ -397,7 +397,9 @@ class StreamingSimulator:
         u = np.asarray(u, dtype=float).reshape(t.size, self._m)
         if self._t is None:
             raise ValueError("step_block: expected a started simulator (reset or step first)")
-        dts = np.diff(t, prepend=self._t)
+        dts = np.empty_like(t)
+        dts[0] = t[0] - self._t
+        np.subtract(t[1:], t[:-1], out=dts[1:])
         if not (dts > 0).all():
             raise ValueError(f"t: expected increasing times after {self._t!r} s")
         if self._modal is None or t.size == 1:  # a defective A has no modal recursion: one by one

@@ -109,6 +109,17 @@ class RecorderProcess:
         if len(self._buffer) >= SEND_BATCH or time.monotonic() - self._last_send >= self.send_period:
             self.flush()
 
+    def write_many(self, topic: str, t_ns: int, datas: list[bytes]) -> None:
+        """:meth:`write` for several messages of one topic logged at one time (a live block)."""
+        if self.closed:
+            raise BagError(f"{self.path}: recorder is closed")
+        if self._first_ns is None:
+            self._first_ns = t_ns
+        i = self._topic_index[topic]
+        self._buffer.extend([(i, t_ns, d) for d in datas])
+        if len(self._buffer) >= SEND_BATCH or time.monotonic() - self._last_send >= self.send_period:
+            self.flush()
+
     def seconds_until_due(self) -> float:
         """How long the buffered messages may still wait before ``flush_if_due`` hands them over [s]."""
         if not self._buffer:

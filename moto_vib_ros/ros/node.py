@@ -315,10 +315,9 @@ class MotoVibNode(Node):
         self._last_wall[topic] = now_wall
         stamps: list[float] = []
         values: list[float] = []
-        t_ns = 0
+        t_ns = self._now_ns() or header_stamp_ns(block[-1])  # one log time for the block (taken within ~1 ms)
+        self._record_many(topic, block, t_ns)  # byte for byte, before anything can fail
         for data in block:
-            t_ns = self._now_ns() or header_stamp_ns(data)
-            self._record(topic, data, t_ns)  # byte for byte, before anything can fail
             try:
                 try:
                     stamp, value = decode_scalar(T.INPUT_TYPES[topic], data)
@@ -350,14 +349,31 @@ class MotoVibNode(Node):
             self.internal_errors += 1
             self.get_logger().warning(f"{topic}: block not processed ({exc})", throttle_duration_sec=5.0)
 
+    def _record_many(self, topic: str, datas: list[bytes], t_ns: int) -> None:
+        """:meth:`_record` for several messages of one topic logged at ``t_ns``."""
+        if self.recorder is not None and topic not in T.DASHBOARD_ONLY_TOPICS:
+            try:
+                self.recorder.write_many(topic, t_ns, datas)
+            except Exception as exc:  # noqa: BLE001 - a full disk must not stop the node
+                self.record_error = str(exc)
+        if self.foxglove is not None:
+            for data in datas:
+                try:
+                    self.foxglove.forward(self._wire_name[topic], data, t_ns)
+                except Exception:  # noqa: BLE001 - a dashboard must not stop the node; counted in /diagnostics
+                    self.foxglove_errors += 1
+
     def _publish(self, pubs: list[Any], t_ns: int) -> None:
         """Send and record the pipeline's publications (a block: one message per stamp, encoded at once)."""
         for pub in pubs:
             if isinstance(pub, PublicationBlock):
+                if not pub.stamps.size:
+                    continue
                 send = self._publish_raw[pub.topic]
-                for out in publication_block_bytes(pub):
+                outs = publication_block_bytes(pub)
+                for out in outs:
                     send(out)
-                    self._record(pub.topic, out, t_ns)
+                self._record_many(pub.topic, outs, t_ns)
                 continue
             out = publication_bytes(pub)
             self._publish_raw[pub.topic](out)

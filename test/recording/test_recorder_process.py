@@ -42,6 +42,21 @@ def test_every_message_reaches_the_bag_in_order(tmp_path):
         rec.write(T.ROAD_FRONT, 0, b"")
 
 
+def test_blocks_written_at_once_reach_the_bag_in_order(tmp_path):
+    """write_many (the node's block path: one log time per block) keeps every message and its order."""
+    bag = tmp_path / "bag"
+    rec = RecorderProcess(bag, TOPICS)
+    for k0 in range(0, 3000, 64):
+        ks = range(k0, min(k0 + 64, 3000))
+        rec.write_many(T.ROAD_FRONT, round(k0 * 1e6), [_msg(T.ROAD_FRONT, k / 1000, k * 1e-6) for k in ks])
+    rec.close()
+    assert rec.messages_written == 3000 and message_counts(bag)[T.ROAD_FRONT] == 3000
+    z = [m.point.z for _, _, _, m in read_messages(bag, [T.ROAD_FRONT])]
+    assert z == pytest.approx([k * 1e-6 for k in range(3000)], rel=0, abs=1e-15)
+    with pytest.raises(BagError, match="closed"):
+        rec.write_many(T.ROAD_FRONT, 0, [b""])
+
+
 def test_the_idle_wait_deadline_is_the_batch_hand_over(tmp_path):
     # The node's input thread waits at most seconds_until_due() while idle, then calls flush_if_due().
     rec = RecorderProcess(tmp_path / "bag", TOPICS)
