@@ -235,8 +235,10 @@ class LivePipeline:
         if verdict is Verdict.REJECT:
             return
         d = self.driver
-        if not drain and verdict is not Verdict.ACCEPT:
-            self._drain_driver(out)  # what came before a gap or a jump is stepped before the restart
+        if not drain and verdict is not Verdict.ACCEPT:  # what came before a gap or a jump: stepped and
+            self._drain_driver(out)  # published (spectra, exposure) before the restart, as sample by sample
+            self._maybe_spectra(out)
+            self._maybe_exposure(out)
         if verdict is Verdict.TIME_JUMP:
             self._reset_all()
             self.latest_stamp = stamp
@@ -404,16 +406,14 @@ class LivePipeline:
         dec = self.config.publish_decimation
         first = (-self._n_pred - 1) % dec  # the samples whose running count is a multiple of dec
         self._n_pred += n
+        preds = ((T.PRED_SEAT_ACCEL, "accel", seat), (T.PRED_HEAD_ACCEL, "accel", head),
+                 (T.PRED_SEAT_FORCE, "force", force))
         if self._emit_blocks:
-            pick = slice(first, None, dec)
-            out.extend([PublicationBlock(T.PRED_SEAT_ACCEL, t[pick], "accel", seat[pick]),  # type: ignore[list-item]
-                        PublicationBlock(T.PRED_HEAD_ACCEL, t[pick], "accel", head[pick]),
-                        PublicationBlock(T.PRED_SEAT_FORCE, t[pick], "force", force[pick])])
+            out.extend([PublicationBlock(tp, t[first::dec], kind, v[first::dec])  # type: ignore[misc]
+                        for tp, kind, v in preds])
         else:
             for k in range(first, n, dec):
-                out.append(Publication(T.PRED_SEAT_ACCEL, tl[k], "accel", seat_l[k]))
-                out.append(Publication(T.PRED_HEAD_ACCEL, tl[k], "accel", float(head[k])))
-                out.append(Publication(T.PRED_SEAT_FORCE, tl[k], "force", float(force[k])))
+                out.extend([Publication(tp, tl[k], kind, float(v[k])) for tp, kind, v in preds])
         for name, v in (("pred_seat", seat), ("pred_head", head), ("pred_force", force)):
             self._feed_spectra_block(name, t, v)
         if self.config.mode == "imu_seat":

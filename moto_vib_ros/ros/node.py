@@ -158,16 +158,7 @@ class MotoVibNode(Node):
 
     def _record(self, topic: str, data: bytes, t_ns: int) -> None:
         """Record one message (contract name) and forward it to Foxglove clients (the name on the graph)."""
-        if self.recorder is not None and topic not in T.DASHBOARD_ONLY_TOPICS:
-            try:
-                self.recorder.write(topic, t_ns, data)
-            except Exception as exc:  # noqa: BLE001 - a full disk must not stop the node
-                self.record_error = str(exc)
-        if self.foxglove is not None:
-            try:
-                self.foxglove.forward(self._wire_name[topic], data, t_ns)
-            except Exception:  # noqa: BLE001 - a dashboard must not stop the node; counted in /diagnostics
-                self.foxglove_errors += 1
+        self._record_many(topic, [data], t_ns)
 
     def _set_realtime_priority(self) -> None:
         """SCHED_FIFO for this thread only: other processes on the machine no longer preempt the samples."""
@@ -280,16 +271,9 @@ class MotoVibNode(Node):
         t_ns = self._now_ns() or header_stamp_ns(data)
         self._record(topic, data, t_ns)  # byte for byte, before anything can fail
         try:
-            try:
-                stamp, value = decode_scalar(T.INPUT_TYPES[topic], data)
-            except CdrError:  # not the plain layout (e.g. big-endian): let the type support decide
-                msg = deserialize_message(data, cls)
-                stamp, value = stamp_to_seconds(msg.header.stamp), input_value(topic, msg)
-            if not self._secondary_checked and topic == self.pipeline.primary_topic:
-                self._secondary_checked = True
-                sec = self.pipeline.secondary_topic
-                if sec is not None and self._subs[sec][0].get_publisher_count() == 0:
-                    self.pipeline.secondary_absent()  # no one to wait for
+            stamp, value = _decode(topic, cls, data)
+            if topic == self.pipeline.primary_topic:
+                self._check_secondary()
             pubs = self.pipeline.push(topic, stamp, value)
             self._publish(pubs, t_ns)
             if pubs:
@@ -319,11 +303,7 @@ class MotoVibNode(Node):
         self._record_many(topic, block, t_ns)  # byte for byte, before anything can fail
         for data in block:
             try:
-                try:
-                    stamp, value = decode_scalar(T.INPUT_TYPES[topic], data)
-                except CdrError:  # not the plain layout (e.g. big-endian): let the type support decide
-                    msg = deserialize_message(data, cls)
-                    stamp, value = stamp_to_seconds(msg.header.stamp), input_value(topic, msg)
+                stamp, value = _decode(topic, cls, data)
             except Exception as exc:  # noqa: BLE001 - a bad message is counted, never fatal
                 self.internal_errors += 1
                 self.get_logger().warning(f"{topic}: message not processed ({exc})", throttle_duration_sec=5.0)
@@ -331,11 +311,7 @@ class MotoVibNode(Node):
             stamps.append(stamp)
             values.append(value)
         try:
-            if not self._secondary_checked:
-                self._secondary_checked = True
-                sec = self.pipeline.secondary_topic
-                if sec is not None and self._subs[sec][0].get_publisher_count() == 0:
-                    self.pipeline.secondary_absent()
+            self._check_secondary()
             pubs = self.pipeline.push_block(topic, stamps, values)
             self._publish(pubs, t_ns)
             if pubs:
@@ -349,8 +325,16 @@ class MotoVibNode(Node):
             self.internal_errors += 1
             self.get_logger().warning(f"{topic}: block not processed ({exc})", throttle_duration_sec=5.0)
 
+    def _check_secondary(self) -> None:
+        """Once, at the first driving sample: nobody publishes the secondary input, so none is waited for."""
+        if not self._secondary_checked:
+            self._secondary_checked = True
+            sec = self.pipeline.secondary_topic
+            if sec is not None and self._subs[sec][0].get_publisher_count() == 0:
+                self.pipeline.secondary_absent()
+
     def _record_many(self, topic: str, datas: list[bytes], t_ns: int) -> None:
-        """:meth:`_record` for several messages of one topic logged at ``t_ns``."""
+        """Record messages of one topic logged at ``t_ns`` and forward them to Foxglove clients."""
         if self.recorder is not None and topic not in T.DASHBOARD_ONLY_TOPICS:
             try:
                 self.recorder.write_many(topic, t_ns, datas)
@@ -457,6 +441,15 @@ class MotoVibNode(Node):
             self.foxglove.close()
         self._input_node.destroy_node()
         self._wake.destroy()
+
+
+def _decode(topic: str, cls: type, data: bytes) -> tuple[float, float]:
+    """(stamp [s], the contract scalar) of an input message's CDR bytes."""
+    try:
+        return decode_scalar(T.INPUT_TYPES[topic], data)
+    except CdrError:  # not the plain layout (e.g. big-endian): let the type support decide
+        msg = deserialize_message(data, cls)
+        return stamp_to_seconds(msg.header.stamp), input_value(topic, msg)
 
 
 def _p50_p99(name: str, values_ms: np.ndarray) -> dict[str, float]:

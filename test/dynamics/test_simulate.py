@@ -202,12 +202,24 @@ def test_irregular_dt_equals_fine_uniform_grid(road_ss):
     assert np.max(np.abs(res.y - ref[fine]) / np.abs(ref).max(axis=0)) < 1e-9
 
 
+def _van_loan_steps(ss, t, u):
+    """Outputs and final state from rest, Van Loan's expm FOH discretisation computed afresh per step."""
+    from moto_vib_ros.dynamics.statespace import discretize_foh
+
+    x = ss.rest_state(u[0])
+    ref = [ss.C @ x + ss.D @ u[0]]
+    for k in range(1, t.size):
+        h = t[k] - t[k - 1]
+        d = discretize_foh(ss, h)
+        x = d.Ad @ x + d.B0 @ u[k - 1] + d.B1 @ u[k]
+        ref.append(ss.C @ x + ss.D @ u[k] + ss.E @ (u[k] - u[k - 1]) / h)
+    return np.array(ref), x
+
+
 def test_streaming_wall_clock_jitter_equals_block_exponential_steps(road_ss):
     """Stamps jittered continuously (every dt new, as wall-clock stamps are), then a regular stretch: the
     streaming steps (mode by mode while stamps jitter, the cached W once one dt recurs alone) equal
     Van Loan's expm discretisation computed afresh for every step."""
-    from moto_vib_ros.dynamics.statespace import discretize_foh
-
     rng = np.random.default_rng(11)
     sel = road_ss.select_outputs(["acc.seat", "acc.head", "seat_force"])
     dt = np.concatenate([1e-3 + 3e-4 * rng.uniform(-1, 1, 400), np.full(1500, 2.5e-3)])
@@ -215,14 +227,7 @@ def test_streaming_wall_clock_jitter_equals_block_exponential_steps(road_ss):
     u = np.cumsum(rng.standard_normal((t.size, 2)), axis=0) * 1e-4
     st = StreamingSimulator(sel)
     y = np.array([st.reset(t[0], u[0])] + [st.step(t[k], u[k]) for k in range(1, t.size)])
-    x = sel.rest_state(u[0])
-    ref = [sel.C @ x + sel.D @ u[0]]
-    for k in range(1, t.size):
-        h = t[k] - t[k - 1]
-        d = discretize_foh(sel, h)
-        x = d.Ad @ x + d.B0 @ u[k - 1] + d.B1 @ u[k]
-        ref.append(sel.C @ x + sel.D @ u[k] + sel.E @ (u[k] - u[k - 1]) / h)
-    ref = np.array(ref)
+    ref, x = _van_loan_steps(sel, t, u)
     assert np.max(np.abs(y - ref) / np.abs(ref).max(axis=0)) < 1e-10
     assert len(st._cache) >= 1  # white box: the regular stretch did reach the cached-W path
     np.testing.assert_allclose(st.state, x, rtol=1e-9, atol=1e-12 * np.abs(x).max())
@@ -232,7 +237,7 @@ def test_streaming_wall_clock_jitter_equals_block_exponential_steps(road_ss):
 def test_block_steps_equal_block_exponential_steps(paper_model, mode):
     """step_block over blocks of 1-300 wall-clock-jittered samples (5 kHz, the node's block path) equals
     Van Loan's expm discretisation computed afresh for every step, outputs and final state."""
-    from moto_vib_ros.dynamics.statespace import discretize_foh, mode_state_space
+    from moto_vib_ros.dynamics.statespace import mode_state_space
 
     ss = mode_state_space(paper_model, mode)
     rng = np.random.default_rng(17)
@@ -245,14 +250,7 @@ def test_block_steps_equal_block_exponential_steps(paper_model, mode):
         ys.append(st.step_block(t[k : k + n], u[k : k + n]))
         k += n
     y = np.vstack(ys)
-    x = ss.rest_state(u[0])
-    ref = [ss.C @ x + ss.D @ u[0]]
-    for j in range(1, t.size):
-        h = t[j] - t[j - 1]
-        d = discretize_foh(ss, h)
-        x = d.Ad @ x + d.B0 @ u[j - 1] + d.B1 @ u[j]
-        ref.append(ss.C @ x + ss.D @ u[j] + ss.E @ (u[j] - u[j - 1]) / h)
-    ref = np.array(ref)
+    ref, x = _van_loan_steps(ss, t, u)
     scale = np.maximum(np.abs(ref).max(axis=0), 1e-300)
     assert np.max(np.abs(y - ref) / scale) < 1e-10
     np.testing.assert_allclose(st.state, x, rtol=0, atol=1e-10 * np.abs(x).max())
