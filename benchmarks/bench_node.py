@@ -138,7 +138,7 @@ def _rss_mb(pid: int) -> float:
 
 
 def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: Path,
-             realtime_priority: int = 0, decimation: int = 1) -> dict[str, float]:
+             realtime_priority: int = 0, decimation: int = 1, record: bool = True) -> dict[str, float]:
     import rclpy
     from geometry_msgs.msg import AccelStamped
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -148,7 +148,8 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
         target = subprocess.Popen([sys.executable, "-m", "moto_vib_ros.ros.node", "--ros-args", "-p",
                                    f"record_dir:={rec}", "-p", "input_reliability:=reliable",
                                    "-p", f"realtime_priority:={realtime_priority}",
-                                   "-p", f"publish_decimation:={decimation}"],
+                                   "-p", f"publish_decimation:={decimation}",
+                                   "-p", f"record:={'true' if record else 'false'}"],
                                   env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     else:
         target = subprocess.Popen([sys.executable, "-c", RELAY if kind == "relay" else TAKE_RELAY], env=env,
@@ -219,7 +220,7 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
     sub_node.destroy_node()
     rclpy.shutdown(context=ctx)
     node_lat: dict[str, float] = {}
-    if kind.startswith("node"):
+    if kind.startswith("node") and record:
         from moto_vib_ros.recording.bagio import message_counts, read_messages
 
         node_lat["received_inputs"] = float(message_counts(rec).get("/road/front", 0))
@@ -253,7 +254,10 @@ def _print_case(label: str, r: dict[str, float]) -> None:
 
 
 def _print_node_details(label: str, n: dict[str, float]) -> None:
-    print(f"  {label}: received {int(n.get('node_received_inputs', 0))} of {n['sent']} inputs (recorded)")
+    if "node_received_inputs" not in n:
+        print(f"  {label}: not recording (drops from the probe's predictions only)")
+        return
+    print(f"  {label}: received {int(n['node_received_inputs'])} of {n['sent']} inputs (recorded)")
     if "node_stamp_to_publish_p99_since_start" in n:
         print(f"    inside the node, input stamp -> publish, whole run: "
               f"p50 {n['node_stamp_to_publish_p50_since_start']:.3f} ms, "
@@ -273,6 +277,9 @@ def main() -> None:
     ap.add_argument("--publish-decimation", type=int, default=0,
                     help="also run the node publishing every n-th prediction (its publish_decimation); drops "
                          "then count the expected sent/n predictions not received")
+    ap.add_argument("--without-recording", action="store_true",
+                    help="with --publish-decimation: also that node with record:=false (the input thread's cost "
+                         "without the recorder process)")
     ap.add_argument("--realtime-priority", type=int, default=0,
                     help="also run the node with this SCHED_FIFO priority (its realtime_priority parameter)")
     args = ap.parse_args()
@@ -286,9 +293,11 @@ def main() -> None:
               f"{'steal %':>7s} {'RSS MB':>13s}")
         labels = {"take": "take-loop relay (baseline)", "relay": "executor relay (baseline)",
                   "node": "moto_vib node", "node_rt": f"moto_vib node, SCHED_FIFO {args.realtime_priority}",
-                  "node_dec": f"moto_vib node, publish_decimation {args.publish_decimation}"}
+                  "node_dec": f"moto_vib node, publish_decimation {args.publish_decimation}",
+                  "node_dec_norec": f"moto_vib node, publish_decimation {args.publish_decimation}, no recording"}
         kinds = (("take", "relay", "node") + (("node_rt",) if args.realtime_priority > 0 else ())
-                 + (("node_dec",) if args.publish_decimation > 1 else ()))
+                 + (("node_dec",) if args.publish_decimation > 1 else ())
+                 + (("node_dec_norec",) if args.publish_decimation > 1 and args.without_recording else ()))
         for rate in args.rates:
             rounds = []
             for rep in range(args.repeats):
@@ -296,7 +305,8 @@ def main() -> None:
                 for kind in kinds:
                     res[kind] = run_case(kind, rate, args.seconds, env, tmp,
                                          args.realtime_priority if kind == "node_rt" else 0,
-                                         args.publish_decimation if kind == "node_dec" else 1)
+                                         args.publish_decimation if kind.startswith("node_dec") else 1,
+                                         record=kind != "node_dec_norec")
                     _print_case(f"{labels[kind]} @{rate:g} Hz" + (f" #{rep + 1}" if args.repeats > 1 else ""),
                                 res[kind])
                 for node_kind in kinds[2:]:

@@ -51,7 +51,10 @@ def stop_node(proc: subprocess.Popen, sig: int = signal.SIGINT, timeout: float =
     try:
         out, _ = proc.communicate(timeout=timeout)
     except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGUSR1)  # the node dumps every thread's stack (faulthandler) before the kill
+        time.sleep(2.0)
         proc.kill()
         out, _ = proc.communicate()
-        raise
+        raise AssertionError(f"the node did not stop within {timeout:g} s of signal {sig}; its output and "
+                             f"stacks:\n{(out or '')[-6000:]}") from None
     return out or ""

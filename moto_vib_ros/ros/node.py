@@ -7,8 +7,10 @@ byte, then deserialized for the pipeline; every publication is recorded too.
 
 from __future__ import annotations
 
+import faulthandler
 import gc
 import os
+import signal
 import sys
 import threading
 import time
@@ -195,7 +197,8 @@ class MotoVibNode(Node):
             for _, (sub, _cls) in subs:
                 held.enter_context(sub.handle)
             held.enter_context(self._wake.handle)
-            while not self._stop.is_set():
+            # Ends at SIGINT too: after the context's shutdown no rcl call can publish, and none may block.
+            while not self._stop.is_set() and self.context.ok():
                 got = 0
                 try:
                     for topic, (sub, cls) in polled:
@@ -482,6 +485,7 @@ def _type_name(cls: type) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    faulthandler.register(signal.SIGUSR1, all_threads=True)  # `kill -USR1`: every thread's stack, if it hangs
     rclpy.init(args=argv if argv is not None else sys.argv)
     node = None
     try:
