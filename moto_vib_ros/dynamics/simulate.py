@@ -402,10 +402,9 @@ class StreamingSimulator:
         np.subtract(t[1:], t[:-1], out=dts[1:])
         if not (dts > 0).all():
             raise ValueError(f"t: expected increasing times after {self._t!r} s")
-        if self._modal is None or t.size == 1:  # a defective A has no modal recursion: one by one
-            return np.array([self.step(tk, uk) for tk, uk in zip(t, u, strict=True)])
         blk = self._block
-        assert blk is not None
+        if blk is None or t.size == 1:  # a defective A has no modal recursion: one by one
+            return np.array([self.step(tk, uk) for tk, uk in zip(t, u, strict=True)])
         U = np.vstack([self._u_new, u])
         bu = U @ blk.Vinv_B.T  # inputs in modal coordinates, one row per sample
         e, w0, w1 = foh_mode_weights_block(blk.lam, dts)

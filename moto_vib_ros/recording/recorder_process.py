@@ -101,13 +101,7 @@ class RecorderProcess:
 
     def write(self, topic: str, t_ns: int, data: bytes) -> None:
         """Queue one serialized message received (or stamped) at ``t_ns``; sent with the next batch."""
-        if self.closed:
-            raise BagError(f"{self.path}: recorder is closed")
-        if self._first_ns is None:
-            self._first_ns = t_ns
-        self._buffer.append((self._topic_index[topic], t_ns, data))
-        if len(self._buffer) >= SEND_BATCH or time.monotonic() - self._last_send >= self.send_period:
-            self.flush()
+        self.write_many(topic, t_ns, [data])
 
     def write_many(self, topic: str, t_ns: int, datas: list[bytes]) -> None:
         """:meth:`write` for several messages of one topic logged at one time (a live block)."""

@@ -51,7 +51,7 @@ from moto_vib_ros.ros.rosconv import (
 )
 
 # Driving samples taken and stepped as one block at most: at 5 kHz 12.8 ms of stamps, and the first of
-# them waits for the whole block's processing before its prediction is published (docs/live_node.md).
+# them waits for the whole block's processing before its prediction is published (README, block stepping).
 BLOCK_MAX = 64
 WAIT_MAX_S = 0.05  # longest idle wait: stale-input, diagnostics and recorder deadlines are checked this often
 POLL_REFRESH_S = 0.2  # how often the set of polled topics (those with a publisher) is renewed
@@ -202,29 +202,23 @@ class MotoVibNode(Node):
                 got = 0
                 try:
                     for topic, (sub, cls) in polled:
-                        if topic == primary:  # every waiting driving sample, stepped as one block
-                            block = []
-                            for _ in range(BLOCK_MAX):
-                                taken = sub.handle.take_message(sub.msg_type, True)
-                                if taken is None:
-                                    break
-                                self._gaps.observe(topic, taken[1].get("publication_sequence_number"),
-                                                   publishers.get(topic, 1))
-                                block.append(taken[0])
-                            if block:
-                                self._on_block(topic, cls, block)
-                                got += len(block)
-                                took.add(topic)
-                            continue
-                        for _ in range(BLOCK_MAX):  # as many as the driving input's: no stream falls behind
+                        block = []  # every waiting sample, at most BLOCK_MAX: no stream falls behind another
+                        for _ in range(BLOCK_MAX):
                             taken = sub.handle.take_message(sub.msg_type, True)
                             if taken is None:
                                 break
                             self._gaps.observe(topic, taken[1].get("publication_sequence_number"),
                                                publishers.get(topic, 1))
-                            self._on_input(topic, cls, taken[0])
-                            got += 1
-                            took.add(topic)
+                            block.append(taken[0])
+                        if not block:
+                            continue
+                        if topic == primary:  # the driving samples are stepped as one block
+                            self._on_block(topic, cls, block)
+                        else:
+                            for data in block:
+                                self._on_input(topic, cls, data)
+                        got += len(block)
+                        took.add(topic)
                     now = time.monotonic()
                     if now >= next_refresh:  # an empty take costs ~2 us; most of the 8 topics have no publisher
                         publishers = {t: h[0].get_publisher_count() for t, h in subs}
@@ -298,8 +292,7 @@ class MotoVibNode(Node):
             self._on_input(topic, cls, block[0])
             return
         t_wall = time.perf_counter()
-        now_wall = time.monotonic()
-        self._last_wall[topic] = now_wall
+        self._last_wall[topic] = time.monotonic()
         stamps: list[float] = []
         values: list[float] = []
         t_ns = self._now_ns() or header_stamp_ns(block[-1])  # one log time for the block (taken within ~1 ms)
