@@ -13,6 +13,7 @@ imported. The bag records only what a lab would have: no effect is declared to t
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
 
@@ -69,7 +70,8 @@ def steady_state_plant(plant: Plant, front: MultiSine, rear: MultiSine, t: np.nd
     return plant.outputs(acc)
 
 
-def rk4_plant(plant: Plant, front: MultiSine, rear: MultiSine, t: np.ndarray, element: str | None = None,
+def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | TravelledRoad, t: np.ndarray,
+              element: str | None = None,
               tension: Tension | None = None, *, tensions: Mapping[str, Tension] | None = None,
               node_forces: Sequence[tuple[str, Callable[[float], float]]] = ()) -> dict[str, np.ndarray]:
     """SYNTHETIC: RK4 at ``PLANT_RATE_HZ`` of ``M z'' + C z' + K z = Bk u + Bc u' + extra tensions + forces``.
@@ -134,9 +136,51 @@ def rk4_plant(plant: Plant, front: MultiSine, rear: MultiSine, t: np.ndarray, el
     return plant.outputs(acc)
 
 
-def _derivative(road: MultiSine, t: np.ndarray) -> np.ndarray:
+def _derivative(road: MultiSine | TravelledRoad, t: np.ndarray) -> np.ndarray:
+    if isinstance(road, TravelledRoad):
+        return road.derivative(t)
     w = 2 * np.pi * road.freqs
     return np.cos(np.multiply.outer(t, w) + road.phases) @ (road.amps * w)
+
+
+@dataclass(frozen=True)
+class TravelledRoad:
+    """SYNTHETIC road met along a ride of varying speed: ``profile`` over distance (its ``freqs`` in cycles/m),
+    met by a tyre ``behind_m`` behind the front one, the distance ``x(t)`` [m] and speed ``v(t)`` [m/s] in
+    closed form (the package integrates the measured speed; these do not)."""
+
+    profile: MultiSine
+    distance: Callable[[np.ndarray], np.ndarray]
+    speed: Callable[[np.ndarray], np.ndarray]
+    behind_m: float = 0.0
+
+    def __call__(self, t: np.ndarray | float) -> np.ndarray:
+        return self.profile(self.distance(np.asarray(t, float)) - self.behind_m)
+
+    def derivative(self, t: np.ndarray) -> np.ndarray:
+        return _derivative(self.profile, self.distance(t) - self.behind_m) * self.speed(t)
+
+
+def sinusoidal_speed(mean_m_s: float, swing_m_s: float, period_s: float, phase: float = 0.0
+                     ) -> tuple[Callable[[np.ndarray], np.ndarray], Callable[[np.ndarray], np.ndarray]]:
+    """SYNTHETIC speed ``v = mean + swing sin(2 pi t / period + phase)`` and its distance from t = 0."""
+    w = 2 * np.pi / period_s
+
+    def v(t: np.ndarray) -> np.ndarray:
+        return mean_m_s + swing_m_s * np.sin(w * np.asarray(t, float) + phase)
+
+    def x(t: np.ndarray) -> np.ndarray:
+        t = np.asarray(t, float)
+        return mean_m_s * t + swing_m_s / w * (np.cos(phase) - np.cos(w * t + phase))
+
+    return v, x
+
+
+def ramp_speed(start_m_s: float, accel_m_s2: float
+               ) -> tuple[Callable[[np.ndarray], np.ndarray], Callable[[np.ndarray], np.ndarray]]:
+    """SYNTHETIC speed ``v = start + a t`` (accelerating, or braking for a < 0) and its distance from t = 0."""
+    return (lambda t: start_m_s + accel_m_s2 * np.asarray(t, float),
+            lambda t: start_m_s * np.asarray(t, float) + 0.5 * accel_m_s2 * np.asarray(t, float) ** 2)
 
 
 def _decimate(x: np.ndarray, fine: float, rate: float) -> np.ndarray:
@@ -158,8 +202,9 @@ def _coloured(rng: np.random.Generator, n: int, rate: float, std: float) -> np.n
     return std * (white + red) / np.sqrt(2.0)
 
 
-def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarray, front: MultiSine,
-               rear: MultiSine | None, rates: dict[str, float], seed: int, speed: float | None = None,
+def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarray, front: MultiSine | TravelledRoad,
+               rear: MultiSine | None, rates: dict[str, float], seed: int,
+               speed: float | Callable[[np.ndarray], np.ndarray] | None = None,
                stamp_offsets: dict[str, float] | None = None, warmup_s: float = 0.0, jitter_s: float = 0.0,
                coloured: bool = False, label: str = "one undeclared effect") -> Path:
     """SYNTHETIC bag: resample the plant outputs to each sensor's rate, add noise, gravity and weight.
@@ -195,7 +240,10 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
             continue
         ts = np.arange(t[keep][0], t[-1], 1.0 / rates[topic])
         streams[topic] = (stamps(ts, topic), road(ts) + noise(ts.size, rates[topic], ROAD_NOISE))
-    if speed is not None:
+    if callable(speed):  # a varying speed: a 10 Hz wheel-speed sensor with 0.03 m/s of noise
+        ts = np.arange(t[keep][0], t[-1], 0.1)
+        streams[T.SPEED] = (T0_S + ts, speed(ts) + rng.normal(0, 0.03, ts.size))
+    elif speed is not None:
         ts = np.arange(t[keep][0], t[-1], 0.1)
         streams[T.SPEED] = (T0_S + ts, np.full(ts.size, speed))
     return write_input_bag(path, streams, f"SYNTHETIC test ride from test/effect_plants.py ({label})")

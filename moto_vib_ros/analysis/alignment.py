@@ -18,7 +18,9 @@ import numpy as np
 from scipy import interpolate, signal
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.model.effects.wheelbase_delay import MIN_SPEED_M_S
 from moto_vib_ros.model.realisation import InputTransform
+from moto_vib_ros.model.rear_wheel import rear_contact_times, travelled_distance
 from moto_vib_ros.recording.dataset import Ride
 
 ROAD_LOWPASS_HZ = 30.0  # zero-phase low-pass of road inputs (order 8: -0.01 dB at 20 Hz)
@@ -61,6 +63,10 @@ class AlignedRide:
             self._splines[topic] = self._spline(topic, ride.streams[topic].v.astype(float), ride)
         sp = ride.streams.get(T.SPEED)
         self.speed = float(np.median(sp.v)) if sp is not None and sp.v.size else None
+        # a speed that varies moves the rear tyre's delay (:mod:`~moto_vib_ros.model.rear_wheel`)
+        self.speed_varies = bool(sp is not None and sp.v.size > 1 and np.ptp(sp.v) > 0
+                                 and self.speed is not None and self.speed > MIN_SPEED_M_S)
+        self._distance: np.ndarray | None = None
         self._cache: dict[tuple[str, float, int, int], np.ndarray] = {}
         self._cache_bytes = 0
         self._ride = ride
@@ -107,6 +113,25 @@ class AlignedRide:
                 self._cache[key] = hit
                 self._cache_bytes += hit.nbytes
         return hit
+
+    def rear_times(self, delay_s: float, span: slice | None = None) -> np.ndarray:
+        """The times the front tyre met the road the rear meets at ``t[span]``: ``delay_s`` earlier at a
+        constant speed; at a varying one a wheelbase of ``delay_s`` x the median speed of travelled distance
+        behind (:func:`~moto_vib_ros.model.rear_wheel.rear_contact_times`)."""
+        span = span or slice(0, self.t.size)
+        if not self.speed_varies:
+            return self.t[span] - delay_s
+        if self._distance is None:
+            sp = self._ride.streams[T.SPEED]
+            self._distance = travelled_distance(sp.t, sp.v, self.t)
+        return rear_contact_times(self.t, self._distance, delay_s * float(self.speed), span)  # type: ignore[arg-type]
+
+    def delayed(self, topic: str, offset_s: float, delay_s: float, span: slice | None = None) -> np.ndarray:
+        """``topic`` (stamps corrected by ``offset_s``) where the rear tyre meets it, ``delay_s`` behind at the
+        median speed (:meth:`rear_times`)."""
+        if not self.speed_varies:
+            return self.at(topic, offset_s - delay_s, span)
+        return self._splines[topic](self.rear_times(delay_s, span) + offset_s)
 
     def true(self, topic: str, inputs: InputTransform, span: slice | None = None) -> np.ndarray:
         """``topic`` at the true sample times the model's input stage gives its stamps."""

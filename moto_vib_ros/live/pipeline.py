@@ -41,6 +41,7 @@ from moto_vib_ros.live.running_spectra import GridResampler, PairedEstimator, ba
 from moto_vib_ros.model import Model, load_model
 from moto_vib_ros.model.effects import Stage
 from moto_vib_ros.model.realisation import InputTransform, linear_part
+from moto_vib_ros.model.rear_wheel import RearContact
 
 NRMSE_RATE_HZ = 20.0  # running-NRMSE publications per second of stamp time
 HISTORY_S = 10.0  # predictions kept for residuals of measurements that arrive late
@@ -137,7 +138,8 @@ class LivePipeline:
         self._offsets = self.inputs.offsets(list(T.INPUT_TYPES))  # a dict lookup on the sample path
         self._delay_rear = cfg.mode == "road" and self.inputs.delays_rear
         self._rear_delay = self.inputs.rear_delay_function()
-        self.front_hist: deque = deque()  # (t, front) for the wheelbase delay
+        self._wheelbase = self.inputs.rear_wheelbase()
+        self.rear_contact = RearContact()  # the front's recent profile, for the rear tyre
         driven = driving_nodes(lin, cfg.mode)
         self.ss = mode_state_space(lin, cfg.mode)
         primary, secondary = {"road": (T.ROAD_FRONT, T.ROAD_REAR), "imu_seat": (T.IMU_SEAT, None),
@@ -344,17 +346,8 @@ class LivePipeline:
         return StreamingSimulator(self.ss, outputs=self._outs)
 
     def _delayed_front(self, t: float, front: float) -> float:
-        """Wheelbase delay: the rear meets the front profile ``L / v`` (or ``delay_s``) earlier."""
-        h = self.front_hist
-        h.append((t, front))
-        tau = self._rear_delay(self.speed) or 0.0
-        target = t - tau
-        while len(h) > 2 and h[1][0] <= target:
-            h.popleft()  # the target stays between the two oldest samples
-        (t0, v0), (t1, v1) = h[0], h[1] if len(h) > 1 else h[0]
-        if target <= t0 or t1 <= t0:
-            return v0
-        return v0 + (v1 - v0) * (min(target, t1) - t0) / (t1 - t0)
+        """The rear road: the front's profile a wheelbase of travel behind (or ``delay_s`` earlier)."""
+        return self.rear_contact.push(t, front, self.speed, self._wheelbase, self._rear_delay(self.speed) or 0.0)
 
     def _step(self, t: float, vp: float, vs: float, out: list[Publication]) -> None:
         u = [vp] if self.driver.secondary is None else [vp, vs]
@@ -539,7 +532,7 @@ class LivePipeline:
         """After a gap: start again from rest at the next driving sample."""
         self.counters["gap_restarts"] += 1
         self.stepper = self._new_stepper()
-        self.front_hist.clear()
+        self.rear_contact.clear()
         self.history.clear()
         for n in ("pred_seat", "pred_head", "pred_force"):
             self.resamplers[n].reset()
@@ -552,7 +545,7 @@ class LivePipeline:
         spectra stay."""
         self.counters["resets"] += 1
         self.stepper = self._new_stepper()
-        self.front_hist.clear()
+        self.rear_contact.clear()
         self.history.clear()
         self.pending_meas.clear()
         d = self.driver

@@ -109,6 +109,12 @@ class InputTransform:
             return None
         return sum(e.rear_delay_s(speed_m_s) or 0.0 for e in self._delays)
 
+    def rear_wheelbase(self) -> float | None:
+        """The wheelbase [m] the rear road follows the front by, in travelled distance (see
+        :mod:`~moto_vib_ros.model.rear_wheel`); None when a delaying effect states a time delay only."""
+        wbs = [getattr(e, "wheelbase_m", None) for e in self._delays]
+        return sum(wbs) if wbs and all(w is not None for w in wbs) else None  # type: ignore[arg-type]
+
     def rear_delay_function(self) -> Callable[[float | None], float | None]:
         """:meth:`rear_delay` as one callable, for a per-sample caller (the effect's own method when one
         effect sets the delay)."""

@@ -12,7 +12,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import PLANT_RATE_HZ, rk4_plant, shifted, steady_state_plant, write_ride
+from effect_plants import (
+    PLANT_RATE_HZ,
+    TravelledRoad,
+    ramp_speed,
+    rk4_plant,
+    shifted,
+    sinusoidal_speed,
+    steady_state_plant,
+    write_ride,
+)
 from plants import MultiSine, Plant
 
 from moto_vib_ros import topics as T
@@ -81,6 +90,46 @@ def test_wheelbase_delay_is_found(tmp_path, speed, wheelbase, rates, seed):
     assert p["wheelbase_m"] == pytest.approx(wheelbase, rel=0.05)
     _check_cut(res, "seat_nrmse")
     assert res["residual_class"]["before"]["road_to_seat"] == "linear_coherent"
+
+
+@pytest.mark.parametrize("speed_law,wheelbase,rates,seed", [
+    (sinusoidal_speed(6.5, 2.0, 24.0), 1.25, _rates(250, 400, 333, 200), 13),  # 4.5 .. 8.5 m/s
+    (ramp_speed(4.0, 0.12), 1.40, _rates(500, 500, 250, 1000), 14),  # accelerating 4 -> 10 m/s
+])
+def test_wheelbase_delay_at_a_varying_speed_is_found(tmp_path, speed_law, wheelbase, rates, seed):
+    """The road is a profile over distance and the speed varies: the rear tyre meets the front's profile a
+    wheelbase of travel later, so the delay varies with the speed (by 1.9x on the sinusoidal ride)."""
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K), RK4 at 2 kHz
+    v, x = speed_law
+    profile = MultiSine.iso8608(np.random.default_rng(seed), "C", 1.0, f_lo=0.05, f_hi=4.0)  # cycles/m
+    front, rear = TravelledRoad(profile, x, v), TravelledRoad(profile, x, v, behind_m=wheelbase)
+    t = _t()
+    out = rk4_plant(plant, front, rear, t)
+    bag = write_ride(tmp_path / "ride", plant, out, t, front, None, rates, seed, speed=v)
+    res, _ = _run(bag)
+    p = _param(res, "wheelbase_delay")
+    assert p["wheelbase_m"] == pytest.approx(wheelbase, rel=0.05)
+    lo, hi = res["effects"][0]["intervals"]["wheelbase_m"]
+    assert lo <= wheelbase <= hi, (lo, hi)
+    _check_cut(res, "seat_nrmse")
+    assert res["verdict"] == "explained", res["residual_class"]
+
+
+def test_a_varying_speed_not_recorded_is_not_called_explained(tmp_path):
+    """The accelerating ride above without its speed topic: no constant delay fits, and a residual 10^4 x
+    above the sensors' floor (but no longer coherent with the front road) must not be classed noise - before
+    that fix the verdict was `explained` at NRMSE 1.0, with a proxy that decoupled the rear tyre."""
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K), RK4 at 2 kHz
+    v, x = ramp_speed(4.0, 0.12)
+    profile = MultiSine.iso8608(np.random.default_rng(14), "C", 1.0, f_lo=0.05, f_hi=4.0)  # cycles/m
+    front, rear = TravelledRoad(profile, x, v), TravelledRoad(profile, x, v, behind_m=1.40)
+    t = _t()
+    bag = write_ride(tmp_path / "ride", plant, rk4_plant(plant, front, rear, t), t, front, None,
+                     _rates(500, 500, 250, 1000), 14)
+    res, _ = _run(bag)
+    assert res["verdict"] in ("partially_explained", "unexplained")
+    assert res["residual_class"]["after"]["road_to_seat"] != "noise"
+    assert res["error_after"]["seat_nrmse"] > 0.5  # nothing in the library explains it, and none is claimed to
 
 
 @pytest.mark.parametrize("topic,offset,rates,seed", [

@@ -408,3 +408,36 @@ def test_dashboard_topics_are_the_recorded_ones_rearranged():
     for value, (_, lo, hi) in zip(bands[-1].value, T.BANDS_HZ.values(), strict=True):
         inside = ok & (est.freq_hz >= lo) & (est.freq_hz < hi)
         assert inside.sum() >= 3 and value == pytest.approx(np.mean(est.magnitude[inside]), rel=1e-12)
+
+
+def test_a_varying_speed_moves_the_live_rear_road_by_distance(paper_model):
+    """Wheelbase effect, speed at 10 Hz accelerating 4 -> 8 m/s, no rear stream: the live rear road is the
+    front's profile a wheelbase of travel behind, so the predictions equal the batch engine driven by the
+    exact rear z(x(t) - L) (closed-form distance) within the held speed's error, where one delay at the
+    median speed is off by an order of magnitude more."""
+    from moto_vib_ros.model.effects import WheelbaseDelay
+
+    fs, L, v0, a = 500.0, 1.3, 4.0, 0.2
+    t = np.arange(0.0, 20.0, 1 / fs)
+    x = v0 * t + 0.5 * a * t**2
+
+    def z(xq):  # SYNTHETIC profile over distance [m]
+        return 1e-3 * np.sin(2 * np.pi * 0.9 * xq) + 3e-4 * np.sin(2 * np.pi * 2.7 * xq + 0.4)
+
+    p = LivePipeline(model=paper_model.with_effects(WheelbaseDelay(L / 6.0, L)))
+    p.secondary_absent()
+    pubs = []
+    for k in range(t.size):
+        if k % 50 == 0:
+            pubs += p.push(T.SPEED, t[k], v0 + a * t[k])
+        pubs += p.push(T.ROAD_FRONT, t[k], float(z(x[k])))
+    got = _values(pubs, T.PRED_SEAT_ACCEL)
+    assert got.shape[0] == t.size
+    ok = x - L > 0.5
+    exact = simulate(p.ss, t, np.column_stack([z(x), z(x - L)]), outputs=["acc.seat"])["acc.seat"]
+    one_delay = simulate(p.ss, t, np.column_stack([z(x), np.interp(t - L / np.median(v0 + a * t), t, z(x))]),
+                         outputs=["acc.seat"])["acc.seat"]
+    scale = np.max(np.abs(exact[ok]))
+    err = np.max(np.abs(got[ok, 1] - exact[ok])) / scale
+    err_one = np.max(np.abs(one_delay[ok] - exact[ok])) / scale
+    assert err < 0.05 and err_one > 10 * err, (err, err_one)  # the held speed: ~2.5 mm over the delay

@@ -23,6 +23,7 @@ from moto_vib_ros.analysis.diagnose.residuals import RideData, bandpass, output_
 from moto_vib_ros.analysis.diagnose.settings import (
     BAND_HZ,
     CLASSIFY_SEGMENT_S,
+    EVIDENT_EXCESS_RATIO,
     HELD_OUT_STRUCTURE,
     MEASURED,
     MIN_SHARE,
@@ -216,8 +217,10 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
         best = max(shares, key=lambda k: shares[k])
         if shares[best] >= MIN_SHARE:
             cls = best
-        else:  # above the noise floor, but neither coherent with the inputs nor a function of the motion
-            cls = "independent_excitation" if auto_out > 0.1 else "noise"
+        else:  # above the noise floor, but neither coherent with the inputs nor a function of the motion:
+            # structured (correlated over lags) or far above any floor, it is excitation the inputs lack
+            evident = floor_ratio is not None and floor_ratio >= EVIDENT_EXCESS_RATIO
+            cls = "independent_excitation" if auto_out > 0.1 or evident else "noise"
     return ResidualStats(path, cls, nrmse, floor_ratio, linear_share, nonlinear_share, narrowband_share,
                          peaks_hz, auto_out, cross_out, excess_band, excess_peak)
 

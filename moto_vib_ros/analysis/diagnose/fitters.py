@@ -95,12 +95,11 @@ def fit_wheelbase_delay(ctx: Context) -> Fit | None:
     rear_bp = [ctx.scorer.bp(rear_only.y[:, i]) for i in range(len(keys))]
     base_bp = {k: ctx.scorer.bp(base[k])[span] for k in keys}
     splines = [interpolate.CubicSpline(t, r) for r in rear_bp]
-    tt = t[span]
 
     def cost(tau: float) -> float:
         c = 0.0
         for i, k in enumerate(keys):
-            p = base_bp[k] + splines[i](np.clip(tt - tau, t[0], None))
+            p = base_bp[k] + splines[i](np.clip(d.rear_times(tau, span), t[0], None))
             c += float(np.mean((meas_bp[k] - p) ** 2) / np.mean(meas_bp[k] ** 2))
         return c
 

@@ -108,7 +108,7 @@ def road_inputs(model: Model, data: RideData, stop: int) -> np.ndarray:
         rear = data.true(T.ROAD_REAR, inputs, span)
     else:
         tau = inputs.rear_delay(data.speed) or 0.0  # the spline evaluates the delayed front exactly
-        rear = data.at(T.ROAD_FRONT, inputs.stamp_offset(T.ROAD_FRONT) - tau, span) if tau else front
+        rear = data.delayed(T.ROAD_FRONT, inputs.stamp_offset(T.ROAD_FRONT), tau, span) if tau else front
     return np.column_stack([front, rear])
 
 

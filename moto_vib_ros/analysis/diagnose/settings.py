@@ -23,6 +23,7 @@ STRUCTURAL_CANDIDATES = 3  # distinct screened structural changes refined per ro
 TIE = 0.02  # held-out costs within 2 % are equally good whatever the noise: the simpler explanation is taken
 CHECKED_CANDIDATES = 5  # best fits per round checked for significance and on the held-out part
 NOISE_FLOOR_RATIO = 1.5  # in-band residual PSD / the PSD sensor noise alone leaves (mean): below it, noise
+EVIDENT_EXCESS_RATIO = 10 * NOISE_FLOOR_RATIO  # ... and from this far above it never noise, structure or not
 MIN_SHARE = 0.2  # a component must carry this share of the residual power to name the class
 HELD_OUT_STRUCTURE = 0.05  # held-out share of the whole residual power the nonlinear dictionary adds
 NONLINEAR_MIN_SHARE = 0.1  # held-out share beyond the linear dictionary that names a residual nonlinear
