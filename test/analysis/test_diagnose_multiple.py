@@ -70,3 +70,38 @@ def test_an_asymmetric_damper_an_engine_harmonic_and_a_late_helmet_clock(tmp_pat
     assert clock["topic"] == T.IMU_HEAD
     assert clock["offset_s"] == pytest.approx(0.03, rel=0.05)
     assert res["verdict"] == "explained"
+
+
+def test_joint_intervals_cover_two_effects_over_ten_noise_seeds(tmp_path):
+    """Chassis mass x 1.3 with a 0.13 s wheelbase delay (10 m/s, rear not measured), 40 s rides, ten noise
+    seeds: fitted together, corrected for input noise together and given intervals marginal over both
+    (as diagnose's joint refit makes them), each true value is inside its 95 % interval in >= 8 of 10.
+    Conditional intervals (each given the other's fitted value, the noise correction of the mass alone), on
+    these ten rides, held the delay in 3 of 10 (the mass in 10): the noisy road biases the mass's gain, the
+    delay trades against it, and only a correction of both together removes that."""
+    from moto_vib_ros.analysis.diagnose.refinement import refine_jointly
+    from moto_vib_ros.analysis.diagnose.selection import Diagnosis
+    from moto_vib_ros.model.effects import MassChange, WheelbaseDelay
+    from moto_vib_ros.recording.dataset import load_bag
+
+    tau, factor = 0.13, 1.3
+    plant = Plant.paper().mass_changed("chassis", factor)  # SYNTHETIC plant netlist of test/plants.py
+    t = np.arange(0.0, 40.0, 1 / PLANT_RATE_HZ)
+    hits = {"delay_s": 0, "factor": 0}
+    widths = []
+    for seed in range(10):
+        front = MultiSine.random(np.random.default_rng(300 + seed), f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)
+        out = steady_state_plant(plant, front, shifted(front, tau), t)
+        bag = write_ride(tmp_path / f"ride{seed}", plant, out, t, front, None, _rates(400, 400, 400, 250),
+                         300 + seed, speed=10.0, label="two undeclared effects")
+        run = Diagnosis(load_bag(bag), load_model())
+        start = (WheelbaseDelay(0.125), MassChange("chassis", 1.2))
+        effs = refine_jointly(run.context(run.base_model), start, 60.0, max_nfev=30)
+        (_, iv_d), (_, iv_m) = run.joint_intervals(run.base_model.with_effects(*effs), 0, effs)
+        hits["delay_s"] += iv_d.contains("delay_s", tau)
+        hits["factor"] += iv_m.contains("factor", factor)
+        widths.append([(iv_d.high - iv_d.low)[0] / tau, (iv_m.high - iv_m.low)[0] / factor])
+    print(f"\nJOINT COVERAGE of 10 seeds: {hits}; relative widths (median) {np.median(widths, axis=0)}")
+    assert hits["delay_s"] >= 8 and hits["factor"] >= 8, hits
+    # not vacuous: the delay's within the issue's 5 % either side, the mass's within its 30 % for structural ones
+    assert np.all(np.median(widths, axis=0) < [0.1, 0.3])

@@ -16,10 +16,12 @@ from moto_vib_ros.analysis.diagnose.refinement import (
     BLOCK_S,
     Intervals,
     fit_span_s,
+    joint_parameter_intervals,
     parameter_intervals,
     refine_effect,
     refine_jointly,
     simex_correct,
+    simex_correct_jointly,
 )
 from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, head, span_len
 from moto_vib_ros.analysis.diagnose.result import Round, effect_parameters
@@ -145,8 +147,7 @@ class Judging:
         parameters, e.g. a wheelbase from a delay and the speed, get theirs from the fitted ones)."""
         fitted = effect.fitted_form()
         corrected, extra = simex_correct(ctx, fitted, span_s)
-        if not all(corrected.PARAMETERS[k].check(v) is not None for k, v in zip(
-                corrected.fitted_parameters(), corrected.vector(), strict=True)):
+        if not Judging._in_bounds(corrected):
             corrected, extra = fitted, None  # an extrapolation outside the bounds is no correction
         iv = parameter_intervals(ctx, corrected, span_s, extra)
         out = effect.with_fitted(corrected, ctx.data.speed)
@@ -157,7 +158,8 @@ class Judging:
         """The added effects refitted all at once (one least squares over every fitted parameter), so no
         parameter keeps the compromise it made before a later effect explained its share; then each must
         still improve the held-out part over the model without it (:meth:`improves`), or it is removed as
-        one that only traded off against the others. Intervals anew, each with the others in the model."""
+        one that only traded off against the others. Intervals anew, marginal over every added effect's parameters
+        (:func:`~.refinement.joint_parameter_intervals`); an effect whose joint interval holds its null is removed."""
         n0 = len(self.base_model.effects)
         if len(model.effects) - n0 < 2:
             return model
@@ -194,15 +196,64 @@ class Judging:
                 added = rest
                 full = without
                 break  # one removal per refit: the rest are judged again with the refit of the next run
-        kept: list[Round] = []
-        for r, new in zip([r for r in rounds if any(r.effect.label == e.label for e in added)], added, strict=True):
-            self.progress(f"intervals {new.label}")
-            others = self.context(replace(model, effects=model.effects[:n0] + tuple(e for e in added if e is not new)))
-            new_c, iv = self.corrected_with_intervals(others, new, fit_span_s(new))
+        while True:
+            ivs = self.joint_intervals(model, n0, added)
+            unresolved = [(e, iv) for e, (_, iv) in zip(added, ivs, strict=True) if self._nulls(e, iv)]
+            if not unresolved or len(added) == 1:
+                break
+            eff, iv = unresolved[0]
+            self._reject(eff, "not resolved jointly with the other effects: the interval of "
+                         f"{', '.join(self._nulls(eff, iv))} holds its null once their uncertainty is counted", iv)
+            added = tuple(e for e in added if e is not eff)
+            if not nonlinear and len(added) > 1:
+                added = tuple(e.with_fitted(f, self.data.speed) for e, f in zip(added, refine_jointly(
+                    self.context(base), tuple(e.fitted_form() for e in added), span_s), strict=True))
+        kept = [r for r in rounds if any(r.effect.label == e.label for e in added)]
+        for r, (new_c, iv) in zip(kept, ivs, strict=True):
             r.effect, r.intervals = new_c, iv.as_dict()
-            kept.append(r)
         rounds[:] = kept
         return replace(model, effects=model.effects[:n0] + tuple(r.effect for r in kept))
+
+    def joint_intervals(self, model: Model, n0: int, added: tuple[Effect, ...]) -> list[tuple[Effect, Intervals]]:
+        """The added effects corrected for input noise (SIMEX of their joint fit; each with the others in the
+        model when an element law is among them) and their 95 % intervals marginal over all the added effects'
+        parameters (one Jacobian), not given the others' values."""
+        base = replace(model, effects=model.effects[:n0])
+        span_s = fit_span_s(*added)
+        if len(added) == 1:
+            return [self.corrected_with_intervals(self.context(base), added[0], span_s)]
+        fitted = tuple(e.fitted_form() for e in added)
+        corrected, extra = simex_correct_jointly(self.context(base), fitted, span_s)
+        if extra is None or not all(self._in_bounds(c) for c in corrected):
+            # an element law among them: each linear-stage effect corrected with the others in the model
+            corrected, blocks = [], []
+            for new, f in zip(added, fitted, strict=True):
+                self.progress(f"intervals {new.label}")
+                others = self.context(replace(model, effects=model.effects[:n0] + tuple(e for e in added
+                                                                                         if e is not new)))
+                c, ex = simex_correct(others, f, fit_span_s(new))
+                ok = self._in_bounds(c)
+                corrected.append(c if ok else f)
+                blocks.append(ex if ok and ex is not None else np.zeros((f.vector().size,) * 2))
+            extra = _block_diagonal(blocks)
+        ivs = joint_parameter_intervals(self.context(base), tuple(corrected), span_s, extra)
+        out = []
+        for new, c, iv in zip(added, corrected, ivs, strict=True):
+            full = new.with_fitted(c, self.data.speed)
+            iv.derived = full.derived_intervals(iv.as_dict(), self.data.speed)
+            out.append((full, iv))
+        return out
+
+    @staticmethod
+    def _nulls(effect: Effect, iv: Intervals) -> list[str]:
+        """The fitted parameters whose interval holds their null value."""
+        return [k for k in iv.names if effect.PARAMETERS[k].null is not None
+                and iv.contains(k, float(effect.PARAMETERS[k].null))]  # type: ignore[arg-type]
+
+    @staticmethod
+    def _in_bounds(effect: Effect) -> bool:
+        return all(effect.PARAMETERS[k].check(v) is not None
+                   for k, v in zip(effect.fitted_parameters(), effect.vector(), strict=True))
 
     def _reject(self, effect: Effect, why: str, iv: Intervals | None = None) -> None:
         self.rejected.append({"name": effect.name, "parameters": effect_parameters(effect), "reason": why,
@@ -226,3 +277,12 @@ class Judging:
                 return c2.model, c2, self.errors(c2)
         return model, ctx, current
 
+
+def _block_diagonal(blocks: list[np.ndarray]) -> np.ndarray:
+    n = sum(b.shape[0] for b in blocks)
+    out = np.zeros((n, n))
+    i = 0
+    for b in blocks:
+        out[i:i + b.shape[0], i:i + b.shape[0]] = b
+        i += b.shape[0]
+    return out

@@ -192,33 +192,49 @@ def _round(x: float) -> float:
 
 def parameter_intervals(ctx: Context, effect: Effect, span_s: float, extra_cov_z: np.ndarray | None = None
                         ) -> Intervals:
-    """Cluster-robust 95 % intervals of ``effect``'s fitted parameters at their values (see module);
-    ``extra_cov_z`` (e.g. the SIMEX correction's) is added in the effect's fit space (its scaling moves by
-    the correction, a few per cent: neglected)."""
-    prob = SpanProblem.of(ctx, effect, span_s)
-    z0, build = effect.to_fit_space(ctx.data.t[prob.span.start])
-    names = effect.fitted_parameters()
+    """Cluster-robust 95 % intervals of ``effect``'s fitted parameters at their values (see module), with
+    ``ctx.model`` held fixed; ``extra_cov_z`` (e.g. the SIMEX correction's) is added in the effect's fit
+    space (its scaling moves by the correction, a few per cent: neglected)."""
+    return joint_parameter_intervals(ctx, (effect,), span_s, extra_cov_z)[0]
+
+
+def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s: float,
+                              extra_cov_z: np.ndarray | None = None) -> list[Intervals]:
+    """Intervals of several effects added to ``ctx.model`` together: one Jacobian over all their fitted
+    parameters and one sandwich covariance, so each interval is marginal over the others' uncertainty
+    (a wheelbase delay that trades against a clock offset widens both), not conditional on their values."""
+    prob = SpanProblem(ctx, SpanProblem.of(ctx, effects[0], span_s).span,
+                       tuple(sorted({p for e in effects for p in effect_paths(ctx, e)})))
+    t_ref = float(ctx.data.t[prob.span.start])
+    spaces = [e.to_fit_space(t_ref) for e in effects]
+    cuts = np.cumsum([0] + [z.size for z, _ in spaces])
+    z0 = np.concatenate([z for z, _ in spaces])
+
+    def build(z: np.ndarray) -> tuple[Effect, ...]:
+        return tuple(b(z[cuts[i]:cuts[i + 1]]) for i, (_, b) in enumerate(spaces))
+
     r0 = prob.residual(build(z0))
     h = 1e-3 * np.maximum(np.abs(z0), 1.0)
     J = np.empty((r0.size, z0.size))
-    X = np.empty((z0.size, z0.size))  # d(physical) / dz
-    x0 = build(z0).vector()
-    circular = [effect.PARAMETERS[k].circular for k in names]
-    t_ref = float(ctx.data.t[prob.span.start])
+    X = np.zeros((z0.size, z0.size))  # d(physical) / dz, block diagonal
     for j in range(z0.size):
         zp, zm = z0.copy(), z0.copy()
         zp[j] += h[j]
         zm[j] -= h[j]
         ep, em = build(zp), build(zm)
         J[:, j] = (prob.residual(ep) - prob.residual(em)) / (2 * h[j])
-        X[:, j] = (ep.vector() - em.vector()) / (2 * h[j])
-    for i, circ in enumerate(circular):  # a wrapped phase's derivatives are analytic, not differenced
-        if circ:
-            X[i] = 0.0
-            X[i, i] = 1.0
-            if "freq_hz" in names:
-                jf = names.index("freq_hz")
-                X[i, jf] = effect.phase_per_freq(t_ref) * X[jf, jf]  # type: ignore[attr-defined]
+        i = int(np.searchsorted(cuts, j, side="right")) - 1
+        X[cuts[i]:cuts[i + 1], j] = (ep[i].vector() - em[i].vector()) / (2 * h[j])
+    for i, eff in enumerate(effects):  # a wrapped phase's derivatives are analytic, not differenced
+        names = eff.fitted_parameters()
+        for k, name in enumerate(names):
+            if eff.PARAMETERS[name].circular:
+                row = cuts[i] + k
+                X[row] = 0.0
+                X[row, row] = 1.0
+                if "freq_hz" in names:
+                    jf = cuts[i] + names.index("freq_hz")
+                    X[row, jf] = eff.phase_per_freq(t_ref) * X[jf, jf]  # type: ignore[attr-defined]
     blocks = prob.blocks()
     g = int(blocks.max()) + 1
     bread = np.linalg.pinv(J.T @ J)
@@ -226,40 +242,61 @@ def parameter_intervals(ctx: Context, effect: Effect, span_s: float, extra_cov_z
     np.add.at(scores, blocks, J * r0[:, None])
     meat = scores.T @ scores * g / max(g - 1, 1)
     cov_z = bread @ meat @ bread
-    if extra_cov_z is not None:
+    if extra_cov_z is not None:  # of the stacked fit space (e.g. a SIMEX correction's)
         cov_z = cov_z + extra_cov_z
     q = stats.t.ppf(0.5 + LEVEL / 2, max(g - 1, 1))
     sd_z = np.sqrt(np.maximum(np.diag(cov_z), 0.0))
+    x0 = np.concatenate([e.vector() for e in build(z0)])
     low, high = np.empty(z0.size), np.empty(z0.size)
-    for i in range(z0.size):
-        own = np.abs(X[i]) > 1e-12 * max(np.abs(X[i]).max(), 1e-300)
-        if own.sum() == 1 and own[i]:  # a coordinate of its own (log or scaled): map the z interval
+    for j in range(z0.size):
+        i = int(np.searchsorted(cuts, j, side="right")) - 1
+        own = np.abs(X[j]) > 1e-12 * max(np.abs(X[j]).max(), 1e-300)
+        circular = effects[i].PARAMETERS[effects[i].fitted_parameters()[j - cuts[i]]].circular
+        if own.sum() == 1 and own[j]:  # a coordinate of its own (log or scaled): map the z interval
             zp, zm = z0.copy(), z0.copy()
-            zp[i] += q * sd_z[i]
-            zm[i] -= q * sd_z[i]
-            a, b = float(build(zm).vector()[i]), float(build(zp).vector()[i])
-            low[i], high[i] = min(a, b), max(a, b)
+            zp[j] += q * sd_z[j]
+            zm[j] -= q * sd_z[j]
+            a, b = float(build(zm)[i].vector()[j - cuts[i]]), float(build(zp)[i].vector()[j - cuts[i]])
+            low[j], high[j] = min(a, b), max(a, b)
         else:  # e.g. a phase referred to stamp 0 of a fitted frequency: delta method
-            sd = math.sqrt(max(float(X[i] @ cov_z @ X[i]), 0.0))
-            low[i], high[i] = x0[i] - q * sd, x0[i] + q * sd
-            if circular[i] and q * sd >= math.pi:
-                low[i], high[i] = x0[i] - math.pi, x0[i] + math.pi  # undetermined: any phase
-    return Intervals(names, x0, low, high, X @ cov_z @ X.T, max(g - 1, 1))
+            sd = math.sqrt(max(float(X[j] @ cov_z @ X[j]), 0.0))
+            low[j], high[j] = x0[j] - q * sd, x0[j] + q * sd
+            if circular and q * sd >= math.pi:
+                low[j], high[j] = x0[j] - math.pi, x0[j] + math.pi  # undetermined: any phase
+    cov_x = X @ cov_z @ X.T
+    return [Intervals(e.fitted_parameters(), x0[a:b], low[a:b], high[a:b], cov_x[a:b, a:b], max(g - 1, 1))
+            for e, a, b in zip(effects, cuts[:-1], cuts[1:], strict=True)]
 
 
 def simex_correct(ctx: Context, effect: Effect, span_s: float) -> tuple[Effect, np.ndarray | None]:
     """``(corrected effect, covariance of the correction in fit space)`` for input-noise bias (see module);
     the effect unchanged and None for a stage not corrected or inputs without a measurable floor."""
-    if effect.stage is not Stage.LINEAR:
-        return effect, None
-    paths = effect_paths(ctx, effect)
+    corrected, cov = simex_correct_jointly(ctx, (effect,), span_s)
+    return corrected[0], cov
+
+
+def simex_correct_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: float
+                          ) -> tuple[tuple[Effect, ...], np.ndarray | None]:
+    """SIMEX of several effects fitted together: every replicate refits all of them, so an input-stage
+    parameter that traded against a noise-biased linear one (a wheelbase delay against a mass's attenuated
+    gain) is corrected with it. Applied when a linear-stage effect is among them and no element law (each
+    refit would integrate it); ``(effects, None)`` otherwise. The covariance is of the stacked fit space."""
+    if not any(e.stage is Stage.LINEAR for e in effects) or any(e.stage is Stage.ELEMENT for e in effects):
+        return effects, None
+    paths = tuple(sorted({p for e in effects for p in effect_paths(ctx, e)}))
     topics = ([T.ROAD_FRONT, T.ROAD_REAR] if "road" in paths else []) + ([T.IMU_SEAT] if "rider" in paths else [])
     topics = [tp for tp in topics if ctx.data.has(tp) and ctx.data.noise_density(tp)]
     if not topics:
-        return effect, None
-    prob = SpanProblem.of(ctx, effect, span_s)
-    t_ref = ctx.data.t[prob.span.start]
-    z0, build = effect.to_fit_space(t_ref)
+        return effects, None
+    span = fit_subspan(ctx.split, ctx.data.fs, span_s)
+    t_ref = float(ctx.data.t[span.start])
+    spaces = [e.to_fit_space(t_ref) for e in effects]
+    cuts = np.cumsum([0] + [z.size for z, _ in spaces])
+    z0 = np.concatenate([z for z, _ in spaces])
+
+    def build(z: np.ndarray) -> tuple[Effect, ...]:
+        return tuple(b(z[cuts[i]:cuts[i + 1]]) for i, (_, b) in enumerate(spaces))
+
     rng = np.random.default_rng(20261217)  # fixed: a diagnosis is reproducible
     means, sims = [], []
     for scale in SIMEX_SCALES:
@@ -267,16 +304,10 @@ def simex_correct(ctx: Context, effect: Effect, span_s: float) -> tuple[Effect, 
         for _ in range(SIMEX_REPLICATES):
             noisy = ctx.data.with_added_noise(topics, scale, rng)
             nctx = Context(ctx.model, noisy, ctx.split, ctx.scorer, ctx.meas, ctx.pred)  # type: ignore[arg-type]
-            zs.append(_refit_z(nctx, effect, span_s, t_ref))
+            zs.append(_solve(SpanProblem(nctx, span, paths), z0, build, 12 * len(effects), xtol=1e-5, ftol=1e-6))
         zs_a = np.array(zs)
         means.append(zs_a.mean(axis=0))
         sims.append(np.cov(zs_a.T, ddof=1).reshape(z0.size, z0.size) / SIMEX_REPLICATES)
     # quadratic through lambda = 0, 1, 2, evaluated at -1
     z_corr = 3 * z0 - 3 * means[0] + means[1]
     return build(z_corr), 9 * sims[0] + sims[1]
-
-
-def _refit_z(ctx: Context, effect: Effect, span_s: float, t_ref: float) -> np.ndarray:
-    prob = SpanProblem.of(ctx, effect, span_s)
-    z0, build = effect.to_fit_space(t_ref)
-    return _solve(prob, z0, build, 12, xtol=1e-5, ftol=1e-6)
