@@ -23,6 +23,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from moto_vib_ros.dynamics import feedback_compiled
 from moto_vib_ros.dynamics.simulate import SimulationResult, StepLengthCache, _initial_state, check_inputs, simulate
 from moto_vib_ros.dynamics.statespace import (
     DiscreteFOH,
@@ -182,8 +183,6 @@ def _simulate_feedback(real: EffectRealisation, t: np.ndarray, tf: np.ndarray, U
     modal = ModalForm.of(ss)
     d: DiscreteFOH = discretize_foh_by(ss, h, modal)
     cols = real.law_columns
-    L = len(real.laws)
-    n = ss.n_states
     Bg = d.B0[:, cols] + d.B1[:, cols]  # the held tension acts over the whole step
     dU = np.vstack([np.zeros((1, U.shape[1])), np.diff(U, axis=0) / h])
     kin_u = U @ real.Kd.T + dU @ real.Ke.T  # (Nf, 2L): the inputs' part of e and de/dt
@@ -193,10 +192,34 @@ def _simulate_feedback(real: EffectRealisation, t: np.ndarray, tf: np.ndarray, U
     AK = np.vstack([d.Ad, Kc @ d.Ad])
     BK = np.vstack([Bg, Kc @ Bg])
     BK1 = np.vstack([d.B1[:, cols], Kc @ d.B1[:, cols]])
-    laws = [law.at_step(h) for law in real.laws]
     Nf = tf.size
+    rows = [law.terms_at_step(h) for law in real.laws]
+    done = None
+    if feedback_compiled.available(Nf) and all(r is not None for r in rows):
+        done = feedback_compiled.run_feedback(AK, BK, BK1, d.B0, d.B1, Kc, U, kin_u, np.array(rows), x_init, nsub,
+                                              t.size)
+    if done is not None:
+        X, G, x = done
+    else:
+        X, G, x = _feedback_loop(real, d, U, kin_u, AK, BK, BK1, x_init, nsub, t.size, h)
+    Ucoarse = U[::nsub].copy()
+    Ucoarse[:, cols] = G[::nsub]
+    dUc = dU[::nsub]  # the slope of the sub-step ending at each sample (left limit, as FOH outputs)
+    y = X @ ss.C.T + Ucoarse @ ss.D.T + dUc @ ss.E.T
+    return SimulationResult(t, y, ss.output_names, x.copy())
+
+
+def _feedback_loop(real: EffectRealisation, d: DiscreteFOH, U: np.ndarray, kin_u: np.ndarray, AK: np.ndarray,
+                   BK: np.ndarray, BK1: np.ndarray, x_init: np.ndarray, nsub: int, n_out: int, h: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sub-step loop in Python, for any element law (the compiled kernel takes the library's form)."""
+    Kc = real.Kc
+    L = len(real.laws)
+    n = real.ss.n_states
+    laws = [law.at_step(h) for law in real.laws]
+    Nf = U.shape[0]
     G = np.zeros((Nf, L))
-    X = np.empty((t.size, n))
+    X = np.empty((n_out, n))
     x = x_init.copy()
     kin = (Kc @ x + kin_u[0]).tolist()
     g = np.array([laws[i](kin[i], kin[L + i]) for i in range(L)])
@@ -224,11 +247,7 @@ def _simulate_feedback(real: EffectRealisation, t: np.ndarray, tf: np.ndarray, U
             x = w[:n]
             kin = w[n:].tolist()
             g = np.array([laws[i](kin[i], kin[L + i]) for i in range(L)])
-    Ucoarse = U[::nsub].copy()
-    Ucoarse[:, cols] = G[::nsub]
-    dUc = dU[::nsub]  # the slope of the sub-step ending at each sample (left limit, as FOH outputs)
-    y = X @ ss.C.T + Ucoarse @ ss.D.T + dUc @ ss.E.T
-    return SimulationResult(t, y, ss.output_names, x.copy())
+    return X, G, x
 
 
 class EffectStepper:

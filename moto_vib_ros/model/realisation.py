@@ -137,6 +137,9 @@ class InputTransform:
         return w
 
 
+LAW_TERMS = ("c_neg", "c_pos", "k3", "f", "vs")  # the element laws' common form, as the compiled loop reads it
+
+
 @dataclass
 class ElementLaw:
     """The ``element`` stage for one element: its effects combined into one extra tension."""
@@ -160,6 +163,20 @@ class ElementLaw:
             return parts[0]
         laws = [law for law in parts if law is not None]
         return lambda e, v: sum(law(e, v) for law in laws)
+
+    def terms_at_step(self, h: float) -> np.ndarray | None:
+        """:meth:`at_step` as the row ``[c_neg, c_pos, k3, f, vs]`` of ``g = (c_neg if v < 0 else c_pos) v +
+        k3 e^3 + f tanh(v / vs)`` (the compiled integrator's form); None when an effect's law has another form
+        or two frictions share the element."""
+        row = dict.fromkeys(LAW_TERMS, 0.0)
+        row["vs"] = 1.0
+        for e in self.effects:
+            terms = e.law_terms(self.stiffness, self.damping, self.min_mass, h)
+            if terms is None or ("f" in terms and row["f"] != 0.0):
+                return None
+            for k, v in terms.items():
+                row[k] = v if k in ("f", "vs") else row[k] + v
+        return np.array([row[k] for k in LAW_TERMS])
 
 
 def element_laws(model: Model, keep: Callable[[str, str], bool] = lambda lower, upper: True) -> list[ElementLaw]:

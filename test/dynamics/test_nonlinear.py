@@ -81,3 +81,45 @@ def test_stepper_equals_batch_with_irregular_stamps():
     yi = np.interp(tu, t, y)
     keep = tu > tu[0] + 1.0
     assert np.std(yi[keep] - ref["acc.seat"][keep]) < 0.02 * np.std(ref["acc.seat"][keep])
+
+
+@pytest.mark.parametrize("effects,mode", [
+    ((AsymmetricDamping("rear_suspension", 2000.0, 8000.0),), "road"),
+    ((ProgressiveStiffness("buttocks", 0.0003), CoulombFriction("rear_suspension", 80.0)), "road"),
+    # two laws on one element, and a rider-side element driven by the seat
+    ((AsymmetricDamping("rear_suspension", 3000.0, 7000.0), ProgressiveStiffness("rear_suspension", 0.002),
+      CoulombFriction("rear_suspension", 40.0)), "road"),
+    ((ProgressiveStiffness("buttocks", 0.0005),), "imu_seat"),
+])
+def test_compiled_feedback_loop_equals_the_python_loop(monkeypatch, effects, mode):
+    """The compiled sub-step loop (the library's laws as data) against the Python loop with the effects' own
+    closures, on the same SYNTHETIC input: the same recursion, to rounding (1e-10 of the output range)."""
+    from moto_vib_ros.dynamics import compiled, feedback_compiled
+
+    if not compiled.numba_installed():
+        pytest.skip("numba (the [fast] extra) is not installed")
+    model = load_model().with_effects(*effects)
+    rng = np.random.default_rng(9)
+    t = np.arange(0.0, 30.0, 1 / 400)
+    front = MultiSine.random(rng, f_lo=0.4, f_hi=18.0, n=60, rms_m=6e-3)
+    u = np.column_stack([front(t), front(t - 0.15)]) if mode == "road" else 30.0 * np.gradient(
+        np.gradient(front(t), t), t) / 40.0
+    outs = ["acc.head", "seat_force"]
+    used = []
+    run = feedback_compiled.run_feedback
+
+    def spy(*args):
+        out = run(*args)
+        used.append(out is not None)
+        return out
+
+    monkeypatch.setattr(feedback_compiled, "run_feedback", spy)
+    fast = simulate_model(model, t, u, outs, realisation=mode)
+    assert used and all(used), "the compiled loop did not run"
+    monkeypatch.setattr(feedback_compiled, "available", lambda n: False)
+    slow = simulate_model(model, t, u, outs, realisation=mode)
+    for name in outs:
+        scale = np.ptp(slow[name])
+        assert scale > 0 and np.max(np.abs(fast[name] - slow[name])) <= 1e-10 * scale, name
+    np.testing.assert_allclose(fast.final_state, slow.final_state, rtol=0,
+                               atol=1e-10 * np.max(np.abs(slow.final_state)))

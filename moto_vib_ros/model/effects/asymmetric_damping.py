@@ -36,6 +36,9 @@ class AsymmetricDamping(ElementEffect):
         dc, dr = self.c_compression - damping, self.c_rebound - damping
         return lambda e, v: (dc if v < 0 else dr) * v
 
+    def law_terms(self, stiffness: float, damping: float, min_mass: float, h: float) -> dict[str, float]:
+        return {"c_neg": self.c_compression - damping, "c_pos": self.c_rebound - damping}
+
     def stable_step_s(self, stiffness: float, damping: float, min_mass: float) -> float:
         # the extra damping cannot overshoot: h dc / m = 1, half the predictor-corrector's limit of 2
         extra = max(abs(self.c_compression - damping), abs(self.c_rebound - damping))

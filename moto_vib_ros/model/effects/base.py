@@ -240,6 +240,12 @@ class Effect:
         length ``h`` [s] (``element`` stage); ``min_mass`` is the lighter end's mass [kg]."""
         return None
 
+    def law_terms(self, stiffness: float, damping: float, min_mass: float, h: float) -> dict[str, float] | None:
+        """:meth:`element_law` as data for the compiled integrator, the coefficients of
+        ``g = (c_neg if v < 0 else c_pos) v + k3 e^3 + f tanh(v / vs)`` it sets; None when its law has another
+        form (the Python loop then integrates it)."""
+        return None
+
     def stable_step_s(self, stiffness: float, damping: float, min_mass: float) -> float:
         """Longest sub-step [s] for which the extra tension, held over it, stays stable and accurate."""
         return math.inf

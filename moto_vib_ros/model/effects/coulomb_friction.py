@@ -31,6 +31,9 @@ class CoulombFriction(ElementEffect):
         f, vs = self.force_n, max(COULOMB_V_MIN, self.force_n * h / min_mass)
         return lambda e, v: f * math.tanh(v / vs)
 
+    def law_terms(self, stiffness: float, damping: float, min_mass: float, h: float) -> dict[str, float]:
+        return {"f": self.force_n, "vs": max(COULOMB_V_MIN, self.force_n * h / min_mass)}
+
     def linearise(self, model: Model) -> tuple[Model, str]:
         # describing function of F sign(v) at velocity amplitude V: viscous 4 F / (pi V)
         extra = 4.0 * self.force_n / (math.pi * REFERENCE_VELOCITY_M_S)

@@ -28,6 +28,9 @@ class ProgressiveStiffness(ElementEffect):
         kp = stiffness / (self.d0_m * self.d0_m)
         return lambda e, v: kp * e * e * e
 
+    def law_terms(self, stiffness: float, damping: float, min_mass: float, h: float) -> dict[str, float]:
+        return {"k3": stiffness / (self.d0_m * self.d0_m)}
+
     def stable_step_s(self, stiffness: float, damping: float, min_mass: float) -> float:
         # tangent stiffness 3 k (e/d0)^2 is 12 k at e = 2 d0; the held force lags h/2: a quarter radian
         return 0.25 / math.sqrt(12.0 * stiffness / min_mass) if stiffness > 0 else math.inf
