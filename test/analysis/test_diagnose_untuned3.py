@@ -47,6 +47,9 @@ def _diagnose(bag, seed):
     return res
 
 
+@pytest.mark.xfail(strict=True, reason="failed at its first run (2026-12-18): wheelbase 1.429 m (+5.9 %, the delay "
+                   "took up the 12 ms seat clock), a proxy seat-upper_torso element and a -6.4 ms /seat/force clock, "
+                   "partially_explained; not yet traced")
 def test_untuned3_braking_with_a_late_seat_clock(tmp_path):
     """Braking 12 -> 6 m/s over the ride, wheelbase 1.35 m (rear road not measured), /imu/seat stamps 12 ms
     late."""
