@@ -15,7 +15,8 @@ in every one of ten seeds, outside its interval). Linear-stage effects are corre
 Stefanski 1994): refitted with the inputs' own measured noise floor added once and twice more (four
 replicates each), and the fit extrapolated quadratically to no input noise; the replicates' spread is
 added to the interval. Element (nonlinear) effects are not corrected (each refit integrates the
-nonlinear model), and the README says so.
+nonlinear model), and the README says so. Effects fitted together are corrected together and get intervals
+from one Jacobian over all their parameters (:func:`simex_correct_jointly`, :func:`joint_parameter_intervals`).
 """
 
 from __future__ import annotations
