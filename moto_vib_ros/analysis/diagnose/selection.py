@@ -259,6 +259,12 @@ class Diagnosis(Judging):
                 for fit in fits[:CHECKED_CANDIDATES]:
                     if fit.cost_fit > 1.5 * fits[0].cost_fit or fit.cost_fit > (1 - PROMISE) * ctx.fit_cost:
                         break
+                    # the held-out check of the plain fit first: the intervals and their input-noise
+                    # correction cost dozens of integrations, wasted on a candidate that does not help
+                    if not self.improves(ctx, self.context(model.with_effects(fit.effect))):
+                        self._reject(fit.effect, "does not improve the held-out part (10 % of the cost above noise, "
+                                     "paired t >= 3 over 3 s blocks)")
+                        continue
                     sig = self.significant(ctx, fit.effect)
                     if sig is None:
                         continue
