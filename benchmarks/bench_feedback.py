@@ -8,23 +8,14 @@ road of ``--minutes`` at ``--fs``. Both give the same recursion (test/dynamics/t
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
+from timing import best_of
 
 from moto_vib_ros.dynamics import feedback_compiled
 from moto_vib_ros.dynamics.nonlinear import simulate_model
 from moto_vib_ros.model import load_model
 from moto_vib_ros.model.effects import AsymmetricDamping, CoulombFriction, ProgressiveStiffness
-
-
-def _best(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main() -> None:
@@ -46,11 +37,11 @@ def main() -> None:
                                            CoulombFriction("rear_suspension", 60.0)))):
         model = load_model().with_effects(*effects)
         simulate_model(model, t[:8000], u[:8000])  # load the kernel once (numba's cache)
-        fast = _best(lambda m=model: simulate_model(m, t, u, ["acc.head"]), args.repeats)
+        fast = best_of(lambda m=model: simulate_model(m, t, u, ["acc.head"]), args.repeats)
         available = feedback_compiled.available
         feedback_compiled.available = lambda n: False  # type: ignore[assignment]
         try:
-            slow = _best(lambda m=model: simulate_model(m, t, u, ["acc.head"]), args.repeats)
+            slow = best_of(lambda m=model: simulate_model(m, t, u, ["acc.head"]), args.repeats)
         finally:
             feedback_compiled.available = available  # type: ignore[assignment]
         print(f"{label:18s}: compiled {fast:7.3f} s, Python loop (baseline) {slow:7.3f} s, {slow / fast:6.1f} x")

@@ -16,9 +16,10 @@ best of ``--repeats``:
 from __future__ import annotations
 
 import argparse
-import time
 import tracemalloc
 from pathlib import Path
+
+from timing import best_of
 
 from moto_vib_ros.model import load_model
 from moto_vib_ros.recording.bagio import BagRecorder, bag_files, read_raw
@@ -46,15 +47,6 @@ def _rides(cache: Path, minutes: float) -> dict[str, Path]:
     return out
 
 
-def _best(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
 def _raw_iteration(bag: Path) -> int:
     from rosbags.rosbag2 import Reader
 
@@ -79,9 +71,9 @@ def main() -> None:
         files, _ = bag_files(bag)
         n = _raw_iteration(bag)
         mb = sum(f.stat().st_size for f in files) / 2**20
-        base = _best(lambda b=bag: _raw_iteration(b), args.repeats)
-        fast = _best(lambda f=files: read_arrays(f), args.repeats)
-        full = _best(lambda b=bag: load_bag(b), args.repeats)
+        base = best_of(lambda b=bag: _raw_iteration(b), args.repeats)
+        fast = best_of(lambda f=files: read_arrays(f), args.repeats)
+        full = best_of(lambda b=bag: load_bag(b), args.repeats)
         tracemalloc.start()
         arrays = read_arrays(files)
         peak = tracemalloc.get_traced_memory()[1] / 2**20
