@@ -1,6 +1,7 @@
 """Third batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): written on
 2026-12-18 after the speed-varying rear tyre, the joint intervals and the noise-class rule of that day, before
-their own first run, and never used to adjust the method. Roads are profiles over distance met at a varying
+their own first run, and never used to adjust the method - except the braking case, which did and is labelled
+tuned. Roads are profiles over distance met at a varying
 speed (RK4 at 2 kHz) unless said. The issue's "done when" figures are asserted; the README quotes what they
 measured at their first run."""
 
@@ -47,12 +48,11 @@ def _diagnose(bag, seed):
     return res
 
 
-@pytest.mark.xfail(strict=True, reason="failed at its first run (2026-12-18): wheelbase 1.429 m (+5.9 %, the delay "
-                   "took up the 12 ms seat clock), a proxy seat-upper_torso element and a -6.4 ms /seat/force clock, "
-                   "partially_explained; not yet traced")
-def test_untuned3_braking_with_a_late_seat_clock(tmp_path):
+def test_tuned_braking_with_a_late_seat_clock(tmp_path):
     """Braking 12 -> 6 m/s over the ride, wheelbase 1.35 m (rear road not measured), /imu/seat stamps 12 ms
-    late."""
+    late. TUNED: it failed at its first run (wheelbase 1.429 m, the delay had taken up the seat clock; a proxy
+    element and a -6.4 ms /seat/force clock) and led to refitting the effects already added with each new
+    candidate (Diagnosis.refit_with); it passes since."""
     plant = Plant.paper()
     v, front, rear = _travelled(501, "C", ramp_speed(12.0, -0.12), 1.35)
     out = rk4_plant(plant, front, rear, T_S)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +35,13 @@ from moto_vib_ros.analysis.diagnose.fitters import (
 )
 from moto_vib_ros.analysis.diagnose.judging import Judging
 from moto_vib_ros.analysis.diagnose.locate import locate_residual
-from moto_vib_ros.analysis.diagnose.refinement import Intervals, fit_subspan, refine_effect
+from moto_vib_ros.analysis.diagnose.refinement import (
+    Intervals,
+    fit_span_s,
+    fit_subspan,
+    refine_effect,
+    refine_jointly,
+)
 from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, measured, predict, span_len
 from moto_vib_ros.analysis.diagnose.result import DiagnosisResult, Round, effect_parameters
 from moto_vib_ros.analysis.diagnose.settings import (
@@ -58,7 +65,7 @@ from moto_vib_ros.analysis.validate import measured_curves, model_magnitude
 from moto_vib_ros.dsp.spectra import log_band_grid
 from moto_vib_ros.dynamics.frequency import goodness_of_fit
 from moto_vib_ros.model import Model, load_model
-from moto_vib_ros.model.effects import Effect
+from moto_vib_ros.model.effects import Effect, Stage
 from moto_vib_ros.model.realisation import InputTransform, linear_part
 from moto_vib_ros.recording.dataset import Ride, load_bag
 
@@ -238,6 +245,21 @@ class Diagnosis(Judging):
             fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
         return fits
 
+    def refit_with(self, model: Model, candidate: Effect) -> tuple[Model, Effect]:
+        """``(model with its added effects refitted, candidate refitted)``: one least squares over the added
+        effects and the candidate together (none of them an element law: each evaluation would integrate it);
+        ``(model, candidate)`` unchanged in the first round or with an element law among them."""
+        n0 = len(self.base_model.effects)
+        added = model.effects[n0:]
+        if not added or any(e.stage is Stage.ELEMENT for e in (*added, candidate)):
+            return model, candidate
+        self.progress(f"refit with {candidate.label}")
+        base = replace(model, effects=model.effects[:n0])
+        both = (*added, candidate)
+        fitted = refine_jointly(self.context(base), tuple(e.fitted_form() for e in both), fit_span_s(*both))
+        refitted = tuple(e.with_fitted(f, self.data.speed) for e, f in zip(both, fitted, strict=True))
+        return replace(model, effects=model.effects[:n0] + refitted[:-1]), refitted[-1]
+
     def run(self, max_effects: int = MAX_EFFECTS) -> DiagnosisResult:
         base_ctx = ctx = self.context(self.base_model)
         self.progress("residual statistics")
@@ -259,18 +281,21 @@ class Diagnosis(Judging):
                 for fit in fits[:CHECKED_CANDIDATES]:
                     if fit.cost_fit > 1.5 * fits[0].cost_fit or fit.cost_fit > (1 - PROMISE) * ctx.fit_cost:
                         break
+                    # the effects already added refitted with the candidate: what one of them absorbed of the
+                    # candidate's share (a delay that took up a clock offset) is given back, whatever the order
+                    rest, cand = self.refit_with(model, fit.effect)
                     # the held-out check of the plain fit first: the intervals and their input-noise
                     # correction cost dozens of integrations, wasted on a candidate that does not help
-                    if not self.improves(ctx, self.context(model.with_effects(fit.effect))):
-                        self._reject(fit.effect, "does not improve the held-out part (10 % of the cost above noise, "
+                    if not self.improves(ctx, self.context(rest.with_effects(cand))):
+                        self._reject(cand, "does not improve the held-out part (10 % of the cost above noise, "
                                      "paired t >= 3 over 3 s blocks)")
                         continue
-                    sig = self.significant(ctx, fit.effect)
+                    sig = self.significant(ctx if rest is model else self.context(rest), cand)
                     if sig is None:
                         continue
                     eff, iv = sig
                     self.progress(f"held-out check {eff.name}")
-                    c2 = self.context(model.with_effects(eff))
+                    c2 = self.context(rest.with_effects(eff))
                     checked.append((self.holdout_cost(c2), c2, eff, iv, self.holdout_block_costs(c2)))
                 if not checked:
                     break
@@ -286,6 +311,9 @@ class Diagnosis(Judging):
                 if not (self.improves(ctx, c2) and bic1 < bic0):
                     break
                 errors_after = self.errors(c2)
+                n0 = len(self.base_model.effects)
+                for r, refitted in zip(rounds, c2.model.effects[n0:-1], strict=True):
+                    r.effect = refitted  # the earlier effects as refitted with this one
                 rounds.append(Round(eff, current, errors_after, hc, h2, bic0, bic1,
                                     [{"name": f.effect.name, "parameters": effect_parameters(f.effect),
                                       "fit_cost": round(f.cost_fit, 6)} for f in fits[:8]], iv.as_dict(),
