@@ -9,6 +9,7 @@ from dataclasses import replace
 from typing import Any
 
 import numpy as np
+from scipy import linalg
 
 from moto_vib_ros.analysis.diagnose.classify import noise_only_residual_psd
 from moto_vib_ros.analysis.diagnose.fitters import Context
@@ -235,7 +236,7 @@ class Judging:
                 ok = self._in_bounds(c)
                 corrected.append(c if ok else f)
                 blocks.append(ex if ok and ex is not None else np.zeros((f.vector().size,) * 2))
-            extra = _block_diagonal(blocks)
+            extra = linalg.block_diag(*blocks)
         ivs = joint_parameter_intervals(self.context(base), tuple(corrected), span_s, extra)
         out = []
         for new, c, iv in zip(added, corrected, ivs, strict=True):
@@ -277,12 +278,3 @@ class Judging:
                 return c2.model, c2, self.errors(c2)
         return model, ctx, current
 
-
-def _block_diagonal(blocks: list[np.ndarray]) -> np.ndarray:
-    n = sum(b.shape[0] for b in blocks)
-    out = np.zeros((n, n))
-    i = 0
-    for b in blocks:
-        out[i:i + b.shape[0], i:i + b.shape[0]] = b
-        i += b.shape[0]
-    return out

@@ -63,6 +63,24 @@ def effect_paths(ctx: Context, effect: Effect) -> tuple[str, ...]:
     return ("road", "rider") if any(x in rider for x in ends) else ("road",)
 
 
+def joint_paths(ctx: Context, effects: tuple[Effect, ...]) -> tuple[str, ...]:
+    """The paths any of ``effects`` changes."""
+    return tuple(sorted({p for e in effects for p in effect_paths(ctx, e)}))
+
+
+def stacked_fit_space(effects: tuple[Effect, ...], t_ref: float
+                      ) -> tuple[np.ndarray, Callable[[np.ndarray], tuple[Effect, ...]], np.ndarray]:
+    """``(z0, build, cuts)``: the effects' fit spaces (:meth:`Effect.to_fit_space`) stacked into one vector,
+    ``z[cuts[i]:cuts[i + 1]]`` the i-th effect's."""
+    spaces = [e.to_fit_space(t_ref) for e in effects]
+    cuts = np.cumsum([0] + [z.size for z, _ in spaces])
+
+    def build(z: np.ndarray) -> tuple[Effect, ...]:
+        return tuple(b(z[cuts[i]:cuts[i + 1]]) for i, (_, b) in enumerate(spaces))
+
+    return np.concatenate([z for z, _ in spaces]), build, cuts
+
+
 def fit_subspan(split: Split, fs: float, span_s: float) -> slice:
     """The first ``span_s`` seconds of the fit span (all of it when shorter)."""
     fit = split.fit
@@ -95,6 +113,11 @@ class SpanProblem:
     @classmethod
     def of(cls, ctx: Context, effect: Effect, span_s: float) -> SpanProblem:
         return cls(ctx, fit_subspan(ctx.split, ctx.data.fs, span_s), effect_paths(ctx, effect))
+
+    @classmethod
+    def of_several(cls, ctx: Context, effects: tuple[Effect, ...], span_s: float) -> SpanProblem:
+        """The problem of several effects added together: every path any of them changes."""
+        return cls(ctx, fit_subspan(ctx.split, ctx.data.fs, span_s), joint_paths(ctx, effects))
 
     def __post_init__(self) -> None:
         self.keys = [k for k in self.ctx.pred if k.split(".")[0] in self.paths]
@@ -146,15 +169,8 @@ def refine_effect(ctx: Context, effect: Effect, span_s: float, max_nfev: int = 8
 def refine_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: float, max_nfev: int = 12
                    ) -> tuple[Effect, ...]:
     """Least squares of several effects' fitted parameters at once, added to ``ctx.model`` in this order."""
-    prob = SpanProblem(ctx, SpanProblem.of(ctx, effects[0], span_s).span,
-                       tuple(sorted({p for e in effects for p in effect_paths(ctx, e)})))
-    t_ref = ctx.data.t[prob.span.start]
-    spaces = [e.to_fit_space(t_ref) for e in effects]
-    cuts = np.cumsum([0] + [z.size for z, _ in spaces])
-    z0 = np.concatenate([z for z, _ in spaces])
-
-    def build(z: np.ndarray) -> tuple[Effect, ...]:
-        return tuple(b(z[cuts[i]:cuts[i + 1]]) for i, (_, b) in enumerate(spaces))
+    prob = SpanProblem.of_several(ctx, effects, span_s)
+    z0, build, _ = stacked_fit_space(effects, ctx.data.t[prob.span.start])
 
     return build(_solve(prob, z0, build, max_nfev, xtol=1e-5, ftol=1e-6))
 
@@ -204,15 +220,9 @@ def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s:
     """Intervals of several effects added to ``ctx.model`` together: one Jacobian over all their fitted
     parameters and one sandwich covariance, so each interval is marginal over the others' uncertainty
     (a wheelbase delay that trades against a clock offset widens both), not conditional on their values."""
-    prob = SpanProblem(ctx, SpanProblem.of(ctx, effects[0], span_s).span,
-                       tuple(sorted({p for e in effects for p in effect_paths(ctx, e)})))
+    prob = SpanProblem.of_several(ctx, effects, span_s)
     t_ref = float(ctx.data.t[prob.span.start])
-    spaces = [e.to_fit_space(t_ref) for e in effects]
-    cuts = np.cumsum([0] + [z.size for z, _ in spaces])
-    z0 = np.concatenate([z for z, _ in spaces])
-
-    def build(z: np.ndarray) -> tuple[Effect, ...]:
-        return tuple(b(z[cuts[i]:cuts[i + 1]]) for i, (_, b) in enumerate(spaces))
+    z0, build, cuts = stacked_fit_space(effects, t_ref)
 
     r0 = prob.residual(build(z0))
     h = 1e-3 * np.maximum(np.abs(z0), 1.0)
@@ -284,19 +294,13 @@ def simex_correct_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: flo
     refit would integrate it); ``(effects, None)`` otherwise. The covariance is of the stacked fit space."""
     if not any(e.stage is Stage.LINEAR for e in effects) or any(e.stage is Stage.ELEMENT for e in effects):
         return effects, None
-    paths = tuple(sorted({p for e in effects for p in effect_paths(ctx, e)}))
+    paths = joint_paths(ctx, effects)
     topics = ([T.ROAD_FRONT, T.ROAD_REAR] if "road" in paths else []) + ([T.IMU_SEAT] if "rider" in paths else [])
     topics = [tp for tp in topics if ctx.data.has(tp) and ctx.data.noise_density(tp)]
     if not topics:
         return effects, None
     span = fit_subspan(ctx.split, ctx.data.fs, span_s)
-    t_ref = float(ctx.data.t[span.start])
-    spaces = [e.to_fit_space(t_ref) for e in effects]
-    cuts = np.cumsum([0] + [z.size for z, _ in spaces])
-    z0 = np.concatenate([z for z, _ in spaces])
-
-    def build(z: np.ndarray) -> tuple[Effect, ...]:
-        return tuple(b(z[cuts[i]:cuts[i + 1]]) for i, (_, b) in enumerate(spaces))
+    z0, build, _ = stacked_fit_space(effects, float(ctx.data.t[span.start]))
 
     rng = np.random.default_rng(20261217)  # fixed: a diagnosis is reproducible
     means, sims = [], []

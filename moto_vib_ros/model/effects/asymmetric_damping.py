@@ -33,7 +33,8 @@ class AsymmetricDamping(ElementEffect):
 
     def element_law(self, stiffness: float, damping: float, min_mass: float, h: float
                     ) -> Callable[[float, float], float]:
-        dc, dr = self.c_compression - damping, self.c_rebound - damping
+        terms = self.law_terms(stiffness, damping, min_mass, h)
+        dc, dr = terms["c_neg"], terms["c_pos"]
         return lambda e, v: (dc if v < 0 else dr) * v
 
     def law_terms(self, stiffness: float, damping: float, min_mass: float, h: float) -> dict[str, float]:

@@ -28,7 +28,8 @@ class CoulombFriction(ElementEffect):
 
     def element_law(self, stiffness: float, damping: float, min_mass: float, h: float
                     ) -> Callable[[float, float], float]:
-        f, vs = self.force_n, max(COULOMB_V_MIN, self.force_n * h / min_mass)
+        terms = self.law_terms(stiffness, damping, min_mass, h)
+        f, vs = terms["f"], terms["vs"]
         return lambda e, v: f * math.tanh(v / vs)
 
     def law_terms(self, stiffness: float, damping: float, min_mass: float, h: float) -> dict[str, float]:

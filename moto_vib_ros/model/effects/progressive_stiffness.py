@@ -25,7 +25,7 @@ class ProgressiveStiffness(ElementEffect):
 
     def element_law(self, stiffness: float, damping: float, min_mass: float, h: float
                     ) -> Callable[[float, float], float]:
-        kp = stiffness / (self.d0_m * self.d0_m)
+        kp = self.law_terms(stiffness, damping, min_mass, h)["k3"]
         return lambda e, v: kp * e * e * e
 
     def law_terms(self, stiffness: float, damping: float, min_mass: float, h: float) -> dict[str, float]:
