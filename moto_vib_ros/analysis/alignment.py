@@ -67,7 +67,7 @@ class AlignedRide:
         self.speed_varies = bool(sp is not None and sp.v.size > 1 and np.ptp(sp.v) > 0
                                  and self.speed is not None and self.speed > MIN_SPEED_M_S)
         self._distance: np.ndarray | None = None
-        self._cache: dict[tuple[str, float, int, int], np.ndarray] = {}
+        self._cache: dict[tuple[str, float, int, int, int], np.ndarray] = {}
         self._cache_bytes = 0
         self._ride = ride
         self._floors: dict[str, float | None] = {}
@@ -102,40 +102,54 @@ class AlignedRide:
     def has(self, topic: str) -> bool:
         return topic in self._splines
 
-    def at(self, topic: str, offset_s: float = 0.0, span: slice | None = None) -> np.ndarray:
-        """``topic`` on ``t[span]`` with its stamps corrected by ``offset_s`` (true time = stamp - offset)."""
+    def grid(self, span: slice | None = None, substeps: int = 1) -> np.ndarray:
+        """``t[span]``, or that stretch at ``substeps`` times the grid's rate (every ``substeps``-th point
+        one of ``t[span]``): the finer grid the model integrates on."""
+        ts = self.t[span or slice(0, self.t.size)]
+        if substeps == 1 or ts.size < 2:
+            return ts
+        # the grid's own step (a float grid far from 0 does not step by exactly 1 / fs), so points coincide
+        return ts[0] + np.arange((ts.size - 1) * substeps + 1) * ((ts[-1] - ts[0]) / ((ts.size - 1) * substeps))
+
+    def at(self, topic: str, offset_s: float = 0.0, span: slice | None = None, substeps: int = 1) -> np.ndarray:
+        """``topic`` on ``t[span]`` (at ``substeps`` x its rate, :meth:`grid`) with its stamps corrected by
+        ``offset_s`` (true time = stamp - offset)."""
         span = span or slice(0, self.t.size)
-        key = (topic, float(offset_s), span.start or 0, span.stop or self.t.size)
+        key = (topic, float(offset_s), span.start or 0, span.stop or self.t.size, substeps)
         hit = self._cache.get(key)
         if hit is None:
-            hit = self._splines[topic](self.t[span] + offset_s)
+            hit = self._splines[topic](self.grid(span, substeps) + offset_s)
             if len(self._cache) < 64 and self._cache_bytes + hit.nbytes <= CACHE_BYTES:
                 self._cache[key] = hit
                 self._cache_bytes += hit.nbytes
         return hit
 
-    def rear_times(self, delay_s: float, span: slice | None = None) -> np.ndarray:
-        """The times the front tyre met the road the rear meets at ``t[span]``: ``delay_s`` earlier at a
-        constant speed; at a varying one a wheelbase of ``delay_s`` x the median speed of travelled distance
-        behind (:func:`~moto_vib_ros.model.rear_wheel.rear_contact_times`)."""
+    def rear_times(self, delay_s: float, span: slice | None = None, substeps: int = 1) -> np.ndarray:
+        """The times the front tyre met the road the rear meets at ``t[span]`` (at ``substeps`` x its rate):
+        ``delay_s`` earlier at a constant speed; at a varying one a wheelbase of ``delay_s`` x the median
+        speed of travelled distance behind (:func:`~moto_vib_ros.model.rear_wheel.rear_contact_times`)."""
         span = span or slice(0, self.t.size)
         if not self.speed_varies:
-            return self.t[span] - delay_s
+            return self.grid(span, substeps) - delay_s
         if self._distance is None:
             sp = self._ride.streams[T.SPEED]
             self._distance = travelled_distance(sp.t, sp.v, self.t)
-        return rear_contact_times(self.t, self._distance, delay_s * float(self.speed), span)  # type: ignore[arg-type]
+        rear = rear_contact_times(self.t, self._distance, delay_s * float(self.speed), span)  # type: ignore[arg-type]
+        if substeps == 1:
+            return rear
+        return np.interp(self.grid(span, substeps), self.t[span], rear)  # smooth in t: between grid points
 
-    def delayed(self, topic: str, offset_s: float, delay_s: float, span: slice | None = None) -> np.ndarray:
+    def delayed(self, topic: str, offset_s: float, delay_s: float, span: slice | None = None,
+                substeps: int = 1) -> np.ndarray:
         """``topic`` (stamps corrected by ``offset_s``) where the rear tyre meets it, ``delay_s`` behind at the
         median speed (:meth:`rear_times`)."""
         if not self.speed_varies:
-            return self.at(topic, offset_s - delay_s, span)
-        return self._splines[topic](self.rear_times(delay_s, span) + offset_s)
+            return self.at(topic, offset_s - delay_s, span, substeps)
+        return self._splines[topic](self.rear_times(delay_s, span, substeps) + offset_s)
 
-    def true(self, topic: str, inputs: InputTransform, span: slice | None = None) -> np.ndarray:
+    def true(self, topic: str, inputs: InputTransform, span: slice | None = None, substeps: int = 1) -> np.ndarray:
         """``topic`` at the true sample times the model's input stage gives its stamps."""
-        return self.at(topic, inputs.stamp_offset(topic), span)
+        return self.at(topic, inputs.stamp_offset(topic), span, substeps)
 
     def noise_density(self, topic: str) -> float | None:
         """White noise floor of a stream [unit^2/Hz], read on its raw samples above the band.

@@ -24,7 +24,14 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from moto_vib_ros.dynamics import feedback_compiled
-from moto_vib_ros.dynamics.simulate import SimulationResult, StepLengthCache, _initial_state, check_inputs, simulate
+from moto_vib_ros.dynamics.simulate import (
+    SimulationResult,
+    StepLengthCache,
+    _initial_state,
+    check_inputs,
+    simulate,
+    uniform_step,
+)
 from moto_vib_ros.dynamics.statespace import (
     DiscreteFOH,
     ModalForm,
@@ -162,8 +169,8 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
     t, u = check_inputs(t, u, real.n_drive)
     if real.is_linear:
         return simulate(real.ss, t, real.full_inputs(t, u), x0=x0)
-    dt = float(np.median(np.diff(t)))
-    if np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt:
+    dt = uniform_step(t)
+    if dt is None:
         raise ValueError("t: simulate_model with effects needs a uniform grid; use EffectStepper for irregular stamps")
     nsub = real.substeps(dt, max_step_s)
     tf = t[0] + np.arange((t.size - 1) * nsub + 1) * (dt / nsub)
@@ -179,7 +186,7 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
 def _simulate_feedback(real: EffectRealisation, t: np.ndarray, tf: np.ndarray, U: np.ndarray, nsub: int,
                        x_init: np.ndarray) -> SimulationResult:
     ss = real.ss
-    h = float(tf[1] - tf[0])
+    h = float((tf[-1] - tf[0]) / (tf.size - 1))  # not tf[1] - tf[0]: epoch stamps round a step by 2.4e-7 s
     modal = ModalForm.of(ss)
     d: DiscreteFOH = discretize_foh_by(ss, h, modal)
     cols = real.law_columns

@@ -61,6 +61,16 @@ def _initial_state(ss: StateSpace, u0: np.ndarray, x0: str | np.ndarray | None) 
     return x.copy()
 
 
+def uniform_step(t: np.ndarray) -> float | None:
+    """The step of a uniform grid ``t`` [s], None when it is not: uniform to 1e-9 of a step, or to the float
+    resolution of its values (a grid at epoch stamps, ~1.7e9 s, cannot be finer than 2.4e-7 s)."""
+    if t.size < 2:
+        return None
+    dt = float((t[-1] - t[0]) / (t.size - 1))
+    tol = 1e-9 * max(dt, 1e-300) + 1e-12 + 2 * float(np.spacing(max(abs(t[0]), abs(t[-1]))))
+    return dt if float(np.max(np.abs(np.diff(t) - dt))) <= tol else None
+
+
 def check_inputs(t: np.ndarray, u: np.ndarray, n_inputs: int, input_names: Sequence[str] = ()
                  ) -> tuple[np.ndarray, np.ndarray]:
     """``t`` (N,) and ``u`` (N, n_inputs) as float arrays, or a ValueError saying what is wrong with them:
@@ -113,9 +123,8 @@ def simulate(
     t, u = check_inputs(t, u, ss.n_inputs, ss.input_names)
     sel = ss.select_outputs(outputs)
     x_init = _initial_state(ss, u[0], x0)
-    dts = np.diff(t)
-    dt = float((t[-1] - t[0]) / (t.size - 1))
-    if np.max(np.abs(dts - dt)) > 1e-9 * max(dt, 1e-300) + 1e-12:
+    dt = uniform_step(t)
+    if dt is None:
         return _simulate_stepwise(sel, t, u, x_init)
     d = discretize_foh(ss, dt)
     modal = ModalForm.of(ss)  # the stepper's eigendecomposition: Ad = V diag(exp(lam dt)) V^-1

@@ -6,7 +6,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import PLANT_RATE_HZ, rk4_plant, shifted, steady_state_plant, write_ride
+from effect_plants import (
+    PLANT_RATE_HZ,
+    TravelledRoad,
+    ramp_speed,
+    rk4_plant,
+    shifted,
+    steady_state_plant,
+    write_ride,
+)
 from plants import MultiSine, Plant
 
 from moto_vib_ros import topics as T
@@ -105,3 +113,37 @@ def test_joint_intervals_cover_two_effects_over_ten_noise_seeds(tmp_path):
     assert hits["delay_s"] >= 8 and hits["factor"] >= 8, hits
     # not vacuous: the delay's within the issue's 5 % either side, the mass's within its 30 % for structural ones
     assert np.all(np.median(widths, axis=0) < [0.1, 0.3])
+
+
+def test_joint_intervals_of_a_wheelbase_and_a_seat_clock_cover_over_ten_noise_seeds(tmp_path):
+    """Braking 12 -> 6 m/s on a profile over distance (RK4), wheelbase 1.35 m (rear road not measured),
+    /imu/seat 12 ms late, ten noise seeds: fitted together with joint intervals (as diagnose's joint refit),
+    the clock's 12 ms inside its 95 % interval in >= 8 of 10, and the wheelbase's 1.35 m. With the inputs held
+    linear on the 400 Hz grid the clock came out 35-65 us early in every seed and 0 of 6 intervals held it."""
+    from moto_vib_ros.analysis.diagnose.refinement import refine_jointly
+    from moto_vib_ros.analysis.diagnose.selection import Diagnosis
+    from moto_vib_ros.model.effects import SensorTimeOffset, WheelbaseDelay
+    from moto_vib_ros.recording.dataset import load_bag
+
+    v, x = ramp_speed(12.0, -0.12)
+    t = np.arange(0.0, 50.0, 1 / PLANT_RATE_HZ)
+    hits = {"wheelbase_m": 0, "offset_s": 0}
+    widths = []
+    for seed in range(10):
+        profile = MultiSine.iso8608(np.random.default_rng(511 + 10 * seed), "C", 1.0, f_lo=0.05, f_hi=4.0)
+        front, rear = TravelledRoad(profile, x, v), TravelledRoad(profile, x, v, behind_m=1.35)
+        out = rk4_plant(Plant.paper(), front, rear, t)
+        bag = write_ride(tmp_path / f"ride{seed}", Plant.paper(), out, t, front, None, _rates(300, 600, 300, 200),
+                         511 + seed, speed=v, stamp_offsets={T.IMU_SEAT: 0.012}, label="two undeclared effects")
+        run = Diagnosis(load_bag(bag), load_model())
+        start = (WheelbaseDelay(0.14, wheelbase_m=1.3), SensorTimeOffset(T.IMU_SEAT, 0.011))
+        fitted = refine_jointly(run.context(run.base_model), tuple(e.fitted_form() for e in start), 60.0, max_nfev=30)
+        effs = tuple(s.with_fitted(f, run.data.speed) for s, f in zip(start, fitted, strict=True))
+        (_, iv_d), (_, iv_o) = run.joint_intervals(run.base_model.with_effects(*effs), 0, effs)
+        lo, hi = iv_d.derived["wheelbase_m"]
+        hits["wheelbase_m"] += lo <= 1.35 <= hi
+        hits["offset_s"] += iv_o.contains("offset_s", 0.012)
+        widths.append([(hi - lo) / 1.35, (iv_o.high - iv_o.low)[0] / 0.012])
+    print(f"\nCLOCK COVERAGE of 10 seeds: {hits}; relative widths (median) {np.median(widths, axis=0)}")
+    assert hits["wheelbase_m"] >= 8 and hits["offset_s"] >= 8, hits
+    assert np.all(np.median(widths, axis=0) < [0.1, 0.1])  # not vacuous: inside the issue's 5 % either side

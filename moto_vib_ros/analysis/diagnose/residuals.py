@@ -18,6 +18,7 @@ from moto_vib_ros.analysis.diagnose.settings import (
     ANALYSIS_RATE_HZ,
     BAND_HZ,
     FIT_SPAN_S,
+    INTEGRATION_SUBSTEPS,
     MEASURED,
     MODEL_OUTPUT,
     OUTPUTS,
@@ -27,9 +28,11 @@ from moto_vib_ros.analysis.diagnose.settings import (
 )
 from moto_vib_ros.dynamics.nonlinear import simulate_model
 from moto_vib_ros.model import Model
+from moto_vib_ros.model.effects import Stage
 from moto_vib_ros.model.realisation import InputTransform
 from moto_vib_ros.recording.dataset import Ride
 
+PREDICT_CHUNK = 1 << 15  # grid samples (82 s at 400 Hz) integrated at a time on the finer grid
 INPUT_TOPICS = (T.ROAD_FRONT, T.ROAD_REAR, T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)
 
 
@@ -98,37 +101,64 @@ def output_names(model: Model) -> dict[str, str]:
     return {k: v.format(seat=model.seat, head=model.head) for k, v in MODEL_OUTPUT.items()}
 
 
-def road_inputs(model: Model, data: RideData, stop: int) -> np.ndarray:
-    """(N, 2) road displacements of the model's inputs: rear measured, or the front through the model's
-    input stage (delayed by its wheelbase, or the same instant)."""
+def road_inputs(model: Model, data: RideData, stop: int, substeps: int = 1, begin: int = 0) -> np.ndarray:
+    """(N, 2) road displacements of the model's inputs on ``t[begin:stop]`` (at ``substeps`` x the grid's
+    rate, :meth:`~moto_vib_ros.analysis.alignment.AlignedRide.grid`): rear measured, or the front through
+    the model's input stage (delayed by its wheelbase, or the same instant)."""
     inputs = InputTransform(model)
-    span = slice(0, stop)
-    front = data.true(T.ROAD_FRONT, inputs, span)
+    span = slice(begin, stop)
+    front = data.true(T.ROAD_FRONT, inputs, span, substeps)
     if data.has_rear:
-        rear = data.true(T.ROAD_REAR, inputs, span)
+        rear = data.true(T.ROAD_REAR, inputs, span, substeps)
     else:
         tau = inputs.rear_delay(data.speed) or 0.0  # the spline evaluates the delayed front exactly
-        rear = data.delayed(T.ROAD_FRONT, inputs.stamp_offset(T.ROAD_FRONT), tau, span) if tau else front
+        rear = data.delayed(T.ROAD_FRONT, inputs.stamp_offset(T.ROAD_FRONT), tau, span, substeps) if tau else front
     return np.column_stack([front, rear])
+
+
+def _integrated(model: Model, data: RideData, stop: int, realisation: str, outputs: list[str]
+                ) -> dict[str, np.ndarray]:
+    """The model's ``outputs`` on ``t[:stop]``, integrated at INTEGRATION_SUBSTEPS x the grid's rate on the
+    inputs' own splines; a model without element laws in chunks of PREDICT_CHUNK grid samples, each started
+    from the last one's final state (the fine grid of an hour's ride is never held whole)."""
+    n = INTEGRATION_SUBSTEPS
+    inputs = InputTransform(model)
+
+    def drive(span: slice) -> np.ndarray:
+        if realisation == "road":
+            return road_inputs(model, data, span.stop, n, span.start)
+        return data.true(T.IMU_SEAT, inputs, span, n)
+
+    chunk = stop if any(e.stage is Stage.ELEMENT for e in model.effects) else PREDICT_CHUNK
+    parts: list[np.ndarray] = []
+    x0: str | np.ndarray = "rest"
+    a = 0
+    while True:
+        b = min(a + chunk, stop - 1)
+        span = slice(a, b + 1)  # chunks share their end samples: the next starts from this one's final state
+        res = simulate_model(model, data.grid(span, n), drive(span), outputs, realisation=realisation, x0=x0)
+        parts.append(res.y[::n] if a == 0 else res.y[n::n])
+        if b >= stop - 1:
+            break
+        x0, a = res.final_state, b
+    y = np.vstack(parts)
+    return {name: y[:, i] for i, name in enumerate(res.output_names)}
 
 
 def predict(model: Model, data: RideData, stop: int | None = None, paths: Sequence[str] = ("road", "rider")
             ) -> Predictions:
     """Dynamic predictions of every available comparison on ``data.t[:stop]``."""
     stop = data.t.size if stop is None else stop
-    t = data.t[:stop]
-    inputs = InputTransform(model)
     out: Predictions = {}
     names = output_names(model)
     if "road" in paths and data.has_road:
-        res = simulate_model(model, t, road_inputs(model, data, stop), [names[k] for k in OUTPUTS])
+        res = _integrated(model, data, stop, "road", [names[k] for k in OUTPUTS])
         for k in OUTPUTS:
             if k in data.measured:
                 out[f"road.{k}"] = res[names[k]]
     if "rider" in paths and "seat" in data.measured and ({"head", "force"} & set(data.measured)):
-        seat = data.true(T.IMU_SEAT, inputs, slice(0, stop))
         keys = [k for k in ("head", "force") if k in data.measured]
-        res = simulate_model(model, t, seat, [names[k] for k in keys], realisation="imu_seat")
+        res = _integrated(model, data, stop, "imu_seat", [names[k] for k in keys])
         for k in keys:
             out[f"rider.{k}"] = res[names[k]]
     return out
