@@ -25,6 +25,7 @@ from moto_vib_ros.recording.dataset import Ride
 
 ROAD_LOWPASS_HZ = 30.0  # zero-phase low-pass of road inputs (order 8: -0.01 dB at 20 Hz)
 FLOOR_BAND_LO_HZ = 25.0  # a stream's white noise floor is read above this
+JITTER_TOLERANCE = 1e-3  # sample intervals this uniform (of their median) are a uniform clock
 ROAD_TOPICS = (T.ROAD_FRONT, T.ROAD_REAR)
 CACHE_BYTES = 256 << 20  # evaluated streams kept (an hour at 400 Hz is 11.5 MB a stream): the rest is re-evaluated
 
@@ -152,11 +153,14 @@ class AlignedRide:
         return self.at(topic, inputs.stamp_offset(topic), span, substeps)
 
     def noise_density(self, topic: str) -> float | None:
-        """White noise floor of a stream [unit^2/Hz], read on its raw samples above the band.
+        """White noise floor of a stream [unit^2/Hz], read on its samples above the band.
 
         The median one-sided PSD over 25 Hz .. 0.8 x the stream's Nyquist: the vehicle's response
         falls off above the band, so what is left there is the sensor's own floor (an upper bound
-        where real vibration reaches that high). ``None`` when the stream is too slow to show it.
+        where real vibration reaches that high). Samples whose stamps are not uniform are first put
+        where their stamps say, on a uniform grid of as many points: stamps that jitter about the true
+        sample times add a white error x' j the analysis sees (the floor then includes it), while
+        stamps that are right leave a smooth signal. ``None`` when the stream is too slow to show it.
         """
         if topic in self._floors:
             return self._floors[topic]
@@ -164,7 +168,13 @@ class AlignedRide:
         hi = 0.4 * s.rate_hz
         floor = None
         if hi > 30.0:
-            v = s.v.astype(float) - float(np.mean(s.v))
+            v = s.v.astype(float)
+            dt = np.diff(s.t)
+            if dt.size and float(np.ptp(dt)) > JITTER_TOLERANCE * float(np.median(dt)):
+                # stamps that jitter about the true sample times misplace each value by x' * jitter, an
+                # error the raw samples do not show: read the floor of the samples as their stamps place them
+                v = interpolate.CubicSpline(s.t, v)(np.linspace(s.t[0], s.t[-1], s.t.size))
+            v = v - float(np.mean(v))
             f, P = signal.welch(v, s.rate_hz, nperseg=min(v.size, int(2 * s.rate_hz)))
             # the top of the band: the vehicle's response (and its harmonics) has decayed most there
             sel = (f >= max(FLOOR_BAND_LO_HZ, 0.75 * hi)) & (f <= hi)

@@ -78,10 +78,10 @@ def test_untuned_a_wheelbase_delay_and_a_late_seat_imu(tmp_path):
     assert found["sensor_time_offset"]["offset_s"] == pytest.approx(0.008, rel=0.05)
 
 
-@pytest.mark.xfail(strict=True, reason="measured at every run: 'unexplained' with no effect reported (honest, not "
-                   "the verdict asked for); the residual's cause on this jittered class D ride is not yet traced")
 def test_untuned_a_clean_ride_on_a_rough_road(tmp_path):
-    """No effect: class D road at 5 m/s, stamps jittered 0.3 ms."""
+    """No effect: class D road at 5 m/s, stamps jittered 0.3 ms. It was `unexplained` (marked xfail) until
+    session 13 traced it: the floors were read on the raw samples, which do not show the jitter's x' j
+    (test/analysis/test_noise_floor.py); read as the stamps place the samples, it passes."""
     res = _run(tmp_path, Plant.paper(), 305, _rates(300, 300, 300, 300), road_class="D", speed=5.0, jitter_s=3e-4)
     assert res["effects"] == []
     assert res["verdict"] == "no_significant_residual"
