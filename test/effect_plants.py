@@ -73,8 +73,13 @@ def steady_state_plant(plant: Plant, front: MultiSine, rear: MultiSine, t: np.nd
 def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | TravelledRoad, t: np.ndarray,
               element: str | None = None,
               tension: Tension | None = None, *, tensions: Mapping[str, Tension] | None = None,
-              node_forces: Sequence[tuple[str, Callable[[float], float]]] = ()) -> dict[str, np.ndarray]:
-    """SYNTHETIC: RK4 at ``PLANT_RATE_HZ`` of ``M z'' + C z' + K z = Bk u + Bc u' + extra tensions + forces``.
+              node_forces: Sequence[tuple[str, Callable[[float], float]]] = (),
+              rate_hz: float = PLANT_RATE_HZ) -> dict[str, np.ndarray]:
+    """SYNTHETIC: RK4 at ``rate_hz`` of ``M z'' + C z' + K z = Bk u + Bc u' + extra tensions + forces``.
+
+    A law whose slope on a light node is steep needs a finer step than PLANT_RATE_HZ: RK4 chatters once
+    h x slope / mass nears its stability bound (60 N of friction 4 mm/s wide on the 2 kg seat node: 2.4 at
+    2 kHz, the seat's band-passed acceleration 3.5 x the 8 kHz solution's).
 
     ``tensions[element](e, v)`` is an element's extra tension beyond its linear spring-damper (elongation
     ``e`` = second end minus first, ``v`` its rate; a road end is the lower one); it pulls the second end
@@ -87,9 +92,9 @@ def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | 
     M, C, K, Bk, Bc = plant.matrices()
     n = len(plant.nodes)
     Minv = 1.0 / np.diag(M)
-    h = 1.0 / PLANT_RATE_HZ
+    h = 1.0 / rate_hz
     if abs((t[1] - t[0]) - h) > 1e-12:
-        raise ValueError("rk4_plant: t must be on the plant grid")
+        raise ValueError("rk4_plant: t must be on the plant grid (rate_hz)")
     th = t[0] + np.arange(2 * (t.size - 1) + 1) * (h / 2)  # the RK4 stage times
     u = np.column_stack([front(th), rear(th)])
     du = np.column_stack([_derivative(front, th), _derivative(rear, th)])

@@ -17,17 +17,22 @@ from untuned_cases import T_S, by_name, diagnosed, rates, travelled
 from moto_vib_ros import topics as T
 
 
-@pytest.mark.xfail(strict=True, reason="measured at its first run (session 13): a /imu/seat clock of +59.9 ms "
-                   "[58.5, 61.4] and Coulomb friction on the buttocks, 42 N [3.7, 80.6]; partially_explained, seat "
-                   "NRMSE 0.97 -> 0.96. The friction locks the seat suspension (stick-slip): not traced yet")
+@pytest.mark.xfail(strict=True, reason="measured with the plant at 8 kHz (session 13): unexplained, no effect; "
+                   "friction on seat_cushion was fitted (13.4 N) but its joint interval [0, 41.6] held 0. The "
+                   "library smooths friction over max(1 mm/s, F h / m) = 19 mm/s on the 2 kg seat node, 5 x the "
+                   "plant's 4 mm/s (likely why; not verified)")
 def test_untuned4_friction_in_a_suspension_seat(tmp_path):
     """Coulomb friction of 60 N in the seat's suspension (seat_cushion), the plant's law 60 (2/pi) arctan(v /
-    4 mm/s) (not the library's tanh); class B road at 15 m/s, every stream at 1 kHz."""
+    4 mm/s) (not the library's tanh); class B road at 15 m/s, every stream at 1 kHz. The plant is RK4 at
+    8 kHz: at its first run it was at 2 kHz, where the law's slope on the 2 kg seat node made RK4 chatter
+    (seat acceleration 3.5 x the 8 kHz solution's in band; rider path NRMSE 4.1 before any effect); that
+    run reported a 59.9 ms seat clock and a friction proxy on the buttocks. The method was not changed."""
     front = MultiSine.iso8608(np.random.default_rng(601), "B", 15.0)
     rear = rear_track(front, 1.25 / 15.0, np.random.default_rng(602), 0.05)
-    out = rk4_plant(Plant.paper(), front, rear, T_S, "seat_cushion",
-                    lambda e, v: 60.0 * 2 / np.pi * np.arctan(v / 0.004))
-    bag = write_ride(tmp_path / "ride", Plant.paper(), out, T_S, front, rear, rates(1000, 1000, 1000, 1000), 601,
+    t = np.arange(0.0, 50.0, 1.0 / 8000.0)
+    out = rk4_plant(Plant.paper(), front, rear, t, "seat_cushion",
+                    lambda e, v: 60.0 * 2 / np.pi * np.arctan(v / 0.004), rate_hz=8000.0)
+    bag = write_ride(tmp_path / "ride", Plant.paper(), out, t, front, rear, rates(1000, 1000, 1000, 1000), 601,
                      speed=15.0, warmup_s=1.0, label="untuned case")
     found = by_name(diagnosed(bag, "UNTUNED4 601"))
     assert set(found) == {"coulomb_friction"}

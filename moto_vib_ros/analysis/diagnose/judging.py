@@ -155,14 +155,16 @@ class Judging:
         iv.derived = out.derived_intervals(iv.as_dict(), ctx.data.speed)
         return out, iv
 
-    def joint_refit(self, model: Model, rounds: list[Round]) -> Model:
+    def joint_refit(self, model: Model, rounds: list[Round], alone_again: bool = False) -> Model:
         """The added effects refitted all at once (one least squares over every fitted parameter), so no
         parameter keeps the compromise it made before a later effect explained its share; then each must
         still improve the held-out part over the model without it (:meth:`improves`), or it is removed as
         one that only traded off against the others. Intervals anew, marginal over every added effect's parameters
-        (:func:`~.refinement.joint_parameter_intervals`); an effect whose joint interval holds its null is removed."""
+        (:func:`~.refinement.joint_parameter_intervals`); an effect whose joint interval holds its null is removed.
+        ``alone_again``: one effect is left of several (the others dropped), fitted and judged with them: it is
+        refitted and judged alone the same way."""
         n0 = len(self.base_model.effects)
-        if len(model.effects) - n0 < 2:
+        if len(model.effects) - n0 < (1 if alone_again else 2):
             return model
         base = replace(model, effects=model.effects[:n0])
         added = model.effects[n0:]
@@ -197,15 +199,17 @@ class Judging:
                 added = rest
                 full = without
                 break  # one removal per refit: the rest are judged again with the refit of the next run
-        while True:
+        ivs: list[tuple[Effect, Intervals]] = []
+        while added:
             ivs = self.joint_intervals(model, n0, added)
             unresolved = [(e, iv) for e, (_, iv) in zip(added, ivs, strict=True) if self._nulls(e, iv)]
-            if not unresolved or len(added) == 1:
+            if not unresolved:
                 break
-            eff, iv = unresolved[0]
+            eff, iv = unresolved[0]  # the last one left too: an interval that holds its null is never reported
             self._reject(eff, "not resolved jointly with the other effects: the interval of "
                          f"{', '.join(self._nulls(eff, iv))} holds its null once their uncertainty is counted", iv)
             added = tuple(e for e in added if e is not eff)
+            ivs = []
             if not nonlinear and len(added) > 1:
                 added = tuple(e.with_fitted(f, self.data.speed) for e, f in zip(added, refine_jointly(
                     self.context(base), tuple(e.fitted_form() for e in added), span_s), strict=True))

@@ -268,6 +268,7 @@ class Diagnosis(Judging):
         rounds: list[Round] = []
         model = self.base_model
         stats = stats_before
+        accepted = 0  # rounds accepted (drop_traded_off may remove some later)
         if any(s.residual_class != "noise" for s in stats_before.values()):
             for _ in range(max_effects):
                 fits = self.candidates(ctx, stats, dictionaries)
@@ -319,13 +320,14 @@ class Diagnosis(Judging):
                                       "fit_cost": round(f.cost_fit, 6)} for f in fits[:8]], iv.as_dict(),
                                     alternatives))
                 model, ctx, current = c2.model, c2, errors_after
+                accepted += 1
                 model, ctx, current = self.drop_traded_off(model, ctx, current, rounds)
                 self.progress("residual statistics")
                 stats, dictionaries = self.classify(ctx)
                 if all(s.residual_class == "noise" for s in stats.values()):
                     break
-        if len(rounds) >= 2:
-            model = self.joint_refit(model, rounds)
+        if len(rounds) >= 2 or accepted > len(rounds):  # several added, or one left of several
+            model = self.joint_refit(model, rounds, alone_again=len(rounds) == 1)
             ctx = self.context(model)
             current = self.errors(ctx)
             self.progress("residual statistics")
