@@ -13,6 +13,7 @@ from plants import MultiSine
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose import diagnose
 from moto_vib_ros.model import load_model
+from moto_vib_ros.model.effects import EFFECT_TYPES
 
 T_S = np.arange(0.0, 50.0, 1.0 / PLANT_RATE_HZ)  # 50 s rides on the plant's grid
 
@@ -42,10 +43,14 @@ def diagnosed(bag: Path, tag: str) -> dict[str, Any]:
 
 
 def by_name(res: dict[str, Any]) -> dict[str, dict[str, Any]]:
-    """The effects found by name (each kind at most once), every one's value inside its own interval."""
+    """The effects found by name (each kind at most once), every one's value inside its own interval and no
+    interval holding its parameter's null value (the issue: such an effect is never reported)."""
     effects = {e["name"]: e for e in res["effects"]}
     assert len(effects) == len(res["effects"]), res["effects"]
     for e in res["effects"]:
+        params = EFFECT_TYPES[e["name"]].PARAMETERS
         for k, (lo, hi) in e["intervals"].items():
             assert lo <= e["parameters"][k] <= hi, (e["name"], k, lo, hi)
+            null = params[k].null if k in params else None
+            assert null is None or not lo <= null <= hi, (e["name"], k, lo, hi, "holds its null")
     return effects

@@ -17,10 +17,6 @@ from untuned_cases import T_S, by_name, diagnosed, rates, travelled
 from moto_vib_ros import topics as T
 
 
-@pytest.mark.xfail(strict=True, reason="measured with the plant at 8 kHz (session 13): unexplained, no effect; "
-                   "friction on seat_cushion was fitted (13.4 N) but its joint interval [0, 41.6] held 0. The "
-                   "library smooths friction over max(1 mm/s, F h / m) = 19 mm/s on the 2 kg seat node, 5 x the "
-                   "plant's 4 mm/s (likely why; not verified)")
 def test_untuned4_friction_in_a_suspension_seat(tmp_path):
     """Coulomb friction of 60 N in the seat's suspension (seat_cushion), the plant's law 60 (2/pi) arctan(v /
     4 mm/s) (not the library's tanh); class B road at 15 m/s, every stream at 1 kHz. The plant is RK4 at
@@ -34,8 +30,14 @@ def test_untuned4_friction_in_a_suspension_seat(tmp_path):
                     lambda e, v: 60.0 * 2 / np.pi * np.arctan(v / 0.004), rate_hz=8000.0)
     bag = write_ride(tmp_path / "ride", Plant.paper(), out, t, front, rear, rates(1000, 1000, 1000, 1000), 601,
                      speed=15.0, warmup_s=1.0, label="untuned case")
-    found = by_name(diagnosed(bag, "UNTUNED4 601"))
-    assert set(found) == {"coulomb_friction"}
+    res = diagnosed(bag, "UNTUNED4 601")
+    found = by_name(res)  # whatever is found: no interval holds its null
+    if set(found) != {"coulomb_friction"}:
+        assert res["verdict"] != "explained", res["verdict"]  # honest when the cause is missed
+        pytest.xfail("measured with the plant at 8 kHz (session 13): unexplained, no effect; friction on "
+                     "seat_cushion was fitted (13.4 N) but its joint interval [0, 41.6] held 0. The library smooths "
+                     "friction over max(1 mm/s, F h / m) = 19 mm/s on the 2 kg seat node, 5 x the plant's 4 mm/s "
+                     "(likely why; not verified)")
     p = found["coulomb_friction"]["parameters"]
     assert p["element"] == "seat_cushion"
     assert p["force_n"] == pytest.approx(60.0, rel=0.10)
