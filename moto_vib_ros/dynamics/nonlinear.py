@@ -148,7 +148,8 @@ class EffectRealisation:
 
 def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence[str] | None = None,
                    realisation: str = "road", max_step_s: float = DEFAULT_MAX_STEP_S,
-                   x0: str | np.ndarray | None = "rest", speed_m_s: float | None = None) -> SimulationResult:
+                   x0: str | np.ndarray | None = "rest", speed_m_s: float | None = None,
+                   uniform_grid: bool = False) -> SimulationResult:
     """Simulate ``model`` with all its effects on a time grid ``t`` [s] (uniform when it has element or
     source effects).
 
@@ -158,6 +159,7 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
     the paper) - or the seat's dynamic acceleration [m/s^2] for ``'imu_seat'``. Stamp offsets act on
     measured streams before they are put on a grid (:class:`~moto_vib_ros.model.realisation.InputTransform`).
     Without element or source effects this is exactly :func:`~moto_vib_ros.dynamics.simulate.simulate`.
+    ``uniform_grid``: ``t`` was built uniform, so uniform to its float resolution counts as uniform.
     """
     real = EffectRealisation(model, realisation, outputs)
     u = np.asarray(u, float)
@@ -168,8 +170,8 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
             u = np.column_stack([front, InputTransform(model).rear_from_front(t_arr, front, speed_m_s)])
     t, u = check_inputs(t, u, real.n_drive)
     if real.is_linear:
-        return simulate(real.ss, t, real.full_inputs(t, u), x0=x0)
-    dt = uniform_step(t)
+        return simulate(real.ss, t, real.full_inputs(t, u), x0=x0, uniform_grid=uniform_grid)
+    dt = uniform_step(t, float_resolution=uniform_grid, rel_tol=1e-6)
     if dt is None:
         raise ValueError("t: simulate_model with effects needs a uniform grid; use EffectStepper for irregular stamps")
     nsub = real.substeps(dt, max_step_s)
@@ -178,7 +180,7 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
     U = real.full_inputs(tf, uf)
     x_init = _initial_state(real.ss, U[0], x0)
     if not real.has_feedback:
-        res = simulate(real.ss, tf, U, x0=x_init)
+        res = simulate(real.ss, tf, U, x0=x_init, uniform_grid=True)
         return SimulationResult(t, res.y[::nsub], res.output_names, res.final_state)
     return _simulate_feedback(real, t, tf, U, nsub, x_init)
 

@@ -61,13 +61,16 @@ def _initial_state(ss: StateSpace, u0: np.ndarray, x0: str | np.ndarray | None) 
     return x.copy()
 
 
-def uniform_step(t: np.ndarray) -> float | None:
-    """The step of a uniform grid ``t`` [s], None when it is not: uniform to 1e-9 of a step, or to the float
-    resolution of its values (a grid at epoch stamps, ~1.7e9 s, cannot be finer than 2.4e-7 s)."""
+def uniform_step(t: np.ndarray, float_resolution: bool = False, rel_tol: float = 1e-9) -> float | None:
+    """The step of a uniform grid ``t`` [s], None when it is not: uniform to ``rel_tol`` of a step, or with
+    ``float_resolution`` also to the float resolution of its values (a grid built at epoch stamps, ~1.7e9 s,
+    cannot be finer than 2.4e-7 s; recorded stamps that wiggle that much are integrated step by step)."""
     if t.size < 2:
         return None
     dt = float((t[-1] - t[0]) / (t.size - 1))
-    tol = 1e-9 * max(dt, 1e-300) + 1e-12 + 2 * float(np.spacing(max(abs(t[0]), abs(t[-1]))))
+    tol = rel_tol * max(dt, 1e-300) + 1e-12
+    if float_resolution:
+        tol += 2 * float(np.spacing(max(abs(t[0]), abs(t[-1]))))
     return dt if float(np.max(np.abs(np.diff(t) - dt))) <= tol else None
 
 
@@ -98,6 +101,7 @@ def simulate(
     outputs: Sequence[str] | None = None,
     x0: str | np.ndarray | None = "rest",
     engine: str = "auto",
+    uniform_grid: bool = False,
 ) -> SimulationResult:
     """Simulate a whole recording (inputs linear between samples).
 
@@ -115,6 +119,9 @@ def simulate(
         How a uniform recording's modal recursion runs: per mode pair in ``scipy.signal.lfilter``, or
         compiled by numba (the extra ``[fast]``); 'auto' compiles from
         :data:`~moto_vib_ros.dynamics.compiled.MIN_SAMPLES` samples when numba is installed.
+    uniform_grid : bool
+        ``t`` was built uniform (e.g. a finer analysis grid at epoch stamps): uniform to its float
+        resolution is uniform. Recorded stamps are otherwise taken step by step as they are.
     """
     if engine not in ("auto", "lfilter", "compiled"):
         raise ValueError(f"engine: expected 'auto', 'lfilter' or 'compiled', got {engine!r}")
@@ -123,7 +130,7 @@ def simulate(
     t, u = check_inputs(t, u, ss.n_inputs, ss.input_names)
     sel = ss.select_outputs(outputs)
     x_init = _initial_state(ss, u[0], x0)
-    dt = uniform_step(t)
+    dt = uniform_step(t, float_resolution=uniform_grid)
     if dt is None:
         return _simulate_stepwise(sel, t, u, x_init)
     d = discretize_foh(ss, dt)

@@ -81,6 +81,7 @@ def test_a_grid_at_epoch_stamps_is_uniform_and_its_finer_grid_meets_it(quiet_rid
     assert data.t[0] > 1e9  # stamps since the epoch: a float grid there steps by 2.4e-7 s multiples
     fine = data.grid(slice(0, 4001), 4)
     assert np.max(np.abs(fine[::4] - data.t[:4001])) <= 2 * np.spacing(data.t[4000])  # it meets the grid
-    assert uniform_step(fine) == pytest.approx((data.t[4000] - data.t[0]) / 16000, rel=1e-12)
+    assert uniform_step(fine) is None  # recorded stamps that wiggle by a float step are taken as they are
+    assert uniform_step(fine, float_resolution=True) == pytest.approx((data.t[4000] - data.t[0]) / 16000, rel=1e-12)
     jittered = data.t[:4001] + np.random.default_rng(1).normal(0, 1e-5, 4001)
-    assert uniform_step(jittered) is None
+    assert uniform_step(jittered, float_resolution=True) is None

@@ -136,7 +136,8 @@ def _integrated(model: Model, data: RideData, stop: int, realisation: str, outpu
     while True:
         b = min(a + chunk, stop - 1)
         span = slice(a, b + 1)  # chunks share their end samples: the next starts from this one's final state
-        res = simulate_model(model, data.grid(span, n), drive(span), outputs, realisation=realisation, x0=x0)
+        res = simulate_model(model, data.grid(span, n), drive(span), outputs, realisation=realisation, x0=x0,
+                             uniform_grid=True)
         parts.append(res.y[::n] if a == 0 else res.y[n::n])
         if b >= stop - 1:
             break
