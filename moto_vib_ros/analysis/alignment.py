@@ -18,6 +18,7 @@ import numpy as np
 from scipy import interpolate, signal
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.dynamics.simulate import finer_grid
 from moto_vib_ros.model.effects.wheelbase_delay import MIN_SPEED_M_S
 from moto_vib_ros.model.realisation import InputTransform
 from moto_vib_ros.model.rear_wheel import rear_contact_times, travelled_distance
@@ -106,11 +107,7 @@ class AlignedRide:
     def grid(self, span: slice | None = None, substeps: int = 1) -> np.ndarray:
         """``t[span]``, or that stretch at ``substeps`` times the grid's rate (every ``substeps``-th point
         one of ``t[span]``): the finer grid the model integrates on."""
-        ts = self.t[span or slice(0, self.t.size)]
-        if substeps == 1 or ts.size < 2:
-            return ts
-        # the grid's own step (a float grid far from 0 does not step by exactly 1 / fs), so points coincide
-        return ts[0] + np.arange((ts.size - 1) * substeps + 1) * ((ts[-1] - ts[0]) / ((ts.size - 1) * substeps))
+        return finer_grid(self.t[span or slice(0, self.t.size)], substeps)
 
     def at(self, topic: str, offset_s: float = 0.0, span: slice | None = None, substeps: int = 1) -> np.ndarray:
         """``topic`` on ``t[span]`` (at ``substeps`` x its rate, :meth:`grid`) with its stamps corrected by

@@ -29,6 +29,7 @@ from moto_vib_ros.dynamics.simulate import (
     StepLengthCache,
     _initial_state,
     check_inputs,
+    finer_grid,
     simulate,
     uniform_step,
 )
@@ -175,7 +176,7 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
     if dt is None:
         raise ValueError("t: simulate_model with effects needs a uniform grid; use EffectStepper for irregular stamps")
     nsub = real.substeps(dt, max_step_s)
-    tf = t[0] + np.arange((t.size - 1) * nsub + 1) * (dt / nsub)
+    tf = finer_grid(t, nsub)
     uf = np.column_stack([np.interp(tf, t, u[:, j]) for j in range(u.shape[1])])  # FOH: exact
     U = real.full_inputs(tf, uf)
     x_init = _initial_state(real.ss, U[0], x0)

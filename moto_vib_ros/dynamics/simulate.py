@@ -74,6 +74,14 @@ def uniform_step(t: np.ndarray, float_resolution: bool = False, rel_tol: float =
     return dt if float(np.max(np.abs(np.diff(t) - dt))) <= tol else None
 
 
+def finer_grid(t: np.ndarray, substeps: int) -> np.ndarray:
+    """The uniform grid ``t`` at ``substeps`` times its rate, every ``substeps``-th point one of ``t``'s (its
+    step taken from the whole span: a float grid far from 0 does not step by exactly its nominal step)."""
+    if substeps == 1 or t.size < 2:
+        return t
+    return t[0] + np.arange((t.size - 1) * substeps + 1) * ((t[-1] - t[0]) / ((t.size - 1) * substeps))
+
+
 def check_inputs(t: np.ndarray, u: np.ndarray, n_inputs: int, input_names: Sequence[str] = ()
                  ) -> tuple[np.ndarray, np.ndarray]:
     """``t`` (N,) and ``u`` (N, n_inputs) as float arrays, or a ValueError saying what is wrong with them:
