@@ -9,43 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import (
-    PLANT_RATE_HZ,
-    TravelledRoad,
-    ramp_speed,
-    rear_track,
-    rk4_plant,
-    sinusoidal_speed,
-    steady_state_plant,
-    write_ride,
-)
+from effect_plants import ramp_speed, rear_track, rk4_plant, sinusoidal_speed, steady_state_plant, write_ride
 from plants import MultiSine, Plant
+from untuned_cases import T_S, diagnosed, rates, travelled
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.analysis.diagnose import diagnose
-from moto_vib_ros.model import load_model
-
-
-def _rates(road: float, seat: float, head: float, force: float) -> dict[str, float]:
-    return {T.ROAD_FRONT: road, T.ROAD_REAR: road, T.IMU_SEAT: seat, T.IMU_HEAD: head, T.SEAT_FORCE: force}
-
-
-T_S = np.arange(0.0, 50.0, 1.0 / PLANT_RATE_HZ)
-
-
-def _travelled(seed, road_class, speed_law, wheelbase_m):
-    v, x = speed_law
-    profile = MultiSine.iso8608(np.random.default_rng(seed), road_class, 1.0, f_lo=0.05, f_hi=4.0)  # cycles/m
-    return v, TravelledRoad(profile, x, v), TravelledRoad(profile, x, v, behind_m=wheelbase_m)
-
-
-def _diagnose(bag, seed):
-    res = diagnose(bag, load_model()).to_dict()
-    found = [(e["name"], e["parameters"], e["intervals"]) for e in res["effects"]]
-    b, a = res["error_before"], res["error_after"]
-    print(f"\nUNTUNED3 {seed}: {res['verdict']}; {found}; seat/head/force {b['seat_nrmse']}/{b['head_nrmse']}/"
-          f"{b['force_nrmse']} -> {a['seat_nrmse']}/{a['head_nrmse']}/{a['force_nrmse']}")
-    return res
 
 
 def test_tuned_braking_with_a_late_seat_clock(tmp_path):
@@ -54,11 +22,11 @@ def test_tuned_braking_with_a_late_seat_clock(tmp_path):
     element and a -6.4 ms /seat/force clock) and led to refitting the effects already added with each new
     candidate (Diagnosis.refit_with); it passes since."""
     plant = Plant.paper()
-    v, front, rear = _travelled(501, "C", ramp_speed(12.0, -0.12), 1.35)
+    v, front, rear = travelled(501, "C", ramp_speed(12.0, -0.12), 1.35)
     out = rk4_plant(plant, front, rear, T_S)
-    bag = write_ride(tmp_path / "ride", plant, out, T_S, front, None, _rates(300, 600, 300, 200), 501, speed=v,
+    bag = write_ride(tmp_path / "ride", plant, out, T_S, front, None, rates(300, 600, 300, 200), 501, speed=v,
                      stamp_offsets={T.IMU_SEAT: 0.012}, label="untuned case")
-    res = _diagnose(bag, 501)
+    res = diagnosed(bag, "UNTUNED3 501")
     found = {e["name"]: e for e in res["effects"]}
     assert set(found) == {"wheelbase_delay", "sensor_time_offset"}
     assert found["wheelbase_delay"]["parameters"]["wheelbase_m"] == pytest.approx(1.35, rel=0.05)
@@ -69,11 +37,11 @@ def test_tuned_braking_with_a_late_seat_clock(tmp_path):
 def test_untuned3_a_softer_seat_cushion_at_a_varying_speed(tmp_path):
     """Seat cushion stiffness x 0.75 (damping unchanged), 5-9 m/s, both wheels' roads measured."""
     plant = Plant.paper().element_changed("seat_cushion", 0.75, 1.0)
-    v, front, rear = _travelled(502, "C", sinusoidal_speed(7.0, 2.0, 20.0, 1.0), 1.25)
+    v, front, rear = travelled(502, "C", sinusoidal_speed(7.0, 2.0, 20.0, 1.0), 1.25)
     out = rk4_plant(plant, front, rear, T_S)
-    bag = write_ride(tmp_path / "ride", plant, out, T_S, front, rear, _rates(500, 500, 500, 500), 502, speed=v,
+    bag = write_ride(tmp_path / "ride", plant, out, T_S, front, rear, rates(500, 500, 500, 500), 502, speed=v,
                      label="untuned case")
-    res = _diagnose(bag, 502)
+    res = diagnosed(bag, "UNTUNED3 502")
     assert [e["name"] for e in res["effects"]] == ["element_change"]
     p = res["effects"][0]["parameters"]
     assert p["element"] == "seat_cushion"
@@ -89,9 +57,9 @@ def test_untuned3_a_heavier_upper_torso(tmp_path):
     front = MultiSine.iso8608(rng, "C", 10.0)
     rear = rear_track(front, 1.25 / 10.0, rng, 0.05)
     out = steady_state_plant(plant, front, rear, T_S)
-    bag = write_ride(tmp_path / "ride", plant, out, T_S, front, rear, _rates(400, 400, 400, 250), 503,
+    bag = write_ride(tmp_path / "ride", plant, out, T_S, front, rear, rates(400, 400, 400, 250), 503,
                      speed=10.0, label="untuned case")
-    res = _diagnose(bag, 503)
+    res = diagnosed(bag, "UNTUNED3 503")
     assert [e["name"] for e in res["effects"]] == ["mass_change"]
     p = res["effects"][0]["parameters"]
     assert p["node"] == "upper_torso"
@@ -101,10 +69,10 @@ def test_untuned3_a_heavier_upper_torso(tmp_path):
 def test_untuned3_a_clean_ride_accelerating(tmp_path):
     """No effect: class B road, 6 -> 11 m/s, both roads measured, stamps jittered 0.1 ms."""
     plant = Plant.paper()
-    v, front, rear = _travelled(504, "B", ramp_speed(6.0, 0.1), 1.25)
+    v, front, rear = travelled(504, "B", ramp_speed(6.0, 0.1), 1.25)
     out = rk4_plant(plant, front, rear, T_S)
-    bag = write_ride(tmp_path / "ride", plant, out, T_S, front, rear, _rates(250, 400, 400, 400), 504, speed=v,
+    bag = write_ride(tmp_path / "ride", plant, out, T_S, front, rear, rates(250, 400, 400, 400), 504, speed=v,
                      jitter_s=1e-4, label="untuned case")
-    res = _diagnose(bag, 504)
+    res = diagnosed(bag, "UNTUNED3 504")
     assert res["effects"] == []
     assert res["verdict"] == "no_significant_residual"
