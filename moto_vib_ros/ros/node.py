@@ -55,6 +55,8 @@ from moto_vib_ros.ros.rosconv import (
 BLOCK_MAX = 64
 WAIT_MAX_S = 0.05  # longest idle wait: stale-input, diagnostics and recorder deadlines are checked this often
 POLL_REFRESH_S = 0.2  # how often the set of polled topics (those with a publisher) is renewed
+SPIN_WAIT_S = 0.5  # the executor's longest wait: how late a shutdown without a wake-up is seen
+SHUTDOWN_GRACE_S = 150.0  # closing beyond this is a hang (input thread 5 s + recorder up to 2 x 60 s)
 MAX_STAMP_LATENCY_S = 60.0  # input stamp -> publish beyond this: the stamp is not on this machine's clock
 
 
@@ -467,6 +469,17 @@ def _executor() -> Any:
     return SingleThreadedExecutor()
 
 
+def spin_until_shutdown(executor: Any, context: Any, wait_s: float = SPIN_WAIT_S) -> None:
+    """Run the executor's callbacks until ``context`` is shut down, waiting at most ``wait_s`` [s] at a time.
+
+    rclpy's SIGINT handler wakes the executors, *then* shuts the contexts down (signal_handler.cpp): an
+    executor woken in between finds the context still ok, and ``spin()`` waits again with no timeout,
+    for ever when nothing else arrives (the quick start hung so on a 2-core CI machine, 2026-12-18).
+    """
+    while context.ok():
+        executor.spin_once(timeout_sec=wait_s)
+
+
 def topics_all() -> dict[str, str]:
     """Every topic the node reads or writes (contract names) and its message type."""
     return {topic: _type_name(cls) for topic, cls in INPUT_CLASSES.items()} | dict(T.OUTPUT_TYPES)
@@ -485,18 +498,22 @@ def main(argv: list[str] | None = None) -> int:
         node = MotoVibNode()
         executor = _executor()
         executor.add_node(node)
-        executor.spin()
+        spin_until_shutdown(executor, node.context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception as exc:  # noqa: BLE001 - a bad parameter or model ends with one clear line
         print(error_line("moto_vib_node", exc), file=sys.stderr)
         return 2
     finally:
+        # Closing never hangs: past the grace, every thread's stack goes to stderr and the process exits 1
+        # (the recorder child still closes its bag when the socket closes).
+        faulthandler.dump_traceback_later(SHUTDOWN_GRACE_S, exit=True)
         if node is not None:
             node.close()
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
+        faulthandler.cancel_dump_traceback_later()
     if node is not None and node.recorder is not None:
         print(f"moto_vib_node: recorded {node.recorder.messages_written} messages to {Path(node.recorder.path)}")
     return 0

@@ -467,3 +467,43 @@ def test_sigkill_of_node_and_recorder_during_a_rate_4_replay_loses_under_one_sec
     print(f"SIGKILL at rate 4: {report['message_count']} messages salvaged, {(seen - last) / 1e9:.3f} s of stamp "
           "time lost")
     assert seen - last <= 1_000_000_000, f"lost {(seen - last) / 1e9:.3f} s of stamp time"
+
+
+@pytest.mark.parametrize("spin", ["rclpy_spin", "spin_until_shutdown"])
+def test_the_executor_ends_when_the_context_is_shut_down_without_a_wake_up(spin):
+    # rclpy's SIGINT thread wakes the executors, then shuts the contexts down: an executor that checks
+    # in between sees an ok context and waits again. Here the context is shut down without any wake-up
+    # (the C handle alone, as rclpy::shutdown_contexts does); rclpy's own spin() is the control.
+    import threading
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from moto_vib_ros.ros.node import spin_until_shutdown
+
+    env = ros_env(7)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=int(env["ROS_DOMAIN_ID"]))
+    node = rclpy.create_node("spin_probe", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+
+    def run():
+        try:
+            executor.spin() if spin == "rclpy_spin" else spin_until_shutdown(executor, ctx, wait_s=0.2)
+        except ExternalShutdownException:
+            pass
+
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    time.sleep(0.5)  # the executor is now blocked in its wait set
+    ctx.handle.shutdown()
+    thread.join(timeout=2.0)
+    ended = not thread.is_alive()
+    executor.wake()  # the control's thread, still waiting, sees the shut context now
+    thread.join(timeout=2.0)
+    node.destroy_node()
+    executor.shutdown()
+    assert ended == (spin == "spin_until_shutdown"), f"{spin}: ended {ended}"
+    assert not thread.is_alive()
