@@ -53,21 +53,25 @@ def steady_state_plant(plant: Plant, front: MultiSine, rear: MultiSine, t: np.nd
     plant = as_plant(plant)
     M, C, K, Bk, Bc = plant.matrices()
     n = len(plant.nodes)
-    acc = np.zeros((t.size, n))
+    acc, disp, vel = np.zeros((t.size, n)), np.zeros((t.size, n)), np.zeros((t.size, n))
+
+    def add(z: np.ndarray, w: float, a: float, ph: float) -> None:
+        phasor = np.exp(1j * (w * t + ph - np.pi / 2))
+        for into, factor in ((disp, 1.0), (vel, 1j * w), (acc, -(w**2))):
+            np.add(into, np.real(np.outer(phasor, factor * z * a)), out=into)
+
     for road, j in _sources(plant, front, rear):
         for f, a, ph in zip(road.freqs, road.amps, road.phases, strict=True):
             w = 2 * np.pi * f
-            z = np.linalg.solve(-w**2 * M + 1j * w * C + K, Bk[:, j] + 1j * w * Bc[:, j])
-            acc += np.real(np.outer(np.exp(1j * (w * t + ph - np.pi / 2)), -w**2 * z * a))
+            add(np.linalg.solve(-w**2 * M + 1j * w * C + K, Bk[:, j] + 1j * w * Bc[:, j]), w, a, ph)
     if node_force is not None:
         node, force = node_force
         e = np.zeros(n)
         e[plant.idx(node)] = 1.0
         for f, a, ph in zip(force.freqs, force.amps, force.phases, strict=True):
             w = 2 * np.pi * f
-            z = np.linalg.solve(-w**2 * M + 1j * w * C + K, e + 0j)
-            acc += np.real(np.outer(np.exp(1j * (w * t + ph - np.pi / 2)), -w**2 * z * a))
-    return plant.outputs(acc)
+            add(np.linalg.solve(-w**2 * M + 1j * w * C + K, e + 0j), w, a, ph)
+    return plant.outputs(acc, disp, vel)
 
 
 def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | TravelledRoad, t: np.ndarray,
@@ -127,18 +131,18 @@ def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | 
         return out
 
     x = np.concatenate([np.linalg.solve(K, (u[0] @ Bk.T)), np.zeros(n)])
-    acc = np.empty((t.size, n))
+    acc, disp, vel = np.empty((t.size, n)), np.empty((t.size, n)), np.empty((t.size, n))
     for i in range(t.size):
         k = 2 * i
         a1 = rhs(x, k)
-        acc[i] = a1[n:]
+        acc[i], disp[i], vel[i] = a1[n:], x[:n], x[n:]
         if i == t.size - 1:
             break
         a2 = rhs(x + 0.5 * h * a1, k + 1)
         a3 = rhs(x + 0.5 * h * a2, k + 1)
         a4 = rhs(x + h * a3, k + 2)
         x = x + (h / 6) * (a1 + 2 * a2 + 2 * a3 + a4)
-    return plant.outputs(acc)
+    return plant.outputs(acc, disp, vel)
 
 
 def _derivative(road: MultiSine | TravelledRoad, t: np.ndarray) -> np.ndarray:

@@ -91,11 +91,20 @@ class Plant:
             C += c * np.outer(d, d)
         return M, C, K, Bk, Bc
 
-    def outputs(self, acc: np.ndarray) -> dict[str, np.ndarray]:
-        """Seat and head accelerations and the seat force ``sum m_k a_k`` over the rider (eq. 14)."""
+    def outputs(self, acc: np.ndarray, disp: np.ndarray | None = None, vel: np.ndarray | None = None
+                ) -> dict[str, np.ndarray]:
+        """Seat and head accelerations and the seat pad's force: the rider's inertia ``sum m_k a_k`` (eq. 14)
+        less the force of any element joining a rider segment to the motorcycle elsewhere than at the seat
+        (a backrest, the arms on the handlebar: ``disp``, ``vel`` of every node needed then)."""
         rider = [self.idx(r) for r in self.rider]
-        return {"seat": acc[:, self.idx(self.seat)], "head": acc[:, self.idx(self.head)],
-                "force": acc[:, rider] @ np.asarray(self.mass)[rider]}
+        force = acc[:, rider] @ np.asarray(self.mass)[rider]
+        for _, a, b, k, c in self.elements:
+            for r, o in ((a, b), (b, a)):
+                if r in self.rider and o in self.nodes and o not in self.rider and o != self.seat:
+                    assert disp is not None and vel is not None, "an element across the seat needs disp, vel"
+                    i, j = self.idx(r), self.idx(o)
+                    force = force + k * (disp[:, i] - disp[:, j]) + c * (vel[:, i] - vel[:, j])
+        return {"seat": acc[:, self.idx(self.seat)], "head": acc[:, self.idx(self.head)], "force": force}
 
 
 def as_plant(model_or_plant) -> Plant:

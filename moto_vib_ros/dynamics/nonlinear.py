@@ -39,6 +39,7 @@ from moto_vib_ros.dynamics.statespace import (
     ModalStepper,
     StateSpace,
     discretize_foh_by,
+    driving_nodes,
     free_nodes_for,
     mode_state_space,
 )
@@ -83,7 +84,8 @@ class EffectRealisation:
         self.model = model
         base = linear_part(model)
         n = len(base.nodes)
-        free = set(free_nodes_for(base, [base.seat])) if realisation == "imu_seat" else set(base.node_names)
+        free = (set(free_nodes_for(base, driving_nodes(base, realisation))) if realisation == "imu_seat"
+                else set(base.node_names))
         forces: list[tuple[str, np.ndarray]] = []
         self.sources = [e for e in model.effects if e.stage is Stage.SOURCE and e.target in free]
         for i, e in enumerate(self.sources):
@@ -157,7 +159,8 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
     ``u`` holds the driving inputs: road displacements [m] for ``'road'`` - both wheels ``(N, 2)``, or
     the front only ``(N,)``/``(N, 1)``, when the rear follows from the model's input stage (the front
     delayed by its ``wheelbase_delay`` at ``speed_m_s``, else the same profile at the same instant, as
-    the paper) - or the seat's dynamic acceleration [m/s^2] for ``'imu_seat'``. Stamp offsets act on
+    the paper) - or the seat's dynamic acceleration [m/s^2] for ``'imu_seat'`` (then those of the nodes joined
+    to the rider across the seat, :func:`~moto_vib_ros.dynamics.statespace.across_seat_ends`). Stamp offsets act on
     measured streams before they are put on a grid (:class:`~moto_vib_ros.model.realisation.InputTransform`).
     Without element or source effects this is exactly :func:`~moto_vib_ros.dynamics.simulate.simulate`.
     ``uniform_grid``: ``t`` was built uniform, so uniform to its float resolution counts as uniform.

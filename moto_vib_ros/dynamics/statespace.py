@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg
 
-from moto_vib_ros.model import Model, assemble
+from moto_vib_ros.model import Element, Model, assemble
 
 
 @dataclass(frozen=True)
@@ -108,8 +108,13 @@ def road_state_space(model: Model, node_forces: Sequence[NodeForce] = ()) -> Sta
     rider_idx = [model.node_index(r) for r in model.rider]
     mass_row = np.zeros(n)
     mass_row[rider_idx] = model.masses[rider_idx]
-    C = np.vstack([C_pos, C_vel, C_acc, mass_row @ C_acc])
-    D = np.vstack([np.zeros((n, m)), MinvBc, B[n:], mass_row @ B[n:]])
+    force_C, force_D = mass_row @ C_acc, mass_row @ B[n:]
+    for el, r, o in across_seat_elements(model):  # the pad carries the rider's inertia less what these do
+        i, j = model.node_index(r), model.node_index(o)
+        force_C = force_C + el.stiffness * (C_pos[i] - C_pos[j]) + el.damping * (C_vel[i] - C_vel[j])
+        force_D = force_D + el.damping * (MinvBc[i] - MinvBc[j])
+    C = np.vstack([C_pos, C_vel, C_acc, force_C])
+    D = np.vstack([np.zeros((n, m)), MinvBc, B[n:], force_D])
     E = np.vstack([np.zeros((2 * n, m)), MinvBc, mass_row @ MinvBc])
     nodes = model.node_names
     outputs = [f"disp.{x}" for x in nodes] + [f"vel.{x}" for x in nodes] + [f"acc.{x}" for x in nodes]
@@ -164,9 +169,14 @@ def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_
     ``G`` vanishes when each free group hangs from one driven node (rider chain on the seat; the
     paper's layout driven from both axles), so no velocity is needed and the realisation is exact.
     Otherwise ``v_p`` comes from a leaky integrator ``v' = a - 2 pi f_leak v`` (drift-free; its
-    error is confined below ``velocity_leak_hz``). The absolute acceleration of a free node is
-    ``y'' + R a_p = M_ff^-1 (-K_ff y - C_ff y' - G v_p)``. ``node_forces`` (as in
-    :func:`road_state_space`) add ``M_ff^-1 f_f`` to both; a force on a driven node changes nothing.
+    error is confined below ``velocity_leak_hz``) - except when elements join the rider to driven nodes
+    after the first (:func:`across_seat_elements`: the seat, then a backrest's chassis): then the inputs
+    also hold each later node's velocity ``relvel.<node>`` [m/s] and displacement ``reldisp.<node>`` [m]
+    relative to the first, and the realisation is exact (``G 1 = 0``, so ``G v_p = sum_j G_j d_j'``; the
+    seat force, eq. 14 less what those elements carry, needs their elongation ``y_r + sum_j R_rj d_j - d_o``).
+    The absolute acceleration of a free node is ``y'' + R a_p = M_ff^-1 (-K_ff y - C_ff y' - G v_p)``.
+    ``node_forces`` (as in :func:`road_state_space`) add ``M_ff^-1 f_f`` to both; a force on a driven node
+    changes nothing.
     """
     driven = tuple(driven)
     free = free_nodes_for(model, driven)
@@ -181,34 +191,41 @@ def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_
     G = Cff @ R + Cfp
     nf, npd = len(fi), len(pi)
     Minv = np.diag(1.0 / np.diag(Mff))
-    use_velocity = not np.allclose(G, 0.0, atol=1e-9 * max(1.0, np.abs(Cff).max()))
+    cross = [(el, r, o) for el, r, o in across_seat_elements(model) if r in free and o in driven[1:]]
+    nrel = npd - 1 if cross else 0  # relvel and reldisp inputs of the driven nodes after the first
+    use_velocity = not cross and not np.allclose(G, 0.0, atol=1e-9 * max(1.0, np.abs(Cff).max()))
     nv = npd if use_velocity else 0
     ns = 2 * nf + nv
-    A = np.zeros((ns, ns))
-    B = np.zeros((ns, npd))
-    A[:nf, nf : 2 * nf] = np.eye(nf)
-    A[nf : 2 * nf, :nf] = -Minv @ Kff
-    A[nf : 2 * nf, nf : 2 * nf] = -Minv @ Cff
-    B[nf : 2 * nf] = -R  # -M^-1 M R a_p
+    nin = npd + 2 * nrel
     Ff = (np.column_stack([np.asarray(v, float)[fi] for _, v in node_forces]) if node_forces
           else np.zeros((nf, 0)))
     nfo = Ff.shape[1]
-    B = np.hstack([B, np.zeros((ns, nfo))])
-    B[nf : 2 * nf, npd:] = Minv @ Ff
+    A = np.zeros((ns, ns))
+    B = np.zeros((ns, nin + nfo))
+    A[:nf, nf : 2 * nf] = np.eye(nf)
+    A[nf : 2 * nf, :nf] = -Minv @ Kff
+    A[nf : 2 * nf, nf : 2 * nf] = -Minv @ Cff
+    B[nf : 2 * nf, :npd] = -R  # -M^-1 M R a_p
+    B[nf : 2 * nf, nin:] = Minv @ Ff
+    acc_free = np.zeros((nf, ns))
+    acc_free[:, :nf] = -Minv @ Kff
+    acc_free[:, nf : 2 * nf] = -Minv @ Cff
+    acc_free_D = np.zeros((nf, nin + nfo))
+    acc_free_D[:, nin:] = Minv @ Ff
     if use_velocity:
         A[nf : 2 * nf, 2 * nf :] = -Minv @ G
         A[2 * nf :, 2 * nf :] = -2 * np.pi * velocity_leak_hz * np.eye(npd)
         B[2 * nf :, :npd] = np.eye(npd)
-    acc_free = np.zeros((nf, ns))
-    acc_free[:, :nf] = -Minv @ Kff
-    acc_free[:, nf : 2 * nf] = -Minv @ Cff
-    if use_velocity:
         acc_free[:, 2 * nf :] = -Minv @ G
+    if nrel:
+        vel_cols = slice(npd, npd + nrel)
+        B[nf : 2 * nf, vel_cols] = -Minv @ G[:, 1:]
+        acc_free_D[:, vel_cols] = -Minv @ G[:, 1:]
     # Output rows: relative disp/vel of free nodes, absolute acc of free and driven nodes, seat force.
     C_rows = [np.hstack([np.eye(nf), np.zeros((nf, ns - nf))]), A[:nf], acc_free, np.zeros((npd, ns))]
-    z_f = np.zeros((nf, nfo))
-    D_rows = [np.hstack([np.zeros((nf, npd)), z_f]), np.hstack([np.zeros((nf, npd)), z_f]),
-              np.hstack([np.zeros((nf, npd)), Minv @ Ff]), np.hstack([np.eye(npd), np.zeros((npd, nfo))])]
+    drive_D = np.zeros((npd, nin + nfo))
+    drive_D[:, :npd] = np.eye(npd)
+    D_rows = [np.zeros((nf, nin + nfo)), np.zeros((nf, nin + nfo)), acc_free_D, drive_D]
     names = [f"rel_disp.{x}" for x in free] + [f"rel_vel.{x}" for x in free]
     names += [f"acc.{x}" for x in free] + [f"acc.{x}" for x in driven]
     order = list(free) + list(driven)
@@ -216,31 +233,66 @@ def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_
     acc_D = np.vstack(D_rows[2:4])
     mass_row = np.array([model.masses[model.node_index(x)] if x in model.rider else 0.0 for x in order])
     if np.any(mass_row):
-        C_rows.append(mass_row @ acc_C)
-        D_rows.append(mass_row @ acc_D)
+        force_C, force_D = mass_row @ acc_C, mass_row @ acc_D
+        for el, r, o in cross:  # + k e + c e' of each, e = z_r - z_o = y_r + sum_j R_rj d_j - d_o (R 1 = 1)
+            i, jo = free.index(r), driven.index(o)
+            e_C, v_C = np.zeros(ns), np.zeros(ns)
+            e_C[i], v_C[nf + i] = 1.0, 1.0
+            e_D, v_D = np.zeros(nin + nfo), np.zeros(nin + nfo)
+            for j in range(1, npd):
+                v_D[npd + j - 1] += R[i, j]
+                e_D[npd + nrel + j - 1] += R[i, j]
+            v_D[npd + jo - 1] -= 1.0
+            e_D[npd + nrel + jo - 1] -= 1.0
+            force_C = force_C + el.stiffness * e_C + el.damping * v_C
+            force_D = force_D + el.stiffness * e_D + el.damping * v_D
+        C_rows.append(force_C)
+        D_rows.append(force_D)
         names.append("seat_force")
     C = np.vstack([np.atleast_2d(r) for r in C_rows])
     D = np.vstack([np.atleast_2d(r) for r in D_rows])
     states = [f"y.{x}" for x in free] + [f"ydot.{x}" for x in free] + [f"v.{x}" for x in driven][:nv]
-    inputs = tuple(f"acc.{x}" for x in driven) + tuple(f"force.{label}" for label, _ in node_forces)
+    rel = [f"relvel.{x}" for x in driven[1:]][:nrel] + [f"reldisp.{x}" for x in driven[1:]][:nrel]
+    inputs = (tuple(f"acc.{x}" for x in driven) + tuple(rel)
+              + tuple(f"force.{label}" for label, _ in node_forces))
     return StateSpace(A, B, C, D, np.zeros_like(D), tuple(states), inputs, tuple(names))
 
 
 MODES = ("road", "imu_seat", "imu_axles")
 
 
+def across_seat_elements(model: Model) -> list[tuple[Element, str, str]]:
+    """``(element, rider end, motorcycle end)`` of each element joining a rider segment to the motorcycle other
+    than through the seat (the rider's arms on the handlebar, a backrest on the chassis)."""
+    rider = set(model.rider)
+    return [(e, a, b) for e in model.elements for a, b in ((e.a, e.b), (e.b, e.a))
+            if a in rider and b not in rider and b != model.seat and b in model.node_names]
+
+
+def across_seat_ends(model: Model) -> tuple[str, ...]:
+    """The motorcycle ends of :func:`across_seat_elements`: with the seat, their motion drives the rider chain."""
+    ends = {o for _, _, o in across_seat_elements(model)}
+    return tuple(n for n in model.node_names if n in ends)
+
+
 def driving_nodes(model: Model, mode: str) -> tuple[str, ...]:
-    """The nodes whose measured acceleration drives ``mode`` (none for ``road``)."""
+    """The nodes whose acceleration drives ``mode`` (none for ``road``; for ``imu_seat`` the seat, then
+    :func:`across_seat_ends`)."""
     if mode == "road":
         return ()
     if mode == "imu_seat":
-        return (model.seat,)
+        return (model.seat, *across_seat_ends(model))
     if mode == "imu_axles":
         wheels = tuple(i.wheel for i in model.inputs if i.wheel)
         if len(wheels) != 2:
             raise ValueError("imu_axles mode: the model's inputs must name their front and rear wheels")
         return wheels
     raise ValueError(f"mode: got {mode!r}, expected one of {MODES}")
+
+
+def rider_chain(model: Model) -> tuple[str, ...]:
+    """The nodes the ``imu_seat`` realisation integrates: the rider segments its driving nodes determine."""
+    return free_nodes_for(model, driving_nodes(model, "imu_seat"))
 
 
 def mode_state_space(model: Model, mode: str, node_forces: Sequence[NodeForce] = ()) -> StateSpace:

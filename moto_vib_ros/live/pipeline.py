@@ -141,6 +141,9 @@ class LivePipeline:
         self._wheelbase = self.inputs.rear_wheelbase()
         self.rear_contact = RearContact()  # the front's recent profile, for the rear tyre
         driven = driving_nodes(lin, cfg.mode)
+        if cfg.mode == "imu_seat" and len(driven) > 1:
+            raise ValueError(f"imu_seat mode: the model joins the rider to {', '.join(driven[1:])} across the seat, "
+                             "and this mode measures the seat's motion only; expected mode road for this model")
         self.ss = mode_state_space(lin, cfg.mode)
         primary, secondary = {"road": (T.ROAD_FRONT, T.ROAD_REAR), "imu_seat": (T.IMU_SEAT, None),
                               "imu_axles": (T.IMU_FRONT_AXLE, T.IMU_REAR_AXLE)}[cfg.mode]

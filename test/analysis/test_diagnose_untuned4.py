@@ -4,7 +4,8 @@
 (nonlinear) laws, alone and beside other kinds, one of them not of the library's form; rates 100-2000 Hz.
 The issue's "done when" figures are asserted (named effects within 5 %, Coulomb 10 % as the README says for
 a law of another width; structural k within 30 %, c within 50 %; masses within 5 % as in batch 3); the README
-quotes what they measured at their first run."""
+quotes what they measured at their first run. The backrest case is untuned no longer (session 14 developed
+the elements across the seat on it)."""
 
 from __future__ import annotations
 
@@ -85,18 +86,19 @@ def test_untuned4_a_wheelbase_an_engine_and_an_early_helmet_clock(tmp_path):
     assert c["offset_s"] == pytest.approx(-0.010, rel=0.05)
 
 
-@pytest.mark.xfail(strict=True, reason="measured at its first run (session 13): proxies, a seat - upper_torso element "
-                   "(24.4 kN/m, 712 N s/m) and the seat cushion k x 1.59, c x 1.33; partially_explained. No candidate "
-                   "joins the motorcycle to the rider across the seat (the rider path is driven by the measured seat)")
 def test_untuned4_a_backrest(tmp_path):
     """A spring-damper between chassis and upper torso (a backrest: 8 kN/m, 300 N s/m); class C at 10 m/s,
-    400/500/500/250 Hz, exact steady state."""
+    400/500/500/250 Hz, exact steady state. No longer untuned: at its first run (session 13) the library had
+    no element across the seat and reported proxies (a seat - upper_torso element, 24.4 kN/m, 712 N s/m, and
+    the seat cushion k x 1.59, c x 1.33; partially_explained); session 14 developed the elements across the
+    seat on it, and made the plant's seat force the pad's (eq. 14 less the backrest's share). Batch 5 holds the
+    untuned cases of that method."""
     plant = Plant.paper().element_added("upper_torso", "chassis", 8000.0, 300.0)
     front = MultiSine.iso8608(np.random.default_rng(631), "C", 10.0)
     rear = rear_track(front, 1.25 / 10.0, np.random.default_rng(632), 0.05)
     out = steady_state_plant(plant, front, rear, T_S)
     bag = write_ride(tmp_path / "ride", plant, out, T_S, front, rear, rates(400, 500, 500, 250), 631, speed=10.0,
-                     label="untuned case")
+                     label="development case")
     found = by_name(diagnosed(bag, "UNTUNED4 631"))
     assert set(found) == {"missing_element"}
     p = found["missing_element"]["parameters"]

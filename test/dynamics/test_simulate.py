@@ -14,6 +14,7 @@ from scipy import signal
 from moto_vib_ros.dynamics.frequency import node_displacement_frf, seat_to_head_transmissibility
 from moto_vib_ros.dynamics.simulate import StreamingSimulator, simulate
 from moto_vib_ros.dynamics.statespace import prescribed_motion_state_space
+from moto_vib_ros.model.realisation import linear_part
 
 
 def _lsim_outputs(ss, t, u, x0):
@@ -327,6 +328,51 @@ def test_imu_driven_rider_chain_matches_full_model(paper_model, road_ss):
     for name in ("acc.head", "seat_force"):
         err = np.sqrt(np.mean((drive[name][keep] - full[name][keep]) ** 2)) / np.sqrt(np.mean(full[name][keep] ** 2))
         assert err < 2e-3, name
+
+
+@pytest.mark.parametrize("lower", ["chassis", "handlebar"])
+def test_a_rider_joined_across_the_seat_is_driven_by_both_ends(paper_model, lower):
+    """A backrest (chassis) or the arms (handlebar) joined to the upper torso: the imu_seat realisation takes
+    the seat's acceleration and that node's acceleration, velocity and displacement relative to the seat, and
+    matches an independent plant (exact steady state of an analytic multi-sine road, plants.py): head
+    acceleration, and the seat pad's force as the buttocks element carries it (the rider's inertia, eq. 14,
+    less what the new element takes)."""
+    from plants import MultiSine, steady_state_road_plant
+
+    from moto_vib_ros.dynamics.nonlinear import simulate_model
+    from moto_vib_ros.dynamics.statespace import driving_nodes, mode_state_space, rider_chain
+    from moto_vib_ros.model.effects import MissingElement
+
+    model = paper_model.with_effects(MissingElement((lower, "upper_torso"), 8000.0, 300.0))
+    lin = linear_part(model)
+    assert driving_nodes(lin, "imu_seat") == ("seat", lower)
+    assert rider_chain(lin) == ("lower_torso", "viscera", "upper_torso", "head")
+    assert mode_state_space(lin, "imu_seat").input_names == ("acc.seat", f"acc.{lower}", f"relvel.{lower}",
+                                                              f"reldisp.{lower}")
+    rng = np.random.default_rng(31)
+    fs = 1000.0
+    t = np.arange(int(20 * fs)) / fs
+    plant = steady_state_road_plant(lin, [MultiSine.random(rng), MultiSine.random(rng)], t)
+    but = paper_model.element("buttocks")
+    pad = but.stiffness * (plant["disp.seat"] - plant["disp.lower_torso"]) + but.damping * (
+        plant["vel.seat"] - plant["vel.lower_torso"])
+    u = np.column_stack([plant["acc.seat"], plant[f"acc.{lower}"], plant[f"vel.{lower}"] - plant["vel.seat"],
+                         plant[f"disp.{lower}"] - plant["disp.seat"]])
+    got = simulate_model(model, t, u, ["acc.head", "seat_force"], realisation="imu_seat", x0="zero")
+    keep = t > 5.0  # past the start-up transient of the zero initial state
+
+    def rel(a: np.ndarray, b: np.ndarray) -> float:
+        return float(np.sqrt(np.mean((a[keep] - b[keep]) ** 2) / np.mean(b[keep] ** 2)))
+
+    assert rel(got["acc.head"], plant["acc.head"]) < 2e-3
+    assert rel(got["seat_force"], pad) < 2e-3
+    rider_inertia = sum(lin.masses[lin.node_index(r)] * plant[f"acc.{r}"] for r in lin.rider)
+    assert rel(rider_inertia, pad) > 0.05  # the backrest's share is not small: eq. 14 alone would be wrong
+    H = mode_state_space(lin, "road").frequency_response(np.array([2.0, 6.0]))
+    names = mode_state_space(lin, "road").output_names
+    pad_h = but.stiffness * (H[:, names.index("disp.seat")] - H[:, names.index("disp.lower_torso")]) + (
+        but.damping * (H[:, names.index("vel.seat")] - H[:, names.index("vel.lower_torso")]))
+    np.testing.assert_allclose(H[:, names.index("seat_force")], pad_h, rtol=1e-9)  # the full model's row too
 
 
 @pytest.mark.parametrize(("fs", "seed"), [(1000.0, 9), (400.0, 10)])

@@ -118,6 +118,28 @@ def test_imu_seat_mode_equals_prescribed_batch(paper_model):
     assert np.max(np.abs(got[:, 1] - ref["acc.head"])) <= 1e-9 * np.abs(ref.y).max()
 
 
+def test_a_model_with_a_backrest_runs_in_road_mode_and_is_refused_in_imu_seat_mode(paper_model):
+    """An element across the seat (chassis - upper torso): the road mode's seat force is the batch model's (the
+    pad's share, eq. 14 less the backrest's); imu_seat mode would need the chassis motion, so it says so."""
+    from moto_vib_ros.model.effects import MissingElement
+
+    model = paper_model.with_effects(MissingElement(("chassis", "upper_torso"), 8000.0, 300.0))
+    with pytest.raises(ValueError, match="joins the rider to chassis across the seat"):
+        LivePipeline(PipelineConfig(mode="imu_seat"), model)
+    fs, n = 400.0, 3000
+    t = 50.0 + np.arange(n) / fs
+    road = _road(n, fs, 8)
+    p = LivePipeline(PipelineConfig(), model)
+    pubs = [q for k in range(n) for q in p.push(T.ROAD_FRONT, t[k], road[k])]
+    from moto_vib_ros.dynamics.nonlinear import simulate_model
+
+    ref = simulate_model(model, t, road, ["seat_force"])["seat_force"]
+    got = _values(pubs, T.PRED_SEAT_FORCE)
+    k = np.searchsorted(t, got[:, 0])
+    assert got.shape[0] > n // 2
+    np.testing.assert_allclose(got[:, 1], ref[k], rtol=0, atol=1e-6 * np.abs(ref).max())  # dynamic part
+
+
 @pytest.mark.parametrize(("fs", "seed"), [(1000.0, 4), (333.0, 5)])
 def test_running_model_sth_converges_to_analytic(paper_model, fs, seed):
     n = int(150 * fs)

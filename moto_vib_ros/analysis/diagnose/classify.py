@@ -19,7 +19,7 @@ import numpy as np
 from scipy import signal
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.analysis.diagnose.residuals import RideData, bandpass, output_names
+from moto_vib_ros.analysis.diagnose.residuals import RideData, across_seat_names, bandpass, output_names
 from moto_vib_ros.analysis.diagnose.settings import (
     BAND_HZ,
     CLASSIFY_SEGMENT_S,
@@ -30,7 +30,7 @@ from moto_vib_ros.analysis.diagnose.settings import (
     NOISE_FLOOR_RATIO,
     NONLINEAR_MIN_SHARE,
 )
-from moto_vib_ros.dynamics.statespace import mode_state_space
+from moto_vib_ros.dynamics.statespace import across_seat_ends, mode_state_space
 from moto_vib_ros.model import Model
 from moto_vib_ros.model.realisation import InputTransform, equivalent_linear_model
 
@@ -108,7 +108,8 @@ def noise_only_residual_psd(model: Model, data: RideData, side: str, out: str
 
     Errors in variables: the output sensor's white floor plus each measured input's floor carried to
     the output by the (equivalent linear) model, ``N_y + sum_i |H_i(f)|^2 N_i`` (independent noises).
-    A road-path prediction carries the profilometer's noise, a rider-path one the seat IMU's.
+    A road-path prediction carries the profilometer's noise, a rider-path one the seat IMU's (and the
+    profilometer's, through the predicted motion of nodes joined to the rider across the seat).
     ``None`` when a floor cannot be read (a stream slower than 75 Hz).
     """
     n_out = data.noise_density(MEASURED[out])
@@ -117,21 +118,33 @@ def noise_only_residual_psd(model: Model, data: RideData, side: str, out: str
     lin = equivalent_linear_model(model)
     name = output_names(lin)[out]
     ss = mode_state_space(lin, "road" if side == "road" else "imu_seat").select_outputs([name])
-    if side == "road":
-        topics = [T.ROAD_FRONT, T.ROAD_REAR] if data.has_rear else [T.ROAD_FRONT]
-        tau = 0.0 if data.has_rear else (InputTransform(model).rear_delay(data.speed) or 0.0)
-    else:
-        topics, tau = [T.IMU_SEAT], 0.0
+    ends = across_seat_ends(lin) if side != "road" else ()
+    road_topics = [T.ROAD_FRONT, T.ROAD_REAR] if data.has_rear else [T.ROAD_FRONT]
+    tau = 0.0 if data.has_rear else (InputTransform(model).rear_delay(data.speed) or 0.0)
+    # the rider path: the seat IMU's floor, and the road's carried to the nodes across the seat (predicted)
+    topics = road_topics if side == "road" else [T.IMU_SEAT] + (road_topics if ends else [])
     floors = [data.noise_density(tp) for tp in topics]
     if any(n is None for n in floors):
         return None
+    names_e, columns = across_seat_names(model)
+    to_ends = mode_state_space(lin, "road").select_outputs(names_e) if ends else None
+
+    def road_gains(H: np.ndarray, f: np.ndarray) -> list[np.ndarray]:
+        if not data.has_rear:  # one profilometer feeds both wheels, the rear later
+            return [H[:, 0] + H[:, 1] * np.exp(-2j * np.pi * f * tau)]
+        return [H[:, 0], H[:, 1]]
 
     def psd(f: np.ndarray) -> np.ndarray:
         H = ss.frequency_response(f)[:, 0, :]
-        if side == "road" and not data.has_rear:  # one profilometer feeds both wheels, the rear later
-            gains = [H[:, 0] + H[:, 1] * np.exp(-2j * np.pi * f * tau)]
+        if side == "road":
+            gains = road_gains(H, f)
         else:
-            gains = [H[:, i] for i in range(len(topics))]
+            gains = [H[:, 0]]
+            if to_ends is not None:  # rider output per end acceleration, times end acceleration per road input
+                Hr = to_ends.frequency_response(f)  # (F, outputs, 2): then each input's combination
+                He = np.stack([Hr[:, names_e.index(a)] - (Hr[:, names_e.index(b)] if b else 0.0)
+                               for a, b in columns], axis=1)
+                gains += road_gains(np.einsum("fk,fki->fi", H[:, 1:], He), f)
         return n_out + sum(np.abs(h) ** 2 * n for h, n in zip(gains, floors, strict=True))
 
     return psd

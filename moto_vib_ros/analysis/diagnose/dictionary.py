@@ -11,10 +11,16 @@ from typing import Any
 import numpy as np
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.analysis.diagnose.residuals import RideData, bandpass, output_names, road_inputs
+from moto_vib_ros.analysis.diagnose.residuals import (
+    RideData,
+    across_seat_drive,
+    bandpass,
+    output_names,
+    road_inputs,
+)
 from moto_vib_ros.dynamics.nonlinear import element_tension_input
 from moto_vib_ros.dynamics.simulate import simulate
-from moto_vib_ros.dynamics.statespace import free_nodes_for, mode_state_space
+from moto_vib_ros.dynamics.statespace import across_seat_elements, mode_state_space, rider_chain
 from moto_vib_ros.model import Model
 from moto_vib_ros.model.realisation import InputTransform, element_ends, linear_part
 
@@ -46,6 +52,9 @@ def _path_motion(model: Model, data: RideData, stop: int, realisation: str) -> t
         u = road_inputs(model, data, stop)
     else:
         u = data.true(T.IMU_SEAT, InputTransform(model), slice(0, stop))[:, None]
+        ends = across_seat_drive(model, data, stop)
+        if ends is not None:
+            u = np.hstack([u, ends])
     return simulate(ss, data.t[:stop], u), u
 
 
@@ -73,7 +82,7 @@ def _pair_kinematics(lin: Model, res: Any, u: np.ndarray, t: np.ndarray, realisa
 def path_elements(model: Model, realisation: str) -> list[str]:
     """Elements whose force reaches the path's compared outputs."""
     lin = linear_part(model)
-    rider = set(free_nodes_for(lin, [lin.seat]))
+    rider = set(rider_chain(lin))
     names = []
     for el in lin.elements:
         lower, upper = element_ends(lin, el.name)
@@ -104,19 +113,23 @@ def element_dictionary(model: Model, data: RideData, stop: int, realisation: str
     kin = _element_kinematics(model, data, stop, realisation, elements)
     t = data.t[:stop]
     names = output_names(lin)
+    crossing = {el.name for el, _, _ in across_seat_elements(lin)}
     out = []
     for name in elements:
         e, v = kin[name]
         ss = mode_state_space(lin, realisation, [element_tension_input(lin, name)]).select_outputs(
             [names[k.split(".")[1]] for k in keys])
         vs = max(1e-3, 0.02 * float(np.std(v)))
+        across = name in crossing  # its tension is off the seat pad's force too
         basis: dict[str, dict[str, np.ndarray]] = {}
         for bname, fn in BASES.items():
             phi = fn(e, v, vs)
             U = np.zeros((stop, ss.n_inputs))
             U[:, -1] = phi  # the element tension input; its pair of forces is in the realisation
-            res = simulate(ss, t, U, x0="zero")
-            basis[bname] = {k: bandpass(res.y[:, i], data.fs) for i, k in enumerate(keys)}
+            y = simulate(ss, t, U, x0="zero").y
+            if across:
+                y = y + np.array([k.endswith(".force") for k in keys], float) * phi[:, None]
+            basis[bname] = {k: bandpass(y[:, i], data.fs) for i, k in enumerate(keys)}
         if max(float(np.std(basis["v"][k])) for k in keys) < 1e-12:
             continue  # no path from this element to what is measured
         out.append(ElementResponses(name, realisation, basis, vs))
@@ -141,12 +154,13 @@ class StructuralResponses:
 
 
 def unjoined_pairs(model: Model, realisation: str) -> list[tuple[str, str]]:
-    """``(lower, upper)`` ends no element joins, on one side of the seat: motorcycle nodes and road inputs
-    for the road path, the seat and rider segments for the rider path (a new element across the seat
-    would join the two paths the diagnosis keeps apart)."""
+    """``(lower, upper)`` ends no element joins: on the road path motorcycle nodes and road inputs, and a
+    sprung motorcycle node other than the seat with a rider segment (across the seat: the rider's arms on the
+    handlebar, a backrest; the full model holds both ends); on the rider path the seat and rider segments."""
     lin = linear_part(model)
-    rider = set(free_nodes_for(lin, [lin.seat]))
-    side = ([n for n in lin.node_names if n not in rider] + list(lin.input_names) if realisation == "road"
+    rider = set(rider_chain(lin))
+    motorcycle = [n for n in lin.node_names if n not in rider]
+    side = (motorcycle + list(lin.input_names) if realisation == "road"
             else [lin.seat] + [n for n in lin.node_names if n in rider])
     joined = {frozenset((e.a, e.b)) for e in lin.elements}
     pairs = []
@@ -158,13 +172,17 @@ def unjoined_pairs(model: Model, realisation: str) -> list[tuple[str, str]]:
             if road is not None and any(i.wheel in (a, b) for i in lin.inputs if i.name != road):
                 continue  # one axle's road cannot touch the other wheel
             pairs.append((b, a) if b in lin.input_names else (a, b))  # (lower, upper): a road input is lower
+    if realisation == "road":  # the rider touches the sprung motorcycle only (no wheel, no tyre's node)
+        unsprung = {x for e in lin.elements for x in (e.a, e.b) if {e.a, e.b} & set(lin.input_names)}
+        pairs += [(m, r) for m in motorcycle if m != lin.seat and m not in unsprung for r in lin.node_names
+                  if r in rider and frozenset((m, r)) not in joined]
     return pairs
 
 
 def path_masses(model: Model, realisation: str) -> list[str]:
     """Nodes whose mass change is screened on the path (the rider's on the rider path)."""
     lin = linear_part(model)
-    rider = set(free_nodes_for(lin, [lin.seat]))
+    rider = set(rider_chain(lin))
     return [n for n in lin.node_names if (n in rider) == (realisation == "imu_seat")]
 
 
@@ -175,6 +193,7 @@ def structural_dictionary(model: Model, data: RideData, stop: int, realisation: 
     lin = linear_part(model)
     t = data.t[:stop]
     names = output_names(lin)
+    rider = set(lin.rider)
     res, u = _path_motion(model, data, stop, realisation)
     targets: list[tuple[str, str | tuple[str, str], tuple[str, str] | None]] = (
         [("pair", p, p) for p in unjoined_pairs(model, realisation)]
@@ -196,11 +215,15 @@ def structural_dictionary(model: Model, data: RideData, stop: int, realisation: 
             phis = {"a": res[f"acc.{target}"]}
         ss = mode_state_space(lin, realisation, [("change", vec)]).select_outputs(
             [names[k.split(".")[1]] for k in keys])
+        # an element from the rider to the motorcycle off the seat takes its own force off the seat pad
+        across = ends is not None and (ends[0] in rider) != (ends[1] in rider) and lin.seat not in ends
         basis = {}
         for bname, phi in phis.items():
             U = np.zeros((stop, ss.n_inputs))
             U[:, -1] = phi
             y = simulate(ss, t, U, x0="zero").y
+            if across:
+                y = y + np.array([k.endswith(".force") for k in keys], float) * phi[:, None]
             basis[bname] = {k: bandpass(y[:, j], data.fs) for j, k in enumerate(keys)}
         if max(float(np.std(b[k])) for b in basis.values() for k in keys) < 1e-12:
             continue  # no path from this change to what is measured

@@ -24,7 +24,7 @@ from moto_vib_ros.analysis.diagnose.residuals import (
 )
 from moto_vib_ros.analysis.diagnose.settings import BAND_HZ, MEASURED
 from moto_vib_ros.dynamics.simulate import simulate
-from moto_vib_ros.dynamics.statespace import free_nodes_for, mode_state_space
+from moto_vib_ros.dynamics.statespace import mode_state_space, rider_chain
 from moto_vib_ros.model import Model
 from moto_vib_ros.model.effects import Effect, EngineHarmonic, RiderMassScale, SensorTimeOffset, WheelbaseDelay
 from moto_vib_ros.model.realisation import InputTransform, equivalent_linear_model, linear_part
@@ -172,7 +172,7 @@ def fit_engine_harmonics(ctx: Context, peaks_hz: list[float]) -> list[Fit]:
     if not d.has_road or not peaks_hz:
         return []
     lin = equivalent_linear_model(ctx.model)
-    rider = set(free_nodes_for(lin, [lin.seat])) | {lin.seat}
+    rider = set(rider_chain(lin)) | {lin.seat}
     keys = [k for k in ctx.pred if k.startswith("road.")]
     names = output_names(lin)
     span = ctx.split.fit  # 60 s at most: a frequency to 1e-3 Hz needs no more, and the grid search scans it

@@ -33,7 +33,7 @@ from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose.fitters import Context
 from moto_vib_ros.analysis.diagnose.residuals import Split, measured, predict
 from moto_vib_ros.analysis.diagnose.settings import FIT_SPAN_S, NONLINEAR_FIT_SPAN_S
-from moto_vib_ros.dynamics.statespace import free_nodes_for
+from moto_vib_ros.dynamics.statespace import rider_chain
 from moto_vib_ros.model import Model
 from moto_vib_ros.model.effects import Effect, Stage
 from moto_vib_ros.model.realisation import InputTransform, element_ends, linear_part
@@ -49,7 +49,7 @@ def effect_paths(ctx: Context, effect: Effect) -> tuple[str, ...]:
     """The paths an effect changes: the rider path (driven by the measured seat) only when it acts on the
     rider's side of the seat; a model-wide or input effect changes both."""
     lin = linear_part(ctx.model)
-    rider = set(free_nodes_for(lin, [lin.seat]))
+    rider = set(rider_chain(lin))
     target = effect.target
     ends: tuple[str, ...]
     if getattr(effect, "element", None) is not None:

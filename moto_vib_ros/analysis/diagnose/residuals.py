@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
+from scipy import interpolate, signal
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.alignment import AlignedRide, AlignmentError
@@ -27,9 +27,10 @@ from moto_vib_ros.analysis.diagnose.settings import (
     DiagnosisError,
 )
 from moto_vib_ros.dynamics.nonlinear import simulate_model
+from moto_vib_ros.dynamics.statespace import across_seat_ends
 from moto_vib_ros.model import Model
 from moto_vib_ros.model.effects import Stage
-from moto_vib_ros.model.realisation import InputTransform
+from moto_vib_ros.model.realisation import InputTransform, linear_part
 from moto_vib_ros.recording.dataset import Ride
 
 PREDICT_CHUNK = 1 << 15  # grid samples (82 s at 400 Hz) integrated at a time on the finer grid
@@ -116,18 +117,23 @@ def road_inputs(model: Model, data: RideData, stop: int, substeps: int = 1, begi
     return np.column_stack([front, rear])
 
 
-def _integrated(model: Model, data: RideData, stop: int, realisation: str, outputs: list[str]
-                ) -> dict[str, np.ndarray]:
+def _integrated(model: Model, data: RideData, stop: int, realisation: str, outputs: list[str],
+                ends: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """The model's ``outputs`` on ``t[:stop]``, integrated at INTEGRATION_SUBSTEPS x the grid's rate on the
     inputs' own splines; a model without element laws in chunks of PREDICT_CHUNK grid samples, each started
-    from the last one's final state (the fine grid of an hour's ride is never held whole)."""
+    from the last one's final state (the fine grid of an hour's ride is never held whole). ``ends``: on the
+    rider path, the motion of the nodes joined to the rider across the seat on the grid (:func:`across_seat_drive`)."""
     n = INTEGRATION_SUBSTEPS
     inputs = InputTransform(model)
+    ends_spline = None if ends is None else interpolate.CubicSpline(data.t[:stop], ends[:stop], axis=0)
 
     def drive(span: slice) -> np.ndarray:
         if realisation == "road":
             return road_inputs(model, data, span.stop, n, span.start)
-        return data.true(T.IMU_SEAT, inputs, span, n)
+        seat = data.true(T.IMU_SEAT, inputs, span, n)
+        if ends_spline is None:
+            return seat
+        return np.column_stack([seat, ends_spline(data.grid(span, n))])
 
     chunk = stop if any(e.stage is Stage.ELEMENT for e in model.effects) else PREDICT_CHUNK
     parts: list[np.ndarray] = []
@@ -146,20 +152,55 @@ def _integrated(model: Model, data: RideData, stop: int, realisation: str, outpu
     return {name: y[:, i] for i, name in enumerate(res.output_names)}
 
 
+def across_seat_names(model: Model) -> tuple[list[str], list[tuple[str, str | None]]]:
+    """Road-path outputs the rider path takes for the nodes joined to the rider across the seat, and how each
+    of its inputs is made of them: ``acc.<node>``, then ``vel``, ``disp`` of the node less the seat's (the
+    inputs of :func:`~moto_vib_ros.dynamics.statespace.prescribed_motion_state_space` after the seat's)."""
+    lin = linear_part(model)
+    ends = across_seat_ends(lin)
+    if not ends:
+        return [], []
+    columns: list[tuple[str, str | None]] = [(f"acc.{e}", None) for e in ends]
+    columns += [(f"{q}.{e}", f"{q}.{lin.seat}") for q in ("vel", "disp") for e in ends]
+    names = sorted({n for pair in columns for n in pair if n is not None})
+    return names, columns
+
+
+def across_seat_drive(model: Model, data: RideData, stop: int, road: dict[str, np.ndarray] | None = None
+                      ) -> np.ndarray | None:
+    """(N, 3k) the motion of the nodes joined to the rider across the seat (:func:`across_seat_names`),
+    predicted on the road path: the rider path takes it beside the measured seat (no sensor measures it).
+    ``None`` when the model has none; ``road``: the road path's outputs already integrated, if they hold it."""
+    names, columns = across_seat_names(model)
+    if not names:
+        return None
+    if not data.has_road:
+        ends = ", ".join(sorted({c[0].split(".", 1)[1] for c in columns}))
+        raise DiagnosisError(f"the model joins the rider to {ends} across the seat: the rider path needs that "
+                             "motion, predicted from the road, and this ride has no /road/front")
+    if road is None or any(k not in road for k in names):
+        road = _integrated(model, data, stop, "road", names)
+    return np.column_stack([road[a][:stop] - (road[b][:stop] if b else 0.0) for a, b in columns])
+
+
 def predict(model: Model, data: RideData, stop: int | None = None, paths: Sequence[str] = ("road", "rider")
             ) -> Predictions:
     """Dynamic predictions of every available comparison on ``data.t[:stop]``."""
     stop = data.t.size if stop is None else stop
     out: Predictions = {}
     names = output_names(model)
+    rider = "rider" in paths and "seat" in data.measured and bool({"head", "force"} & set(data.measured))
+    ends = across_seat_names(model)[0] if rider else []
+    road: dict[str, np.ndarray] | None = None
     if "road" in paths and data.has_road:
-        res = _integrated(model, data, stop, "road", [names[k] for k in OUTPUTS])
+        road = _integrated(model, data, stop, "road", list(dict.fromkeys([names[k] for k in OUTPUTS] + ends)))
         for k in OUTPUTS:
             if k in data.measured:
-                out[f"road.{k}"] = res[names[k]]
-    if "rider" in paths and "seat" in data.measured and ({"head", "force"} & set(data.measured)):
+                out[f"road.{k}"] = road[names[k]]
+    if rider:
         keys = [k for k in ("head", "force") if k in data.measured]
-        res = _integrated(model, data, stop, "imu_seat", [names[k] for k in keys])
+        res = _integrated(model, data, stop, "imu_seat", [names[k] for k in keys],
+                          across_seat_drive(model, data, stop, road))
         for k in keys:
             out[f"rider.{k}"] = res[names[k]]
     return out
