@@ -65,6 +65,11 @@ class Plant:
     def element_added(self, a: str, b: str, k: float, c: float) -> Plant:
         return replace(self, elements=(*self.elements, (f"plant_{a}_{b}", a, b, k, c)))
 
+    def node_added(self, name: str, mass: float, to: str, k: float, c: float) -> Plant:
+        """A degree of freedom the model lacks: ``mass`` [kg] hung from node ``to`` on a spring-damper."""
+        return replace(self, nodes=(*self.nodes, name), mass=(*self.mass, mass),
+                       elements=(*self.elements, (f"plant_{to}_{name}", to, name, k, c)))
+
     def mass_changed(self, node: str, factor: float) -> Plant:
         m = list(self.mass)
         m[self.idx(node)] *= factor

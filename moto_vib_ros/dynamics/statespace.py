@@ -174,7 +174,9 @@ def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_
     also hold each later node's velocity ``relvel.<node>`` [m/s] and displacement ``reldisp.<node>`` [m]
     relative to the first, and the realisation is exact (``G 1 = 0``, so ``G v_p = sum_j G_j d_j'``; the
     seat force, eq. 14 less what those elements carry, needs their elongation ``y_r + sum_j R_rj d_j - d_o``).
-    The absolute acceleration of a free node is ``y'' + R a_p = M_ff^-1 (-K_ff y - C_ff y' - G v_p)``.
+    The absolute acceleration of a free node is ``y'' + R a_p = M_ff^-1 (-K_ff y - C_ff y' - G v_p)``;
+    ``rel_disp``/``rel_vel`` are a node's motion relative to the first driven node (``y`` when it is the only
+    one), which element laws on this realisation are integrated on.
     ``node_forces`` (as in :func:`road_state_space`) add ``M_ff^-1 f_f`` to both; a force on a driven node
     changes nothing.
     """
@@ -221,13 +223,25 @@ def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_
         vel_cols = slice(npd, npd + nrel)
         B[nf : 2 * nf, vel_cols] = -Minv @ G[:, 1:]
         acc_free_D[:, vel_cols] = -Minv @ G[:, 1:]
-    # Output rows: relative disp/vel of free nodes, absolute acc of free and driven nodes, seat force.
+    # Output rows: disp/vel of free nodes relative to the first driven node (y, plus R's share of the later
+    # driven nodes' relative motion), absolute acc of free and driven nodes, seat force.
     C_rows = [np.hstack([np.eye(nf), np.zeros((nf, ns - nf))]), A[:nf], acc_free, np.zeros((npd, ns))]
     drive_D = np.zeros((npd, nin + nfo))
     drive_D[:, :npd] = np.eye(npd)
-    D_rows = [np.zeros((nf, nin + nfo)), np.zeros((nf, nin + nfo)), acc_free_D, drive_D]
+    rel_disp_D, rel_vel_D = np.zeros((nf, nin + nfo)), np.zeros((nf, nin + nfo))
+    if nrel:
+        rel_vel_D[:, npd : npd + nrel] = R[:, 1:]
+        rel_disp_D[:, npd + nrel : npd + 2 * nrel] = R[:, 1:]
+    D_rows = [rel_disp_D, rel_vel_D, acc_free_D, drive_D]
     names = [f"rel_disp.{x}" for x in free] + [f"rel_vel.{x}" for x in free]
     names += [f"acc.{x}" for x in free] + [f"acc.{x}" for x in driven]
+    if nrel:  # the later driven nodes' own relative motion (the inputs), for element kinematics
+        later = np.zeros((2 * nrel, nin + nfo))
+        later[:nrel, npd + nrel : npd + 2 * nrel] = np.eye(nrel)
+        later[nrel:, npd : npd + nrel] = np.eye(nrel)
+        C_rows.append(np.zeros((2 * nrel, ns)))
+        D_rows.append(later)
+        names += [f"rel_disp.{x}" for x in driven[1:]] + [f"rel_vel.{x}" for x in driven[1:]]
     order = list(free) + list(driven)
     acc_C = np.vstack([acc_free, np.zeros((npd, ns))])
     acc_D = np.vstack(D_rows[2:4])

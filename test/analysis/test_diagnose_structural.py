@@ -143,17 +143,30 @@ def test_intervals_cover_the_true_value_over_ten_noise_seeds(tmp_path):
     assert np.all(np.median(widths, axis=0) < [0.3, 0.5])
 
 
-def test_the_riders_arms_outside_the_library_are_not_explained_and_located(tmp_path):
-    """Arms holding the handlebar: an element across the seat (handlebar - upper torso), which the library
-    leaves out (it would join the two paths the diagnosis keeps apart). The verdict stays short of
-    explained, and the report says where the residual lives and what it resembles."""
+def test_the_riders_arms_are_an_element_across_the_seat(tmp_path):
+    """Arms holding the handlebar (handlebar - upper torso, 8 kN/m, 300 N s/m): outside the library until
+    session 14 (proxies, partially_explained), a missing element across the seat since."""
     plant = Plant.paper().element_added("handlebar", "upper_torso", 8000.0, 300.0)
+    res = _diagnose(_ride(tmp_path, plant, 11, _rates(400, 400, 400, 400)))
+    assert [e["name"] for e in res["effects"]] == ["missing_element"]
+    p = res["effects"][0]["parameters"]
+    assert sorted(p["between"]) == ["handlebar", "upper_torso"]
+    assert p["stiffness"] == pytest.approx(8000.0, rel=0.3)
+    assert p["damping"] == pytest.approx(300.0, rel=0.5)
+
+
+def test_a_degree_of_freedom_outside_the_library_is_not_explained_and_located(tmp_path):
+    """A top box (6 kg on a 20 kN/m, 60 N s/m mount on the chassis: 9.2 Hz) is a node the model lacks, which no
+    effect of the library adds. The verdict stays short of explained, and the report says where the residual
+    lives (around the box's frequency) and what it resembles."""
+    plant = Plant.paper().node_added("top_box", 6.0, "chassis", 20000.0, 60.0)
     res = _diagnose(_ride(tmp_path, plant, 11, _rates(400, 400, 400, 400)))
     assert res["verdict"] in ("unexplained", "partially_explained")
     where = {u["path"]: u for u in res["unexplained_residual"]}
-    assert {"road_to_seat", "seat_to_head"} <= set(where), where
+    assert "road_to_seat" in where, where
     for u in where.values():
         lo, hi = u["band_hz"]
         assert 0.5 <= lo < hi <= 20.0 and u["kind"].startswith(("linear", "nonlinear", "independent"))
         assert len(u["resembles"]) == 3 and all(0.0 <= r["share"] <= 1.0 for r in u["resembles"])
-    assert any("handlebar" in r["change"] for r in where["road_to_seat"]["resembles"]), where["road_to_seat"]
+    lo, hi = where["road_to_seat"]["band_hz"]
+    assert lo <= 9.2 <= hi, where["road_to_seat"]

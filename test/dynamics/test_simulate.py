@@ -358,7 +358,8 @@ def test_a_rider_joined_across_the_seat_is_driven_by_both_ends(paper_model, lowe
         plant["vel.seat"] - plant["vel.lower_torso"])
     u = np.column_stack([plant["acc.seat"], plant[f"acc.{lower}"], plant[f"vel.{lower}"] - plant["vel.seat"],
                          plant[f"disp.{lower}"] - plant["disp.seat"]])
-    got = simulate_model(model, t, u, ["acc.head", "seat_force"], realisation="imu_seat", x0="zero")
+    got = simulate_model(model, t, u, ["acc.head", "seat_force", "rel_disp.upper_torso", f"rel_vel.{lower}"],
+                         realisation="imu_seat", x0="zero")
     keep = t > 5.0  # past the start-up transient of the zero initial state
 
     def rel(a: np.ndarray, b: np.ndarray) -> float:
@@ -366,6 +367,9 @@ def test_a_rider_joined_across_the_seat_is_driven_by_both_ends(paper_model, lowe
 
     assert rel(got["acc.head"], plant["acc.head"]) < 2e-3
     assert rel(got["seat_force"], pad) < 2e-3
+    # motion relative to the seat, what element laws on this path are integrated on
+    assert rel(got["rel_disp.upper_torso"], plant["disp.upper_torso"] - plant["disp.seat"]) < 2e-3
+    assert rel(got[f"rel_vel.{lower}"], plant[f"vel.{lower}"] - plant["vel.seat"]) < 1e-12
     rider_inertia = sum(lin.masses[lin.node_index(r)] * plant[f"acc.{r}"] for r in lin.rider)
     assert rel(rider_inertia, pad) > 0.05  # the backrest's share is not small: eq. 14 alone would be wrong
     H = mode_state_space(lin, "road").frequency_response(np.array([2.0, 6.0]))
