@@ -248,18 +248,12 @@ def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_
     mass_row = np.array([model.masses[model.node_index(x)] if x in model.rider else 0.0 for x in order])
     if np.any(mass_row):
         force_C, force_D = mass_row @ acc_C, mass_row @ acc_D
-        for el, r, o in cross:  # + k e + c e' of each, e = z_r - z_o = y_r + sum_j R_rj d_j - d_o (R 1 = 1)
-            i, jo = free.index(r), driven.index(o)
-            e_C, v_C = np.zeros(ns), np.zeros(ns)
-            e_C[i], v_C[nf + i] = 1.0, 1.0
-            e_D, v_D = np.zeros(nin + nfo), np.zeros(nin + nfo)
-            for j in range(1, npd):
-                v_D[npd + j - 1] += R[i, j]
-                e_D[npd + nrel + j - 1] += R[i, j]
-            v_D[npd + jo - 1] -= 1.0
-            e_D[npd + nrel + jo - 1] -= 1.0
-            force_C = force_C + el.stiffness * e_C + el.damping * v_C
-            force_D = force_D + el.stiffness * e_D + el.damping * v_D
+        rows_C, rows_D = np.vstack(C_rows), np.vstack(D_rows)
+        for el, r, o in cross:  # + k e + c e' of each, e = z_r - z_o from the relative rows above
+            for q, coef in (("rel_disp", el.stiffness), ("rel_vel", el.damping)):
+                i, j = names.index(f"{q}.{r}"), names.index(f"{q}.{o}")
+                force_C = force_C + coef * (rows_C[i] - rows_C[j])
+                force_D = force_D + coef * (rows_D[i] - rows_D[j])
         C_rows.append(force_C)
         D_rows.append(force_D)
         names.append("seat_force")

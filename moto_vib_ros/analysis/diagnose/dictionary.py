@@ -79,6 +79,14 @@ def _pair_kinematics(lin: Model, res: Any, u: np.ndarray, t: np.ndarray, realisa
     return out
 
 
+def _with_pad_share(y: np.ndarray, keys: list[str], tension: np.ndarray, across: bool) -> np.ndarray:
+    """Born responses ``y`` (N, keys) with an element across the seat's own tension added to the ``force``
+    comparisons: the seat pad carries the rider's inertia less that element's force (statespace)."""
+    if not across:
+        return y
+    return y + np.array([k.endswith(".force") for k in keys], float) * tension[:, None]
+
+
 def path_elements(model: Model, realisation: str) -> list[str]:
     """Elements whose force reaches the path's compared outputs."""
     lin = linear_part(model)
@@ -126,9 +134,7 @@ def element_dictionary(model: Model, data: RideData, stop: int, realisation: str
             phi = fn(e, v, vs)
             U = np.zeros((stop, ss.n_inputs))
             U[:, -1] = phi  # the element tension input; its pair of forces is in the realisation
-            y = simulate(ss, t, U, x0="zero").y
-            if across:
-                y = y + np.array([k.endswith(".force") for k in keys], float) * phi[:, None]
+            y = _with_pad_share(simulate(ss, t, U, x0="zero").y, keys, phi, across)
             basis[bname] = {k: bandpass(y[:, i], data.fs) for i, k in enumerate(keys)}
         if max(float(np.std(basis["v"][k])) for k in keys) < 1e-12:
             continue  # no path from this element to what is measured
@@ -221,9 +227,7 @@ def structural_dictionary(model: Model, data: RideData, stop: int, realisation: 
         for bname, phi in phis.items():
             U = np.zeros((stop, ss.n_inputs))
             U[:, -1] = phi
-            y = simulate(ss, t, U, x0="zero").y
-            if across:
-                y = y + np.array([k.endswith(".force") for k in keys], float) * phi[:, None]
+            y = _with_pad_share(simulate(ss, t, U, x0="zero").y, keys, phi, across)
             basis[bname] = {k: bandpass(y[:, j], data.fs) for j, k in enumerate(keys)}
         if max(float(np.std(b[k])) for b in basis.values() for k in keys) < 1e-12:
             continue  # no path from this change to what is measured

@@ -175,7 +175,7 @@ def across_seat_drive(model: Model, data: RideData, stop: int, road: dict[str, n
     if not names:
         return None
     if not data.has_road:
-        ends = ", ".join(sorted({c[0].split(".", 1)[1] for c in columns}))
+        ends = ", ".join(across_seat_ends(linear_part(model)))
         raise DiagnosisError(f"the model joins the rider to {ends} across the seat: the rider path needs that "
                              "motion, predicted from the road, and this ride has no /road/front")
     if road is None or any(k not in road for k in names):
