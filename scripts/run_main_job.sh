@@ -25,7 +25,7 @@ python -m moto_vib_ros.ros.node --ros-args --params-file "$ROOT/config/moto_vib_
   -p record_dir:="$OUT/session_bag" -p use_sim_time:=true > "$OUT/node.log" 2>&1 &
 NODE=$!
 trap 'kill -INT $NODE 2>/dev/null || true' EXIT
-python -m moto_vib_ros replay "$BAG" --rate "$RATE" --wait-for-subscribers 10
+python -m moto_vib_ros replay "$BAG" --rate "$RATE" --wait-for-subscribers 30
 sleep 1
 kill -INT $NODE
 wait $NODE || true

@@ -20,7 +20,7 @@ from typing import Generic, TypeVar
 import numpy as np
 from scipy import signal
 
-from moto_vib_ros.dynamics import compiled
+from moto_vib_ros.dynamics import compiled, streaming_compiled
 from moto_vib_ros.dynamics.statespace import (
     DiscreteFOH,
     ModalForm,
@@ -335,10 +335,14 @@ class StreamingSimulator:
         Distinct step lengths kept.
     dt_resolution : float
         Step lengths closer than this [s] share one discretisation.
+    compiled : bool, optional
+        Step uncached lengths and blocks with the compiled loop
+        (:mod:`~moto_vib_ros.dynamics.streaming_compiled`; default: when numba is installed), else in numpy.
+        The same recursion either way; loading it costs about a second once per process.
     """
 
     def __init__(self, ss: StateSpace, outputs: Sequence[str] | None = None, cache_size: int = 256,
-                 dt_resolution: float = 1e-9) -> None:
+                 dt_resolution: float = 1e-9, compiled: bool | None = None) -> None:
         self.ss = ss.select_outputs(outputs)
         self.output_names = self.ss.output_names
         self._n = ss.n_states
@@ -358,10 +362,26 @@ class StreamingSimulator:
         self._cache = StepLengthCache(self._step_matrix, cache_size, dt_resolution, always_build=modal is None)
         self._modal = modal
         self._block = None if modal is None else _BlockModes.of(modal, self.ss.C)
+        self._kernel = None
+        if self._block is not None and compiled is not False:
+            self._kernel = streaming_compiled.load()
+            if compiled and self._kernel is None:
+                raise RuntimeError("compiled=True: the compiled step loop needs numba (extra [fast]) and a "
+                                   "writable kernel cache (MOTO_VIB_KERNEL_CACHE)")
+        if self._kernel is not None:
+            b = self._block
+            self._kargs = streaming_compiled.pack(b.lam, b.Vinv, b.Vinv_B, b.V, b.CV, self.ss.D, self.ss.E)
+            self._one_u = np.empty((1, self._m))
+            self._one_dt = np.empty(1)
 
     @property
     def state(self) -> np.ndarray:
         return self._buf[: self._n]
+
+    @property
+    def compiled(self) -> bool:
+        """Whether uncached step lengths and blocks run in the compiled loop."""
+        return self._kernel is not None
 
     @property
     def time(self) -> float | None:
@@ -396,10 +416,16 @@ class StreamingSimulator:
             if not dt > 0:
                 raise ValueError(f"t: expected a time after {self._t!r} s, got {t!r}")
             W = self._cache.get(dt)
+        self._t = t
+        if W is None and self._kernel is not None:  # a step length without a cached W, compiled
+            self._one_u[0] = u
+            self._one_dt[0] = dt
+            y1 = np.empty((1, self.ss.C.shape[0]))
+            self._kernel(*self._kargs, self._buf, self._one_u, self._one_dt, y1)  # moves the inputs along too
+            return y1[0]
         self._u_prev[:] = self._u_new
         self._u_new[:] = u
-        self._t = t
-        if W is None:  # a step length without a cached W
+        if W is None:  # a step length without a cached W, in numpy
             assert self._modal_stepper is not None
             x_cx = self._modal_stepper.advance(self._buf, dt)
             n = self._n
@@ -429,6 +455,11 @@ class StreamingSimulator:
         blk = self._block
         if blk is None or t.size == 1:  # a defective A has no modal recursion: one by one
             return np.array([self.step(tk, uk) for tk, uk in zip(t, u, strict=True)])
+        if self._kernel is not None:
+            y = np.empty((t.size, self.ss.C.shape[0]))
+            self._kernel(*self._kargs, self._buf, np.ascontiguousarray(u), dts, y)
+            self._t = float(t[-1])
+            return y
         U = np.vstack([self._u_new, u])
         bu = U @ blk.Vinv_B.T  # inputs in modal coordinates, one row per sample
         e, w0, w1 = foh_mode_weights_block(blk.lam, dts)

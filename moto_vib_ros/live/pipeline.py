@@ -47,6 +47,7 @@ NRMSE_RATE_HZ = 20.0  # running-NRMSE publications per second of stamp time
 HISTORY_S = 10.0  # predictions kept for residuals of measurements that arrive late
 MAX_PENDING = 50_000  # measured samples waiting for a prediction (the oldest go first, counted)
 BLOCK_MIN_STEPS = 24  # fewer waiting driving samples step one by one: the block step's fixed cost is ~20 steps
+BLOCK_MIN_STEPS_COMPILED = 12  # the same with the compiled loop (measured: blocks of 12 cost as much either way)
 
 
 @dataclass
@@ -331,13 +332,15 @@ class LivePipeline:
             ts.append(t)
             vps.append(vp)
             vss.append(vp if vs is None else vs)
-        if len(ts) >= BLOCK_MIN_STEPS and isinstance(self.stepper, StreamingSimulator):
-            if self.stepper.time is None:
+        st = self.stepper
+        least = BLOCK_MIN_STEPS_COMPILED if isinstance(st, StreamingSimulator) and st.compiled else BLOCK_MIN_STEPS
+        if len(ts) >= least and isinstance(st, StreamingSimulator):
+            if st.time is None:
                 self._step(ts[0], vps[0], vss[0], out)
                 del ts[0], vps[0], vss[0]
             t = np.array(ts)
-            start = self.stepper.time
-            if t.size >= BLOCK_MIN_STEPS and start is not None and t[0] > start and (np.diff(t) > 0).all():
+            start = st.time
+            if t.size >= least and start is not None and t[0] > start and (np.diff(t) > 0).all():
                 self._step_block(t, np.array(vps), np.array(vss), out)
                 return
         for t, vp, vs in zip(ts, vps, vss, strict=True):

@@ -217,16 +217,22 @@ def _van_loan_steps(ss, t, u):
     return np.array(ref), x
 
 
-def test_streaming_wall_clock_jitter_equals_block_exponential_steps(road_ss):
+STEPPERS = [pytest.param(False, id="numpy"), pytest.param(True, id="compiled", marks=pytest.mark.skipif(
+    importlib.util.find_spec("numba") is None, reason="the compiled step loop needs numba (extra [fast])"))]
+
+
+@pytest.mark.parametrize("compiled", STEPPERS)
+def test_streaming_wall_clock_jitter_equals_block_exponential_steps(road_ss, compiled):
     """Stamps jittered continuously (every dt new, as wall-clock stamps are), then a regular stretch: the
-    streaming steps (mode by mode while stamps jitter, the cached W once one dt recurs alone) equal
-    Van Loan's expm discretisation computed afresh for every step."""
+    streaming steps (mode by mode while stamps jitter, in numpy or the compiled loop; the cached W once one
+    dt recurs alone) equal Van Loan's expm discretisation computed afresh for every step."""
     rng = np.random.default_rng(11)
     sel = road_ss.select_outputs(["acc.seat", "acc.head", "seat_force"])
     dt = np.concatenate([1e-3 + 3e-4 * rng.uniform(-1, 1, 400), np.full(1500, 2.5e-3)])
     t = 5.0 + np.concatenate([[0.0], np.cumsum(dt)])
     u = np.cumsum(rng.standard_normal((t.size, 2)), axis=0) * 1e-4
-    st = StreamingSimulator(sel)
+    st = StreamingSimulator(sel, compiled=compiled)
+    assert (st._kernel is not None) == compiled  # white box: the path asked for is the one that ran
     y = np.array([st.reset(t[0], u[0])] + [st.step(t[k], u[k]) for k in range(1, t.size)])
     ref, x = _van_loan_steps(sel, t, u)
     assert np.max(np.abs(y - ref) / np.abs(ref).max(axis=0)) < 1e-10
@@ -234,8 +240,9 @@ def test_streaming_wall_clock_jitter_equals_block_exponential_steps(road_ss):
     np.testing.assert_allclose(st.state, x, rtol=1e-9, atol=1e-12 * np.abs(x).max())
 
 
+@pytest.mark.parametrize("compiled", STEPPERS)
 @pytest.mark.parametrize("mode", ["road", "imu_seat", "imu_axles"])
-def test_block_steps_equal_block_exponential_steps(paper_model, mode):
+def test_block_steps_equal_block_exponential_steps(paper_model, mode, compiled):
     """step_block over blocks of 1-300 wall-clock-jittered samples (5 kHz, the node's block path) equals
     Van Loan's expm discretisation computed afresh for every step, outputs and final state."""
     from moto_vib_ros.dynamics.statespace import mode_state_space
@@ -244,7 +251,7 @@ def test_block_steps_equal_block_exponential_steps(paper_model, mode):
     rng = np.random.default_rng(17)
     t = 3.0 + np.cumsum(2e-4 * rng.uniform(0.7, 1.3, 1500))
     u = np.cumsum(rng.standard_normal((t.size, ss.n_inputs)), axis=0) * 1e-4
-    st = StreamingSimulator(ss)
+    st = StreamingSimulator(ss, compiled=compiled)
     ys, k = [st.reset(t[0], u[0])[None, :]], 1
     while k < t.size:
         n = int(rng.integers(1, 300))
@@ -257,7 +264,8 @@ def test_block_steps_equal_block_exponential_steps(paper_model, mode):
     np.testing.assert_allclose(st.state, x, rtol=0, atol=1e-10 * np.abs(x).max())
 
 
-def test_block_steps_on_a_lattice_equal_lsim_on_the_fine_grid(road_ss):
+@pytest.mark.parametrize("compiled", STEPPERS)
+def test_block_steps_on_a_lattice_equal_lsim_on_the_fine_grid(road_ss, compiled):
     """Irregular stamps on a 0.1 ms lattice stepped in blocks equal lsim on the 0.1 ms grid (an
     integrator the package does not share) of the same piecewise-linear input."""
     rng = np.random.default_rng(5)
@@ -268,7 +276,7 @@ def test_block_steps_on_a_lattice_equal_lsim_on_the_fine_grid(road_ss):
     u_fine = np.column_stack([np.interp(t_fine, t_irr, u_irr[:, j]) for j in range(2)])
     outs = ["acc.seat", "acc.head", "vel.chassis"]  # no feedthrough: the slope term is the interval's
     ref = _lsim_outputs(road_ss.select_outputs(outs), t_fine, u_fine, np.zeros(road_ss.n_states))[fine]
-    st = StreamingSimulator(road_ss, outputs=outs)
+    st = StreamingSimulator(road_ss, outputs=outs, compiled=compiled)
     st.reset(t_irr[0], u_irr[0], x0="zero")
     y = np.vstack([st.step_block(t_irr[k : k + 64], u_irr[k : k + 64]) for k in range(1, t_irr.size, 64)])
     assert np.max(np.abs(y - ref[1:]) / np.abs(ref).max(axis=0)) < 1e-9
