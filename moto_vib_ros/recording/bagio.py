@@ -13,8 +13,8 @@
 from __future__ import annotations
 
 import time
-from collections import defaultdict
-from collections.abc import Iterable, Iterator
+from collections import Counter, defaultdict
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,6 +25,7 @@ from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from moto_vib_ros.progress import READ_STEP, reading_bar
+from moto_vib_ros.recording.mcap_append import add_messages
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 BAG_VERSION = 9
@@ -199,6 +200,50 @@ class BagRecorder:
             self._unflushed_from_ns = t_ns
         if (time.monotonic() - self._last_flush >= self.flush_period
                 or t_ns - self._unflushed_from_ns >= self.flush_period * 1e9):
+            self.flush()
+
+    def write_batch(self, batch: Sequence[tuple[str, int, bytes]]) -> None:
+        """:meth:`write` for many ``(topic, t_ns, data)`` in order, ~4x faster: files split at the same
+        message by duration, by size at the first message of a batch that finds the file full (a file
+        may pass ``split_size_bytes`` by one batch); the flush period is checked after the batch."""
+        if self.closed or self._writer is None:
+            raise BagError(f"{self.path}: recorder is closed")
+        i, n = 0, len(batch)
+        while i < n:
+            cur = self.files[-1]
+            if cur.start_ns is not None and (
+                (self.split_ns and batch[i][1] - cur.start_ns >= self.split_ns)
+                or (self.split_size and self._stream.tell() >= self.split_size)
+            ):
+                self._close_file()
+                self._open_file()
+                cur = self.files[-1]
+            start, end, j = cur.start_ns, cur.end_ns, i
+            while j < n:  # the run of messages that stays in this file
+                t = batch[j][1]
+                if j > i and self.split_ns and start is not None and t - start >= self.split_ns:
+                    break
+                start = t if start is None or t < start else start
+                end = t if t > end else end
+                j += 1
+            run = batch[i:j]
+            topics = [m[0] for m in run]
+            times = [m[1] for m in run]
+            channels = self._channels
+            assert self._writer is not None
+            add_messages(self._writer, [channels[topic] for topic in topics], times, [m[2] for m in run])
+            cur.start_ns, cur.end_ns = start, end
+            for topic, k in Counter(topics).items():
+                cur.counts[topic] += k
+            self.messages_written += j - i
+            newest = max(times)
+            self.newest_t_ns = newest if self.newest_t_ns is None else max(self.newest_t_ns, newest)
+            if self._unflushed_from_ns is None:
+                self._unflushed_from_ns = times[0]
+            i = j
+        if self._unflushed_from_ns is not None and (
+                time.monotonic() - self._last_flush >= self.flush_period
+                or self.newest_t_ns - self._unflushed_from_ns >= self.flush_period * 1e9):
             self.flush()
 
     def flush(self) -> None:

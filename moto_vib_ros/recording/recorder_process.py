@@ -231,8 +231,7 @@ def _serve(conn: Connection, config: dict[str, Any]) -> int:
                 break
             if isinstance(msg, tuple) and msg and msg[0] == "close":
                 break
-            for i, t_ns, data in msg:
-                rec.write(names[i], t_ns, data)
+            rec.write_batch([(names[i], t_ns, data) for i, t_ns, data in msg])
             try:
                 conn.send(("stats", rec.messages_written, len(rec.files), rec.newest_t_ns))
             except OSError:

@@ -9,6 +9,7 @@ import sys
 import textwrap
 import time
 
+import numpy as np
 import pytest
 import yaml
 
@@ -38,6 +39,52 @@ def test_record_rotate_and_read(tmp_path):
     assert len(msgs) == 3500
     assert msgs[-1][3].point.z == pytest.approx(3499e-6)
     assert message_counts(bag) == {T.ROAD_FRONT: 3500}
+
+
+@pytest.mark.parametrize("compression", ["zstd", "none"])
+def test_batches_write_the_files_single_messages_write(tmp_path, compression):
+    """write_batch (records packed in one struct call each) against write (mcap's own add_message): the
+    same bytes in every file and the same metadata, with two topics, log times out of order and repeated,
+    batches of 1-700 that straddle the 1 s splits and chunks that overflow (256 KiB)."""
+    from moto_vib_ros.recording.mcap_append import fast_path_works
+
+    assert fast_path_works()  # with the installed mcap (else write_batch is write, and this proves nothing)
+    rng = np.random.default_rng(4)
+    msgs = []
+    for k in range(12000):
+        t = k / 4000 + (0.002 if k % 97 == 0 else 0.0)  # every 97th 2 ms late: out of order
+        topic = T.ROAD_FRONT if k % 3 else T.IMU_HEAD
+        data = _point(t, k * 1e-6) if topic == T.ROAD_FRONT else serialize(message_for(topic, t, 9.81),
+                                                                           T.INPUT_TYPES[topic])
+        msgs.append((topic, round(t * 1e9), data))
+    bags = {}
+    for kind in ("one_by_one", "batches"):
+        bags[kind] = bag = tmp_path / kind
+        with BagRecorder(bag, split_duration_s=1.0, flush_period_s=1e6, compression=compression) as rec:
+            for topic in (T.ROAD_FRONT, T.IMU_HEAD):
+                rec.add_topic(topic, T.INPUT_TYPES[topic])
+            if kind == "one_by_one":
+                for m in msgs:
+                    rec.write(*m)
+            else:
+                k = 0
+                while k < len(msgs):
+                    n = int(rng.integers(1, 700))
+                    rec.write_batch(msgs[k : k + n])
+                    k += n
+    names = sorted(p.name.rsplit("_", 1)[-1] for p in bags["one_by_one"].glob("*.mcap"))
+    assert len(names) == 3
+    for name in names:
+        a = (bags["one_by_one"] / f"one_by_one_{name}").read_bytes()
+        b = (bags["batches"] / f"batches_{name}").read_bytes()
+        assert a == b, name
+    meta = [yaml.safe_load((b / "metadata.yaml").read_text())["rosbag2_bagfile_information"] for b in bags.values()]
+    for m in meta:
+        for f in m["files"]:
+            f["path"] = f["path"].rsplit("_", 1)[-1]
+        m["relative_file_paths"] = [p.rsplit("_", 1)[-1] for p in m["relative_file_paths"]]
+    assert meta[0] == meta[1]
+    assert message_counts(bags["batches"]) == {T.ROAD_FRONT: 8000, T.IMU_HEAD: 4000}
 
 
 def test_recorder_refuses_existing_dir_and_unknown_type(tmp_path):
