@@ -24,6 +24,7 @@ import warnings
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -151,6 +152,19 @@ def kernel(nc: int, nr: int, m: int, p: int) -> Callable[..., None]:
         spec.loader.exec_module(module)
         _kernels[key] = module.kern
         return module.kern
+
+
+def load_source(prefix: str, src: str, attr: str) -> Callable[..., Any]:
+    """``attr`` of the module ``src``, written into :func:`cache_dir` under a name from its hash and imported
+    (numba's cache finds a kernel's module by that name when it loads)."""
+    name = f"{prefix}_{hashlib.sha1(src.encode()).hexdigest()[:12]}"
+    path = _write_source(name, src)
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return getattr(module, attr)
 
 
 def _write_source(name: str, src: str) -> Path:

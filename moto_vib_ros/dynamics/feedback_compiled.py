@@ -11,9 +11,6 @@ directory (:func:`~moto_vib_ros.dynamics.compiled.cache_dir`) so numba compiles 
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
-import sys
 import threading
 from collections.abc import Callable
 
@@ -108,14 +105,7 @@ def available(n_steps: int) -> bool:
 def _kernel() -> Callable[..., np.ndarray]:
     with _lock:
         if not _loaded:
-            name = f"feedback_kernel_{hashlib.sha1(SOURCE.encode()).hexdigest()[:12]}"
-            path = compiled._write_source(name, SOURCE)
-            spec = importlib.util.spec_from_file_location(name, path)
-            assert spec is not None and spec.loader is not None
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[name] = module  # numba's cache finds the kernel's module by name when it loads
-            spec.loader.exec_module(module)
-            _loaded.append(module.loop)
+            _loaded.append(compiled.load_source("feedback_kernel", SOURCE, "loop"))
         return _loaded[0]
 
 

@@ -12,9 +12,6 @@ share is the conjugate). The source is written into the kernel cache directory
 
 from __future__ import annotations
 
-import hashlib
-import importlib.util
-import sys
 import threading
 from collections.abc import Callable
 
@@ -89,14 +86,7 @@ def foh_steps(K, DE, buf, U, dts, Y):
 def _kernel() -> Callable[..., None]:
     with _lock:
         if not _loaded:
-            name = f"streaming_kernel_{hashlib.sha1(SOURCE.encode()).hexdigest()[:12]}"
-            path = compiled._write_source(name, SOURCE)
-            spec = importlib.util.spec_from_file_location(name, path)
-            assert spec is not None and spec.loader is not None
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[name] = module  # numba's cache finds the kernel's module by name when it loads
-            spec.loader.exec_module(module)
-            _loaded.append(module.foh_steps)
+            _loaded.append(compiled.load_source("streaming_kernel", SOURCE, "foh_steps"))
         return _loaded[0]
 
 
