@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter, deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -312,6 +313,41 @@ class RunningNrmse:
         return math.sqrt(self._r2.value / var) if var > 1e-18 else 0.0
 
 
+class RecentValues:
+    """The last ``size`` values in a ring (no ordering kept): window statistics without a copy per sample."""
+
+    def __init__(self, size: int) -> None:
+        self._buf = np.empty(int(size))
+        self._next = 0
+        self._full = False
+
+    def __len__(self) -> int:
+        return self._buf.size if self._full else self._next
+
+    def append(self, x: float) -> None:
+        self._buf[self._next] = x
+        self._next += 1
+        if self._next == self._buf.size:
+            self._next, self._full = 0, True
+
+    def extend(self, xs: np.ndarray | Sequence[float]) -> None:
+        xs = np.asarray(xs, dtype=float)[-self._buf.size :]
+        n, size = xs.size, self._buf.size
+        end = self._next + n
+        if end <= size:
+            self._buf[self._next : end] = xs
+        else:
+            first = size - self._next
+            self._buf[self._next :] = xs[:first]
+            self._buf[: n - first] = xs[first:]
+        self._full = self._full or end >= size
+        self._next = end % size
+
+    def values(self) -> np.ndarray:
+        """The values held (a view; order not kept)."""
+        return self._buf if self._full else self._buf[: self._next]
+
+
 class LatencyHistogram:
     """Latencies since start in log-spaced bins (2 % wide, 1 us to 100 s): percentiles at flat memory."""
 
@@ -344,6 +380,16 @@ class LatencyHistogram:
                 self.counts[b] += 1
         self.n += int(s.size)
         self.max_s = max(self.max_s, float(s.max()))
+
+    def percentiles(self, qs: Sequence[float]) -> list[float]:
+        """:meth:`percentile` of each of ``qs``, from one cumulative count."""
+        if not self.n:
+            return [self.max_s for _ in qs]
+        cum = np.cumsum(self.counts)
+        ranks = np.ceil(np.asarray(qs, dtype=float) / 100.0 * self.n)
+        idx = np.searchsorted(cum, ranks, side="left")  # the first bin whose count reaches the rank
+        return [min(self.LOWEST_S * self.RATIO ** int(i), self.max_s) if i < len(self.counts) else self.max_s
+                for i in idx]
 
     def percentile(self, q: float) -> float:
         """Upper edge [s] of the bin holding the ``q``-th percentile (at most 2 % above it)."""

@@ -14,7 +14,6 @@ import signal
 import sys
 import threading
 import time
-from collections import deque
 from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
@@ -32,7 +31,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.cli_args import error_line
-from moto_vib_ros.dsp.conditioning import LatencyHistogram
+from moto_vib_ros.dsp.conditioning import LatencyHistogram, RecentValues
 from moto_vib_ros.live.accounting import SequenceGaps
 from moto_vib_ros.live.foxglove_server import FoxgloveForwarder
 from moto_vib_ros.live.health import StreamHealth, model_health
@@ -57,6 +56,7 @@ WAIT_MAX_S = 0.05  # longest idle wait: stale-input, diagnostics and recorder de
 POLL_REFRESH_S = 0.2  # how often the set of polled topics (those with a publisher) is renewed
 SPIN_WAIT_S = 0.5  # the executor's longest wait: how late a shutdown without a wake-up is seen
 SHUTDOWN_GRACE_S = 150.0  # closing beyond this is a hang (input thread 5 s + recorder up to 2 x 60 s)
+LATENCY_WINDOW = 5000  # the samples /diagnostics' latency p50/p99 are taken over
 MAX_STAMP_LATENCY_S = 60.0  # input stamp -> publish beyond this: the stamp is not on this machine's clock
 
 
@@ -134,8 +134,8 @@ class MotoVibNode(Node):
         self._publish_raw = {topic: pub.handle.publish_raw for topic, pub in self._pubs.items()}
         self._clock_handle = self.get_clock().handle
         self._diag_pub = self.create_publisher(DiagnosticArray, T.DIAGNOSTICS, 10)
-        self._latency = deque(maxlen=5000)  # receive -> last publication [s]
-        self._stamp_latency = deque(maxlen=5000)  # input stamp -> publication, wall clock [s]
+        self._latency = RecentValues(LATENCY_WINDOW)  # receive -> last publication [s]
+        self._stamp_latency = RecentValues(LATENCY_WINDOW)  # input stamp -> publication, wall clock [s]
         self._stamp_latency_all = LatencyHistogram()
         self._last_wall: dict[str, float] = {}
         self._started = time.monotonic()
@@ -314,10 +314,10 @@ class MotoVibNode(Node):
             self._publish(pubs, t_ns)
             if pubs:
                 done = time.perf_counter() - t_wall
-                self._latency.extend([done] * len(stamps))  # each sample waited for the whole block
+                self._latency.extend(np.full(len(stamps), done))  # each sample waited for the whole block
                 lag = time.time() - np.asarray(stamps)
                 lag = lag[(lag > 0) & (lag < MAX_STAMP_LATENCY_S)]
-                self._stamp_latency.extend(lag.tolist())
+                self._stamp_latency.extend(lag)
                 self._stamp_latency_all.add_many(lag)
         except Exception as exc:  # noqa: BLE001 - a bad message is counted, never fatal
             self.internal_errors += 1
@@ -362,8 +362,8 @@ class MotoVibNode(Node):
             self._record(pub.topic, out, t_ns)
 
     def node_diagnostics(self, pipeline_diag: dict[str, Any]) -> dict[str, Any]:
-        lat = np.fromiter(self._latency, float, len(self._latency)) * 1e3
-        stamp_lat = np.fromiter(self._stamp_latency, float, len(self._stamp_latency)) * 1e3
+        lat = self._latency.values() * 1e3
+        stamp_lat = self._stamp_latency.values() * 1e3
         now = time.monotonic()
         after = self.params["stale_after_s"]
         stale = {t: now - w > after for t, w in self._last_wall.items()}
@@ -406,8 +406,9 @@ class MotoVibNode(Node):
         h = self._stamp_latency_all
         if not h.n:
             return {}
-        return {f"stamp_to_publish_{name}_since_start": 1e3 * h.percentile(q)
-                for name, q in (("p50", 50), ("p99", 99), ("p999", 99.9))} | {
+        p50, p99, p999 = h.percentiles([50, 99, 99.9])
+        return {f"stamp_to_publish_{name}_since_start": 1e3 * v
+                for name, v in (("p50", p50), ("p99", p99), ("p999", p999))} | {
                 "stamp_to_publish_max_since_start": 1e3 * h.max_s, "samples_since_start": float(h.n)}
 
     def _publish_diagnostics(self) -> None:

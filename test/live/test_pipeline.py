@@ -384,11 +384,36 @@ def test_latency_histogram_percentiles_within_its_bin_width():
     for q in (50.0, 99.0, 99.9):
         exact = np.percentile(x, q, method="inverted_cdf")  # the nearest-rank percentile the bins count
         assert 1.0 <= h.percentile(q) / exact <= LatencyHistogram.RATIO + 1e-9
+    qs = [0.0, 50.0, 99.0, 99.9, 100.0]
+    assert h.percentiles(qs) == [h.percentile(q) for q in qs]  # one cumulative pass, the same bins
     assert h.percentile(100.0) == h.max_s == x.max() and h.n == x.size
     many = LatencyHistogram()  # the block path's one update per block: the same bins
     for k in range(0, x.size, 64):
         many.add_many(x[k : k + 64])
     assert many.counts == h.counts and many.n == h.n and many.max_s == h.max_s
+
+
+def test_recent_values_hold_what_a_bounded_deque_holds():
+    """The node's latency window (a ring) against collections.deque(maxlen) fed the same appends and
+    extends, across the wrap and with an extend longer than the window."""
+    from collections import deque
+
+    from moto_vib_ros.dsp.conditioning import RecentValues
+
+    rng = np.random.default_rng(2)
+    ring, ref = RecentValues(100), deque(maxlen=100)
+    assert len(ring) == 0 and ring.values().size == 0
+    for _ in range(300):
+        if rng.random() < 0.5:
+            v = float(rng.random())
+            ring.append(v)
+            ref.append(v)
+        else:
+            xs = rng.random(int(rng.integers(0, 250)))
+            ring.extend(xs)
+            ref.extend(xs.tolist())
+        assert len(ring) == len(ref)
+        np.testing.assert_array_equal(np.sort(ring.values()), np.sort(np.array(ref)))
 
 
 def test_dashboard_topics_are_the_recorded_ones_rearranged():
