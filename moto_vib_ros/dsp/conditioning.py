@@ -382,7 +382,8 @@ class LatencyHistogram:
         self.max_s = max(self.max_s, float(s.max()))
 
     def percentiles(self, qs: Sequence[float]) -> list[float]:
-        """:meth:`percentile` of each of ``qs``, from one cumulative count."""
+        """Upper edge [s] of the bin holding each ``qs``-th percentile (at most 2 % above it), from one
+        cumulative count."""
         if not self.n:
             return [self.max_s for _ in qs]
         cum = np.cumsum(self.counts)
@@ -392,11 +393,5 @@ class LatencyHistogram:
                 for i in idx]
 
     def percentile(self, q: float) -> float:
-        """Upper edge [s] of the bin holding the ``q``-th percentile (at most 2 % above it)."""
-        rank = math.ceil(q / 100.0 * self.n)
-        seen = 0
-        for i, c in enumerate(self.counts):
-            seen += c
-            if seen >= rank:
-                return min(self.LOWEST_S * self.RATIO**i, self.max_s)
-        return self.max_s
+        """:meth:`percentiles` of one ``q``."""
+        return self.percentiles([q])[0]

@@ -86,7 +86,9 @@ def foh_steps(K, DE, buf, U, dts, Y):
 def _kernel() -> Callable[..., None]:
     with _lock:
         if not _loaded:
-            _loaded.append(compiled.load_source("streaming_kernel", SOURCE, "foh_steps"))
+            kern = compiled.load_source("streaming_kernel", SOURCE, "foh_steps")
+            _warm_up(kern)
+            _loaded.append(kern)
         return _loaded[0]
 
 
@@ -96,9 +98,7 @@ def load() -> Callable[..., None] | None:
     if _failed or not compiled.numba_installed():
         return None
     try:
-        kern = _kernel()
-        _warm_up(kern)
-        return kern
+        return _kernel()
     except (OSError, ImportError) as exc:
         _failed.append(str(exc))
         return None

@@ -334,7 +334,7 @@ class LivePipeline:
             vss.append(vp if vs is None else vs)
         st = self.stepper
         least = BLOCK_MIN_STEPS_COMPILED if isinstance(st, StreamingSimulator) and st.compiled else BLOCK_MIN_STEPS
-        if len(ts) >= least and isinstance(st, StreamingSimulator):
+        if isinstance(st, StreamingSimulator) and len(ts) >= least:
             if st.time is None:
                 self._step(ts[0], vps[0], vss[0], out)
                 del ts[0], vps[0], vss[0]

@@ -184,6 +184,19 @@ class BagRecorder:
         """Write one serialized message received (or stamped) at ``t_ns``."""
         if self.closed or self._writer is None:
             raise BagError(f"{self.path}: recorder is closed")
+        cur = self._file_for(t_ns)
+        assert self._writer is not None
+        self._writer.add_message(channel_id=self._channels[topic], log_time=t_ns, data=data, publish_time=t_ns)
+        cur.add(topic, t_ns)
+        self.messages_written += 1
+        self.newest_t_ns = t_ns if self.newest_t_ns is None else max(self.newest_t_ns, t_ns)
+        if self._unflushed_from_ns is None:
+            self._unflushed_from_ns = t_ns
+        self._flush_if_due(t_ns)
+
+    def _file_for(self, t_ns: int) -> _FileStats:
+        """The open file's stats, after starting a new file when a message logged at ``t_ns`` would pass
+        the split duration or the open file has reached the split size."""
         cur = self.files[-1]
         if cur.start_ns is not None and (
             (self.split_ns and t_ns - cur.start_ns >= self.split_ns)
@@ -192,12 +205,11 @@ class BagRecorder:
             self._close_file()
             self._open_file()
             cur = self.files[-1]
-        self._writer.add_message(channel_id=self._channels[topic], log_time=t_ns, data=data, publish_time=t_ns)
-        cur.add(topic, t_ns)
-        self.messages_written += 1
-        self.newest_t_ns = t_ns if self.newest_t_ns is None else max(self.newest_t_ns, t_ns)
-        if self._unflushed_from_ns is None:
-            self._unflushed_from_ns = t_ns
+        return cur
+
+    def _flush_if_due(self, t_ns: int) -> None:
+        """Flush when ``flush_period_s`` has passed in wall time, or in log time up to ``t_ns``."""
+        assert self._unflushed_from_ns is not None
         if (time.monotonic() - self._last_flush >= self.flush_period
                 or t_ns - self._unflushed_from_ns >= self.flush_period * 1e9):
             self.flush()
@@ -210,14 +222,7 @@ class BagRecorder:
             raise BagError(f"{self.path}: recorder is closed")
         i, n = 0, len(batch)
         while i < n:
-            cur = self.files[-1]
-            if cur.start_ns is not None and (
-                (self.split_ns and batch[i][1] - cur.start_ns >= self.split_ns)
-                or (self.split_size and self._stream.tell() >= self.split_size)
-            ):
-                self._close_file()
-                self._open_file()
-                cur = self.files[-1]
+            cur = self._file_for(batch[i][1])
             start, end, j = cur.start_ns, cur.end_ns, i
             while j < n:  # the run of messages that stays in this file
                 t = batch[j][1]
@@ -241,10 +246,8 @@ class BagRecorder:
             if self._unflushed_from_ns is None:
                 self._unflushed_from_ns = times[0]
             i = j
-        if self._unflushed_from_ns is not None and (
-                time.monotonic() - self._last_flush >= self.flush_period
-                or self.newest_t_ns - self._unflushed_from_ns >= self.flush_period * 1e9):
-            self.flush()
+        if self.newest_t_ns is not None and self._unflushed_from_ns is not None:
+            self._flush_if_due(self.newest_t_ns)
 
     def flush(self) -> None:
         """Close the open chunk and hand everything to the OS (survives a SIGKILL of this process)."""

@@ -27,20 +27,18 @@ _FIELDS = _HEAD.size - 9  # the fixed fields counted in the record length (chann
 def add_messages(writer: Writer, channel_ids: Sequence[int], log_times: Sequence[int], datas: Sequence[bytes]
                  ) -> None:
     """``writer.add_message(channel_id=c, log_time=t, data=d, publish_time=t)`` for every (c, t, d)."""
-    if not fast_path_works():
-        for c, t, d in zip(channel_ids, log_times, datas, strict=True):
-            writer.add_message(channel_id=c, log_time=t, data=d, publish_time=t)
+    # an unchunked file has no chunk to append to: the library writes it
+    if fast_path_works() and getattr(writer, "_Writer__chunk_builder", None) is not None:
+        _append(writer, channel_ids, log_times, datas)
         return
-    _append(writer, channel_ids, log_times, datas)
+    for c, t, d in zip(channel_ids, log_times, datas, strict=True):
+        writer.add_message(channel_id=c, log_time=t, data=d, publish_time=t)
 
 
 def _append(writer: Writer, channel_ids: Sequence[int], log_times: Sequence[int], datas: Sequence[bytes]) -> None:
+    """The records appended to a chunked writer's open chunk."""
     stats = writer._Writer__statistics  # type: ignore[attr-defined]
     builder = writer._Writer__chunk_builder  # type: ignore[attr-defined]
-    if builder is None:  # an unchunked file: nothing to gain, the library writes it
-        for c, t, d in zip(channel_ids, log_times, datas, strict=True):
-            writer.add_message(channel_id=c, log_time=t, data=d, publish_time=t)
-        return
     limit = writer._Writer__chunk_size  # type: ignore[attr-defined]
     counts = stats.channel_message_counts
     pack = _HEAD.pack

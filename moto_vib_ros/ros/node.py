@@ -406,9 +406,9 @@ class MotoVibNode(Node):
         h = self._stamp_latency_all
         if not h.n:
             return {}
-        p50, p99, p999 = h.percentiles([50, 99, 99.9])
+        names = ("p50", "p99", "p999")
         return {f"stamp_to_publish_{name}_since_start": 1e3 * v
-                for name, v in (("p50", p50), ("p99", p99), ("p999", p999))} | {
+                for name, v in zip(names, h.percentiles([50, 99, 99.9]), strict=True)} | {
                 "stamp_to_publish_max_since_start": 1e3 * h.max_s, "samples_since_start": float(h.n)}
 
     def _publish_diagnostics(self) -> None:

@@ -385,7 +385,16 @@ def test_latency_histogram_percentiles_within_its_bin_width():
         exact = np.percentile(x, q, method="inverted_cdf")  # the nearest-rank percentile the bins count
         assert 1.0 <= h.percentile(q) / exact <= LatencyHistogram.RATIO + 1e-9
     qs = [0.0, 50.0, 99.0, 99.9, 100.0]
-    assert h.percentiles(qs) == [h.percentile(q) for q in qs]  # one cumulative pass, the same bins
+
+    def walked(q: float) -> float:  # the bins walked one by one up to the rank, a second method
+        rank, seen = math.ceil(q / 100.0 * h.n), 0
+        for i, c in enumerate(h.counts):
+            seen += c
+            if seen >= rank:
+                return min(h.LOWEST_S * h.RATIO**i, h.max_s)
+        return h.max_s
+
+    assert h.percentiles(qs) == [walked(q) for q in qs]
     assert h.percentile(100.0) == h.max_s == x.max() and h.n == x.size
     many = LatencyHistogram()  # the block path's one update per block: the same bins
     for k in range(0, x.size, 64):
