@@ -5,7 +5,7 @@
 The issue's "done when" figures are asserted (named effects within 5 %, Coulomb 10 % as the README says for
 a law of another width; structural k within 30 %, c within 50 %; masses within 5 % as in batch 3); the README
 quotes what they measured at their first run. The backrest case is untuned no longer (session 14 developed
-the elements across the seat on it)."""
+the elements across the seat on it), nor the friction case (session 16 developed the friction law on it)."""
 
 from __future__ import annotations
 
@@ -23,22 +23,20 @@ def test_untuned4_friction_in_a_suspension_seat(tmp_path):
     4 mm/s) (not the library's tanh); class B road at 15 m/s, every stream at 1 kHz. The plant is RK4 at
     8 kHz: at its first run it was at 2 kHz, where the law's slope on the 2 kg seat node made RK4 chatter
     (seat acceleration 3.5 x the 8 kHz solution's in band; rider path NRMSE 4.1 before any effect); that
-    run reported a 59.9 ms seat clock and a friction proxy on the buttocks. The method was not changed."""
+    run reported a 59.9 ms seat clock and a friction proxy on the buttocks. No longer untuned: with the plant
+    at 8 kHz it was unexplained (friction smoothed over F h / m = 19 mm/s lost to a damping change, c x 2.97),
+    and session 16 developed the friction's own transition velocity and the integrator's sub-steps for it on
+    this case; batch 6 holds the untuned cases of that method. An arctan approaches its level slowly: the
+    best tanh is 55 N (converged in the integrator's step), so the verdict stays partial."""
     front = MultiSine.iso8608(np.random.default_rng(601), "B", 15.0)
     rear = rear_track(front, 1.25 / 15.0, np.random.default_rng(602), 0.05)
     t = np.arange(0.0, 50.0, 1.0 / 8000.0)
     out = rk4_plant(Plant.paper(), front, rear, t, "seat_cushion",
                     lambda e, v: 60.0 * 2 / np.pi * np.arctan(v / 0.004), rate_hz=8000.0)
     bag = write_ride(tmp_path / "ride", Plant.paper(), out, t, front, rear, rates(1000, 1000, 1000, 1000), 601,
-                     speed=15.0, warmup_s=1.0, label="untuned case")
-    res = diagnosed(bag, "UNTUNED4 601")
-    found = by_name(res)  # whatever is found: no interval holds its null
-    if set(found) != {"coulomb_friction"}:
-        assert res["verdict"] != "explained", res["verdict"]  # honest when the cause is missed
-        pytest.xfail("measured with the plant at 8 kHz (session 13): unexplained, no effect; friction on "
-                     "seat_cushion was fitted (13.4 N) but its joint interval [0, 41.6] held 0. The library smooths "
-                     "friction over max(1 mm/s, F h / m) = 19 mm/s on the 2 kg seat node, 5 x the plant's 4 mm/s "
-                     "(likely why; not verified)")
+                     speed=15.0, warmup_s=1.0, label="development case")
+    found = by_name(diagnosed(bag, "UNTUNED4 601"))
+    assert set(found) == {"coulomb_friction"}
     p = found["coulomb_friction"]["parameters"]
     assert p["element"] == "seat_cushion"
     assert p["force_n"] == pytest.approx(60.0, rel=0.10)

@@ -19,18 +19,23 @@ from moto_vib_ros.model.effects import AsymmetricDamping, CoulombFriction, Progr
     (ProgressiveStiffness("rear_suspension", 0.0004), lambda e, v: 60000.0 * e**3 / 0.0004**2, 1000.0, 0.05),
     # stiff tissue on a 2 kg seat: a held tension alone was 0.52 of the effect off, the FOH ramp 0.03
     (ProgressiveStiffness("buttocks", 0.0003), lambda e, v: 49340.0 * e**3 / 0.0003**2, 400.0, 0.1),
-    # the smooth sign's regularisation velocity differs (plant 2 mm/s, integrator F h / m): 30 %
-    (CoulombFriction("rear_suspension", 80.0), lambda e, v: 80.0 * np.tanh(v / 0.002), 1000.0, 0.3),
+    # the same transition velocity (2 mm/s): the integrator sub-steps to v_t m / F = 0.3 ms
+    (CoulombFriction("rear_suspension", 80.0, 0.002), lambda e, v: 80.0 * np.tanh(v / 0.002), 1000.0, 0.3),
+    # friction on the 2 kg seat node: sub-steps of v_t m / F = 0.17 ms at a 400 Hz sensor rate
+    # (the plant's RK4 at 8 kHz: at 2 kHz the law's slope on that node is past RK4's stability bound)
+    (CoulombFriction("seat_cushion", 60.0, 0.005), lambda e, v: 60.0 * np.tanh(v / 0.005), 400.0, 0.3),
 ])
 def test_element_effects_match_an_independent_rk4_plant(effect, tension, rate, tol):
-    """SYNTHETIC: FOH + fed-back forces at the sensor rate vs RK4 at 2 kHz in other coordinates."""
+    """SYNTHETIC: FOH + fed-back forces at the sensor rate vs RK4 at 2 kHz (8 kHz for the light seat node) in
+    other coordinates."""
     model = load_model()
     rng = np.random.default_rng(5)
     front = MultiSine.random(rng, f_lo=0.4, f_hi=18.0, n=60, rms_m=4e-3)
     rear = shifted(front, 0.15)
-    t_fine = np.arange(0.0, 20.0, 1.0 / PLANT_RATE_HZ)
-    ref = rk4_plant(model, front, rear, t_fine, effect.element, tension)
-    factor = round(PLANT_RATE_HZ / rate)
+    plant_rate = 8000.0 if effect.element == "seat_cushion" else PLANT_RATE_HZ
+    t_fine = np.arange(0.0, 20.0, 1.0 / plant_rate)
+    ref = rk4_plant(model, front, rear, t_fine, effect.element, tension, rate_hz=plant_rate)
+    factor = round(plant_rate / rate)
     t = t_fine[::factor]
     res = simulate_model(model.with_effects(effect), t, np.column_stack([front(t), rear(t)]),
                          ["acc.seat", "acc.head"])
@@ -42,6 +47,7 @@ def test_element_effects_match_an_independent_rk4_plant(effect, tension, rate, t
         err = np.std(signal.sosfiltfilt(sos, res[name])[keep] - truth) / np.std(truth)
         effect_size = np.std(signal.sosfiltfilt(sos, lin[name])[keep] - truth) / np.std(truth)
         assert effect_size > 0.02  # the effect is visible ...
+        print(f"{effect.name} {effect.element} {name}: error {err / effect_size:.3f} of the effect")
         assert err < tol * effect_size, (name, err, effect_size)  # ... and integrated to within tol of it
 
 

@@ -12,6 +12,7 @@ from moto_vib_ros.analysis.diagnose.dictionary import ElementResponses
 from moto_vib_ros.analysis.diagnose.fitters import Context
 from moto_vib_ros.analysis.diagnose.residuals import span_len
 from moto_vib_ros.model.effects import AsymmetricDamping, CoulombFriction, Effect, ProgressiveStiffness
+from moto_vib_ros.model.effects.coulomb_friction import TRANSITION_FIT_START_M_S
 from moto_vib_ros.model.realisation import linear_part
 
 
@@ -78,6 +79,7 @@ def screen_element_effects(ctx: Context, dictionaries: list[ElementResponses]) -
             out.append((c, ProgressiveStiffness(er.element, float(math.sqrt(el.stiffness / coef[0])))))
         coef, c = lsq(["sign"])
         if coef[0] > 0:
-            out.append((c, CoulombFriction(er.element, float(coef[0]))))
+            # the transition starts at the basis's own width, or where seals slide if that is narrower
+            out.append((c, CoulombFriction(er.element, float(coef[0]), max(er.v_scale, TRANSITION_FIT_START_M_S))))
     out.sort(key=lambda x: x[0])
     return out
