@@ -68,7 +68,7 @@ def _param(res, name):
         assert lo <= eff["parameters"][k] <= hi, (k, lo, hi)
     fitted = {"wheelbase_delay": {"delay_s"}, "sensor_time_offset": {"offset_s"}, "rider_mass_scale": {"scale"},
               "engine_harmonic": {"freq_hz", "force_n", "phase_rad"}, "asymmetric_damping": {"c_compression",
-              "c_rebound"}, "progressive_stiffness": {"d0_m"}, "coulomb_friction": {"force_n"}}[name]
+              "c_rebound"}, "progressive_stiffness": {"d0_m"}, "coulomb_friction": {"force_n", "transition_m_s"}}[name]
     assert fitted <= set(eff["intervals"]), eff["intervals"]
     return eff["parameters"]
 

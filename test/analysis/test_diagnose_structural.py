@@ -74,8 +74,8 @@ def test_a_spring_damper_between_front_wheel_and_chassis_is_a_missing_element(tm
 
 
 def test_a_missing_element_is_found_through_drifting_sensors(tmp_path):
-    """Half of every sensor's noise variance is drift (0.2 Hz corner): the element is still found; the
-    verdict may stay partial, as the noise class assumes white sensor floors (the README says so)."""
+    """Half of every sensor's noise variance is drift (0.2 Hz corner): the element is still found, and with
+    the drift read under the band what is left is noise."""
     plant = Plant.paper().element_added("front_wheel", "chassis", 30000.0, 800.0)
     res = _diagnose(_ride(tmp_path, plant, 5, _rates(400, 500, 250, 250), coloured=True))
     assert [e["name"] for e in res["effects"]] == ["missing_element"]
@@ -83,6 +83,7 @@ def test_a_missing_element_is_found_through_drifting_sensors(tmp_path):
     assert sorted(p["between"]) == ["chassis", "front_wheel"]
     assert p["stiffness"] == pytest.approx(30000.0, rel=0.3)
     assert p["damping"] == pytest.approx(800.0, rel=0.5)
+    assert res["verdict"] == "explained", res["residual_class"]
 
 
 def test_luggage_on_the_chassis_is_a_mass_change(tmp_path):
@@ -106,11 +107,13 @@ def test_a_clean_ride_gets_no_effect_at_any_rate(tmp_path, rates, seed, kw):
 
 
 def test_a_clean_ride_with_drifting_sensors_gets_no_effect(tmp_path):
-    """Drift on the road and seat sensors (inputs of the model) is not white: its in-band tail is a residual
-    the noise class cannot call noise, but nothing may be reported for it."""
+    """Every sensor drifts (half its noise variance, 0.2 Hz corner): the drift's in-band tail is read under the
+    band and counted as noise, so nothing is reported and the ride is clean."""
     res = _diagnose(_ride(tmp_path, Plant.paper(), 10, _rates(400, 400, 400, 400), coloured=True))
     assert res["effects"] == []
-    assert res["verdict"] in ("no_significant_residual", "unexplained")
+    assert res["verdict"] == "no_significant_residual", res["residual_statistics"]
+    before = res["residual_statistics"]["before"]
+    assert all(s["drift_at_band_edge"] > 10 for s in before.values()), before
 
 
 def test_an_offset_below_a_tenth_of_a_sample_is_not_reported(tmp_path):

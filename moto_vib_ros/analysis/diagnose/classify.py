@@ -23,6 +23,9 @@ from moto_vib_ros.analysis.diagnose.residuals import RideData, across_seat_names
 from moto_vib_ros.analysis.diagnose.settings import (
     BAND_HZ,
     CLASSIFY_SEGMENT_S,
+    DRIFT_BAND_HZ,
+    DRIFT_EVIDENT,
+    DRIFT_SEGMENT_S,
     EVIDENT_EXCESS_RATIO,
     HELD_OUT_STRUCTURE,
     MEASURED,
@@ -51,6 +54,7 @@ class ResidualStats:
     crosscorr_outside: float  # fraction of lags -50..50 outside the 99 % bounds (residual vs input)
     excess_band_hz: list[float] | None = None  # where 10 %..90 % of the power above noise lies
     excess_peak_hz: float | None = None  # the bin with the most power above noise
+    drift_at_band_edge: float | None = None  # sensor drift read below the band, at its low edge / white noise there
 
     def to_dict(self) -> dict[str, Any]:
         return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in self.__dict__.items()}
@@ -150,6 +154,33 @@ def noise_only_residual_psd(model: Model, data: RideData, side: str, out: str
     return psd
 
 
+def sensor_drift_psd(resid: np.ndarray, fs: float, noise_psd: Callable[[np.ndarray], np.ndarray]
+                     ) -> Callable[[np.ndarray], np.ndarray] | None:
+    """The sensors' drift carried into the band, ``A / f^2`` [unit^2/Hz], read on the residual below it.
+
+    A drifting bias (a MEMS sensor's, a load cell's thermal drift) has most of its power under the band and
+    a ``1/f^2`` tail reaching into it, which white floors do not hold. Under the band a right model leaves
+    only the sensors' noise (the vehicle's response, and any model error's, vanishes there: accelerations
+    and the pad force go as f^2 of a road profile), so the residual's excess there over the white floors
+    is drift: ``A`` is the median of ``(S - N) f^2`` over DRIFT_BAND_HZ. For a first-order drift with its
+    corner inside that span the tail is biased low (0.53-0.89 of the exact PSD at 0.5-2 Hz in ten
+    seeds, median 0.6; test_classify), so drift is not overcounted and a model error is not taken for it.
+    ``None`` when the residual there is within DRIFT_EVIDENT x the floors.
+    """
+    nperseg = min(resid.size, int(DRIFT_SEGMENT_S * fs))
+    f, S = signal.welch(resid, fs, nperseg=nperseg)
+    sel = (f >= DRIFT_BAND_HZ[0]) & (f <= DRIFT_BAND_HZ[1])
+    if sel.sum() < 3:
+        return None
+    N = noise_psd(f[sel])
+    if float(np.median(S[sel] / np.maximum(N, 1e-300))) < DRIFT_EVIDENT:
+        return None
+    a = float(np.median((S[sel] - N) * f[sel] ** 2))
+    if a <= 0.0:
+        return None
+    return lambda fr: a / np.maximum(fr, DRIFT_BAND_HZ[0]) ** 2
+
+
 def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs: float, nrmse: float,
                       noise_psd: Callable[[np.ndarray], np.ndarray] | None, input_floors: list[float | None],
                       lin_dict: np.ndarray, nl_dict: np.ndarray) -> ResidualStats:
@@ -169,7 +200,12 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
     power = float(np.sum(Srr[band]))
     floor_ratio = None
     excess = power
+    drift = None if noise_psd is None else sensor_drift_psd(resid, fs, noise_psd)
     E = noise_psd(f[band]) if noise_psd is not None else np.zeros(int(band.sum()))  # noise-only, per bin
+    drift_edge = None
+    if drift is not None:
+        drift_edge = float(drift(f[band][:1])[0] / max(float(E[0]), 1e-300))
+        E = E + drift(f[band])
     if noise_psd is not None:
         # whitened: each bin against its own noise level, so an error where noise is low counts
         floor_ratio = float(np.mean(Srr[band] / np.maximum(E, 1e-300)))
@@ -235,6 +271,6 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
             evident = floor_ratio is not None and floor_ratio >= EVIDENT_EXCESS_RATIO
             cls = "independent_excitation" if auto_out > 0.1 or evident else "noise"
     return ResidualStats(path, cls, nrmse, floor_ratio, linear_share, nonlinear_share, narrowband_share,
-                         peaks_hz, auto_out, cross_out, excess_band, excess_peak)
+                         peaks_hz, auto_out, cross_out, excess_band, excess_peak, drift_edge)
 
 
