@@ -66,8 +66,10 @@ class Plant:
         return replace(self, elements=(*self.elements, (f"plant_{a}_{b}", a, b, k, c)))
 
     def node_added(self, name: str, mass: float, to: str, k: float, c: float) -> Plant:
-        """A degree of freedom the model lacks: ``mass`` [kg] hung from node ``to`` on a spring-damper."""
-        return replace(self, nodes=(*self.nodes, name), mass=(*self.mass, mass),
+        """A degree of freedom the model lacks: ``mass`` [kg] hung from node ``to`` on a spring-damper (carried
+        by the rider when ``to`` is a rider segment: a backpack's inertia reaches the seat pad)."""
+        rider = (*self.rider, name) if to in self.rider else self.rider
+        return replace(self, nodes=(*self.nodes, name), mass=(*self.mass, mass), rider=rider,
                        elements=(*self.elements, (f"plant_{to}_{name}", to, name, k, c)))
 
     def mass_changed(self, node: str, factor: float) -> Plant:

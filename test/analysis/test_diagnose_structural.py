@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import PLANT_RATE_HZ, rear_track, shifted, steady_state_plant, write_ride
+from effect_plants import PLANT_RATE_HZ, rear_track, rk4_plant, shifted, steady_state_plant, write_ride
 from plants import MultiSine, Plant
 
 from moto_vib_ros import topics as T
@@ -158,19 +158,42 @@ def test_the_riders_arms_are_an_element_across_the_seat(tmp_path):
     assert p["damping"] == pytest.approx(300.0, rel=0.5)
 
 
-def test_a_degree_of_freedom_outside_the_library_is_not_explained_and_located(tmp_path):
-    """A top box (12 kg on a 40 kN/m, 80 N s/m mount on the chassis: 9.2 Hz) is a node the model lacks, which no
-    effect of the library adds. The verdict stays short of explained, and the report says where the residual
-    lives (around the box's frequency) and what it resembles. (A 6 kg box, 1.6 x the noise floor on this
-    noisy ride, was taken by a seat-cushion proxy to the noise class: explained, the wrong cause; README.)"""
+def test_a_top_box_is_a_body_on_a_mount(tmp_path):
+    """A top box (12 kg on a 40 kN/m, 80 N s/m mount on the chassis: 9.2 Hz) is a node the model lacks. Until
+    session 16 no effect added one: proxies (the cushion k x 0.88, c x 0.74, a rear_wheel - seat damper),
+    partially_explained. Now `attached_mass` (run once after it was written, not tuned on this case)."""
+    import math
+
     plant = Plant.paper().node_added("top_box", 12.0, "chassis", 40000.0, 80.0)
     res = _diagnose(_ride(tmp_path, plant, 11, _rates(400, 400, 400, 400)))
-    assert res["verdict"] in ("unexplained", "partially_explained")
+    assert [e["name"] for e in res["effects"]] == ["attached_mass"]
+    p = res["effects"][0]["parameters"]
+    w = 2 * math.pi * p["frequency_hz"]
+    assert p["node"] == "chassis"
+    assert p["mass_kg"] == pytest.approx(12.0, rel=0.3)
+    assert p["mass_kg"] * w**2 == pytest.approx(40000.0, rel=0.3)
+    assert 2 * p["damping_ratio"] * p["mass_kg"] * w == pytest.approx(80.0, rel=0.5)
+    assert res["verdict"] == "explained"
+
+
+def test_a_rattling_top_box_outside_the_library_is_not_explained_and_located(tmp_path):
+    """A top box loose on its rack (12 kg; the mount 40 kN/m, 80 N s/m, its spring acting only beyond a 1 mm
+    play: a dead zone, RK4 at 2 kHz) is outside the library, whose bodies hang on linear mounts. Whatever
+    stands in for it, the verdict stays short of explained, and the report says where the residual lives."""
+    k, gap = 40000.0, 1e-3
+    plant = Plant.paper().node_added("top_box", 12.0, "chassis", k, 80.0)
+    rng = np.random.default_rng(12)
+    front = MultiSine.random(rng, f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)
+    rear = shifted(front, 0.15)
+    t = np.arange(0.0, 50.0, 1.0 / PLANT_RATE_HZ)
+    # extra tension beyond the linear k e: -k e inside the play, -k gap sign(e) beyond it
+    out = rk4_plant(plant, front, rear, t, "plant_chassis_top_box",
+                    lambda e, v: -k * e if abs(e) < gap else -k * gap * np.sign(e))
+    res = _diagnose(write_ride(tmp_path / "ride", plant, out, t, front, rear, _rates(400, 400, 400, 400), 12))
+    assert res["verdict"] in ("unexplained", "partially_explained"), res["residual_class"]
     where = {u["path"]: u for u in res["unexplained_residual"]}
     assert "road_to_seat" in where, where
     for u in where.values():
         lo, hi = u["band_hz"]
         assert 0.5 <= lo < hi <= 20.0 and u["kind"].startswith(("linear", "nonlinear", "independent"))
         assert len(u["resembles"]) == 3 and all(0.0 <= r["share"] <= 1.0 for r in u["resembles"])
-    lo, hi = where["road_to_seat"]["band_hz"]
-    assert lo <= 9.2 <= hi, where["road_to_seat"]

@@ -3,7 +3,9 @@ lacks on a mount (a top box, a tank bag), a degree of freedom of its own. Writte
 and committed before the library's `attached_mass` effect and its screening were written, to be run once
 after them and never used to adjust the method. The plants add the node in their own netlist
 (test/plants.py `node_added`). Tolerances: the issue's for structural effects (k within 30 %, c within 50 %),
-and the body's mass within 30 %; k and c from the fitted mass, frequency and damping ratio."""
+and the body's mass within 30 %; k and c from the fitted mass, frequency and damping ratio. First run: 3 of 3
+passed. The backpack case was added after that run and after bodies on a rider segment were made the rider's
+(their inertia reaches the pad), before its own first run."""
 
 from __future__ import annotations
 
@@ -65,3 +67,17 @@ def test_untuned7_a_light_top_box_near_the_noise_floor(tmp_path):
     found = by_name(diagnosed(bag, "UNTUNED7 721"))
     assert set(found) == {"attached_mass"}
     _body(found, "chassis", 6.0, 20000.0, 60.0)
+
+
+def test_untuned7_a_backpack_on_the_rider(tmp_path):
+    """5 kg on the upper torso on an 8 kN/m, 150 N s/m mount (6.4 Hz, damping ratio 0.37: straps); class C at
+    12 m/s, 400/500/400/250 Hz; exact steady state, the pad carrying the backpack's inertia."""
+    plant = Plant.paper().node_added("backpack", 5.0, "upper_torso", 8000.0, 150.0)
+    front = MultiSine.iso8608(np.random.default_rng(731), "C", 12.0)
+    rear = rear_track(front, 1.25 / 12.0, np.random.default_rng(732), 0.05)
+    out = steady_state_plant(plant, front, rear, T_S)
+    bag = write_ride(tmp_path / "ride", plant, out, T_S, front, rear, rates(400, 500, 400, 250), 731, speed=12.0,
+                     label="untuned case")
+    found = by_name(diagnosed(bag, "UNTUNED7 731"))
+    assert set(found) == {"attached_mass"}
+    _body(found, "upper_torso", 5.0, 8000.0, 150.0)

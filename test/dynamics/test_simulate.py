@@ -387,6 +387,35 @@ def test_a_rider_joined_across_the_seat_is_driven_by_both_ends(paper_model, lowe
     np.testing.assert_allclose(H[:, names.index("seat_force")], pad_h, rtol=1e-9)  # the full model's row too
 
 
+def test_a_body_carried_by_the_rider_is_in_the_rider_chain_and_on_the_pad(paper_model):
+    """A backpack (attached_mass on the upper torso): the imu_seat realisation integrates it with the rider,
+    and its head acceleration and pad force (eq. 14 over the rider with the backpack) match the buttocks
+    element's force and the head of the full road model's exact steady state (plants.py), within 2e-3."""
+    from plants import MultiSine, steady_state_road_plant
+
+    from moto_vib_ros.dynamics.nonlinear import simulate_model
+    from moto_vib_ros.dynamics.statespace import driving_nodes, rider_chain
+    from moto_vib_ros.model.effects import AttachedMass
+
+    model = paper_model.with_effects(AttachedMass("upper_torso", 5.0, 6.4, 0.37))
+    lin = linear_part(model)
+    assert driving_nodes(lin, "imu_seat") == ("seat",)
+    assert rider_chain(lin) == ("lower_torso", "viscera", "upper_torso", "head", "body_on_upper_torso")
+    rng = np.random.default_rng(32)
+    fs = 1000.0
+    t = np.arange(int(20 * fs)) / fs
+    plant = steady_state_road_plant(lin, [MultiSine.random(rng), MultiSine.random(rng)], t)
+    but = paper_model.element("buttocks")
+    pad = but.stiffness * (plant["disp.seat"] - plant["disp.lower_torso"]) + but.damping * (
+        plant["vel.seat"] - plant["vel.lower_torso"])
+    got = simulate_model(model, t, plant["acc.seat"], ["acc.head", "seat_force"], realisation="imu_seat",
+                         x0="zero")
+    keep = t > 5.0
+    for name, ref in (("acc.head", plant["acc.head"]), ("seat_force", pad)):
+        err = np.sqrt(np.mean((got[name][keep] - ref[keep]) ** 2) / np.mean(ref[keep] ** 2))
+        assert err < 2e-3, (name, err)
+
+
 @pytest.mark.parametrize(("fs", "seed"), [(1000.0, 9), (400.0, 10)])
 def test_axle_driven_matches_independent_plant(paper_model, fs, seed):
     """Axle IMUs drive the motorcycle from the wheels. The "measured" wheel accelerations come from

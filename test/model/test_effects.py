@@ -8,6 +8,7 @@ import pytest
 from moto_vib_ros.model import ModelConfigError, load_model, model_from_dict, model_to_dict, save_model
 from moto_vib_ros.model.effects import (
     AsymmetricDamping,
+    AttachedMass,
     CoulombFriction,
     ElementChange,
     MassChange,
@@ -20,7 +21,8 @@ from moto_vib_ros.model.effects import (
 def test_effects_round_trip_through_yaml(tmp_path):
     m = load_model().with_effects(WheelbaseDelay(0.19, 1.23), AsymmetricDamping("rear_suspension", 3000.0, 6000.0),
                                   ElementChange("seat_cushion", damping_factor=1.5), MassChange("head", 1.3),
-                                  MissingElement(("chassis", "road_front"), stiffness=5000.0))
+                                  MissingElement(("chassis", "road_front"), stiffness=5000.0),
+                                  AttachedMass("chassis", 12.0, 9.2, 0.06), CoulombFriction("neck", 5.0, 0.004))
     back = load_model(save_model(m, tmp_path / "m.yaml"))
     assert back.effects == m.effects
 
@@ -40,6 +42,43 @@ def test_structural_effects_change_the_netlist_every_command_uses():
     assert b.K[i, j] - a.K[i, j] == pytest.approx(-30000.0) and b.C[i, i] - a.C[i, i] == pytest.approx(800.0)
 
 
+def test_an_attached_mass_is_the_independent_plants_added_node():
+    """A 12 kg top box on the chassis (40 kN/m, 80 N s/m as mass, frequency and damping ratio): the road ->
+    seat and head accelerance equal those of test/plants.py's netlist with the node added (its own M, C, K),
+    within 1e-9 relative over 0.5-20 Hz; and the host feels den Hartog's dynamic mass m (cs + k)/(ms^2 + cs + k)."""
+    import math
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from plants import Plant
+
+    from moto_vib_ros.dynamics.statespace import mode_state_space
+    from moto_vib_ros.model.realisation import linear_part
+
+    m, k, c = 12.0, 40000.0, 80.0
+    wn = math.sqrt(k / m)
+    eff = AttachedMass("chassis", m, wn / (2 * math.pi), c / (2 * math.sqrt(k * m)))
+    assert eff.stiffness == pytest.approx(k, rel=1e-12) and eff.damping == pytest.approx(c, rel=1e-12)
+    lin = linear_part(load_model().with_effects(eff))
+    f = np.linspace(0.5, 20.0, 40)
+    ss = mode_state_space(lin, "road").select_outputs(["acc.seat", "acc.head", "acc.chassis",
+                                                       "acc.body_on_chassis"])
+    H = ss.frequency_response(f)  # (F, outputs, inputs)
+    plant = Plant.paper().node_added("box", m, "chassis", k, c)
+    M, C, K, Bk, Bc = plant.matrices()
+    for i, fi in enumerate(f):
+        s = 2j * np.pi * fi
+        z = np.linalg.solve(-(2 * np.pi * fi) ** 2 * M + s * C + K, Bk + s * Bc)  # displacement per road input
+        acc = s**2 * z
+        for row, node in enumerate(("seat", "head", "chassis")):
+            np.testing.assert_allclose(H[i, row], acc[plant.idx(node)], rtol=1e-9)
+        # the box's force on the chassis over the chassis' acceleration: den Hartog's dynamic mass (the rear
+        # road: in the paper's netlist the front road reaches the handlebar, not the chassis)
+        dyn = H[i, 3, 1] * m / H[i, 2, 1]
+        np.testing.assert_allclose(dyn, m * (c * s + k) / (m * s**2 + c * s + k), rtol=1e-9)
+
+
 @pytest.mark.parametrize("effect,message", [
     ({"effect": "tyre_wear"}, "expected one of wheelbase_delay"),
     ({"effect": "coulomb_friction", "element": "swingarm", "force_n": 10}, "effects[0].element"),
@@ -53,6 +92,12 @@ def test_structural_effects_change_the_netlist_every_command_uses():
     ({"effect": "missing_element", "between": ["road_front", "chassis"], "stiffness": 1.0}, "[node, node or road"),
     ({"effect": "missing_element", "between": ["head", "chassis"]}, "sets neither stiffness nor damping"),
     ({"effect": "missing_element", "between": ["head", "chassis"], "stiffness": 1e300}, "a stiffness >= 0 N/m"),
+    ({"effect": "attached_mass", "node": "boot", "mass_kg": 5, "frequency_hz": 8, "damping_ratio": 0.1},
+     "effects[0].node"),
+    ({"effect": "attached_mass", "node": "chassis", "mass_kg": 5, "frequency_hz": 0, "damping_ratio": 0.1},
+     "a mount frequency > 0 Hz"),
+    ({"effect": "coulomb_friction", "element": "neck", "force_n": 5, "transition_m_s": -1},
+     "a transition velocity > 0 m/s"),
 ])
 def test_bad_effects_name_the_field(effect, message):
     data = model_to_dict(load_model())

@@ -60,7 +60,7 @@ from moto_vib_ros.analysis.diagnose.settings import (
     STRUCTURAL_CANDIDATES,
     WARMUP_S,
 )
-from moto_vib_ros.analysis.diagnose.structural_fits import screen_structural_effects
+from moto_vib_ros.analysis.diagnose.structural_fits import screen_attached_bodies, screen_structural_effects
 from moto_vib_ros.analysis.validate import measured_curves, model_magnitude
 from moto_vib_ros.dsp.spectra import log_band_grid
 from moto_vib_ros.dynamics.frequency import goodness_of_fit
@@ -240,6 +240,13 @@ class Diagnosis(Judging):
                 continue
             seen_s.add(key)
             per_path[path] = per_path.get(path, 0) + 1
+            self.progress(f"refine {first_order.label}")
+            eff = refine_effect(ctx, first_order, FIT_SPAN_S, max_nfev=12)
+            fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
+        # a body on a mount, the best per path beside those (its three parameters would crowd the ranking)
+        for screened_cost, first_order, _ in screen_attached_bodies(ctx, self.structural):
+            if screened_cost > (1 - PROMISE) * ctx.fit_cost:
+                continue
             self.progress(f"refine {first_order.label}")
             eff = refine_effect(ctx, first_order, FIT_SPAN_S, max_nfev=12)
             fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))

@@ -1,18 +1,22 @@
 """Structural and parametric effects (an element's ``k``/``c`` changed, an element the model lacks, a node's
-mass changed): screened by first-order fits of the structural dictionary, the best refined by least
-squares on the full (linear) integration."""
+mass changed, a body the model lacks on a mount): screened by first-order fits of the structural dictionary,
+the best refined by least squares on the full (linear) integration."""
 
 from __future__ import annotations
 
 import numpy as np
+from scipy import signal
 
 from moto_vib_ros.analysis.diagnose.dictionary import ElementResponses, StructuralResponses
 from moto_vib_ros.analysis.diagnose.element_fits import FirstOrder
 from moto_vib_ros.analysis.diagnose.fitters import Context
-from moto_vib_ros.model.effects import Effect, ElementChange, MassChange, MissingElement
+from moto_vib_ros.model.effects import AttachedMass, Effect, ElementChange, MassChange, MissingElement
 from moto_vib_ros.model.realisation import linear_part
 
 MIN_FACTOR = 0.05  # a first-order change below -95 % is outside what a first-order fit can rank
+# mounts screened: natural frequencies across the band (8 % apart) and light to heavy damping
+MOUNT_FREQUENCIES_HZ = np.geomspace(1.5, 20.0, 35)
+MOUNT_DAMPING_RATIOS = (0.05, 0.15, 0.4)
 
 
 def _already_changed(ctx: Context) -> set[tuple[str, str]]:
@@ -68,3 +72,32 @@ def screen_structural_effects(ctx: Context, elements: list[ElementResponses],
                 out.append((c, MassChange(node, float(factor)), sr.path))
     out.sort(key=lambda x: x[0])
     return out
+
+
+def screen_attached_bodies(ctx: Context, dictionaries: list[StructuralResponses]
+                           ) -> list[tuple[float, Effect, str]]:
+    """First-order fits of a body on a mount at each path node: (predicted fit cost, effect, path), the best
+    per path.
+
+    A body ``m`` on a mount of frequency ``f`` and damping ratio ``zeta`` pushes its host with ``-m G a``,
+    ``G(s) = (2 zeta w s + w^2) / (s^2 + 2 zeta w s + w^2)`` (den Hartog's dynamic mass over ``m``), ``a``
+    the host's acceleration. The models are linear and start at rest, so the response to ``G a`` is the
+    mass basis's response to ``a`` filtered by ``G`` (bilinear at the analysis rate): one filter per mount
+    of the grid, no integration. ``m`` is the regression coefficient's negative.
+    """
+    regress = FirstOrder(ctx)
+    done = _already_changed(ctx)
+    fs = ctx.data.fs
+    best: dict[str, tuple[float, Effect, str]] = {}
+    for sr in dictionaries:
+        if sr.kind != "mass" or (AttachedMass.name, str(sr.target)) in done:
+            continue
+        a = {k: y[:regress.span.stop] for k, y in sr.basis["a"].items()}  # the fit span is all regressed
+        for f in MOUNT_FREQUENCIES_HZ:
+            w = 2 * np.pi * f
+            for zeta in MOUNT_DAMPING_RATIOS:
+                b, den = signal.bilinear([2 * zeta * w, w * w], [1.0, 2 * zeta * w, w * w], fs)
+                coef, c = regress.of({"g": {k: signal.lfilter(b, den, y) for k, y in a.items()}})(("g",))
+                if coef[0] < 0 and c < best.get(sr.path, (np.inf,))[0]:
+                    best[sr.path] = (c, AttachedMass(str(sr.target), float(-coef[0]), float(f), zeta), sr.path)
+    return sorted(best.values(), key=lambda x: x[0])

@@ -17,6 +17,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from moto_vib_ros.model.effects.asymmetric_damping import AsymmetricDamping
+from moto_vib_ros.model.effects.attached_mass import AttachedMass
 from moto_vib_ros.model.effects.base import (
     Effect,
     EffectConfigError,
@@ -43,6 +44,7 @@ EFFECT_TYPES: dict[str, type[Effect]] = {cls.name: cls for cls in (
     ElementChange,
     MassChange,
     MissingElement,
+    AttachedMass,
     AsymmetricDamping,
     ProgressiveStiffness,
     CoulombFriction,
@@ -50,9 +52,9 @@ EFFECT_TYPES: dict[str, type[Effect]] = {cls.name: cls for cls in (
     SensorTimeOffset,
 )}
 
-__all__ = ["EFFECT_TYPES", "AsymmetricDamping", "CoulombFriction", "Effect", "EffectConfigError", "ElementChange",
-           "ElementEffect", "EngineHarmonic", "MassChange", "MissingElement", "ModelNames", "Parameter",
-           "ProgressiveStiffness", "RiderMassScale", "SensorTimeOffset", "Stage", "WheelbaseDelay",
+__all__ = ["EFFECT_TYPES", "AsymmetricDamping", "AttachedMass", "CoulombFriction", "Effect", "EffectConfigError",
+           "ElementChange", "ElementEffect", "EngineHarmonic", "MassChange", "MissingElement", "ModelNames",
+           "Parameter", "ProgressiveStiffness", "RiderMassScale", "SensorTimeOffset", "Stage", "WheelbaseDelay",
            "effect_from_dict", "effects_from_list"]
 
 
