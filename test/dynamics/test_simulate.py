@@ -338,6 +338,13 @@ def test_imu_driven_rider_chain_matches_full_model(paper_model, road_ss):
         assert err < 2e-3, name
 
 
+def _pad_force(model, plant: dict[str, np.ndarray]) -> np.ndarray:
+    """What a pad under the buttocks measures: the buttocks element's force, from the plant's seat and lower torso."""
+    but = model.element("buttocks")
+    return but.stiffness * (plant["disp.seat"] - plant["disp.lower_torso"]) + but.damping * (
+        plant["vel.seat"] - plant["vel.lower_torso"])
+
+
 @pytest.mark.parametrize("lower", ["chassis", "handlebar"])
 def test_a_rider_joined_across_the_seat_is_driven_by_both_ends(paper_model, lower):
     """A backrest (chassis) or the arms (handlebar) joined to the upper torso: the imu_seat realisation takes
@@ -362,8 +369,7 @@ def test_a_rider_joined_across_the_seat_is_driven_by_both_ends(paper_model, lowe
     t = np.arange(int(20 * fs)) / fs
     plant = steady_state_road_plant(lin, [MultiSine.random(rng), MultiSine.random(rng)], t)
     but = paper_model.element("buttocks")
-    pad = but.stiffness * (plant["disp.seat"] - plant["disp.lower_torso"]) + but.damping * (
-        plant["vel.seat"] - plant["vel.lower_torso"])
+    pad = _pad_force(paper_model, plant)
     u = np.column_stack([plant["acc.seat"], plant[f"acc.{lower}"], plant[f"vel.{lower}"] - plant["vel.seat"],
                          plant[f"disp.{lower}"] - plant["disp.seat"]])
     got = simulate_model(model, t, u, ["acc.head", "seat_force", "rel_disp.upper_torso", f"rel_vel.{lower}"],
@@ -405,9 +411,7 @@ def test_a_body_carried_by_the_rider_is_in_the_rider_chain_and_on_the_pad(paper_
     fs = 1000.0
     t = np.arange(int(20 * fs)) / fs
     plant = steady_state_road_plant(lin, [MultiSine.random(rng), MultiSine.random(rng)], t)
-    but = paper_model.element("buttocks")
-    pad = but.stiffness * (plant["disp.seat"] - plant["disp.lower_torso"]) + but.damping * (
-        plant["vel.seat"] - plant["vel.lower_torso"])
+    pad = _pad_force(paper_model, plant)
     got = simulate_model(model, t, plant["acc.seat"], ["acc.head", "seat_force"], realisation="imu_seat",
                          x0="zero")
     keep = t > 5.0

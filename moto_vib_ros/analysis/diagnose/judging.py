@@ -155,6 +155,21 @@ class Judging:
         iv.derived = out.derived_intervals(iv.as_dict(), ctx.data.speed)
         return out, iv
 
+    def refit_around_laws(self, base: Model, effects: tuple[Effect, ...]) -> tuple[Effect, ...]:
+        """``effects`` with the non-element ones refitted together (one least squares) and the element laws held
+        in the model as they are: a delay or clock that took up a law's share gives it back, at the cost of
+        integrating the law in every evaluation (a joint Jacobian through a piecewise law would be rough)."""
+        laws = tuple(e for e in effects if e.stage is Stage.ELEMENT)
+        free = [i for i, e in enumerate(effects) if e.stage is not Stage.ELEMENT]
+        if not free:
+            return effects
+        ctx = self.context(replace(base, effects=base.effects + laws))
+        fitted = refine_jointly(ctx, tuple(effects[i].fitted_form() for i in free), fit_span_s(*effects))
+        out = list(effects)
+        for i, f in zip(free, fitted, strict=True):
+            out[i] = effects[i].with_fitted(f, self.data.speed)
+        return tuple(out)
+
     def joint_refit(self, model: Model, rounds: list[Round], alone_again: bool = False) -> Model:
         """The added effects refitted all at once (one least squares over every fitted parameter), so no
         parameter keeps the compromise it made before a later effect explained its share; then each must
@@ -192,6 +207,8 @@ class Judging:
             elif not nonlinear:
                 rest = tuple(e.with_fitted(refine_effect(self.context(base), e.fitted_form(), span_s, max_nfev=12),
                                            self.data.speed) for e in rest)
+            else:  # the others' linear and input effects refitted without it, the laws held
+                rest = self.refit_around_laws(base, rest)
             without = self.context(replace(model, effects=model.effects[:n0] + rest))
             if not self.improves(without, full):
                 self._reject(eff, "only trades off against the other effects: the held-out part is not better with "

@@ -254,17 +254,20 @@ class Diagnosis(Judging):
 
     def refit_with(self, model: Model, candidate: Effect) -> tuple[Model, Effect]:
         """``(model with its added effects refitted, candidate refitted)``: one least squares over the added
-        effects and the candidate together (none of them an element law: each evaluation would integrate it);
-        ``(model, candidate)`` unchanged in the first round or with an element law among them."""
+        effects and the candidate together; with element laws among them, over the others with the laws held
+        (:meth:`refit_around_laws`); ``(model, candidate)`` unchanged in the first round or when all are laws."""
         n0 = len(self.base_model.effects)
         added = model.effects[n0:]
-        if not added or any(e.stage is Stage.ELEMENT for e in (*added, candidate)):
+        both = (*added, candidate)
+        if not added or all(e.stage is Stage.ELEMENT for e in both):
             return model, candidate
         self.progress(f"refit with {candidate.label}")
         base = replace(model, effects=model.effects[:n0])
-        both = (*added, candidate)
-        fitted = refine_jointly(self.context(base), tuple(e.fitted_form() for e in both), fit_span_s(*both))
-        refitted = tuple(e.with_fitted(f, self.data.speed) for e, f in zip(both, fitted, strict=True))
+        if any(e.stage is Stage.ELEMENT for e in both):  # the laws held, the rest refitted around them
+            refitted = self.refit_around_laws(base, both)
+        else:
+            fitted = refine_jointly(self.context(base), tuple(e.fitted_form() for e in both), fit_span_s(*both))
+            refitted = tuple(e.with_fitted(f, self.data.speed) for e, f in zip(both, fitted, strict=True))
         return replace(model, effects=model.effects[:n0] + refitted[:-1]), refitted[-1]
 
     def run(self, max_effects: int = MAX_EFFECTS) -> DiagnosisResult:
