@@ -40,6 +40,9 @@ from moto_vib_ros.model.realisation import InputTransform, element_ends, linear_
 
 SIMEX_SCALES = (1.0, 2.0)  # added input noise variance, in units of the measured floor
 SIMEX_REPLICATES = 4
+# element laws are not corrected by default: each replicate integrates the law (benchmarks/element_law_coverage.py
+# measures what correcting them buys and costs)
+SIMEX_ELEMENT_LAWS = False
 BLOCK_S = 3.0  # the residual's correlation time is ~2 s (the band's low edge): blocks a little longer
 SUB = 4  # every 4th sample of the 400 Hz grid: 100 Hz, five times the band's upper edge
 LEVEL = 0.95
@@ -291,8 +294,10 @@ def simex_correct_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: flo
     """SIMEX of several effects fitted together: every replicate refits all of them, so an input-stage
     parameter that traded against a noise-biased linear one (a wheelbase delay against a mass's attenuated
     gain) is corrected with it. Applied when a linear-stage effect is among them and no element law (each
-    refit would integrate it); ``(effects, None)`` otherwise. The covariance is of the stacked fit space."""
-    if not any(e.stage is Stage.LINEAR for e in effects) or any(e.stage is Stage.ELEMENT for e in effects):
+    refit would integrate it; SIMEX_ELEMENT_LAWS corrects those too); ``(effects, None)`` otherwise. The
+    covariance is of the stacked fit space."""
+    laws = any(e.stage is Stage.ELEMENT for e in effects)
+    if (laws and not SIMEX_ELEMENT_LAWS) or not (laws or any(e.stage is Stage.LINEAR for e in effects)):
         return effects, None
     paths = joint_paths(ctx, effects)
     topics = ([T.ROAD_FRONT, T.ROAD_REAR] if "road" in paths else []) + ([T.IMU_SEAT] if "rider" in paths else [])
