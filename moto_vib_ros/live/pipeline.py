@@ -346,6 +346,15 @@ class LivePipeline:
         for t, vp, vs in zip(ts, vps, vss, strict=True):
             self._step(t, vp, vs, out)
 
+    @property
+    def stepping(self) -> str:
+        """How the model is stepped: ``compiled`` (numba), ``numpy`` (modal, numba absent), or ``feedback``
+        (element laws or node forces: the sub-step loop of :class:`~moto_vib_ros.dynamics.nonlinear.EffectStepper`)."""
+        st = self.stepper
+        if isinstance(st, StreamingSimulator):
+            return "compiled" if st.compiled else "numpy"
+        return "feedback"
+
     def _new_stepper(self) -> StreamingSimulator | EffectStepper:
         if self._with_forces:
             return EffectStepper(self.model, self._realisation or "road", self._outs)
@@ -586,6 +595,7 @@ class LivePipeline:
             "mode": self.config.mode,
             "model": self.model.name,
             "effects": [e.name for e in self.model.effects],
+            "stepping": self.stepping,
             "streams": streams,
             "counters": dict(self.counters),
             "pending_driver_samples": len(self.driver.queue),

@@ -11,14 +11,9 @@ import numpy as np
 import pytest
 from effect_plants import PLANT_RATE_HZ, rear_track, shifted, steady_state_plant, write_ride
 from plants import MultiSine, Plant
+from untuned_cases import diagnosed, rates
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.analysis.diagnose import diagnose
-from moto_vib_ros.model import load_model
-
-
-def _rates(road: float, seat: float, head: float, force: float) -> dict[str, float]:
-    return {T.ROAD_FRONT: road, T.ROAD_REAR: road, T.IMU_SEAT: seat, T.IMU_HEAD: head, T.SEAT_FORCE: force}
 
 
 def _run(tmp_path, plant, seed, rates, road_class="B", speed=12.0, rear_measured=True, **kw):
@@ -29,17 +24,12 @@ def _run(tmp_path, plant, seed, rates, road_class="B", speed=12.0, rear_measured
     out = steady_state_plant(plant, front, rear if rear_measured else shifted(front, 1.3 / speed), t)
     bag = write_ride(tmp_path / "ride", plant, out, t, front, rear if rear_measured else None, rates, seed,
                      label="untuned case", **kw)
-    res = diagnose(bag, load_model()).to_dict()
-    found = [(e["name"], e["parameters"], e["intervals"]) for e in res["effects"]]
-    b, a = res["error_before"], res["error_after"]
-    print(f"\nUNTUNED {seed}: {res['verdict']}; {found}; seat/head/force {b['seat_nrmse']}/{b['head_nrmse']}/"
-          f"{b['force_nrmse']} -> {a['seat_nrmse']}/{a['head_nrmse']}/{a['force_nrmse']}")
-    return res
+    return diagnosed(bag, f"UNTUNED {seed}")
 
 
 def test_untuned_a_harder_rear_tyre(tmp_path):
     """Rear tyre stiffness x 1.5 (pressure), its damping unchanged; class B road at 12 m/s."""
-    res = _run(tmp_path, Plant.paper().element_changed("tyre_rear", 1.5, 1.0), 301, _rates(200, 250, 500, 125))
+    res = _run(tmp_path, Plant.paper().element_changed("tyre_rear", 1.5, 1.0), 301, rates(200, 250, 500, 125))
     assert [e["name"] for e in res["effects"]] == ["element_change"]
     p = res["effects"][0]["parameters"]
     assert p["element"] == "tyre_rear"
@@ -49,7 +39,7 @@ def test_untuned_a_harder_rear_tyre(tmp_path):
 
 def test_untuned_a_heavier_lower_torso(tmp_path):
     """The rider's lower torso 1.3 x heavier (a mass change of one segment, not the whole rider)."""
-    res = _run(tmp_path, Plant.paper().mass_changed("lower_torso", 1.3), 302, _rates(300, 600, 300, 300))
+    res = _run(tmp_path, Plant.paper().mass_changed("lower_torso", 1.3), 302, rates(300, 600, 300, 300))
     assert [e["name"] for e in res["effects"]] == ["mass_change"]
     p = res["effects"][0]["parameters"]
     assert p["node"] == "lower_torso"
@@ -59,7 +49,7 @@ def test_untuned_a_heavier_lower_torso(tmp_path):
 def test_untuned_a_steering_head_bushing(tmp_path):
     """A spring-damper between handlebar and chassis (20 kN/m, 400 N s/m); class C at 10 m/s."""
     plant = Plant.paper().element_added("handlebar", "chassis", 20000.0, 400.0)
-    res = _run(tmp_path, plant, 303, _rates(500, 400, 200, 400), road_class="C", speed=10.0)
+    res = _run(tmp_path, plant, 303, rates(500, 400, 200, 400), road_class="C", speed=10.0)
     assert [e["name"] for e in res["effects"]] == ["missing_element"]
     p = res["effects"][0]["parameters"]
     assert sorted(p["between"]) == ["chassis", "handlebar"]
@@ -69,7 +59,7 @@ def test_untuned_a_steering_head_bushing(tmp_path):
 
 def test_untuned_a_wheelbase_delay_and_a_late_seat_imu(tmp_path):
     """Rear road 1.3 m behind at 12 m/s (rear not measured), /imu/seat stamps 8 ms late."""
-    res = _run(tmp_path, Plant.paper(), 304, _rates(400, 800, 400, 200), rear_measured=False,
+    res = _run(tmp_path, Plant.paper(), 304, rates(400, 800, 400, 200), rear_measured=False,
                stamp_offsets={T.IMU_SEAT: 0.008}, speed=12.0)
     found = {e["name"]: e["parameters"] for e in res["effects"]}
     assert set(found) == {"wheelbase_delay", "sensor_time_offset"}
@@ -82,6 +72,6 @@ def test_untuned_a_clean_ride_on_a_rough_road(tmp_path):
     """No effect: class D road at 5 m/s, stamps jittered 0.3 ms. It was `unexplained` (marked xfail) until
     session 13 traced it: the floors were read on the raw samples, which do not show the jitter's x' j
     (test/analysis/test_noise_floor.py); read as the stamps place the samples, it passes."""
-    res = _run(tmp_path, Plant.paper(), 305, _rates(300, 300, 300, 300), road_class="D", speed=5.0, jitter_s=3e-4)
+    res = _run(tmp_path, Plant.paper(), 305, rates(300, 300, 300, 300), road_class="D", speed=5.0, jitter_s=3e-4)
     assert res["effects"] == []
     assert res["verdict"] == "no_significant_residual"

@@ -9,14 +9,9 @@ import numpy as np
 import pytest
 from effect_plants import PLANT_RATE_HZ, rear_track, steady_state_plant, write_ride
 from plants import MultiSine, Plant
+from untuned_cases import diagnosed, rates
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.analysis.diagnose import diagnose
-from moto_vib_ros.model import load_model
-
-
-def _rates(road: float, seat: float, head: float, force: float) -> dict[str, float]:
-    return {T.ROAD_FRONT: road, T.ROAD_REAR: road, T.IMU_SEAT: seat, T.IMU_HEAD: head, T.SEAT_FORCE: force}
 
 
 def _run(tmp_path, plant, seed, rates, road_class="C", speed=9.0, **kw):
@@ -26,17 +21,12 @@ def _run(tmp_path, plant, seed, rates, road_class="C", speed=9.0, **kw):
     t = np.arange(0.0, 50.0, 1.0 / PLANT_RATE_HZ)
     out = steady_state_plant(plant, front, rear, t)
     bag = write_ride(tmp_path / "ride", plant, out, t, front, rear, rates, seed, label="untuned case", **kw)
-    res = diagnose(bag, load_model()).to_dict()
-    found = [(e["name"], e["parameters"], e["intervals"]) for e in res["effects"]]
-    b, a = res["error_before"], res["error_after"]
-    print(f"\nUNTUNED2 {seed}: {res['verdict']}; {found}; seat/head/force {b['seat_nrmse']}/{b['head_nrmse']}/"
-          f"{b['force_nrmse']} -> {a['seat_nrmse']}/{a['head_nrmse']}/{a['force_nrmse']}")
-    return res
+    return diagnosed(bag, f"UNTUNED2 {seed}")
 
 
 def test_untuned2_a_more_damped_neck(tmp_path):
     """Neck damping x 2 (a stiffened posture), its stiffness unchanged."""
-    res = _run(tmp_path, Plant.paper().element_changed("neck", 1.0, 2.0), 401, _rates(400, 400, 800, 400))
+    res = _run(tmp_path, Plant.paper().element_changed("neck", 1.0, 2.0), 401, rates(400, 400, 800, 400))
     assert [e["name"] for e in res["effects"]] == ["element_change"]
     p = res["effects"][0]["parameters"]
     assert p["element"] == "neck"
@@ -46,7 +36,7 @@ def test_untuned2_a_more_damped_neck(tmp_path):
 
 def test_untuned2_a_heavier_rear_wheel(tmp_path):
     """Rear wheel 1.4 x heavier (another wheel and tyre)."""
-    res = _run(tmp_path, Plant.paper().mass_changed("rear_wheel", 1.4), 402, _rates(250, 500, 250, 250))
+    res = _run(tmp_path, Plant.paper().mass_changed("rear_wheel", 1.4), 402, rates(250, 500, 250, 250))
     assert [e["name"] for e in res["effects"]] == ["mass_change"]
     p = res["effects"][0]["parameters"]
     assert p["node"] == "rear_wheel"
@@ -56,7 +46,7 @@ def test_untuned2_a_heavier_rear_wheel(tmp_path):
 def test_untuned2_a_front_path_and_a_late_force_pad(tmp_path):
     """A front wheel - chassis element (25 kN/m, 600 N s/m) and /seat/force stamps 15 ms early."""
     plant = Plant.paper().element_added("front_wheel", "chassis", 25000.0, 600.0)
-    res = _run(tmp_path, plant, 403, _rates(500, 500, 500, 500), stamp_offsets={T.SEAT_FORCE: -0.015})
+    res = _run(tmp_path, plant, 403, rates(500, 500, 500, 500), stamp_offsets={T.SEAT_FORCE: -0.015})
     found = {e["name"]: e["parameters"] for e in res["effects"]}
     assert set(found) == {"missing_element", "sensor_time_offset"}
     assert sorted(found["missing_element"]["between"]) == ["chassis", "front_wheel"]
@@ -68,6 +58,6 @@ def test_untuned2_a_front_path_and_a_late_force_pad(tmp_path):
 
 def test_untuned2_a_clean_ride_on_a_smooth_fast_road(tmp_path):
     """No effect: class A road at 20 m/s."""
-    res = _run(tmp_path, Plant.paper(), 404, _rates(800, 400, 400, 200), road_class="A", speed=20.0)
+    res = _run(tmp_path, Plant.paper(), 404, rates(800, 400, 400, 200), road_class="A", speed=20.0)
     assert res["effects"] == []
     assert res["verdict"] == "no_significant_residual"

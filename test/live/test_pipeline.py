@@ -497,3 +497,17 @@ def test_a_varying_speed_moves_the_live_rear_road_by_distance(paper_model):
     err = np.max(np.abs(got[ok, 1] - exact[ok])) / scale
     err_one = np.max(np.abs(one_delay[ok] - exact[ok])) / scale
     assert err < 0.05 and err_one > 10 * err, (err, err_one)  # the held speed: ~2.5 mm over the delay
+
+
+def test_diagnostics_say_how_the_model_is_stepped(paper_model):
+    """/diagnostics names the stepping: the compiled loop when numba loads (installed here by the set-up),
+    numpy's modal steps when it does not, the feedback sub-step loop for a model with element laws."""
+    from moto_vib_ros.dynamics import compiled
+    from moto_vib_ros.model.effects import AsymmetricDamping
+
+    p = LivePipeline()
+    assert p.diagnostics()["stepping"] == ("compiled" if compiled.numba_installed() else "numpy")
+    assert p.stepping == ("compiled" if p.stepper.compiled else "numpy")
+    damper = AsymmetricDamping("rear_suspension", 2000.0, 6000.0)
+    laws = LivePipeline(PipelineConfig(), paper_model.with_effects(damper))
+    assert laws.diagnostics()["stepping"] == "feedback"
