@@ -157,6 +157,8 @@ def diagnostics_message(now: Time, pipeline_diag: dict[str, Any], node_diag: dic
     values += [KeyValue(key=f"nrmse.{k}", value=f"{v:.4f}") for k, v in pipeline_diag["nrmse"].items()]
     values += [KeyValue(key=f"latency_ms.{k}", value=f"{v:.3f}") for k, v in node_diag.get("latency_ms", {}).items()]
     values += [KeyValue(key="mode", value=pipeline_diag["mode"]), KeyValue(key="model", value=pipeline_diag["model"])]
+    if "stepping" in pipeline_diag:
+        values.append(KeyValue(key="stepping", value=pipeline_diag["stepping"]))
     if "scheduling" in node_diag:
         values.append(KeyValue(key="scheduling", value=node_diag["scheduling"]))
     mh = node_diag["model_health"]

@@ -188,6 +188,7 @@ def test_bad_input_then_sigkill_loses_at_most_one_second(tmp_path):
     assert road.level == 1  # WARN: a stream with rejections
     model_kv = {v.key: v.value for v in next(st for st in diag.status if st.name == "moto_vib: model").values}
     assert model_kv["scheduling"] == "SCHED_FIFO 1" or model_kv["scheduling"].startswith("normal (SCHED_FIFO 1 refused")
+    assert model_kv["stepping"] in ("compiled", "numpy"), model_kv  # the paper's model: modal steps
 
 
 @pytest.mark.parametrize("context_first", [False, True])

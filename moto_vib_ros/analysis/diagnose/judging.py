@@ -117,12 +117,15 @@ class Judging:
     def significant(self, ctx: Context, effect: Effect) -> tuple[Effect, Intervals] | None:
         """The effect as far as the data resolve it, with its 95 % intervals; None when they do not.
 
-        Not resolved: below the streams' resolution (:meth:`Effect.below_resolution`), a parameter's
+        Not resolved: below the streams' resolution (:meth:`Effect.below_resolution`), outside what the band
+        tells apart (:meth:`Effect.outside_band`: a body whose mount resonates above it), a parameter's
         interval containing its null value, or a null contrast's (equal compression and rebound). An
         effect with optional parts keeps those that are resolved, refitted without the others.
         """
         if effect.below_resolution(self.sample_period_s):
             return self._reject(effect, "below the resolution of the streams (a tenth of a sample period)")
+        if (why := effect.outside_band(BAND_HZ)) is not None:
+            return self._reject(effect, f"not resolved in the band: {why}")
         span_s = fit_span_s(effect)
         self.progress(f"intervals {effect.label}")
         effect, iv = self.corrected_with_intervals(ctx, effect, span_s)

@@ -50,6 +50,16 @@ class AttachedMass(Effect):
     def damping(self) -> float:
         return 2 * self.damping_ratio * self.mass_kg * 2 * math.pi * self.frequency_hz
 
+    def outside_band(self, band_hz: tuple[float, float]) -> str | None:
+        # above the band the dynamic mass is m (1 + (f / f_n)^2 + ...): a mass change of the host; below it the
+        # body is decoupled (its mount passes nothing in band)
+        if self.frequency_hz > band_hz[1]:
+            return (f"its mount resonates at {self.frequency_hz:.3g} Hz, above the {band_hz[1]:g} Hz band: in it the "
+                    "body is a mass change of its host")
+        if self.frequency_hz < band_hz[0]:
+            return f"its mount resonates at {self.frequency_hz:.3g} Hz, below the band: in it the body is decoupled"
+        return None
+
     def apply_linear(self, model: Model) -> Model:
         from moto_vib_ros.model.netlist import Element, Node
 

@@ -221,6 +221,10 @@ class Effect:
         """Whether the data cannot resolve this effect, given each topic's sample period [s]."""
         return False
 
+    def outside_band(self, band_hz: tuple[float, float]) -> str | None:
+        """Why an analysis band of ``band_hz`` cannot tell this effect from a simpler one, or None."""
+        return None
+
     # -- stage hooks (neutral defaults) ----------------------------------------------------------
     def apply_linear(self, model: Model) -> Model:
         """The netlist with this effect's change of ``M``, ``C``, ``K`` (``linear`` stage)."""
