@@ -51,11 +51,12 @@ class AttachedMass(Effect):
         return 2 * self.damping_ratio * self.mass_kg * 2 * math.pi * self.frequency_hz
 
     def outside_band(self, band_hz: tuple[float, float]) -> str | None:
-        # above the band the dynamic mass is m (1 + (f / f_n)^2 + ...): a mass change of the host; below it the
-        # body is decoupled (its mount passes nothing in band)
+        # a body is told from a mass change by its resonance peak; with the peak above the band only the rise of
+        # m / (1 - (f / f_n)^2) shows, which the input noise's frequency-dependent bias mimics (the luggage test:
+        # a rigid 1.3 x chassis fitted as 18.7 kg at 26.5 Hz); below the band the body is decoupled in it
         if self.frequency_hz > band_hz[1]:
-            return (f"its mount resonates at {self.frequency_hz:.3g} Hz, above the {band_hz[1]:g} Hz band: in it the "
-                    "body is a mass change of its host")
+            return (f"its mount resonates at {self.frequency_hz:.3g} Hz, above the {band_hz[1]:g} Hz band: its peak "
+                    "is not seen, and the rise below it is what a mass change of the host and input noise give")
         if self.frequency_hz < band_hz[0]:
             return f"its mount resonates at {self.frequency_hz:.3g} Hz, below the band: in it the body is decoupled"
         return None
