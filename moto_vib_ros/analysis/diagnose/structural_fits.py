@@ -4,12 +4,15 @@ the best refined by least squares on the full (linear) integration."""
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy import signal
 
 from moto_vib_ros.analysis.diagnose.dictionary import ElementResponses, StructuralResponses
 from moto_vib_ros.analysis.diagnose.element_fits import FirstOrder
 from moto_vib_ros.analysis.diagnose.fitters import Context
+from moto_vib_ros.analysis.diagnose.residuals import span_len
 from moto_vib_ros.model.effects import AttachedMass, Effect, ElementChange, MassChange, MissingElement
 from moto_vib_ros.model.realisation import linear_part
 
@@ -74,6 +77,18 @@ def screen_structural_effects(ctx: Context, elements: list[ElementResponses],
     return out
 
 
+@functools.lru_cache(maxsize=4)
+def _mount_filters(fs: float) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
+    """``(f, zeta, b, a)`` of G for every mount of the grid, bilinear at ``fs`` (made once per rate)."""
+    out = []
+    for f in MOUNT_FREQUENCIES_HZ:
+        w = 2 * np.pi * float(f)
+        for zeta in MOUNT_DAMPING_RATIOS:
+            num, den = signal.bilinear([2 * zeta * w, w * w], [1.0, 2 * zeta * w, w * w], fs)
+            out.append((float(f), zeta, num, den))
+    return out
+
+
 def screen_attached_bodies(ctx: Context, dictionaries: list[StructuralResponses]
                            ) -> list[tuple[float, Effect, str]]:
     """First-order fits of a body on a mount at each path node: (predicted fit cost, effect, path), the best
@@ -83,21 +98,29 @@ def screen_attached_bodies(ctx: Context, dictionaries: list[StructuralResponses]
     ``G(s) = (2 zeta w s + w^2) / (s^2 + 2 zeta w s + w^2)`` (den Hartog's dynamic mass over ``m``), ``a``
     the host's acceleration. The models are linear and start at rest, so the response to ``G a`` is the
     mass basis's response to ``a`` filtered by ``G`` (bilinear at the analysis rate): one filter per mount
-    of the grid, no integration. ``m`` is the regression coefficient's negative.
+    of the grid, no integration. ``m`` is the one-column regression coefficient's negative (two dot products,
+    the cost as :class:`~.element_fits.FirstOrder` gives it).
     """
     regress = FirstOrder(ctx)
     done = _already_changed(ctx)
     fs = ctx.data.fs
+    span = regress.span
+    n = span_len(span)
     best: dict[str, tuple[float, Effect, str]] = {}
     for sr in dictionaries:
         if sr.kind != "mass" or (AttachedMass.name, str(sr.target)) in done:
             continue
-        a = {k: y[:regress.span.stop] for k, y in sr.basis["a"].items()}  # the fit span is all regressed
-        for f in MOUNT_FREQUENCIES_HZ:
-            w = 2 * np.pi * f
-            for zeta in MOUNT_DAMPING_RATIOS:
-                b, den = signal.bilinear([2 * zeta * w, w * w], [1.0, 2 * zeta * w, w * w], fs)
-                coef, c = regress.of({"g": {k: signal.lfilter(b, den, y) for k, y in a.items()}})(("g",))
-                if coef[0] < 0 and c < best.get(sr.path, (np.inf,))[0]:
-                    best[sr.path] = (c, AttachedMass(str(sr.target), float(-coef[0]), float(f), zeta), sr.path)
+        keys = list(sr.basis["a"])
+        parts = [regress._residual(k) for k in keys]
+        b = np.concatenate([r for r, _ in parts])
+        bb = float(b @ b)
+        a = [(sr.basis["a"][k][:span.stop], wk) for k, (_, wk) in zip(keys, parts, strict=True)]
+        for f, zeta, num, den in _mount_filters(fs):
+            col = np.concatenate([signal.lfilter(num, den, ak)[span] * wk for ak, wk in a])
+            cc, cb = float(col @ col), float(col @ b)
+            if cc <= 0.0 or cb >= 0.0:  # a body's force opposes the host's motion: coefficient -m < 0
+                continue
+            cost = regress.total - bb / n + (bb - cb * cb / cc) / n
+            if cost < best.get(sr.path, (np.inf,))[0]:
+                best[sr.path] = (cost, AttachedMass(str(sr.target), -cb / cc, f, zeta), sr.path)
     return sorted(best.values(), key=lambda x: x[0])
