@@ -346,15 +346,6 @@ class LivePipeline:
         for t, vp, vs in zip(ts, vps, vss, strict=True):
             self._step(t, vp, vs, out)
 
-    @property
-    def stepping(self) -> str:
-        """How the model is stepped: ``compiled`` (numba), ``numpy`` (modal, numba absent), or ``feedback``
-        (element laws or node forces: the sub-step loop of :class:`~moto_vib_ros.dynamics.nonlinear.EffectStepper`)."""
-        st = self.stepper
-        if isinstance(st, StreamingSimulator):
-            return "compiled" if st.compiled else "numpy"
-        return "feedback"
-
     def _new_stepper(self) -> StreamingSimulator | EffectStepper:
         if self._with_forces:
             return EffectStepper(self.model, self._realisation or "road", self._outs)
@@ -595,11 +586,11 @@ class LivePipeline:
             "mode": self.config.mode,
             "model": self.model.name,
             "effects": [e.name for e in self.model.effects],
-            "stepping": self.stepping,
+            "stepping": ("feedback" if not isinstance(st := self.stepper, StreamingSimulator)  # element laws' loop
+                         else "compiled" if st.compiled else "numpy"),
             "streams": streams,
             "counters": dict(self.counters),
-            "pending_driver_samples": len(self.driver.queue),
-            "pending_measurements": len(self.pending_meas),
+            "pending_driver_samples": len(self.driver.queue), "pending_measurements": len(self.pending_meas),
             "spectrum_averages": {f"{e.quantity}/{e.side}": round(e.est.n_averages, 2) for e in self.estimators},
             "nrmse": {k: v.value for k, v in self.nrmse.items()},
             "speed_m_s": self.speed,

@@ -507,7 +507,7 @@ def test_diagnostics_say_how_the_model_is_stepped(paper_model):
 
     p = LivePipeline()
     assert p.diagnostics()["stepping"] == ("compiled" if compiled.numba_installed() else "numpy")
-    assert p.stepping == ("compiled" if p.stepper.compiled else "numpy")
+    assert p.diagnostics()["stepping"] == ("compiled" if p.stepper.compiled else "numpy")
     damper = AsymmetricDamping("rear_suspension", 2000.0, 6000.0)
     laws = LivePipeline(PipelineConfig(), paper_model.with_effects(damper))
     assert laws.diagnostics()["stepping"] == "feedback"
