@@ -188,7 +188,9 @@ def test_hostile_yaml_is_refused_at_once(tmp_path, text, message):
     t0 = time.perf_counter()
     with pytest.raises(ModelConfigError, match=message) as info:
         load_model(p)
-    assert time.perf_counter() - t0 < 1.0  # refused before the text is expanded or composed
+    # refused before the text is expanded or composed: 0.4 s alone here, 1.4 s once inside the suite; PyYAML
+    # composing the 100 000 brackets unguarded fails with RecursionError after 2.7 s
+    assert time.perf_counter() - t0 < 2.0
     assert len(str(info.value)) < 400
 
 
