@@ -58,6 +58,24 @@ class FirstOrder:
 
         return lsq
 
+    def one_column(self, keys: Sequence[str]) -> Callable[[Sequence[np.ndarray]], tuple[float, float]]:
+        """``fit(responses)`` -> ``(coefficient, predicted fit cost)`` of a single regressor, its full-length
+        response per comparison of ``keys``: :meth:`of`'s regression by two dot products, for screening many
+        candidate columns against one residual."""
+        parts = [self._residual(k) for k in keys]
+        b = np.concatenate([r for r, _ in parts])
+        bb = float(b @ b)
+        n = span_len(self.span)
+
+        def fit(responses: Sequence[np.ndarray]) -> tuple[float, float]:
+            col = np.concatenate([y[self.span] * w for y, (_, w) in zip(responses, parts, strict=True)])
+            cc, cb = float(col @ col), float(col @ b)
+            if cc <= 0.0:
+                return 0.0, self.total
+            return cb / cc, self.total - bb / n + (bb - cb * cb / cc) / n
+
+        return fit
+
 
 def screen_element_effects(ctx: Context, dictionaries: list[ElementResponses]) -> list[tuple[float, Effect]]:
     """First-order fits of every element effect: (predicted fit cost, effect), best first.

@@ -37,10 +37,8 @@ from moto_vib_ros.analysis.diagnose.judging import Judging
 from moto_vib_ros.analysis.diagnose.locate import locate_residual
 from moto_vib_ros.analysis.diagnose.refinement import (
     Intervals,
-    fit_span_s,
     fit_subspan,
     refine_effect,
-    refine_jointly,
 )
 from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, measured, predict, span_len
 from moto_vib_ros.analysis.diagnose.result import DiagnosisResult, Round, effect_parameters
@@ -263,11 +261,7 @@ class Diagnosis(Judging):
             return model, candidate
         self.progress(f"refit with {candidate.label}")
         base = replace(model, effects=model.effects[:n0])
-        if any(e.stage is Stage.ELEMENT for e in both):  # the laws held, the rest refitted around them
-            refitted = self.refit_around_laws(base, both)
-        else:
-            fitted = refine_jointly(self.context(base), tuple(e.fitted_form() for e in both), fit_span_s(*both))
-            refitted = tuple(e.with_fitted(f, self.data.speed) for e, f in zip(both, fitted, strict=True))
+        refitted = self.refit_around_laws(base, both)  # without laws: one least squares over all of them
         return replace(model, effects=model.effects[:n0] + refitted[:-1]), refitted[-1]
 
     def run(self, max_effects: int = MAX_EFFECTS) -> DiagnosisResult:

@@ -12,7 +12,6 @@ from scipy import signal
 from moto_vib_ros.analysis.diagnose.dictionary import ElementResponses, StructuralResponses
 from moto_vib_ros.analysis.diagnose.element_fits import FirstOrder
 from moto_vib_ros.analysis.diagnose.fitters import Context
-from moto_vib_ros.analysis.diagnose.residuals import span_len
 from moto_vib_ros.model.effects import AttachedMass, Effect, ElementChange, MassChange, MissingElement
 from moto_vib_ros.model.realisation import linear_part
 
@@ -104,23 +103,17 @@ def screen_attached_bodies(ctx: Context, dictionaries: list[StructuralResponses]
     regress = FirstOrder(ctx)
     done = _already_changed(ctx)
     fs = ctx.data.fs
-    span = regress.span
-    n = span_len(span)
+    stop = regress.span.stop
     best: dict[str, tuple[float, Effect, str]] = {}
     for sr in dictionaries:
         if sr.kind != "mass" or (AttachedMass.name, str(sr.target)) in done:
             continue
-        keys = list(sr.basis["a"])
-        parts = [regress._residual(k) for k in keys]
-        b = np.concatenate([r for r, _ in parts])
-        bb = float(b @ b)
-        a = [(sr.basis["a"][k][:span.stop], wk) for k, (_, wk) in zip(keys, parts, strict=True)]
+        fit = regress.one_column(list(sr.basis["a"]))
+        a = [y[:stop] for y in sr.basis["a"].values()]
         for f, zeta, num, den in _mount_filters(fs):
-            col = np.concatenate([signal.lfilter(num, den, ak)[span] * wk for ak, wk in a])
-            cc, cb = float(col @ col), float(col @ b)
-            if cc <= 0.0 or cb >= 0.0:  # a body's force opposes the host's motion: coefficient -m < 0
+            coef, cost = fit([signal.lfilter(num, den, ak) for ak in a])
+            if coef >= 0.0:  # a body's force opposes the host's motion: coefficient -m < 0
                 continue
-            cost = regress.total - bb / n + (bb - cb * cb / cc) / n
             if cost < best.get(sr.path, (np.inf,))[0]:
-                best[sr.path] = (cost, AttachedMass(str(sr.target), -cb / cc, f, zeta), sr.path)
+                best[sr.path] = (cost, AttachedMass(str(sr.target), -coef, f, zeta), sr.path)
     return sorted(best.values(), key=lambda x: x[0])
