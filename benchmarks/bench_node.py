@@ -155,6 +155,7 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
         target = subprocess.Popen([sys.executable, "-c", RELAY if kind == "relay" else TAKE_RELAY], env=env,
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     lat: list[float] = []
+    stamps: list[int] = []
     rss: list[float] = []
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
@@ -162,7 +163,9 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
 
     def on_msg(data: bytes) -> None:  # raw: the stamp is read from the CDR bytes, no deserialization
         sec, nsec = struct.unpack_from("<iI", data, 4)
-        lat.append(time.time_ns() - (sec * 1_000_000_000 + nsec))
+        stamp = sec * 1_000_000_000 + nsec
+        stamps.append(stamp)
+        lat.append(time.time_ns() - stamp)
 
     sub = sub_node.create_subscription(AccelStamped, "/moto_vib/predicted/head_accel", on_msg,
                                        QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE), raw=True)
@@ -236,7 +239,11 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
     d_steal, d_total = steal1[0] - steal0[0], steal1[1] - steal0[1]
     # Every input has its prediction published, or every decimation-th one (the node counts from 1).
     expected = sent // decimation
-    return {"sent": sent, "received": len(lat), "drops": expected - len(lat),
+    # a drop inside the run leaves a hole between received stamps; the rest were not received at the end
+    period_ns = 1e9 * decimation / rate
+    holes = np.diff(np.sort(np.array(stamps, dtype=np.int64))) / period_ns if len(stamps) > 1 else np.zeros(0)
+    inside = int(np.maximum(np.round(holes) - 1, 0).sum())
+    return {"sent": sent, "received": len(lat), "drops": expected - len(lat), "drops_inside": inside,
             "steal_percent": 100.0 * d_steal / d_total if d_total > 0 else float("nan"),
             "p50_ms": float(np.percentile(a, 50)) if a.size else float("nan"),
             "p99_ms": float(np.percentile(a, 99)) if a.size else float("nan"),
@@ -257,7 +264,8 @@ def _print_node_details(label: str, n: dict[str, float]) -> None:
     if "node_received_inputs" not in n:
         print(f"  {label}: not recording (drops from the probe's predictions only)")
         return
-    print(f"  {label}: received {int(n['node_received_inputs'])} of {n['sent']} inputs (recorded)")
+    print(f"  {label}: received {int(n['node_received_inputs'])} of {n['sent']} inputs (recorded); of the "
+          f"predictions not received, {n['drops_inside']} inside the run, {n['drops'] - n['drops_inside']} at its end")
     if "node_stamp_to_publish_p99_since_start" in n:
         print(f"    inside the node, input stamp -> publish, whole run: "
               f"p50 {n['node_stamp_to_publish_p50_since_start']:.3f} ms, "

@@ -210,6 +210,44 @@ def test_asymmetric_damping_is_found(tmp_path, cc, cr, rates, road_class, speed,
     _check_cut(res, "seat_nrmse")
 
 
+def test_an_accepted_damper_laws_intervals_cover_over_ten_noise_seeds(tmp_path):
+    """A rear damper 2000 / 7000 N s/m on 40 s multisine rides with the 0.2 mm profilometer floor: corrected
+    for input noise as diagnose corrects an accepted law (SIMEX), both coefficients inside their 95 %
+    intervals in >= 8 of 10 seeds, and the intervals not vacuous (full widths under 50 %). Uncorrected, as a
+    candidate is judged, the noisy road smears the switch and rebound comes out low, outside its interval in
+    most seeds: what the correction is for (benchmarks/element_law_coverage.py prints the figures)."""
+    from moto_vib_ros.analysis.diagnose.refinement import refine_effect
+    from moto_vib_ros.analysis.diagnose.selection import Diagnosis
+    from moto_vib_ros.analysis.diagnose.settings import NONLINEAR_FIT_SPAN_S
+    from moto_vib_ros.model.effects import AsymmetricDamping
+    from moto_vib_ros.recording.dataset import load_bag
+
+    cc, cr, c_lin = 2000.0, 7000.0, 4000.0
+    t = np.arange(0.0, 40.0, 1.0 / PLANT_RATE_HZ)
+    hits, raw_hits, widths = {"c_compression": 0, "c_rebound": 0}, {"c_compression": 0, "c_rebound": 0}, []
+    for seed in range(200, 210):
+        front = _road(seed)
+        out = rk4_plant(Plant.paper(), front, shifted(front, 0.15), t, "rear_suspension",
+                        lambda e, v: ((cc if v < 0 else cr) - c_lin) * v)
+        bag = write_ride(tmp_path / f"ride{seed}", Plant.paper(), out, t, front, shifted(front, 0.15),
+                         _rates(400, 400, 400, 400), seed, warmup_s=1.0)
+        run = Diagnosis(load_bag(bag), load_model())
+        ctx = run.context(run.base_model)
+        eff = refine_effect(ctx, AsymmetricDamping("rear_suspension", 3000.0, 5000.0), NONLINEAR_FIT_SPAN_S,
+                            max_nfev=8)
+        _, raw = run.corrected_with_intervals(ctx, eff, NONLINEAR_FIT_SPAN_S, element_laws=False)
+        _, iv = run.corrected_with_intervals(ctx, eff, NONLINEAR_FIT_SPAN_S, element_laws=True)
+        for k, truth in (("c_compression", cc), ("c_rebound", cr)):
+            hits[k] += iv.contains(k, truth)
+            raw_hits[k] += raw.contains(k, truth)
+        widths.append((iv.high - iv.low) / iv.value)
+    print(f"\nLAW COVERAGE of 10 seeds: corrected {hits}, uncorrected {raw_hits}; relative widths (median) "
+          f"{np.median(widths, axis=0)}")
+    assert hits["c_compression"] >= 8 and hits["c_rebound"] >= 8, hits
+    assert np.all(np.median(widths, axis=0) < 0.5)
+    assert raw_hits["c_rebound"] <= 3, raw_hits
+
+
 @pytest.mark.parametrize("element,k,d0,rates,road_class,speed,seed,key", [
     ("rear_suspension", 60000.0, 0.0025, _rates(500, 1000, 500, 250), "C", 8.0, 61, "seat_nrmse"),
     # the rider's tissue stiffening under the pelvis: on both paths, the rider one driven by the seat

@@ -146,11 +146,13 @@ class Judging:
         return effect, iv
 
     @staticmethod
-    def corrected_with_intervals(ctx: Context, effect: Effect, span_s: float) -> tuple[Effect, Intervals]:
-        """The fit corrected for input noise (SIMEX, linear-stage effects) and its 95 % intervals (derived
-        parameters, e.g. a wheelbase from a delay and the speed, get theirs from the fitted ones)."""
+    def corrected_with_intervals(ctx: Context, effect: Effect, span_s: float, element_laws: bool | None = None
+                                 ) -> tuple[Effect, Intervals]:
+        """The fit corrected for input noise (SIMEX: linear-stage effects; element laws with ``element_laws``)
+        and its 95 % intervals (derived parameters, e.g. a wheelbase from a delay and the speed, get theirs
+        from the fitted ones)."""
         fitted = effect.fitted_form()
-        corrected, extra = simex_correct(ctx, fitted, span_s)
+        corrected, extra = simex_correct(ctx, fitted, span_s, element_laws)
         if not Judging._in_bounds(corrected):
             corrected, extra = fitted, None  # an extrapolation outside the bounds is no correction
         iv = parameter_intervals(ctx, corrected, span_s, extra)
@@ -268,6 +270,49 @@ class Judging:
             iv.derived = full.derived_intervals(iv.as_dict(), self.data.speed)
             out.append((full, iv))
         return out
+
+    def correct_accepted_laws(self, model: Model, rounds: list[Round]) -> Model:
+        """The accepted element laws corrected for input noise too (SIMEX once, at the end: for every candidate
+        it would cost 6x), each with the other added effects in the model, and their intervals anew from one
+        Jacobian over all added effects (the others keep theirs: they were corrected with the law in the model).
+        A law whose corrected interval holds its null is removed as not resolved."""
+        n0 = len(self.base_model.effects)
+        added = list(model.effects[n0:])
+        laws = [i for i, e in enumerate(added) if e.stage is Stage.ELEMENT]
+        if not laws:
+            return model
+        assert len(rounds) == len(added)
+        extras = [np.zeros((e.fitted_form().vector().size,) * 2) for e in added]
+        for i in laws:
+            self.progress(f"input-noise correction {added[i].label}")
+            others = self.context(replace(model, effects=model.effects[:n0] + tuple(added[:i] + added[i + 1:])))
+            c, ex = simex_correct(others, added[i].fitted_form(), fit_span_s(added[i]), element_laws=True)
+            if ex is not None and self._in_bounds(c):
+                added[i], extras[i] = added[i].with_fitted(c, self.data.speed), ex
+        base = self.context(replace(model, effects=model.effects[:n0]))
+        ivs = joint_parameter_intervals(base, tuple(e.fitted_form() for e in added), fit_span_s(*added),
+                                        linalg.block_diag(*extras))
+        drop = []
+        for i in laws:
+            ivs[i].derived = added[i].derived_intervals(ivs[i].as_dict(), self.data.speed)
+            why = self._unresolved(added[i], ivs[i])
+            if why:
+                self._reject(added[i], f"not resolved once corrected for input noise: {why}", ivs[i])
+                drop.append(i)
+            else:
+                rounds[i].effect, rounds[i].intervals = added[i], ivs[i].as_dict()
+        keep = [i for i in range(len(added)) if i not in drop]
+        rounds[:] = [rounds[i] for i in keep]
+        return replace(model, effects=model.effects[:n0] + tuple(added[i] for i in keep))
+
+    @classmethod
+    def _unresolved(cls, effect: Effect, iv: Intervals) -> str:
+        """Why an effect's intervals do not resolve it ("" when they do): a null value or a null contrast inside."""
+        nulls = cls._nulls(effect, iv)
+        if nulls:
+            return f"the interval of {', '.join(nulls)} holds its null"
+        return next((f"{meaning} within the interval" for a, null, meaning in effect.NULL_CONTRASTS
+                     if iv.contrast_contains(dict(a), null)), "")
 
     @staticmethod
     def _nulls(effect: Effect, iv: Intervals) -> list[str]:

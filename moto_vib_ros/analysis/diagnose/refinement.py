@@ -14,8 +14,9 @@ least-squares fit (errors in variables: a profilometer's 0.2 mm floor made a 30 
 in every one of ten seeds, outside its interval). Linear-stage effects are corrected by SIMEX (Cook &
 Stefanski 1994): refitted with the inputs' own measured noise floor added once and twice more (four
 replicates each), and the fit extrapolated quadratically to no input noise; the replicates' spread is
-added to the interval. Element (nonlinear) effects are not corrected (each refit integrates the
-nonlinear model), and the README says so. Effects fitted together are corrected together and get intervals
+added to the interval. Element (nonlinear) laws are corrected the same way, but only once they are accepted
+(each refit integrates the nonlinear model: 6x the cost of a candidate's fit and interval), so candidates are
+judged on their uncorrected intervals. Effects fitted together are corrected together and get intervals
 from one Jacobian over all their parameters (:func:`simex_correct_jointly`, :func:`joint_parameter_intervals`).
 """
 
@@ -40,9 +41,10 @@ from moto_vib_ros.model.realisation import InputTransform, element_ends, linear_
 
 SIMEX_SCALES = (1.0, 2.0)  # added input noise variance, in units of the measured floor
 SIMEX_REPLICATES = 4
-# element laws are not corrected by default: each replicate integrates the law (benchmarks/element_law_coverage.py
-# measures what correcting them buys and costs)
+# element-law candidates are not corrected, the accepted laws are (each replicate integrates the law:
+# benchmarks/element_law_coverage.py measures what correcting them buys and costs)
 SIMEX_ELEMENT_LAWS = False
+SIMEX_ACCEPTED_LAWS = True
 BLOCK_S = 3.0  # the residual's correlation time is ~2 s (the band's low edge): blocks a little longer
 SUB = 4  # every 4th sample of the 400 Hz grid: 100 Hz, five times the band's upper edge
 LEVEL = 0.95
@@ -254,6 +256,9 @@ def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s:
     bread = np.linalg.pinv(J.T @ J)
     scores = np.zeros((g, z0.size))
     np.add.at(scores, blocks, J * r0[:, None])
+    # centred: at a noise-corrected point (not the least-squares one) the scores share a mean, the misfit the
+    # correction leaves on noisy inputs, which is not sampling spread; at a least-squares point it is zero
+    scores -= scores.mean(axis=0)
     meat = scores.T @ scores * g / max(g - 1, 1)
     cov_z = bread @ meat @ bread
     if extra_cov_z is not None:  # of the stacked fit space (e.g. a SIMEX correction's)
@@ -282,22 +287,26 @@ def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s:
             for e, a, b in zip(effects, cuts[:-1], cuts[1:], strict=True)]
 
 
-def simex_correct(ctx: Context, effect: Effect, span_s: float) -> tuple[Effect, np.ndarray | None]:
+def simex_correct(ctx: Context, effect: Effect, span_s: float, element_laws: bool | None = None
+                  ) -> tuple[Effect, np.ndarray | None]:
     """``(corrected effect, covariance of the correction in fit space)`` for input-noise bias (see module);
-    the effect unchanged and None for a stage not corrected or inputs without a measurable floor."""
-    corrected, cov = simex_correct_jointly(ctx, (effect,), span_s)
+    the effect unchanged and None for a stage not corrected or inputs without a measurable floor.
+    ``element_laws``: correct an element law too (default :data:`SIMEX_ELEMENT_LAWS`)."""
+    corrected, cov = simex_correct_jointly(ctx, (effect,), span_s, element_laws)
     return corrected[0], cov
 
 
-def simex_correct_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: float
-                          ) -> tuple[tuple[Effect, ...], np.ndarray | None]:
+def simex_correct_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: float,
+                          element_laws: bool | None = None) -> tuple[tuple[Effect, ...], np.ndarray | None]:
     """SIMEX of several effects fitted together: every replicate refits all of them, so an input-stage
     parameter that traded against a noise-biased linear one (a wheelbase delay against a mass's attenuated
     gain) is corrected with it. Applied when a linear-stage effect is among them and no element law (each
-    refit would integrate it; SIMEX_ELEMENT_LAWS corrects those too); ``(effects, None)`` otherwise. The
-    covariance is of the stacked fit space."""
+    refit would integrate it; ``element_laws``, default SIMEX_ELEMENT_LAWS, corrects those too); ``(effects,
+    None)`` otherwise. The covariance is of the stacked fit space."""
     laws = any(e.stage is Stage.ELEMENT for e in effects)
-    if (laws and not SIMEX_ELEMENT_LAWS) or not (laws or any(e.stage is Stage.LINEAR for e in effects)):
+    if element_laws is None:
+        element_laws = SIMEX_ELEMENT_LAWS
+    if (laws and not element_laws) or not (laws or any(e.stage is Stage.LINEAR for e in effects)):
         return effects, None
     paths = joint_paths(ctx, effects)
     topics = ([T.ROAD_FRONT, T.ROAD_REAR] if "road" in paths else []) + ([T.IMU_SEAT] if "rider" in paths else [])

@@ -60,8 +60,8 @@ def markdown(res: dict[str, Any]) -> str:
             lines.append(f"  - equally good on the held-out part: `{alt['name']}` "
                          f"({', '.join(f'{k}={fmt(v)}' for k, v in alt['parameters'].items())})")
     if res["effects"]:
-        lines += ["", "Brackets: 95 % intervals (cluster-robust over 3 s blocks; linear-stage fits corrected for "
-                  "input noise by SIMEX)."]
+        lines += ["", "Brackets: 95 % intervals (cluster-robust over 3 s blocks; linear-stage fits and the "
+                  "accepted element laws corrected for input noise by SIMEX)."]
     if res.get("not_reported"):
         lines += ["", "## Considered and not reported", ""]
         for n in res["not_reported"]:

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose import refinement
 from moto_vib_ros.analysis.diagnose.classify import ResidualStats, classify_residual, noise_only_residual_psd
 from moto_vib_ros.analysis.diagnose.dictionary import (
     BASES,
@@ -330,8 +331,13 @@ class Diagnosis(Judging):
                 stats, dictionaries = self.classify(ctx)
                 if all(s.residual_class == "noise" for s in stats.values()):
                     break
-        if len(rounds) >= 2 or accepted > len(rounds):  # several added, or one left of several
+        joint = len(rounds) >= 2 or accepted > len(rounds)  # several added, or one left of several
+        if joint:
             model = self.joint_refit(model, rounds, alone_again=len(rounds) == 1)
+        laws = refinement.SIMEX_ACCEPTED_LAWS and any(r.effect.stage is Stage.ELEMENT for r in rounds)
+        if laws:
+            model = self.correct_accepted_laws(model, rounds)
+        if joint or laws:
             ctx = self.context(model)
             current = self.errors(ctx)
             self.progress("residual statistics")
