@@ -189,6 +189,12 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
     spin = threading.Thread(target=take_loop)
     spin.start()
     time.sleep(2.0)
+    # the load starts once the probe is matched with the target's writer: predictions published before that
+    # are lost to the probe (volatile), as 145-317 of a decimated node's were at start-up before this wait
+    deadline = time.monotonic() + 30.0
+    while sub.get_publisher_count() == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)
     load = subprocess.Popen([sys.executable, "-c", LOAD, str(rate), str(seconds)], env=env,
                             stdout=subprocess.PIPE, text=True)
     cpu0, t0, steal0 = None, None, (0, 0)
@@ -227,6 +233,15 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
         from moto_vib_ros.recording.bagio import message_counts, read_messages
 
         node_lat["received_inputs"] = float(message_counts(rec).get("/road/front", 0))
+        # the predictions the node published (its recording) that the probe did not receive: lost in between,
+        # inside the run or after the probe's last one (a node still catching up when the probe stopped)
+        published = {m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                     for _, _, _, m in read_messages(rec, ["/moto_vib/predicted/head_accel"])}
+        missed = np.array(sorted(published - set(stamps)), dtype=np.int64)
+        first, last = (min(stamps), max(stamps)) if stamps else (0, 0)
+        node_lat |= {"published": float(len(published)), "missed_before": float((missed < first).sum()),
+                     "missed_inside": float(((missed >= first) & (missed <= last)).sum()),
+                     "missed_after": float((missed > last).sum())}
         diags = [m for _, _, _, m in read_messages(rec, ["/diagnostics"])]
         for st in diags[-1].status if diags else []:
             if st.name == "moto_vib: model":
@@ -239,11 +254,7 @@ def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: P
     d_steal, d_total = steal1[0] - steal0[0], steal1[1] - steal0[1]
     # Every input has its prediction published, or every decimation-th one (the node counts from 1).
     expected = sent // decimation
-    # a drop inside the run leaves a hole between received stamps; the rest were not received at the end
-    period_ns = 1e9 * decimation / rate
-    holes = np.diff(np.sort(np.array(stamps, dtype=np.int64))) / period_ns if len(stamps) > 1 else np.zeros(0)
-    inside = int(np.maximum(np.round(holes) - 1, 0).sum())
-    return {"sent": sent, "received": len(lat), "drops": expected - len(lat), "drops_inside": inside,
+    return {"sent": sent, "received": len(lat), "drops": expected - len(lat),
             "steal_percent": 100.0 * d_steal / d_total if d_total > 0 else float("nan"),
             "p50_ms": float(np.percentile(a, 50)) if a.size else float("nan"),
             "p99_ms": float(np.percentile(a, 99)) if a.size else float("nan"),
@@ -264,8 +275,9 @@ def _print_node_details(label: str, n: dict[str, float]) -> None:
     if "node_received_inputs" not in n:
         print(f"  {label}: not recording (drops from the probe's predictions only)")
         return
-    print(f"  {label}: received {int(n['node_received_inputs'])} of {n['sent']} inputs (recorded); of the "
-          f"predictions not received, {n['drops_inside']} inside the run, {n['drops'] - n['drops_inside']} at its end")
+    print(f"  {label}: received {int(n['node_received_inputs'])} of {n['sent']} inputs (recorded); published "
+          f"{int(n['node_published'])} predictions, of which the probe missed {int(n['node_missed_before'])} before "
+          f"its first, {int(n['node_missed_inside'])} between and {int(n['node_missed_after'])} after its last")
     if "node_stamp_to_publish_p99_since_start" in n:
         print(f"    inside the node, input stamp -> publish, whole run: "
               f"p50 {n['node_stamp_to_publish_p50_since_start']:.3f} ms, "
