@@ -90,8 +90,10 @@ def test_make_samples_refuses_existing_bags_and_version(tmp_path):
 
 def test_make_samples_regenerates_the_committed_bags(tmp_path):
     """`make-samples` rebuilds bags/ from its recipe: every message with the same topic, log time and
-    CDR layout, values equal to 1e-12 (on this machine byte for byte, file included: another CPU's
-    floating-point kernels may differ in the last bits, which the tolerance allows)."""
+    CDR layout, values equal to 1e-10 of each stream's largest value (on the machine that wrote them byte for
+    byte, file included; another CPU's floating-point kernels differ in the last bits, which the 4 kHz
+    integration carries: on an AMD EPYC up to 2.2e-11 m/s^2 in the IMUs, whose values reach 5-12 m/s^2, and
+    6.6e-10 N in the force, whose values reach 600 N; a 1e-12 tolerance per value failed there)."""
     from moto_vib_ros.model import package_share
     from moto_vib_ros.recording.bagio import read_raw
 
@@ -101,15 +103,22 @@ def test_make_samples_regenerates_the_committed_bags(tmp_path):
         new, old = list(read_raw(tmp_path / name)), list(read_raw(committed))
         assert len(new) == len(old) > 100000
         same = True
+        largest: dict[str, float] = {}  # per stream: the largest committed value and the largest difference
+        worst: dict[str, float] = {}
         for (t1, m1, ns1, d1), (t2, m2, ns2, d2) in zip(new, old, strict=True):
             assert (t1, m1, ns1, len(d1)) == (t2, m2, ns2, len(d2))
+            # CDR: 4-byte encapsulation, stamp, frame string; then float64 fields aligned to 8
+            n_str = int.from_bytes(d2[12:16], "little")
+            start = 4 + -(-(12 + n_str) // 8) * 8
+            b = np.frombuffer(d2[start:], "<f8")
+            largest[t1] = max(largest.get(t1, 0.0), float(np.abs(b).max()))
             if d1 != d2:
                 same = False
-                # CDR: 4-byte encapsulation, stamp, frame string; then float64 fields aligned to 8
-                n_str = int.from_bytes(d1[12:16], "little")
-                start = 4 + -(-(12 + n_str) // 8) * 8
-                a, b = np.frombuffer(d1[start:], "<f8"), np.frombuffer(d2[start:], "<f8")
-                assert d1[:start] == d2[:start] and np.allclose(a, b, rtol=1e-12, atol=1e-12), (t1, a, b)
+                assert d1[:start] == d2[:start], t1
+                a = np.frombuffer(d1[start:], "<f8")
+                worst[t1] = max(worst.get(t1, 0.0), float(np.abs(a - b).max()))
+        for topic, diff in worst.items():
+            assert diff <= 1e-10 * largest[topic], (topic, diff, largest[topic])
         if same:
             assert (tmp_path / name / f"{name}_0.mcap").read_bytes() == (committed / f"{name}_0.mcap").read_bytes()
         assert (tmp_path / name / "metadata.yaml").read_text() == (committed / "metadata.yaml").read_text()
