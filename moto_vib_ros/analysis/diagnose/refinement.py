@@ -256,9 +256,9 @@ def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s:
     bread = np.linalg.pinv(J.T @ J)
     scores = np.zeros((g, z0.size))
     np.add.at(scores, blocks, J * r0[:, None])
-    # centred: at a noise-corrected point (not the least-squares one) the scores share a mean, the misfit the
-    # correction leaves on noisy inputs, which is not sampling spread; at a least-squares point it is zero
-    scores -= scores.mean(axis=0)
+    # not centred: at a noise-corrected point the scores' shared mean adds about d d' / blocks to the covariance
+    # (d the correction), an allowance for the extrapolation's error that grows with the correction (centred,
+    # untuned batch 2's neck came out k x 1.014 [1.002, 1.025] beside its damping, true k x 1)
     meat = scores.T @ scores * g / max(g - 1, 1)
     cov_z = bread @ meat @ bread
     if extra_cov_z is not None:  # of the stacked fit space (e.g. a SIMEX correction's)
