@@ -137,12 +137,9 @@ class Judging:
                 return self._reject(effect, f"every interval contains its null ({', '.join(nulls)})", iv)
             effect = refine_effect(ctx, effect.reduced(keep), span_s, max_nfev=12)
             effect, iv = self.corrected_with_intervals(ctx, effect, span_s)
-            nulls = [k for k in iv.names if iv.contains(k, float(effect.PARAMETERS[k].null))]  # type: ignore[arg-type]
-        if nulls:
-            return self._reject(effect, f"interval contains the null value of {', '.join(nulls)}", iv)
-        for a, null, meaning in effect.NULL_CONTRASTS:
-            if iv.contrast_contains(dict(a), null):
-                return self._reject(effect, f"not resolved: {meaning} within the interval", iv)
+        why = self._unresolved(effect, iv)
+        if why:
+            return self._reject(effect, why, iv)
         return effect, iv
 
     @staticmethod
@@ -297,7 +294,7 @@ class Judging:
             ivs[i].derived = added[i].derived_intervals(ivs[i].as_dict(), self.data.speed)
             why = self._unresolved(added[i], ivs[i])
             if why:
-                self._reject(added[i], f"not resolved once corrected for input noise: {why}", ivs[i])
+                self._reject(added[i], f"once corrected for input noise: {why}", ivs[i])
                 drop.append(i)
             else:
                 rounds[i].effect, rounds[i].intervals = added[i], ivs[i].as_dict()
@@ -310,8 +307,8 @@ class Judging:
         """Why an effect's intervals do not resolve it ("" when they do): a null value or a null contrast inside."""
         nulls = cls._nulls(effect, iv)
         if nulls:
-            return f"the interval of {', '.join(nulls)} holds its null"
-        return next((f"{meaning} within the interval" for a, null, meaning in effect.NULL_CONTRASTS
+            return f"interval contains the null value of {', '.join(nulls)}"
+        return next((f"not resolved: {meaning} within the interval" for a, null, meaning in effect.NULL_CONTRASTS
                      if iv.contrast_contains(dict(a), null)), "")
 
     @staticmethod
