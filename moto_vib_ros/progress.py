@@ -17,7 +17,7 @@ class LazyBar:
 
     def __init__(self, enabled: bool = True, **tqdm_kwargs: Any) -> None:
         self.enabled = enabled
-        self.kwargs = {"file": sys.stderr, **tqdm_kwargs}
+        self.kwargs = {"file": sys.stderr, "disable": None, **tqdm_kwargs}  # None: drawn on a terminal only
         self._bar: Any = None
 
     def update(self, n: int = 1, postfix: str | None = None) -> None:

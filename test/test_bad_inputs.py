@@ -105,7 +105,8 @@ def test_outputs_never_overwrite_inputs_or_files(tmp_path):
     (tmp_path / "afile").write_text("keep")
     run = subprocess.run([sys.executable, "-m", "moto_vib_ros", "frf", "--out", str(tmp_path / "afile")],
                          capture_output=True, text=True, check=False)
-    assert run.returncode == 2 and "cannot write" in run.stderr and "Traceback" not in run.stderr
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert "is a file; expected a folder for the outputs" in run.stderr
     assert (tmp_path / "afile").read_text() == "keep"
 
 

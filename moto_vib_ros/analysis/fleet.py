@@ -16,14 +16,26 @@ one row per ride and effect, and ``OUT/fleet_parameters.png`` the spread.
 from __future__ import annotations
 
 import csv
+import gc
+import hashlib
 import json
+import os
+import socket
+import ssl
+import struct
 import tempfile
-from collections.abc import Callable
+from collections import Counter
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from moto_vib_ros.outputs import json_text
+
+CONNECT_TIMEOUT_S = 20.0  # a scheduler's connect and handshake
+FRAME_HEADER_BYTES = 8  # a Dask TCP comm message starts with its length, a little-endian uint64
+HANDSHAKE_MAX_BYTES = 2**24  # a scheduler's handshake is a few hundred bytes
 CONSENSUS_SHARE = 0.5  # an effect in at least this share of the diagnosed rides enters the consensus model
 METRICS = ("seat_nrmse", "head_nrmse", "force_nrmse", "sth_eps", "am_eps")
 
@@ -32,23 +44,60 @@ class FleetError(ValueError):
     """A fleet that cannot start (no rides, no Dask, a scheduler that does not answer)."""
 
 
+def _walk(root: Path) -> Iterator[tuple[Path, list[str]]]:
+    """(folder, file names) under ``root``, following folder symlinks (a season gathered by links) and
+    entering each real folder once, so a link back up the tree is no endless loop."""
+    seen: set[tuple[int, int]] = set()
+    for folder, dirs, files in os.walk(root, followlinks=True):
+        st = os.stat(folder)
+        if (st.st_dev, st.st_ino) in seen:
+            dirs[:] = []
+            continue
+        seen.add((st.st_dev, st.st_ino))
+        dirs.sort()
+        yield Path(folder), files
+
+
 def find_rides(root: str | Path) -> list[Path]:
-    """Every bag under ``root``: rosbag2 folders (``metadata.yaml``) and ``.mcap`` files outside them."""
+    """Every bag under ``root``: rosbag2 folders (``metadata.yaml``) and ``.mcap`` files outside them.
+    Folder symlinks are followed; a folder reached twice (a link loop, two links to one ride) counts once."""
     root = Path(root)
     if not root.is_dir():
         raise FleetError(f"{root}: no such folder; expected a folder of bags")
-    folders = sorted(p.parent for p in root.rglob("metadata.yaml"))
-    loose = sorted(p for p in root.rglob("*.mcap") if not any(f in p.parents for f in folders))
-    rides = folders + loose
+    folders: list[Path] = []
+    loose: list[Path] = []
+    for folder, files in _walk(root):
+        if any(f in folder.parents or f == folder for f in folders):
+            continue
+        if "metadata.yaml" in files:
+            folders.append(folder)
+        else:
+            loose.extend(folder / n for n in sorted(files) if n.endswith(".mcap"))
+    loose = [p for p in loose if not any(f in p.parents for f in folders)]
+    rides = sorted(folders) + sorted(loose)
     if not rides:
         raise FleetError(f"{root}: no bags found; expected rosbag2 folders (metadata.yaml + .mcap) or .mcap files")
     return rides
 
 
 def ride_key(root: Path, bag: Path) -> str:
-    """The ride's folder name under ``OUT/rides`` (its path under ``root``, made one name)."""
+    """The ride's readable folder name under ``OUT/rides`` (its path under ``root``, made one name);
+    :func:`ride_keys` makes the names of a fleet distinct."""
     rel = bag.relative_to(root) if bag != root else Path(bag.name)
     return "__".join(rel.parts) or bag.name
+
+
+def ride_keys(root: Path, rides: list[Path]) -> dict[str, Path]:
+    """One distinct folder name per ride. Rides whose readable names collide (``a/b`` and ``a__b``)
+    each get a suffix from a hash of their path under ``root``, the same on every rerun."""
+    names = [ride_key(root, b) for b in rides]
+    counts = Counter(names)
+    keys: dict[str, Path] = {}
+    for readable, bag in zip(names, rides, strict=True):
+        rel = bag.relative_to(root).as_posix() if bag != root else bag.name
+        key = readable if counts[readable] == 1 else f"{readable}-{hashlib.sha1(rel.encode()).hexdigest()[:8]}"
+        keys[key] = bag
+    return keys
 
 
 def diagnose_ride(bag: str, model_path: str | None) -> dict[str, Any]:
@@ -66,7 +115,7 @@ def diagnose_ride(bag: str, model_path: str | None) -> dict[str, Any]:
         return {"error": text[:300]}
 
 
-def _client(workers: int, scheduler: str | None) -> tuple[Any, Any]:
+def _client(workers: int, scheduler: str | None, timeout_s: float = CONNECT_TIMEOUT_S) -> tuple[Any, Any]:
     try:
         from distributed import Client, LocalCluster
     except ImportError:
@@ -75,28 +124,82 @@ def _client(workers: int, scheduler: str | None) -> tuple[Any, Any]:
     import logging
 
     if scheduler:
+        probe_scheduler(scheduler, timeout_s)
         try:
-            return Client(scheduler, timeout="20s"), None  # security from Dask's configuration
+            return Client(scheduler, timeout=f"{timeout_s}s"), None  # security from Dask's configuration
+        except TypeError as exc:  # distributed's word for a tls:// address without a TLS context
+            error = FleetError(f"--scheduler {scheduler}: no TLS configuration ({str(exc).split('(')[0].strip()}); "
+                               "expected Dask's distributed.comm.tls settings (ca-file, client cert and key)")
         except (OSError, TimeoutError, ValueError) as exc:
-            raise FleetError(f"--scheduler {scheduler}: no Dask scheduler answered ({exc}); expected an address "
-                             "such as tcp://host:8786 or tls://host:8786") from None
+            error = FleetError(f"--scheduler {scheduler}: no Dask scheduler answered ({exc}); expected an address "
+                               "such as tcp://host:8786 or tls://host:8786")
+        # the half-made Client closes now: collected later, inside another cluster's start, it deadlocks that
+        # start (distributed's loop runner, seen as a hung LocalCluster in the same process)
+        gc.collect()
+        raise error
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                            dashboard_address=None, silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
+def probe_scheduler(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    """Refuse an address that is not a Dask scheduler before distributed talks to it: the connect and
+    the first 8 bytes (a Dask comm's frame length, sent by the scheduler unasked) within ``timeout_s``;
+    for ``tls://`` a TLS handshake within it. Another protocol's bytes read as a frame length ask for
+    exabytes, and a port that accepts but never answers would hang."""
+    scheme, _, rest = address.rpartition("://")
+    scheme = scheme or "tcp"
+    if scheme not in ("tcp", "tls"):
+        return  # inproc://, ucx://, ws://: distributed's own checks
+    host, _, port = rest.rpartition(":")
+    host = host.strip("[]")
+    if not host or not port.isdigit():
+        raise FleetError(f"--scheduler {address}: expected an address such as tcp://host:8786 or tls://host:8786")
+    try:
+        sock = socket.create_connection((host, int(port)), timeout=timeout_s)
+    except OSError as exc:
+        raise FleetError(f"--scheduler {address}: cannot connect ({exc.strerror or exc}); expected a Dask "
+                         "scheduler listening there") from None
+    with sock:
+        sock.settimeout(timeout_s)
+        try:
+            if scheme == "tls":
+                context = ssl.create_default_context()
+                context.check_hostname, context.verify_mode = False, ssl.CERT_NONE  # a probe of the protocol only
+                with context.wrap_socket(sock, server_hostname=host):
+                    return
+            head = b""
+            while len(head) < FRAME_HEADER_BYTES:
+                chunk = sock.recv(FRAME_HEADER_BYTES - len(head))
+                if not chunk:
+                    raise FleetError(f"--scheduler {address}: closed the connection without a word; expected a "
+                                     "Dask scheduler's handshake")
+                head += chunk
+        except TimeoutError:
+            raise FleetError(f"--scheduler {address}: accepted the connection but did not answer within "
+                             f"{timeout_s:g} s; expected a Dask scheduler's handshake") from None
+        except (ssl.SSLError, OSError) as exc:
+            raise FleetError(f"--scheduler {address}: no TLS handshake ({exc}); expected a Dask scheduler "
+                             "serving tls://") from None
+    (length,) = struct.unpack("<Q", head)
+    if length > HANDSHAKE_MAX_BYTES:
+        raise FleetError(f"--scheduler {address}: answers in another protocol (its first bytes {head!r}); expected "
+                         "a Dask scheduler (the port of another service?)")
+
+
 def fleet(root: str | Path, out: str | Path, workers: int = 2, scheduler: str | None = None,
-          model_path: str | None = None, progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+          model_path: str | None = None, progress: Callable[[str], None] | None = None,
+          timeout_s: float = CONNECT_TIMEOUT_S) -> dict[str, Any]:
     """Diagnose every ride under ``root`` on Dask; write and return the fleet summary (``fleet.json``)."""
     root, out = Path(root), Path(out)
     rides = find_rides(root)
     if out.exists() and not out.is_dir():
         raise FleetError(f"{out}: is a file; expected a folder for the fleet's results")
-    keys = {ride_key(root, b): b for b in rides}
+    keys = ride_keys(root, rides)
     todo = {k: b for k, b in keys.items() if not (out / "rides" / k / "diagnosis.json").exists()}
     (out / "rides").mkdir(parents=True, exist_ok=True)
     if todo:
-        client, cluster = _client(workers, scheduler)
+        client, cluster = _client(workers, scheduler, timeout_s)
         try:
             from distributed import as_completed
 
@@ -223,7 +326,7 @@ def write_summary(root: Path, out: Path, keys: dict[str, Path], skipped: int,
                                          "at their median parameters",
                        "consensus_effects": effects, "consensus_model": consensus},
            "figures": figures}
-    (out / "fleet.json").write_text(json.dumps(doc, indent=2))
+    (out / "fleet.json").write_text(json_text(doc))
     _write_csv(rides, out / "fleet.csv")
     return doc
 

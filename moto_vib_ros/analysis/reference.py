@@ -50,6 +50,8 @@ def load_reference(path: str | Path, label: str | None = None) -> Reference:
     """Read a reference CSV (see module doc). Raises :class:`ReferenceFileError` on bad content."""
     p = Path(path)
     src = str(p)
+    if p.exists() and not p.is_file():
+        raise ReferenceFileError(f"{src}: not a regular file (a folder, pipe or device?); expected a reference CSV")
     try:
         lines = p.read_text().splitlines()
     except OSError as exc:

@@ -23,6 +23,8 @@ from moto_vib_ros.model.netlist import STANDARD_GRAVITY, Element, Input, Model, 
 MASS_RANGE_KG = (1e-3, 1e5)
 STIFFNESS_MAX_N_M = 1e9
 DAMPING_MAX_N_S_M = 1e7
+MAX_NODES = 100  # lumped vehicle-rider models of the literature have 4 to 30 DOF
+MAX_ELEMENTS = 1000
 GRAVITY_RANGE_M_S2 = (0.1, 100.0)
 
 TOP_KEYS = ("name", "source", "gravity_m_s2", "nodes", "inputs", "elements", "seat", "head", "rider", "effects")
@@ -108,8 +110,11 @@ def model_from_dict(data: Any, source: str = "<model>", comment: str = "") -> Mo
     """
     data = _mapping(source, "", data, TOP_KEYS, "a mapping with nodes, inputs, elements")
     nodes: list[Node] = []
-    for i, rn in enumerate(_list(source, "nodes", _require(source, data, "nodes", ""), "a non-empty list of "
-                                 "{name, mass}")):
+    node_list = _list(source, "nodes", _require(source, data, "nodes", ""), "a non-empty list of {name, mass}")
+    if len(node_list) > MAX_NODES:
+        raise _fail(source, "nodes", f"{len(node_list)} nodes", f"at most {MAX_NODES} (a lumped vehicle-rider "
+                    "model; its frequency responses grow with the square of the nodes)")
+    for i, rn in enumerate(node_list):
         w = f"nodes[{i}]"
         _mapping(source, w, rn, NODE_KEYS, "a mapping {name, mass}")
         idx = rn.get("paper_index")
@@ -142,6 +147,8 @@ def model_from_dict(data: Any, source: str = "<model>", comment: str = "") -> Mo
     elements: list[Element] = []
     raw_elements = _list(source, "elements", _require(source, data, "elements", ""),
                          "a non-empty list of {name, between, stiffness, damping}")
+    if len(raw_elements) > MAX_ELEMENTS:
+        raise _fail(source, "elements", f"{len(raw_elements)} elements", f"at most {MAX_ELEMENTS}")
     for i, re_ in enumerate(raw_elements):
         w = f"elements[{i}]"
         _mapping(source, w, re_, ELEMENT_KEYS, "a mapping {name, between, stiffness, damping}")
@@ -174,6 +181,12 @@ def model_from_dict(data: Any, source: str = "<model>", comment: str = "") -> Mo
     for i, r in enumerate(rider):
         if r not in names:
             raise _fail(source, f"rider[{i}]", r, f"one of the nodes ({', '.join(names)})")
+    if head == seat:
+        raise _fail(source, "head", head, "a node other than the seat (STH is the head's motion over the seat's)")
+    if head not in rider:
+        raise _fail(source, "head", head, f"one of the rider's segments ({', '.join(rider)})")
+    if seat in rider:
+        raise _fail(source, "seat", seat, "the seat pan, not one of the rider's segments (the seat force is theirs)")
     gravity = _number(source, "gravity_m_s2", data.get("gravity_m_s2", STANDARD_GRAVITY), *GRAVITY_RANGE_M_S2,
                       "gravity [m/s^2]")
     try:
@@ -236,6 +249,8 @@ def load_model(path: str | Path | None = None) -> Model:
     """Load and validate a model YAML file (default: the paper's model, ``config/paper_model.yaml``)."""
     p = Path(path) if path is not None else default_model_path()
     source = str(p)
+    if p.exists() and not p.is_file():  # a FIFO blocks the read, /dev/zero never ends
+        raise ModelConfigError(f"{source}: not a regular file (a folder, pipe or device?); expected a model YAML")
     try:
         text = p.read_text()
     except OSError as exc:

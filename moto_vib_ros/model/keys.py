@@ -30,6 +30,42 @@ class YamlLimitError(ValueError):
     """A YAML text beyond what a model file or mapping needs (size, nesting, expanded aliases)."""
 
 
+def _strict_loader() -> Any:
+    """A SafeLoader that refuses a key given twice in one mapping and reads every float YAML 1.2 and
+    users write (``6e4``, ``1e-30``: PyYAML's YAML 1.1 rule wants a dot and a signed exponent)."""
+    import re
+
+    import yaml
+
+    class StrictLoader(yaml.SafeLoader):
+        def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+            seen: dict[Any, Any] = {}
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"key {key!r} given twice (line {seen[key] + 1} and line "
+                        f"{key_node.start_mark.line + 1}); expected each key once", key_node.start_mark)
+                seen[key] = key_node.start_mark.line
+            return super().construct_mapping(node, deep)
+
+    StrictLoader.yaml_implicit_resolvers = {k: list(v) for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    float_re = re.compile(r"^[-+]?(?:\.[0-9]+|[0-9][0-9_]*(?:\.[0-9_]*)?)(?:[eE][-+]?[0-9]+)?$"
+                          r"|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$")
+    for first in "-+0123456789.":
+        resolvers = StrictLoader.yaml_implicit_resolvers.setdefault(first, [])
+        resolvers.insert(0, ("tag:yaml.org,2002:float", float_re))
+        # an integer stays an integer: the int rule (no dot, no exponent) is tried first
+        ints = [r for r in resolvers if r[0] == "tag:yaml.org,2002:int"]
+        for r in ints:
+            resolvers.remove(r)
+            resolvers.insert(0, r)
+    return StrictLoader
+
+
+_StrictLoader = _strict_loader()
+
+
 def load_yaml_limited(text: str, source: str) -> Any:
     """``yaml.safe_load`` of a text checked first, event by event, for its size, nesting and the number of
     nodes its aliases would expand to (a 'billion laughs' file or 100 000 nested brackets is refused at
@@ -65,7 +101,7 @@ def load_yaml_limited(text: str, source: str) -> Any:
             if count + n > MAX_YAML_NODES:
                 raise YamlLimitError(f"{source}: expands to more than {MAX_YAML_NODES} YAML nodes (aliases of "
                                      "aliases?); expected a model file or mapping")
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_StrictLoader)  # a SafeLoader subclass
     except yaml.YAMLError as exc:
         raise YamlLimitError(f"{source}: not valid YAML ({short(str(exc).splitlines()[0], 200, raw=True)})") from None
 

@@ -4,14 +4,16 @@
   and flushed to the OS at least every ``flush_period_s`` (default 0.5 s), files rotate by duration or
   size, and ``metadata.yaml`` is rewritten at every rotation. (rosbags' own writer keeps up to 1 MiB
   in memory and writes the summary and metadata only at close.)
-* :func:`recover_bag` - salvages a bag whose writer died: every complete chunk of a truncated MCAP
-  file is rewritten into a complete file, and ``metadata.yaml`` is rebuilt from the files.
+* the lock a bag's writer holds (:func:`lock_bag`), which ``moto-vib recover``
+  (:mod:`moto_vib_ros.recording.recover`) honours;
 * :func:`read_messages` / :func:`message_counts` - read any rosbag2 bag with ``rosbags``.
 * :func:`serialize` - CDR bytes of a message built from rosbags' Jazzy type store.
 """
 
 from __future__ import annotations
 
+import fcntl
+import os
 import time
 from collections import Counter, defaultdict
 from collections.abc import Iterable, Iterator, Sequence
@@ -20,7 +22,6 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -29,10 +30,32 @@ from moto_vib_ros.recording.mcap_append import add_messages
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 BAG_VERSION = 9
+WRITER_LOCK = ".writer.lock"  # flock held by the bag's writer (a recorder, recover) while it writes
 
 
 class BagError(ValueError):
     """A bag that cannot be read or written, naming the path and what is wrong."""
+
+
+def lock_bag(bag: Path, what: str) -> int:
+    """Take the bag's writer lock (``flock`` on ``BAG/.writer.lock``, freed by the kernel when the holder
+    dies, even by SIGKILL); the descriptor to :func:`unlock_bag`. Refused while a live writer holds it."""
+    fd = os.open(bag / WRITER_LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "a live process"
+        os.close(fd)
+        raise BagError(f"{bag}: is being written by {holder}; expected a bag no live writer holds (stop the "
+                       f"recording first, then {what})") from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"pid {os.getpid()}".encode(), 0)
+    return fd
+
+
+def unlock_bag(bag: Path, fd: int) -> None:
+    (bag / WRITER_LOCK).unlink(missing_ok=True)
+    os.close(fd)
 
 
 def serialize(msg: Any, msgtype: str) -> bytes:
@@ -54,6 +77,14 @@ class _FileStats:
         self.start_ns = t_ns if self.start_ns is None else min(self.start_ns, t_ns)
         self.end_ns = max(self.end_ns, t_ns)
         self.counts[topic] += 1
+
+
+def _type_hash(msgtype: str) -> str:
+    """The RIHS01 hash of a Jazzy type; empty for a type this type store does not know (a lab's own)."""
+    try:
+        return TYPESTORE.hash_rihs01(msgtype)
+    except Exception:  # noqa: BLE001 - rosbags raises KeyError or TypesysError for an unknown type
+        return ""
 
 
 def _metadata(files: list[_FileStats], topics: dict[str, str], custom: dict[str, str] | None = None
@@ -80,7 +111,7 @@ def _metadata(files: list[_FileStats], topics: dict[str, str], custom: dict[str,
                         "type": msgtype,
                         "serialization_format": "cdr",
                         "offered_qos_profiles": [],
-                        "type_description_hash": TYPESTORE.hash_rihs01(msgtype),
+                        "type_description_hash": _type_hash(msgtype),
                     },
                     "message_count": totals.get(topic, 0),
                 }
@@ -134,6 +165,7 @@ class BagRecorder:
         if self.path.exists():
             raise BagError(f"{self.path}: bag directory exists already; expected a new path")
         self.path.mkdir(parents=True)
+        self._lock = lock_bag(self.path, "record")
         self.split_ns = int(split_duration_s * 1e9)
         self.split_size = int(split_size_bytes)
         self.flush_period = float(flush_period_s)
@@ -268,6 +300,7 @@ class BagRecorder:
         self._close_file()
         _write_metadata(self.path, self.files, self.topics, self.custom)
         self.closed = True
+        unlock_bag(self.path, self._lock)
 
     def __enter__(self) -> BagRecorder:
         return self
@@ -276,106 +309,16 @@ class BagRecorder:
         self.close()
 
 
-def _file_is_complete(path: Path) -> bool:
-    try:
-        with open(path, "rb") as fh:
-            return make_reader(fh).get_summary() is not None
-    except Exception:  # noqa: BLE001 - any failure to read a summary means "needs salvage"
-        return False
 
+def _check_wanted(path: str | Path, wanted: set[str] | None, present: set[str]) -> None:
+    """Refuse a topic asked for that the bag lacks: rosbags reads every connection when given none, so an
+    unknown topic must not quietly mean all of them."""
+    from moto_vib_ros.model.keys import did_you_mean
 
-def _kept_name(f: Path, suffix: str = ".damaged") -> Path:
-    """Where an original is kept: beside it, under a name no reader takes for part of the bag, never
-    over an earlier one (``.damaged``, ``.damaged.1``, ...)."""
-    kept = f.with_name(f.name + suffix)
-    n = 1
-    while kept.exists():
-        kept = f.with_name(f"{f.name}{suffix}.{n}")
-        n += 1
-    return kept
-
-
-def _rewrite(f: Path, sv: Any) -> None:
-    """Write the salvaged records of ``f`` as a new, complete MCAP file at ``f``."""
-    with open(f, "wb") as fh:
-        w = Writer(fh, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
-        w.start(profile="ros2", library="moto_vib_ros recover")
-        sid_map = {s.id: w.register_schema(s.name, s.encoding, s.data) for s in sv.schemas}
-        cid_map = {c.id: w.register_channel(c.topic, c.message_encoding, sid_map.get(c.schema_id, 0), c.metadata)
-                   for c in sv.channels}
-        for m in sorted(sv.messages, key=lambda m: m.log_time):
-            if m.channel_id in cid_map:
-                w.add_message(cid_map[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
-        w.finish()
-
-
-def recover_bag(path: str | Path) -> dict[str, Any]:
-    """Make a bag whose writer died, or whose files were damaged, readable again; never destroys.
-
-    Each file is salvaged record by record (:mod:`~moto_vib_ros.recording.salvage`): a complete file
-    with good CRCs is left as it is; otherwise the original is kept beside it as ``NAME.mcap.damaged``
-    and a new ``NAME.mcap`` holds every whole message (those of a partial last chunk too). The file's
-    status is ``complete``, ``truncated`` (a killed writer) or ``damaged`` (CRC or record errors). The
-    old ``metadata.yaml`` is kept as ``metadata.yaml.before_recover``; the result is read back with both
-    the mcap library and rosbags before it is reported.
-    """
-    from moto_vib_ros.recording.salvage import salvage_mcap
-
-    bag = check_bag_path(path) if Path(path).is_file() else Path(path)
-    if not bag.is_dir():
-        raise BagError(f"{bag}: no such bag folder; expected a rosbag2 folder holding .mcap files")
-    files = sorted(bag.glob("*.mcap"), key=lambda p: (len(p.name), p.name))
-    if not files:
-        raise BagError(f"{bag}: no .mcap files to recover")
-    report: dict[str, Any] = {"files": {}}
-    custom: dict[str, str] = {}
-    meta = bag / "metadata.yaml"
-    try:
-        old = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-        custom = {k: v for k, v in (old.get("custom_data") or {}).items() if k != "writer"}
-    except (OSError, KeyError, TypeError, yaml.YAMLError, UnicodeDecodeError):
-        pass
-    topics: dict[str, str] = {}
-    stats: list[_FileStats] = []
-    salvaged = [(f, salvage_mcap(f)) for f in files]
-    if not any(sv.messages for _, sv in salvaged):
-        raise BagError(f"{bag}: no message could be salvaged from {', '.join(f.name for f in files)} (not MCAP, "
-                       "or damaged throughout); nothing was changed")
-    for f, sv in salvaged:
-        status = "damaged" if sv.damaged else "truncated" if sv.truncated else "complete"
-        entry: dict[str, Any] = {"status": status, "complete": status == "complete",
-                                 "messages": len(sv.messages), "chunks": sv.chunks, "crc_errors": sv.crc_errors,
-                                 "bad_chunks": sv.bad_chunks, "from_partial_chunk": sv.partial_chunk_messages}
-        if status != "complete" or not _file_is_complete(f):
-            kept = _kept_name(f)
-            f.rename(kept)
-            _rewrite(f, sv)
-            entry["kept_as"] = kept.name
-        fs = _FileStats(f.name)
-        by_sid = {s.id: s for s in sv.schemas}
-        cid_topic = {c.id: c.topic for c in sv.channels}
-        for c in sv.channels:
-            if c.schema_id in by_sid:
-                topics.setdefault(c.topic, by_sid[c.schema_id].name)
-        for m in sv.messages:
-            if m.channel_id in cid_topic:
-                fs.add(cid_topic[m.channel_id], m.log_time)
-        stats.append(fs)
-        with open(f, "rb") as fh:  # read back with the mcap library
-            n = sum(1 for _ in make_reader(fh).iter_messages())
-        if n != sum(fs.counts.values()):
-            raise BagError(f"{f}: the recovered file holds {n} messages, {sum(fs.counts.values())} were salvaged")
-        report["files"][f.name] = entry
-    if meta.exists():
-        meta.replace(_kept_name(meta, ".before_recover"))
-    custom["recovered_by"] = "moto-vib recover"
-    _write_metadata(bag, stats, topics, custom)
-    report["message_count"] = sum(sum(s.counts.values()) for s in stats)
-    read_back = sum(1 for _ in read_raw(bag))  # and with rosbags, through metadata.yaml
-    if read_back != report["message_count"]:
-        raise BagError(f"{bag}: rosbags reads {read_back} messages of the {report['message_count']} recovered")
-    report["damaged"] = any(e["status"] == "damaged" for e in report["files"].values())
-    return report
+    absent = sorted((wanted or set()) - present)
+    if absent:
+        there = ", ".join(sorted(present)) or "none"
+        raise BagError(f"{path}: no topic {absent[0]}{did_you_mean(absent[0], present)}; the bag's topics are {there}")
 
 
 def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, str, int, Any]]:
@@ -390,6 +333,7 @@ def read_messages(path: str | Path, topics: Iterable[str] | None = None) -> Iter
     try:
         with AnyReader([bag], default_typestore=TYPESTORE) as reader:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            _check_wanted(path, wanted, {c.topic for c in reader.connections})
             for conn, t_ns, raw in reader.messages(connections=conns):
                 yield conn.topic, conn.msgtype, t_ns, reader.deserialize(raw, conn.msgtype)
     except Exception as exc:  # rosbags raises several types for damaged bags
@@ -410,7 +354,33 @@ def check_bag_path(path: str | Path) -> Path:
             raise BagError(f"{bag}: no metadata.yaml beside its .mcap files (a recording that was killed?); "
                            f"run 'moto-vib recover {bag}'")
         raise BagError(f"{bag}: an empty folder or not a bag (no metadata.yaml, no .mcap); expected a rosbag2 folder")
+    if not bag.is_dir() and not bag.is_file():  # a FIFO would block the reader, /dev/zero never ends
+        raise BagError(f"{bag}: not a regular file (a pipe or device?); expected a rosbag2 folder or an .mcap file")
+    if bag.is_dir():
+        _check_listed_files(bag)
     return bag
+
+
+def _check_listed_files(bag: Path) -> None:
+    """Refuse a metadata.yaml whose file list leaves the bag's folder or names a file twice (read twice,
+    every stamp would be doubled); a metadata.yaml that does not parse is left to the readers' 'damaged'."""
+    try:
+        info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+        names = list(info["relative_file_paths"])
+    except Exception:  # noqa: BLE001 - any unreadable metadata is reported by the reader that needs it
+        return
+    for name in names:
+        if not isinstance(name, str) or Path(name).is_absolute() or ".." in Path(name).parts or "\\" in name:
+            raise BagError(f"{bag}: metadata.yaml lists {str(name)[:80]!r}, outside the bag's folder; expected "
+                           "file names inside it (run 'moto-vib recover' to rebuild the list)")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise BagError(f"{bag}: metadata.yaml lists {twice[0]!r} {names.count(twice[0])} times; expected each file "
+                       "once (run 'moto-vib recover' to rebuild the list)")
+    for name in names:
+        f = bag / name
+        if f.exists() and not f.is_file():
+            raise BagError(f"{bag}: {name} is not a regular file (a pipe or device?); expected an .mcap file")
 
 
 def bag_files(path: str | Path) -> tuple[list[Path], int]:
@@ -442,6 +412,7 @@ def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[
     try:
         with opener() as reader:
             conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+            _check_wanted(path, wanted, {c.topic for c in reader.connections})
             with reading_bar(sum(c.msgcount for c in conns), f"reading {path.name}") as bar:
                 for i, (conn, t_ns, raw) in enumerate(reader.messages(connections=conns), 1):
                     if i % READ_STEP == 0:

@@ -177,7 +177,7 @@ class RecorderProcess:
             self.messages_written, self.n_files = msg[1], msg[2]
             self.written_ns = msg[3]  # the child's running maximum (None before its first message)
         elif msg[0] == "error":
-            self.error = msg[1]
+            self.error = self.error or msg[1]  # the first failure is the cause; a failed close follows from it
         return msg
 
     def close(self, timeout: float = 60.0) -> None:
@@ -243,7 +243,14 @@ def _serve(conn: Connection, config: dict[str, Any]) -> int:
         except OSError:
             pass
     finally:
-        rec.close()
+        try:
+            rec.close()
+        except Exception as exc:  # noqa: BLE001 - a full disk again at the footer: said once, never a traceback
+            status = 1
+            try:
+                conn.send(("error", f"{config['path']}: closing the bag failed ({exc}); it needs moto-vib recover"))
+            except OSError:
+                pass
         try:
             conn.send(("stats", rec.messages_written, len(rec.files), rec.newest_t_ns))
             conn.send(("closed",))

@@ -110,3 +110,121 @@ def test_recurring_effects_spread_and_the_circular_mean_of_a_phase():
                                           "rides": 3}
     phase = e["parameters"]["phase_rad"]["median"]  # 3.1, -3.1 and 3.0 rad lie near pi, not near 0
     assert abs(abs(phase) - np.pi) < 0.1
+
+
+class _Server:
+    """A local TCP port that is not a Dask scheduler: it greets with ``banner``, stays silent (None) or,
+    with ``tls``, completes a TLS handshake and then stays silent."""
+
+    def __init__(self, banner=None, context=None):
+        import socket
+        import threading
+
+        self.sock = socket.create_server(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        self.banner, self.context, self.held = banner, context, []
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _serve(self):
+        while True:
+            try:
+                conn, _ = self.sock.accept()
+                if self.context is not None:
+                    conn = self.context.wrap_socket(conn, server_side=True)
+                if self.banner:
+                    conn.sendall(self.banner)
+                self.held.append(conn)
+            except OSError:
+                return
+
+    def close(self):
+        self.sock.close()
+
+
+def _scheduler_refusal(capsys, tmp, address, *extra):
+    import time
+
+    start = time.monotonic()
+    (tmp / "r").mkdir(exist_ok=True)
+    (tmp / "r" / "a.mcap").write_bytes(b"")  # one ride to run; the scheduler is refused before it is read
+    code = main(["fleet", str(tmp / "r"), "--out", str(tmp / "o"), "--scheduler", address, "--quiet", *extra])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    return err, time.monotonic() - start
+
+
+def test_a_scheduler_address_of_another_protocol_or_silent_is_refused_in_its_timeout(tmp_path, capsys):
+    ssh = _Server(banner=b"SSH-2.0-OpenSSH_9.6\r\n")  # bytes that read as a frame length of ~4 EiB
+    err, _ = _scheduler_refusal(capsys, tmp_path, f"tcp://127.0.0.1:{ssh.port}")
+    assert "answers in another protocol (its first bytes b'SSH-2.0-'); expected a Dask scheduler" in err
+    silent = _Server()
+    err, took = _scheduler_refusal(capsys, tmp_path, f"tcp://127.0.0.1:{silent.port}", "--timeout", "1.5")
+    assert "accepted the connection but did not answer within 1.5 s" in err and took < 30
+    err, took = _scheduler_refusal(capsys, tmp_path, f"tls://127.0.0.1:{silent.port}", "--timeout", "1.5")
+    assert "did not answer within 1.5 s" in err and took < 30
+    ssh.close()
+    silent.close()
+    import socket
+
+    with socket.socket() as free:  # a port bound and let go: nothing listens there
+        free.bind(("127.0.0.1", 0))
+        port = free.getsockname()[1]
+    err, _ = _scheduler_refusal(capsys, tmp_path, f"tcp://127.0.0.1:{port}")
+    assert "cannot connect (Connection refused)" in err
+
+
+def test_a_tls_scheduler_without_tls_configuration_is_one_line(tmp_path, capsys):
+    import shutil
+    import ssl
+    import subprocess
+
+    if shutil.which("openssl") is None:
+        pytest.skip("no openssl to make a certificate")
+    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-subj", "/CN=localhost", "-days",
+                    "1", "-keyout", str(tmp_path / "k.pem"), "-out", str(tmp_path / "c.pem")],
+                   check=True, capture_output=True)
+    context = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+    context.load_cert_chain(tmp_path / "c.pem", tmp_path / "k.pem")
+    server = _Server(context=context)
+    err, _ = _scheduler_refusal(capsys, tmp_path, f"tls://127.0.0.1:{server.port}", "--timeout", "3")
+    server.close()
+    assert "no TLS configuration" in err and "distributed.comm.tls settings" in err
+
+
+def test_a_real_scheduler_passes_the_probe():
+    import gc
+    import logging
+
+    from distributed import LocalCluster
+
+    from moto_vib_ros.analysis.fleet import probe_scheduler
+
+    gc.collect()  # no Client of an earlier test may be collected inside this cluster's start (a deadlock)
+    with LocalCluster(n_workers=0, processes=False, protocol="tcp", scheduler_port=0, host="127.0.0.1",
+                      dashboard_address=None, silence_logs=logging.ERROR) as cluster:
+        probe_scheduler(cluster.scheduler_address, 5.0)  # its handshake's length is read, not refused
+
+
+def test_ctrl_c_stops_a_fleet_in_one_line_and_a_rerun_goes_on(rides, tmp_path):
+    import re
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    root, _ = rides
+    out = tmp_path / "fleet"
+    cmd = [sys.executable, "-m", "moto_vib_ros", "fleet", str(root), "--out", str(out), "--workers", "1", "--quiet"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 600
+    while not list(out.glob("rides/*/diagnosis.json")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    done = int(re.search(r"fleet stopped by Ctrl-C: (\d) of 4 rides finished, their results under", err).group(1))
+    diagnosed = len(list(out.glob("rides/*/diagnosis.json")))
+    assert done == diagnosed + len(list(out.glob("rides/*/error.txt"))) and diagnosed >= 1
+    rerun = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=900)
+    assert rerun.returncode == 0 and f"{diagnosed} already done" in rerun.stdout, rerun.stderr

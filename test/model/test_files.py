@@ -204,3 +204,35 @@ def test_non_utf8_and_huge_values_are_named_briefly(tmp_path):
     with pytest.raises(ModelConfigError) as info:
         load_model(_write(tmp_path, data))
     assert len(str(info.value)) < 400 and "[...]" in str(info.value)
+
+
+def test_a_key_given_twice_is_refused_naming_both_lines(tmp_path):
+    text = _write(tmp_path, _paper_dict()).read_text()
+    first = text.index("mass:")
+    line = text.count("\n", 0, first) + 1
+    indent = text[text.rindex("\n", 0, first) + 1:first]
+    p = tmp_path / "twice.yaml"
+    p.write_text(text[:first] + "mass: 1.0\n" + indent + text[first:])
+    with pytest.raises(ModelConfigError, match=rf"key 'mass' given twice \(line {line} and line {line + 1}\)"):
+        load_model(p)
+
+
+def test_floats_written_without_a_dot_read_as_the_number_users_mean():
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    from moto_vib_ros.model.keys import load_yaml_limited
+
+    # YAML 1.1 (PyYAML) reads '6e4' and '1e-30' as strings; YAML 1.2 and every user read them as floats
+    @settings(max_examples=200, deadline=None)
+    @given(st.integers(-10**6, 10**6), st.integers(-300, 300), st.sampled_from(["e", "E"]),
+           st.sampled_from(["", "+"]))
+    def check(mantissa, exponent, e, plus):
+        text = f"{mantissa}{e}{plus if exponent >= 0 else ''}{exponent}"
+        value = load_yaml_limited(f"x: {text}\n", "t.yaml")["x"]
+        assert isinstance(value, float) and value == float(text), text
+
+    check()
+    data = load_yaml_limited("a: 6e4\nb: 1e-30\nc: 1e9\nd: 12\ne: 0x1F\nf: .5\ng: -.inf\nh: 1.5e+3\n", "t.yaml")
+    assert data == {"a": 6e4, "b": 1e-30, "c": 1e9, "d": 12, "e": 31, "f": 0.5, "g": float("-inf"), "h": 1500.0}
+    assert isinstance(data["d"], int) and isinstance(data["e"], int)

@@ -14,7 +14,8 @@ import pytest
 import yaml
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.recording.bagio import BagError, BagRecorder, message_counts, read_messages, recover_bag, serialize
+from moto_vib_ros.recording.bagio import BagError, BagRecorder, message_counts, read_messages, serialize
+from moto_vib_ros.recording.recover import recover_bag
 from moto_vib_ros.recording.samples import message_for
 
 
@@ -106,6 +107,10 @@ def test_truncated_file_is_salvaged(tmp_path):
         if k % 100 == 99:
             rec.flush()
     rec.flush()
+    with pytest.raises(BagError, match="being written by pid"):  # the writer is alive: refused, nothing moved
+        recover_bag(bag)
+    assert sorted(p.name for p in bag.iterdir()) == [".writer.lock", "bag_0.mcap", "metadata.yaml"]
+    os.close(rec._lock)  # the writer dies: the kernel frees its lock
     f = bag / "bag_0.mcap"
     os.truncate(f, f.stat().st_size - 2500)  # the writer died inside its last chunk (~1.6 kB of index after it)
     with pytest.raises(BagError, match="moto-vib recover"):

@@ -12,8 +12,9 @@ import time
 import pytest
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.recording.bagio import BagError, message_counts, read_messages, recover_bag, serialize
+from moto_vib_ros.recording.bagio import BagError, message_counts, read_messages, serialize
 from moto_vib_ros.recording.recorder_process import RecorderProcess
+from moto_vib_ros.recording.recover import recover_bag
 from moto_vib_ros.recording.samples import message_for
 
 TOPICS = {T.ROAD_FRONT: T.INPUT_TYPES[T.ROAD_FRONT], T.SEAT_FORCE: T.INPUT_TYPES[T.SEAT_FORCE]}
@@ -195,3 +196,35 @@ def test_a_starved_recorder_holds_at_most_max_backlog_s(tmp_path):
     hand_over_ns = int(1.5 * rec.send_period * 1e9 * 4)  # one batch (50 ms at 4x), with room for scheduling
     assert max(backlog) <= rec.max_backlog_ns + hand_over_ns  # the socket never held more
     assert sent_ns - last <= rec.max_backlog_ns + 500_000_000 + hand_over_ns  # + the flush period (log time)
+
+
+FULL_DISK = textwrap.dedent("""
+    import resource, signal, sys, time
+    from moto_vib_ros.recording.recorder_process import RecorderProcess
+    from moto_vib_ros.recording.bagio import BagError, serialize
+    from moto_vib_ros.recording.samples import message_for
+    # a file-size limit the child inherits: its writes fail with EFBIG, as on a device that is full
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+    rec = RecorderProcess(sys.argv[1], {"/road/front": "geometry_msgs/msg/PointStamped"}, flush_period_s=0.1)
+    raised = 0
+    for k in range(60_000):
+        try:
+            rec.write("/road/front", 1_700_000_000_000_000_000 + k * 1_000_000,
+                      serialize(message_for("/road/front", 1.7e9 + k / 1000, 0.001 * (k % 97)),
+                                "geometry_msgs/msg/PointStamped"))
+        except BagError:
+            raised += 1
+    rec.close(timeout=20.0)
+    print(raised, rec.messages_lost, repr(rec.error))
+""")
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGXFSZ"), reason="no file-size limit here")
+def test_a_recorder_on_a_full_disk_says_so_once_without_a_traceback(tmp_path):
+    run = subprocess.run([sys.executable, "-c", FULL_DISK, str(tmp_path / "bag")], capture_output=True, text=True,
+                         check=False, timeout=120)
+    assert run.returncode == 0 and "Traceback" not in run.stderr, run.stderr
+    raised, lost, error = run.stdout.split(maxsplit=2)
+    assert int(raised) > 0 and int(lost) > 0, run.stdout  # every message after the failure is counted as lost
+    assert "recording failed" in error and "File too large" in error, error

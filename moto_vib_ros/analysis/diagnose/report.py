@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from moto_vib_ros.analysis.diagnose.selection import diagnose
 from moto_vib_ros.model import Model, save_model
+from moto_vib_ros.outputs import json_text, output_folder
 from moto_vib_ros.progress import LazyBar
 
 
@@ -21,14 +21,15 @@ def make_diagnosis_report(bag: str | Path, out: str | Path, model: Model | None 
     with LazyBar(show_progress, total=None, desc="diagnose", unit="step",
                  bar_format="{desc}: {n} steps [{elapsed}] {postfix}") as bar:
         result = diagnose(bag, model, lambda msg: bar.update(1, msg))
-    out.mkdir(parents=True, exist_ok=True)
     final = result.final_model
     final = replace(final, name=f"{final.name}+diagnosed" if result.rounds else final.name,
                     source=(final.source + f" | effects fitted by moto-vib diagnose on {bag}").strip(" |"))
-    model_file = save_model(final, out / "augmented_model.yaml")
-    doc = result.to_dict(model_in=model_path, model_out=str(model_file), figures=diagnosis_figures(result, out))
-    (out / "diagnosis.json").write_text(json.dumps(doc, indent=2))
-    (out / "report.md").write_text(markdown(doc))
+    with output_folder(out) as stage:
+        save_model(final, stage / "augmented_model.yaml")
+        doc = result.to_dict(model_in=model_path, model_out=str(out / "augmented_model.yaml"),
+                             figures=diagnosis_figures(result, stage))
+        (stage / "diagnosis.json").write_text(json_text(doc))
+        (stage / "report.md").write_text(markdown(doc))
     return doc
 
 
