@@ -8,7 +8,6 @@ the Directive 2002/44/EC daily values and the times to reach its action and limi
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +26,9 @@ from moto_vib_ros.dsp.iso2631 import (
     summarise,
     weighted_acceleration,
 )
+from moto_vib_ros.dsp.plausibility import WK_BAND_TOP_HZ, check_streams
 from moto_vib_ros.model import STANDARD_GRAVITY
+from moto_vib_ros.outputs import json_text, output_folder
 from moto_vib_ros.recording.dataset import load_bag
 
 
@@ -58,7 +59,9 @@ def exposure_of_bag(bag: str | Path, topic: str = T.IMU_SEAT, gravity: float = S
     segment, ``[(t [s], a_w [m/s^2]), ...]`` (one unless stamp jumps split the ride)."""
     ride = load_bag(bag)
     if topic not in ride.streams:
-        raise ValueError(f"{bag}: no topic {topic}; topics are {', '.join(sorted(ride.streams))}")
+        raise ValueError(ride.missing(topic))
+    check_streams({topic: (ride.streams[topic].t, ride.streams[topic].v)}, [topic], WK_BAND_TOP_HZ,
+                  "ISO 2631-1's Wk weighting", source=str(bag))
     periods: list[tuple[np.ndarray, np.ndarray]] = []
     excluded: dict[str, int] = {}
     kept = 0
@@ -109,41 +112,42 @@ def make_exposure_report(bag: str | Path, out_dir: str | Path, topic: str = T.IM
     from moto_vib_ros.analysis.figures import plot_exposure
 
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    res, periods = exposure_of_bag(bag, topic, daily_exposure_s=daily_exposure_s)
-    off = res["offline"]
-    starts = np.cumsum([0.0] + [t[-1] - t[0] for t, _ in periods])  # segments end to end
-    plot_exposure([(t - t[0] + t0, aw, running_rms(t, aw)) for (t, aw), t0 in zip(periods, starts, strict=False)],
-                  off["aw_rms"], ACTION_A8, LIMIT_A8,
-                  f"ISO 2631-1 seat vertical exposure: {Path(bag).name}", out / "exposure.png")
-    (out / "exposure.json").write_text(json.dumps(res, indent=2, default=float))
-    h = lambda s: "never" if not np.isfinite(s) else f"{s / 3600:.2f} h"  # noqa: E731
-    excluded = res["excluded_samples"]
-    note = (f"Samples left out by the input check and bridged by interpolation: "
-            f"{', '.join(f'{k} {n}' for k, n in excluded.items())}." if excluded else "")
-    if "segments" in res:
-        note += (f" Stamp jumps split the record into {len(res['segments'])} segments, each weighted on its own "
-                 "time line and combined by ISO 2631-1 Annex B.3.1 (a_w) and 6.3.2 (VDV); the figure puts them "
-                 "end to end.")
-    lines = [f"# ISO 2631-1 exposure: `{bag}` ({topic}, Wk)", "", *([note, ""] if note else []),
-             "| quantity | value |", "|---|---|",
-             f"| duration | {off['duration_s']:.1f} s |", f"| a_w (r.m.s.) | {off['aw_rms']:.4f} m/s^2 |",
-             f"| MTVV (1 s) | {off['mtvv']:.4f} m/s^2 (ratio {off['mtvv_ratio']:.2f}; > 1.5 needs additional "
-             "methods) |",
-             f"| VDV | {off['vdv']:.4f} m/s^1.75 (ratio {off['vdv_ratio']:.2f}; > 1.75 needs additional methods) |",
-             f"| crest factor | {off['crest_factor']:.2f} (> 9 needs additional methods) |",
-             f"| A({res['daily_exposure_h']:g} h of riding) | {off['a8']:.4f} m/s^2 |",
-             f"| time to the action value 0.5 m/s^2 / limit 1.15 m/s^2 | {h(off['time_to_action_a8_s'])} / "
-             f"{h(off['time_to_limit_a8_s'])} |",
-             f"| time to the VDV action 9.1 / limit 21 | {h(off['time_to_action_vdv_s'])} / "
-             f"{h(off['time_to_limit_vdv_s'])} |",
-             f"| comfort (ISO 2631-1 Annex C, a_w) | {' / '.join(res['comfort_reactions'])} |",
-             f"| health guidance caution zone (Annex B, A(8) {HEALTH_CAUTION_A8[0]}-{HEALTH_CAUTION_A8[1]} m/s^2) | "
-             f"{res['health_guidance_zone']} |", ""]
-    for side in ("measured", "predicted"):
-        live = res.get(f"live_{side}")
-        if live:
-            lines.append(f"Live node ({side} seat): A(8) {live['a8']:.4f} m/s^2, VDV {live['vdv']:.4f} m/s^1.75")
-    lines += ["", "![exposure](exposure.png)", ""]
-    (out / "report.md").write_text("\n".join(lines))
+    with output_folder(out) as out:  # written whole at the end, one run at a time
+        res, periods = exposure_of_bag(bag, topic, daily_exposure_s=daily_exposure_s)
+        off = res["offline"]
+        starts = np.cumsum([0.0] + [t[-1] - t[0] for t, _ in periods])  # segments end to end
+        plot_exposure([(t - t[0] + t0, aw, running_rms(t, aw)) for (t, aw), t0 in zip(periods, starts, strict=False)],
+                      off["aw_rms"], ACTION_A8, LIMIT_A8,
+                      f"ISO 2631-1 seat vertical exposure: {Path(bag).name}", out / "exposure.png")
+        (out / "exposure.json").write_text(json_text(res))
+        h = lambda s: "never" if not np.isfinite(s) else f"{s / 3600:.2f} h"  # noqa: E731
+        excluded = res["excluded_samples"]
+        note = (f"Samples left out by the input check and bridged by interpolation: "
+                f"{', '.join(f'{k} {n}' for k, n in excluded.items())}." if excluded else "")
+        if "segments" in res:
+            note += (f" Stamp jumps split the record into {len(res['segments'])} segments, each weighted on its own "
+                     "time line and combined by ISO 2631-1 Annex B.3.1 (a_w) and 6.3.2 (VDV); the figure puts them "
+                     "end to end.")
+        lines = [f"# ISO 2631-1 exposure: `{bag}` ({topic}, Wk)", "", *([note, ""] if note else []),
+                 "| quantity | value |", "|---|---|",
+                 f"| duration | {off['duration_s']:.1f} s |", f"| a_w (r.m.s.) | {off['aw_rms']:.4f} m/s^2 |",
+                 f"| MTVV (1 s) | {off['mtvv']:.4f} m/s^2 (ratio {off['mtvv_ratio']:.2f}; > 1.5 needs additional "
+                 "methods) |",
+                 f"| VDV | {off['vdv']:.4f} m/s^1.75 (ratio {off['vdv_ratio']:.2f}; > 1.75 needs additional methods) |",
+                 f"| crest factor | {off['crest_factor']:.2f} (> 9 needs additional methods) |",
+                 f"| A({res['daily_exposure_h']:g} h of riding) | {off['a8']:.4f} m/s^2 |",
+                 f"| time to the action value 0.5 m/s^2 / limit 1.15 m/s^2 | {h(off['time_to_action_a8_s'])} / "
+                 f"{h(off['time_to_limit_a8_s'])} |",
+                 f"| time to the VDV action 9.1 / limit 21 | {h(off['time_to_action_vdv_s'])} / "
+                 f"{h(off['time_to_limit_vdv_s'])} |",
+                 f"| comfort (ISO 2631-1 Annex C, a_w) | {' / '.join(res['comfort_reactions'])} |",
+                 f"| health guidance caution zone (Annex B, A(8) {HEALTH_CAUTION_A8[0]}-{HEALTH_CAUTION_A8[1]} "
+                 "m/s^2) | "
+                 f"{res['health_guidance_zone']} |", ""]
+        for side in ("measured", "predicted"):
+            live = res.get(f"live_{side}")
+            if live:
+                lines.append(f"Live node ({side} seat): A(8) {live['a8']:.4f} m/s^2, VDV {live['vdv']:.4f} m/s^1.75")
+        lines += ["", "![exposure](exposure.png)", ""]
+        (out / "report.md").write_text("\n".join(lines))
     return res

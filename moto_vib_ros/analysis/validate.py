@@ -12,7 +12,6 @@ linear effects exact, element effects by their named equivalent linearisation, l
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
@@ -21,11 +20,13 @@ import numpy as np
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.alignment import AlignedRide, AlignmentError
 from moto_vib_ros.analysis.reference import Reference, load_reference
+from moto_vib_ros.dsp.plausibility import MODEL_BAND_TOP_HZ
 from moto_vib_ros.dsp.response import FrequencyResponse
 from moto_vib_ros.dsp.spectra import h1_estimate, log_band_grid
 from moto_vib_ros.dynamics.frequency import RiderResponses, goodness_of_fit, rider_responses
 from moto_vib_ros.model import Model, load_model
 from moto_vib_ros.model.realisation import InputTransform
+from moto_vib_ros.outputs import json_text, output_folder
 from moto_vib_ros.recording.dataset import Ride, load_bag
 
 COMMON_RATE_HZ = 200.0
@@ -63,6 +64,7 @@ def validate(bag: str | Path, model: Model | None = None, references: list[Refer
     references = references or []
     centres = log_band_grid(0.5, 20.0, 30) if centres is None else centres
     ride = load_bag(bag, [T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE])
+    ride.check_contract((T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE), MODEL_BAND_TOP_HZ, "the model's band")
     meas = measured_curves(ride, centres, inputs=InputTransform(model))
     if not meas:
         raise ValueError(f"{bag}: needs /imu/seat with /imu/head (STH) and/or /seat/force (AM, DPMI)")
@@ -119,34 +121,34 @@ def make_validation_report(bag: str | Path, out: str | Path, model: Model | None
     refs = [load_reference(p) for p in (reference_paths or [])]
     res = validate(bag, model, refs)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    dense = model_curves(model)
-    lines = [f"# Validation: `{bag}` against model `{model.name}`", ""]
-    if res.get("segments_note"):
-        lines += [res["segments_note"], ""]
-    if dense.linearisation:
-        lines += ["Nonlinear effects enter the model curves by their equivalent linearisation:", "",
-                  *[f"- {note}" for note in dense.linearisation], ""]
-    lines += ["| quantity | coherent bins | eps model vs measured (eq. 18) | references: eps model / measured |",
-              "|---|---|---|---|"]
-    for q, e in res["quantities"].items():
-        f = np.array(e["freq_hz"])
-        ok = np.array(e["coherence"]) >= res["min_coherence"]
-        h = np.array(e["measured_magnitude"]) * np.exp(1j * np.radians(e["measured_phase_deg"]))
-        measured = Reference("measured", f"measured (H1, coherence >= {res['min_coherence']})")
-        measured.curves[q] = FrequencyResponse(f[ok], h[ok], name=q)
-        plot_response(q, [(f"model: {model.name}", getattr(dense, q))], [measured, *refs], out / f"{q}.png",
-                      title_suffix=" - validation")
-        eps = e["eps_model_vs_measured"]
+    with output_folder(out) as out:  # written whole at the end, one run at a time
+        dense = model_curves(model)
+        lines = [f"# Validation: `{bag}` against model `{model.name}`", ""]
+        if res.get("segments_note"):
+            lines += [res["segments_note"], ""]
+        if dense.linearisation:
+            lines += ["Nonlinear effects enter the model curves by their equivalent linearisation:", "",
+                      *[f"- {note}" for note in dense.linearisation], ""]
+        lines += ["| quantity | coherent bins | eps model vs measured (eq. 18) | references: eps model / measured |",
+                  "|---|---|---|---|"]
+        for q, e in res["quantities"].items():
+            f = np.array(e["freq_hz"])
+            ok = np.array(e["coherence"]) >= res["min_coherence"]
+            h = np.array(e["measured_magnitude"]) * np.exp(1j * np.radians(e["measured_phase_deg"]))
+            measured = Reference("measured", f"measured (H1, coherence >= {res['min_coherence']})")
+            measured.curves[q] = FrequencyResponse(f[ok], h[ok], name=q)
+            plot_response(q, [(f"model: {model.name}", getattr(dense, q))], [measured, *refs], out / f"{q}.png",
+                          title_suffix=" - validation")
+            eps = e["eps_model_vs_measured"]
 
-        def fmt(x: float | None) -> str:
-            return "- (< 3 points)" if x is None else f"{x:.4f}"
+            def fmt(x: float | None) -> str:
+                return "- (< 3 points)" if x is None else f"{x:.4f}"
 
-        refs_txt = "; ".join(f"{k}: {fmt(v['eps_model_vs_reference'])} / {fmt(v['eps_measured_vs_reference'])}"
-                             for k, v in e["references"].items()) or "-"
-        lines.append(f"| {q.upper()} | {e['coherent_bins']}/{f.size} | {'-' if eps is None else f'{eps:.4f}'} | "
-                     f"{refs_txt} |")
-    lines += ["", *[f"![{q}]({q}.png)" for q in res["quantities"]], ""]
-    (out / "validation.json").write_text(json.dumps(res, indent=2, default=float))
-    (out / "report.md").write_text("\n".join(lines))
+            refs_txt = "; ".join(f"{k}: {fmt(v['eps_model_vs_reference'])} / {fmt(v['eps_measured_vs_reference'])}"
+                                 for k, v in e["references"].items()) or "-"
+            lines.append(f"| {q.upper()} | {e['coherent_bins']}/{f.size} | {'-' if eps is None else f'{eps:.4f}'} | "
+                         f"{refs_txt} |")
+        lines += ["", *[f"![{q}]({q}.png)" for q in res["quantities"]], ""]
+        (out / "validation.json").write_text(json_text(res))
+        (out / "report.md").write_text("\n".join(lines))
     return res

@@ -32,10 +32,13 @@ class StreamHealth:
         self._history: dict[str, deque[tuple[float, int, int, int]]] = {}
 
     def update(self, now: float, streams: Mapping[str, Mapping[str, Any]], stale: Mapping[str, bool],
-               silent: Mapping[str, bool], driving: str, lost: Mapping[str, int] | None = None) -> dict[str, Health]:
+               silent: Mapping[str, bool], driving: str, lost: Mapping[str, int] | None = None,
+               contract: Mapping[str, str] | None = None) -> dict[str, Health]:
         """Per topic: STALE if it has a publisher and no sample for a while (ERROR for the driving input),
         WARN if samples were rejected or lost before the node took them (``lost``: sequence gaps) or
-        events (gap, time jump) happened within the window, else OK."""
+        events (gap, time jump) happened within the window, or if its samples depart from the topic
+        contract (``contract``: the standing finding, :class:`~moto_vib_ros.live.contract_watch.ContractWatch`),
+        else OK."""
         out: dict[str, Health] = {}
         for topic in sorted(set(streams) | {t for t, s in silent.items() if s}):
             s = streams.get(topic)
@@ -61,6 +64,10 @@ class StreamHealth:
                 out[topic] = Health(WARN, f"{', '.join(what)} in the last {self.window_s:g} s")
             else:
                 out[topic] = Health(OK, "ok")
+            finding = (contract or {}).get(topic)
+            if finding and out[topic].level in (OK, WARN):
+                kept = [] if out[topic].level == OK else [out[topic].message]
+                out[topic] = Health(WARN, "; ".join([finding, *kept]))
         return out
 
 

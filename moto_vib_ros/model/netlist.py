@@ -12,8 +12,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from moto_vib_ros.model.effects import Effect
-
-STANDARD_GRAVITY = 9.80665  # m/s^2, ISO 80000-3
+from moto_vib_ros.topics import STANDARD_GRAVITY  # m/s^2, ISO 80000-3 (the contract's)
 
 
 @dataclass(frozen=True)

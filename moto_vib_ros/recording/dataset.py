@@ -17,6 +17,7 @@ their last published rows.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,6 +27,7 @@ import yaml
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.dsp.conditioning import reject_values, time_lines, topic_limits
+from moto_vib_ros.dsp.plausibility import SensorContractError, check_streams
 from moto_vib_ros.recording.bagio import BagError, read_custom_data, read_raw
 from moto_vib_ros.recording.cdr import SCALAR_INDEX, CdrError, decode_scalars, decode_vector3
 
@@ -69,6 +71,26 @@ class Ride:
     segments: list[Ride] = field(default_factory=list, repr=False)  # every time-line segment, in log order
     stamp_jumps: list[dict[str, float | str]] = field(default_factory=list)  # topic, log time, stamps
     log_span_s: tuple[float, float] = (0.0, 0.0)  # log (recording) times of this segment's first and last sample
+    emptied: dict[str, dict[str, int]] = field(default_factory=dict)  # topics with messages, every sample left out
+
+    def check_contract(self, topics: Iterable[str], band_top_hz: float | None = None, purpose: str = "") -> None:
+        """Raise :class:`~moto_vib_ros.dsp.plausibility.SensorContractError` for the first of ``topics`` whose
+        every sample was left out, or whose samples depart from the topic contract (unit, rate, level)."""
+        topics = list(topics)
+        for topic in topics:
+            if topic in self.emptied:
+                raise SensorContractError(self.missing(topic))
+        check_streams({k: (s.t, s.v) for k, s in self.streams.items()}, topics, band_top_hz, purpose,
+                      source=self.path)
+
+    def missing(self, topic: str) -> str:
+        """One line on why ``topic`` has no stream: every sample left out (by reason), or no such topic."""
+        if topic in self.emptied:
+            why = ", ".join(f"{k} {n}" for k, n in self.emptied[topic].items()) or "none kept"
+            return (f"{self.path}: {topic} has messages, but every sample was left out ({why}); expected finite "
+                    "values within the topic contract's range")
+        there = ", ".join(sorted(self.streams)) or "none with samples"
+        return f"{self.path}: no topic {topic}; the bag's scalar topics are {there}"
 
     @property
     def synthetic(self) -> bool:
@@ -143,6 +165,11 @@ def load_bag(path: str | Path, topics: list[str] | None = None) -> Ride:
             if np.count_nonzero(~stamp_ok & keep_v):
                 rejected["bad_stamp"] = int(np.count_nonzero(~stamp_ok & keep_v))
             t, v, t_log = t[keep_v & stamp_ok], v[keep_v & stamp_ok], t_log[keep_v & stamp_ok]
+        steps = np.diff(t)
+        if steps.size >= 10 and np.count_nonzero(steps < 0) > 0.5 * steps.size:  # jitter reorders a few, not most
+            raise BagError(f"{path}: {topic}'s stamps fall in {np.count_nonzero(steps < 0) / steps.size:.0%} of "
+                           "steps in the order the messages were logged; expected stamps that increase (a file "
+                           "written time-reversed, or a sensor clock counting down?)")
         line = time_lines(t)  # in arrival order, the live gate's rule
         if np.any(line < 0):
             rejected["outlier_stamp"] = int(np.count_nonzero(line < 0))
@@ -229,7 +256,9 @@ def _read_per_message(path: str | Path, topics: list[str] | None, ride: Ride) ->
     """The library reader (rosbags), message by message: every bag it reads, and its errors for the others."""
     raw: dict[str, tuple[str, list[bytes], list[int]]] = {}
     vectors: dict[str, tuple[list[float], list[tuple[float, float, float]]]] = {}
-    for topic, msgtype, t_log, data in read_raw(path, topics):
+    for topic, msgtype, t_log, data in read_raw(path):  # every topic: one asked for may be absent
+        if topics is not None and topic not in topics:
+            continue
         _check_contract(path, topic, msgtype)
         kind = _kind(topic, msgtype)
         if kind == "scalar":
@@ -294,5 +323,6 @@ def _segmented(ride: Ride, samples: dict) -> Ride:
                         total[k] = total.get(k, 0) + n
             st.rejected = total
     out.spectra, out.vector3 = ride.spectra, ride.vector3
+    out.emptied = {topic: dict(e[5]) for topic, e in samples.items() if topic not in out.streams}
     out.segments = parts if len(parts) > 1 else []
     return out

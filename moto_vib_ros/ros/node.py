@@ -33,6 +33,7 @@ from moto_vib_ros import topics as T
 from moto_vib_ros.cli_args import error_line
 from moto_vib_ros.dsp.conditioning import LatencyHistogram, RecentValues
 from moto_vib_ros.live.accounting import SequenceGaps
+from moto_vib_ros.live.contract_watch import ContractWatch
 from moto_vib_ros.live.foxglove_server import FoxgloveForwarder
 from moto_vib_ros.live.health import StreamHealth, model_health
 from moto_vib_ros.live.parameters import NODE_PARAMETERS
@@ -112,8 +113,10 @@ class MotoVibNode(Node):
         # Inputs live on a helper node that no executor spins: the input thread takes their messages
         # directly. rclpy's executor rebuilds its wait set for every message (~1-2 ms here), which
         # caps a node near 500-1500 messages/s; polling the queues lifts that to what processing costs.
-        self._input_node = rclpy.create_node("moto_vib_inputs", namespace=self.get_namespace(),
-                                             context=self.context, start_parameter_services=False)
+        # Named from this node's own name: a global __node:=X remap would otherwise name both nodes X.
+        self._input_node = rclpy.create_node(
+            f"{self.get_name()}_inputs", namespace=self.get_namespace(), context=self.context,
+            cli_args=["--ros-args", "-r", f"__node:={self.get_name()}_inputs"], start_parameter_services=False)
         self._subs: dict[str, tuple[Any, type]] = {}
         for topic, cls in INPUT_CLASSES.items():
             sub = self._input_node.create_subscription(cls, T.ros_name(topic), _never_called, in_qos, raw=True)
@@ -140,6 +143,7 @@ class MotoVibNode(Node):
         self._last_wall: dict[str, float] = {}
         self._started = time.monotonic()
         self._health = StreamHealth()
+        self._watch = ContractWatch()  # each IMU and the force pad against the topic contract, from its samples
         self._gaps = SequenceGaps()  # samples lost before they were taken, from DDS sequence numbers
         self.internal_errors = 0
         self.scheduling = "normal"
@@ -274,6 +278,7 @@ class MotoVibNode(Node):
             if topic == self.pipeline.primary_topic:
                 self._check_secondary()
             pubs = self.pipeline.push(topic, stamp, value)
+            self._watch.add(topic, stamp, value)
             self._publish(pubs, t_ns)
             if pubs:
                 self._latency.append(time.perf_counter() - t_wall)
@@ -311,6 +316,7 @@ class MotoVibNode(Node):
         try:
             self._check_secondary()
             pubs = self.pipeline.push_block(topic, stamps, values)
+            self._watch.add_block(topic, stamps, values)
             self._publish(pubs, t_ns)
             if pubs:
                 done = time.perf_counter() - t_wall
@@ -371,7 +377,7 @@ class MotoVibNode(Node):
         silent = {t: (t not in self._last_wall or now - self._last_wall[t] > after) and now - self._started > after
                   and sub.get_publisher_count() > 0 for t, (sub, _cls) in self._subs.items()}
         health = self._health.update(now, pipeline_diag["streams"], stale, silent, self.pipeline.primary_topic,
-                                     self._gaps.lost)
+                                     self._gaps.lost, {k: f.message for k, f in self._watch.findings().items()})
         driving = health.get(self.pipeline.primary_topic)
         model = model_health(pipeline_diag["nrmse"], self.internal_errors, driving.level if driving else None)
         rec: dict[str, Any] = {"state": "off"}
@@ -475,7 +481,7 @@ def spin_until_shutdown(executor: Any, context: Any, wait_s: float = SPIN_WAIT_S
 
     rclpy's SIGINT handler wakes the executors, *then* shuts the contexts down (signal_handler.cpp): an
     executor woken in between finds the context still ok, and ``spin()`` waits again with no timeout,
-    for ever when nothing else arrives (the quick start hung so on a 2-core CI machine, 2026-12-18).
+    for ever when nothing else arrives (seen as a hung quick start on a 2-core machine).
     """
     while context.ok():
         executor.spin_once(timeout_sec=wait_s)
@@ -516,7 +522,13 @@ def main(argv: list[str] | None = None) -> int:
             rclpy.shutdown()
         faulthandler.cancel_dump_traceback_later()
     if node is not None and node.recorder is not None:
-        print(f"moto_vib_node: recorded {node.recorder.messages_written} messages to {Path(node.recorder.path)}")
+        rec = node.recorder
+        if rec.error or node.record_error:  # a full disk or a lost child: what stands, and the way back
+            print(error_line("moto_vib_node", f"recording failed: {rec.error or node.record_error}; "
+                             f"{rec.messages_written} messages were written, {rec.messages_lost} lost; "
+                             f"run 'moto-vib recover {Path(rec.path)}'"), file=sys.stderr)
+            return 1
+        print(f"moto_vib_node: recorded {rec.messages_written} messages to {Path(rec.path)}")
     return 0
 
 

@@ -19,7 +19,7 @@ from moto_vib_ros.dsp.iso2631 import (
     weighting_sos,
 )
 
-# ISO 2631-1 Table 3 (Wk x 1000), as listed in the issue.
+# ISO 2631-1 Table 3 (Wk x 1000).
 WK_TABLE = {0.5: 418, 1: 482, 2: 531, 4: 967, 5: 1039, 6.3: 1054, 8: 1036, 10: 988, 12.5: 902, 16: 768,
             20: 636, 31.5: 405, 63: 186}
 # ISO 2631-1 Table 3 (Wd x 1000) at the frequencies below its transition.

@@ -22,8 +22,9 @@ from moto_vib_ros.dynamics.frequency import rider_responses
 from moto_vib_ros.dynamics.simulate import simulate
 from moto_vib_ros.dynamics.statespace import road_state_space
 from moto_vib_ros.model import load_model, package_share
-from moto_vib_ros.recording.bagio import read_messages, recover_bag
+from moto_vib_ros.recording.bagio import read_messages
 from moto_vib_ros.recording.dataset import load_bag
+from moto_vib_ros.recording.recover import recover_bag
 from moto_vib_ros.recording.samples import T0_S, write_input_bag
 
 pytestmark = requires_ros
@@ -103,6 +104,9 @@ def test_replay_node_recording_end_to_end(tmp_path):
     names = {st.name for st in diags[-1].status}
     assert {"moto_vib: model", "moto_vib: recorder", f"moto_vib: input {T.ROAD_FRONT}"} <= names
     assert any(n.startswith("moto_vib: exposure (measured seat") for n in names)
+    by_name = {st.name: st for st in diags[-1].status}
+    for topic in (T.IMU_SEAT, T.IMU_HEAD):  # a ride that keeps the contract raises no contract finding
+        assert "expected" not in by_name[f"moto_vib: input {topic}"].message, by_name[f"moto_vib: input {topic}"]
     # The live ISO 2631-1 exposure equals the offline figure of the same samples within 1 %
     # (the last publication covers the seat samples up to its stamp).
     from moto_vib_ros.dsp.iso2631 import summarise, weighted_acceleration
@@ -226,7 +230,8 @@ def test_the_input_thread_ends_whichever_closes_first(tmp_path, context_first):
 
 
 def test_namespace_read_only_parameters_and_latched_spectra(tmp_path):
-    """Two bikes on one network: __ns:=/bike1 moves every topic but /diagnostics; `ros2 param set` is
+    """Two bikes on one network: __ns:=/bike1 moves every topic but /diagnostics, __node:=bikeA names the
+    node and its input helper apart; `ros2 param set` is
     refused (read-only), and a dashboard that subscribes after the ride still gets the last spectrum."""
     import rclpy
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
@@ -237,8 +242,8 @@ def test_namespace_read_only_parameters_and_latched_spectra(tmp_path):
     bag = _synthetic_ride(tmp_path / "ride", duration=10.0)
     env = ros_env(7)
     rec = tmp_path / "recorded"
-    args = [sys.executable, "-m", "moto_vib_ros.ros.node", "--ros-args", "-r", "__ns:=/bike1", "-p",
-            f"record_dir:={rec}", "-p", "use_sim_time:=true", "-p", "spectrum_window_s:=4.0",
+    args = [sys.executable, "-m", "moto_vib_ros.ros.node", "--ros-args", "-r", "__ns:=/bike1", "-r", "__node:=bikeA",
+            "-p", f"record_dir:={rec}", "-p", "use_sim_time:=true", "-p", "spectrum_window_s:=4.0",
             "-p", "input_reliability:=reliable"]
     node = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     old = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
@@ -254,10 +259,13 @@ def test_namespace_read_only_parameters_and_latched_spectra(tmp_path):
                             check=False)
         assert rp.returncode == 0, rp.stderr
         graph = dict(probe.get_topic_names_and_types())
+        # a renamed node and its input helper keep distinct names (the remap applies to the node, not both)
+        names = [n for n in probe.get_node_names_and_namespaces() if n[1] == "/bike1"]
+        assert sorted(names) == [("bikeA", "/bike1"), ("bikeA_inputs", "/bike1")], names
         assert "/bike1/moto_vib/predicted/seat_accel" in graph and "/bike1/road/front" in graph
         assert "/moto_vib/predicted/seat_accel" not in graph and "/diagnostics" in graph
         # read-only: refused with a reason, not accepted and ignored
-        client = probe.create_client(SetParameters, "/bike1/moto_vib/set_parameters")
+        client = probe.create_client(SetParameters, "/bike1/bikeA/set_parameters")
         assert client.wait_for_service(timeout_sec=10)
         request = SetParameters.Request(parameters=[Parameter(name="spectrum_bins", value=ParameterValue(
             type=ParameterType.PARAMETER_INTEGER, integer_value=30))])
@@ -508,3 +516,129 @@ def test_the_executor_ends_when_the_context_is_shut_down_without_a_wake_up(spin)
     executor.shutdown()
     assert ended == (spin == "spin_until_shutdown"), f"{spin}: ended {ended}"
     assert not thread.is_alive()
+
+
+def test_replay_of_an_unknown_topic_is_refused_and_a_signal_stops_it_cleanly(tmp_path):
+    run = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(NATIVE_BAG), "--topics", "/nope"],
+                         capture_output=True, text=True, check=False, timeout=60, env=ros_env(41))
+    assert run.returncode == 2 and "Traceback" not in run.stderr, run.stderr
+    assert "no topic /nope; the bag's topics are /imu/head, /imu/seat" in run.stderr
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        rp = subprocess.Popen([sys.executable, "-m", "moto_vib_ros", "replay", str(NATIVE_BAG), "--loop",
+                               "--wait-for-subscribers", "0"], env=ros_env(42), stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+        time.sleep(4.0)  # well into the publishing
+        rp.send_signal(sig)
+        out, err = rp.communicate(timeout=30)
+        assert rp.returncode == 0 and "Traceback" not in err and "RCLError" not in err, err
+        summary = out.strip().splitlines()
+        assert len(summary) == 1 and summary[0].endswith(f"(stopped by {signal.Signals(sig).name})"), out
+        assert int(summary[0].split()[1]) > 100  # some messages were published before the stop
+
+
+LIMITED = ("import os, resource, signal, sys; signal.signal(signal.SIGXFSZ, signal.SIG_IGN); "  # kept across exec
+           "resource.setrlimit(resource.RLIMIT_FSIZE, (400_000, 400_000)); "
+           "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])")
+
+
+@requires_ros
+def test_a_recording_that_meets_a_full_disk_ends_with_one_line_and_the_way_back(tmp_path):
+    env = ros_env(12)
+    rec = tmp_path / "full"
+    # a file-size limit stands for a full device: the recorder's writes fail with EFBIG part-way
+    node = subprocess.Popen([sys.executable, "-c", LIMITED, "-m", "moto_vib_ros.ros.node", "--ros-args", "-p",
+                             f"record_dir:={rec}", "-p", "use_sim_time:=true"], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    deadline = time.monotonic() + 30
+    while not (rec / "metadata.yaml").exists() and time.monotonic() < deadline and node.poll() is None:
+        time.sleep(0.1)
+    try:
+        rp = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(NATIVE_BAG), "--rate", "4"],
+                            env=env, capture_output=True, text=True, timeout=120, check=False)
+        assert rp.returncode == 0, rp.stderr
+    finally:
+        out = stop_node(node)
+    assert "Traceback" not in out, out
+    assert node.returncode == 1, out
+    last = out.strip().splitlines()[-1]
+    assert "moto_vib_node: error: recording failed:" in last and "File too large" in last, out
+    assert f"run 'moto-vib recover {rec}'" in last and "recorded" not in last
+
+
+@requires_ros
+def test_a_head_imu_in_g_is_a_warn_in_diagnostics_while_the_ride_runs(tmp_path):
+    """The bundled SYNTHETIC ride with its head IMU rewritten in g: /diagnostics names it within a window."""
+    ride = load_bag(NATIVE_BAG)
+    streams = {k: (s.t.copy(), s.v.copy()) for k, s in ride.streams.items()}
+    t, v = streams[T.IMU_HEAD]
+    streams[T.IMU_HEAD] = (t, v / 9.80665)
+    bag = write_input_bag(tmp_path / "in_g", streams, "SYNTHETIC bundled ride, head IMU in g")
+    env = ros_env(13)
+    rec = tmp_path / "recorded"
+    node = start_node(rec, env, "use_sim_time:=true", "diagnostics_period_s:=0.5")
+    try:
+        rp = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(bag), "--rate", "2"],
+                            env=env, capture_output=True, text=True, timeout=120, check=False)
+        assert rp.returncode == 0, rp.stderr
+        time.sleep(1.0)
+    finally:
+        out = stop_node(node)
+    assert node.returncode == 0 and "Traceback" not in out, out
+    last = {st.name: st for st in [m for _, _, _, m in read_messages(rec, [T.DIAGNOSTICS])][-1].status}
+    head, seat = last[f"moto_vib: input {T.IMU_HEAD}"], last[f"moto_vib: input {T.IMU_SEAT}"]
+    assert head.level == 1 and "as an IMU in g" in head.message, head
+    assert "expected" not in seat.message, seat
+
+
+LISTENER = textwrap.dedent("""
+    import rclpy
+    from geometry_msgs.msg import PointStamped
+    rclpy.init()
+    n = rclpy.create_node("listener")
+    n.create_subscription(PointStamped, "/road/front", lambda m: None, 10)
+    print("ready", flush=True)
+    while True:
+        rclpy.spin_once(n, timeout_sec=0.05)
+""")
+
+
+def test_replay_to_nobody_is_an_error_and_a_part_of_the_ride_plays_as_asked(tmp_path):
+    """ros2 bag play's ways: nobody listening within the wait, or every listener gone, is one line and exit 2
+    (a ride played to nobody is never reported as played); --start and --duration play that part."""
+    env = ros_env(43)
+    run = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(NATIVE_BAG), "--wait-for-subscribers",
+                          "1"], capture_output=True, text=True, check=False, timeout=60, env=env)
+    assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1, run.stderr
+    assert "nobody subscribed to its topics within 1 s" in run.stderr and "--wait-for-subscribers 0" in run.stderr
+    listener = subprocess.Popen([sys.executable, "-c", LISTENER], env=env, stdout=subprocess.PIPE, text=True)
+    try:
+        assert listener.stdout.readline().strip() == "ready"
+        rp = subprocess.Popen([sys.executable, "-m", "moto_vib_ros", "replay", str(NATIVE_BAG),
+                               "--wait-for-subscribers", "20"], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+        time.sleep(6.0)  # discovery, then a few seconds of playing
+        listener.kill()
+        out, err = rp.communicate(timeout=60)
+    finally:
+        listener.kill()
+        listener.wait()
+    assert rp.returncode == 2 and "every subscriber left after" in err and len(err.strip().splitlines()) == 1, err
+    assert int(err.split("every subscriber left after ")[1].split()[0]) > 100 and out == ""
+    # a part of the ride: 2 s from 3 s after the first message, recorded by the node
+    native = load_bag(NATIVE_BAG).streams[T.ROAD_FRONT].t
+    bag0 = min(s.t[0] for s in load_bag(NATIVE_BAG).streams.values())
+    rec = tmp_path / "part"
+    node = start_node(rec, env, "use_sim_time:=true")
+    try:
+        rp = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(NATIVE_BAG), "--start", "3",
+                             "--duration", "2", "--wait-for-subscribers", "20"], env=env, capture_output=True,
+                            text=True, timeout=60, check=False)
+        assert rp.returncode == 0, rp.stderr
+    finally:
+        stop_node(node)
+    got = load_bag(rec).streams[T.ROAD_FRONT].t
+    want = native[(native >= bag0 + 3.0) & (native < bag0 + 5.0)]
+    assert got.size == want.size and got[0] == pytest.approx(want[0], abs=1e-9), (got.size, want.size)
+    bad = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(NATIVE_BAG), "--start", "1e6"],
+                         capture_output=True, text=True, check=False, timeout=60, env=env)
+    assert bad.returncode == 2 and "no messages from 1e+06 s; expected a part of the ride, which lasts" in bad.stderr
