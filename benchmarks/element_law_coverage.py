@@ -4,7 +4,7 @@ by SIMEX (``SIMEX_ACCEPTED_LAWS``). ``--uncorrected`` gives them as a candidate 
 show what the correction buys and costs; the half-width of the interval without the correction's own
 spread (the block sandwich alone) is printed beside. SYNTHETIC: a rear damper 2000 N s/m in compression,
 7000 in rebound, RK4 at 2 kHz in the test plant's coordinates (test/effect_plants.py), 40 s multisine rides,
-400 Hz streams with the issue's noise.
+400 Hz streams with realistic sensor noise.
 
     python benchmarks/element_law_coverage.py --seeds 4
     python benchmarks/element_law_coverage.py --seeds 4 --uncorrected

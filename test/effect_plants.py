@@ -25,7 +25,7 @@ from moto_vib_ros import topics as T
 from moto_vib_ros.recording.samples import T0_S, write_input_bag
 
 PLANT_RATE_HZ = 2000.0
-ACCEL_NOISE, FORCE_NOISE, ROAD_NOISE = 0.03, 2.0, 0.2e-3  # the issue's realistic sensor noise
+ACCEL_NOISE, FORCE_NOISE, ROAD_NOISE = 0.03, 2.0, 0.2e-3  # realistic sensor noise
 
 Tension = Callable[[float, float], float]
 
@@ -215,11 +215,14 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
                rear: MultiSine | None, rates: dict[str, float], seed: int,
                speed: float | Callable[[np.ndarray], np.ndarray] | None = None,
                stamp_offsets: dict[str, float] | None = None, warmup_s: float = 0.0, jitter_s: float = 0.0,
-               coloured: bool = False, label: str = "one undeclared effect") -> Path:
+               coloured: bool = False, label: str = "one undeclared effect",
+               sensor_gains: dict[str, float] | None = None) -> Path:
     """SYNTHETIC bag: resample the plant outputs to each sensor's rate, add noise, gravity and weight.
 
     ``stamp_offsets`` shifts a stream's stamps (a sensor clock that runs late by that much); ``jitter_s``
-    adds Gaussian jitter of that std to every stamp; ``coloured`` makes half the sensor noise's variance drift.
+    adds Gaussian jitter of that std to every stamp; ``coloured`` makes half the sensor noise's variance drift;
+    ``sensor_gains`` makes a sensor read that many times what it senses, gravity or weight included (a
+    calibration error), before its own noise.
     """
     plant = as_plant(plant)
     rng = np.random.default_rng(seed)
@@ -243,7 +246,8 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
         ts = t[keep][0] + np.arange(v.size) / rate
         inside = ts <= t[-1]
         ts, v = ts[inside], v[inside]
-        streams[topic] = (stamps(ts, topic), v + bias + noise(v.size, rate, std))
+        reads = (sensor_gains or {}).get(topic, 1.0) * (v + bias)
+        streams[topic] = (stamps(ts, topic), reads + noise(v.size, rate, std))
     for topic, road in ((T.ROAD_FRONT, front), (T.ROAD_REAR, rear)):
         if road is None:
             continue

@@ -44,7 +44,7 @@ def diagnosed(bag: Path, tag: str) -> dict[str, Any]:
 
 def by_name(res: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """The effects found by name (each kind at most once), every one's value inside its own interval and no
-    interval holding its parameter's null value (the issue: such an effect is never reported)."""
+    interval holding its parameter's null value (such an effect is never reported)."""
     effects = {e["name"]: e for e in res["effects"]}
     assert len(effects) == len(res["effects"]), res["effects"]
     for e in res["effects"]:

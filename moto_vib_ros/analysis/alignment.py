@@ -45,6 +45,9 @@ class AlignedRide:
         self.path = ride.path
         self.fs = float(fs)
         missing = [t for t in required if t not in ride.streams or ride.streams[t].t.size <= min_samples]
+        emptied = [t for t in missing if t in ride.emptied]
+        if emptied:
+            raise AlignmentError(ride.missing(emptied[0]))
         if missing:
             raise AlignmentError(f"{ride.path}: missing topic(s) {', '.join(missing)}; expected "
                                  f"{', '.join(required)} with more than {min_samples} samples each")
@@ -146,8 +149,9 @@ class AlignedRide:
         return self._splines[topic](self.rear_times(delay_s, span, substeps) + offset_s)
 
     def true(self, topic: str, inputs: InputTransform, span: slice | None = None, substeps: int = 1) -> np.ndarray:
-        """``topic`` at the true sample times the model's input stage gives its stamps."""
-        return self.at(topic, inputs.stamp_offset(topic), span, substeps)
+        """``topic`` at the true sample times the model's input stage gives its stamps, as true values (its
+        sensor's gain divided out)."""
+        return inputs.true_values(topic, self.at(topic, inputs.stamp_offset(topic), span, substeps))
 
     def noise_density(self, topic: str) -> float | None:
         """White noise floor of a stream [unit^2/Hz], read on its samples above the band.

@@ -4,8 +4,8 @@
   scale): what :func:`~moto_vib_ros.model.assembly.assemble` builds ``M, C, K`` from, and what the
   integrators realise exactly.
 * **input** (:class:`InputTransform`) - the ``input`` effects: stamp offsets per topic (true time =
-  stamp - offset) and the rear road as the front one delayed by the wheelbase. Offline analysis and the
-  live pipeline both ask this one object.
+  stamp - offset), sensor gains (true value = reading / gain) and the rear road as the front one delayed
+  by the wheelbase. Offline analysis and the live pipeline both ask this one object.
 * **element** (:class:`ElementLaw`) - the ``element`` effects of one element combined into the extra
   tension ``g(e, de/dt)`` that :mod:`moto_vib_ros.dynamics.nonlinear` feeds back.
 * **source** - exogenous node forces (:meth:`Effect.node_force <moto_vib_ros.model.effects.Effect.node_force>`).
@@ -98,6 +98,19 @@ class InputTransform:
     def true_times(self, topic: str, stamps: np.ndarray) -> np.ndarray:
         """True sample times [s] of ``topic``'s stamps (a new array)."""
         return np.asarray(stamps, float) - self.stamp_offset(topic)
+
+    def gain(self, topic: str) -> float:
+        """What ``topic``'s sensor reads per unit of the true value (the product of its gain effects)."""
+        return float(math.prod(e.stream_gain(topic) for e in self.effects))
+
+    def gains(self, topics: list[str] | tuple[str, ...]) -> dict[str, float]:
+        """``{topic: gain}`` of the topics whose sensor gain is not 1."""
+        return {t: self.gain(t) for t in topics if self.gain(t) != 1.0}
+
+    def true_values(self, topic: str, values: np.ndarray) -> np.ndarray:
+        """``topic``'s readings as true values (``values`` itself when its sensor is true)."""
+        g = self.gain(topic)
+        return values if g == 1.0 else np.asarray(values, float) / g
 
     @property
     def delays_rear(self) -> bool:

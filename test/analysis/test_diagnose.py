@@ -3,7 +3,7 @@
 The code under test is given only the bag and the paper's model: it must name the effect and nothing else,
 recover its parameters within 5 % (the README's stated precision; Coulomb friction 10 %: the plant's law is
 a tanh of its own width), give each a 95 % interval, and at least halve the error. Rates differ per stream
-and per case (100-2000 Hz), noise is the issue's realistic level, amplitudes and seeds vary. The second
+and per case (100-2000 Hz), noise is at a realistic level, amplitudes and seeds vary. The second
 case of a kind (``variant``) was written before later method changes and is *not* untuned; the untuned
 cases are in test_diagnose_untuned.py.
 """

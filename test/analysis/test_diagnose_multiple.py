@@ -1,6 +1,6 @@
 """`diagnose` on SYNTHETIC rides with two and three undeclared effects of different kinds at once (plants in
 test/effect_plants.py; nothing declared to the code under test). Every effect found is asserted, with its
-parameters within the issue's 5 %, and nothing else may be reported."""
+parameters within the stated 5 %, and nothing else may be reported."""
 
 from __future__ import annotations
 
@@ -111,7 +111,7 @@ def test_joint_intervals_cover_two_effects_over_ten_noise_seeds(tmp_path):
         widths.append([(iv_d.high - iv_d.low)[0] / tau, (iv_m.high - iv_m.low)[0] / factor])
     print(f"\nJOINT COVERAGE of 10 seeds: {hits}; relative widths (median) {np.median(widths, axis=0)}")
     assert hits["delay_s"] >= 8 and hits["factor"] >= 8, hits
-    # not vacuous: the delay's within the issue's 5 % either side, the mass's within its 30 % for structural ones
+    # not vacuous: the delay's within the stated 5 % either side, the mass's within its 30 % for structural ones
     assert np.all(np.median(widths, axis=0) < [0.1, 0.3])
 
 
@@ -146,4 +146,4 @@ def test_joint_intervals_of_a_wheelbase_and_a_seat_clock_cover_over_ten_noise_se
         widths.append([(hi - lo) / 1.35, (iv_o.high - iv_o.low)[0] / 0.012])
     print(f"\nCLOCK COVERAGE of 10 seeds: {hits}; relative widths (median) {np.median(widths, axis=0)}")
     assert hits["wheelbase_m"] >= 8 and hits["offset_s"] >= 8, hits
-    assert np.all(np.median(widths, axis=0) < [0.1, 0.1])  # not vacuous: inside the issue's 5 % either side
+    assert np.all(np.median(widths, axis=0) < [0.1, 0.1])  # not vacuous: inside the stated 5 % either side

@@ -2,7 +2,7 @@
 SYNTHETIC rides from plants whose netlists are edited in test code (test/plants.py builds their M, C, K
 itself); the code under test gets only the bag and the paper's model.
 
-Tolerances are the issue's for structural effects (k within 30 %, c within 50 %) and the right target;
+Tolerances are those stated for structural effects (k within 30 %, c within 50 %) and the right target;
 the README states what these cases measured. Intervals are the 95 % cluster-robust ones of
 moto_vib_ros.analysis.diagnose.refinement; their coverage is tested over ten noise seeds.
 """
@@ -142,13 +142,13 @@ def test_intervals_cover_the_true_value_over_ten_noise_seeds(tmp_path):
         widths.append((iv.high - iv.low) / iv.value)
     print(f"\nCOVERAGE of 10 seeds: {hits}; relative widths (median) {np.median(widths, axis=0)}")
     assert hits["stiffness"] >= 8 and hits["damping"] >= 8, hits
-    # and they are not vacuous: narrower than the issue's tolerance for structural effects (30 %, 50 %)
+    # and they are not vacuous: narrower than the stated tolerance for structural effects (30 %, 50 %)
     assert np.all(np.median(widths, axis=0) < [0.3, 0.5])
 
 
 def test_the_riders_arms_are_an_element_across_the_seat(tmp_path):
-    """Arms holding the handlebar (handlebar - upper torso, 8 kN/m, 300 N s/m): outside the library until
-    session 14 (proxies, partially_explained), a missing element across the seat since."""
+    """Arms holding the handlebar (handlebar - upper torso, 8 kN/m, 300 N s/m): outside a library without
+    elements across the seat (proxies, partially_explained), a missing element across the seat with them."""
     plant = Plant.paper().element_added("handlebar", "upper_torso", 8000.0, 300.0)
     res = _diagnose(_ride(tmp_path, plant, 11, _rates(400, 400, 400, 400)))
     assert [e["name"] for e in res["effects"]] == ["missing_element"]
@@ -159,8 +159,8 @@ def test_the_riders_arms_are_an_element_across_the_seat(tmp_path):
 
 
 def test_a_top_box_is_a_body_on_a_mount(tmp_path):
-    """A top box (12 kg on a 40 kN/m, 80 N s/m mount on the chassis: 9.2 Hz) is a node the model lacks. Until
-    session 16 no effect added one: proxies (the cushion k x 0.88, c x 0.74, a rear_wheel - seat damper),
+    """A top box (12 kg on a 40 kN/m, 80 N s/m mount on the chassis: 9.2 Hz) is a node the model lacks. Without
+    `attached_mass` no effect adds one: proxies (the cushion k x 0.88, c x 0.74, a rear_wheel - seat damper),
     partially_explained. Now `attached_mass` (run once after it was written, not tuned on this case)."""
     import math
 

@@ -1,6 +1,6 @@
-"""Second batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): written on
-2026-12-17 after the first batch (test_diagnose_untuned.py) had been used to change the method, before
-their own first run, and never used to adjust it. The issue's "done when" figures are asserted; the
+"""Second batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): written
+after the first batch (test_diagnose_untuned.py) had been used to change the method, before
+their own first run, and never used to adjust it. The stated precision is asserted; the
 README quotes what they measured at their first run."""
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
-"""Third batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): written on
-2026-12-18 after the speed-varying rear tyre, the joint intervals and the noise-class rule of that day, before
+"""Third batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): written
+after the speed-varying rear tyre, the joint intervals and the noise-class rule, before
 their own first run, and never used to adjust the method - except the braking case, which did and is labelled
 tuned. Roads are profiles over distance met at a varying
-speed (RK4 at 2 kHz) unless said. The issue's "done when" figures are asserted; the README quotes what they
+speed (RK4 at 2 kHz) unless said. The stated precision is asserted; the README quotes what they
 measured at their first run."""
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
-"""Fifth batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): written on
-2026-12-18 (session 14) before the method could join the motorcycle to the rider across the seat, committed
+"""Fifth batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): written
+before the method could join the motorcycle to the rider across the seat, committed
 before that method was written and run once after it; never used to adjust it. Elements across the seat
 (the rider's arms on the handlebar, a backrest), one beside an in-library effect, and the cushion changed
-alone (which no element across the seat may take). The issue's "done when" figures: structural k within
+alone (which no element across the seat may take). The stated precision: structural k within
 30 %, c within 50 %, named effects within 5 %."""
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Seventh batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): a body the model
-lacks on a mount (a top box, a tank bag), a degree of freedom of its own. Written on 2026-12-18 (session 16)
+lacks on a mount (a top box, a tank bag), a degree of freedom of its own. Written
 and committed before the library's `attached_mass` effect and its screening were written, to be run once
 after them and never used to adjust the method. The plants add the node in their own netlist
-(test/plants.py `node_added`). Tolerances: the issue's for structural effects (k within 30 %, c within 50 %),
+(test/plants.py `node_added`). Tolerances: those stated for structural effects (k within 30 %, c within 50 %),
 and the body's mass within 30 %; k and c from the fitted mass, frequency and damping ratio. First run: 3 of 3
 passed. The backpack case was added after that run and after bodies on a rider segment were made the rider's
 (their inertia reaches the pad), before its own first run."""

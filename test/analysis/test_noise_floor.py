@@ -17,7 +17,7 @@ from moto_vib_ros.analysis.alignment import AlignedRide
 from moto_vib_ros.recording.dataset import Ride, Stream
 
 FS, N = 300.0, 30000
-SIGMA_N = 0.03  # m/s^2, the accelerometer noise
+SIGMA_N = 0.03  # m/s^2, a realistic accelerometer noise
 
 
 def _signal(t: np.ndarray) -> np.ndarray:

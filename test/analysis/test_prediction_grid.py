@@ -27,7 +27,7 @@ from moto_vib_ros.recording.dataset import load_bag
 
 @pytest.fixture(scope="module")
 def quiet_ride(tmp_path_factory):
-    """A clean ride with sensors 1000 x quieter than the issue's, /imu/seat stamps 8 ms late."""
+    """A clean ride with sensors 1000 x quieter than the realistic ones, /imu/seat stamps 8 ms late."""
     import effect_plants
 
     saved = effect_plants.ACCEL_NOISE, effect_plants.FORCE_NOISE, effect_plants.ROAD_NOISE

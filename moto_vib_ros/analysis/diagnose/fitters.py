@@ -26,7 +26,14 @@ from moto_vib_ros.analysis.diagnose.settings import BAND_HZ, MEASURED
 from moto_vib_ros.dynamics.simulate import simulate
 from moto_vib_ros.dynamics.statespace import mode_state_space, rider_chain
 from moto_vib_ros.model import Model
-from moto_vib_ros.model.effects import Effect, EngineHarmonic, RiderMassScale, SensorTimeOffset, WheelbaseDelay
+from moto_vib_ros.model.effects import (
+    Effect,
+    EngineHarmonic,
+    RiderMassScale,
+    SensorGain,
+    SensorTimeOffset,
+    WheelbaseDelay,
+)
 from moto_vib_ros.model.realisation import InputTransform, equivalent_linear_model, linear_part
 
 
@@ -148,6 +155,44 @@ def fit_sensor_time_offsets(ctx: Context) -> list[Fit]:
         coarse, _ = _grid_then_refine(cost, -0.25, 0.25, 0.01)
         delta, _ = _grid_then_refine(cost, coarse - 0.01, coarse + 0.01, 0.001)
         eff = SensorTimeOffset(topic, round(delta, 5))
+        fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
+    return fits
+
+
+GAIN_RANGE = (0.5, 2.0)  # sensor gains searched (SensorGain's bounds)
+
+
+def fit_sensor_gains(ctx: Context) -> list[Fit]:
+    """One gain per measured sensor (the IMUs and the force pad). A gain ``g`` divides the stream: the
+    comparisons it is measured in are scaled by ``1 / g``, and the predictions of the paths it drives
+    (the seat IMU of the rider path) too; the model is linear in its inputs and the band-pass commutes
+    with a scale, so each candidate is one scalar search over the band-passed arrays, no integration."""
+    d = ctx.data
+    done = set(InputTransform(ctx.model).gains(d.topics))
+    span = ctx.split.fit
+    bp_m = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]])[span] for k in ctx.pred}
+    bp_p = {k: ctx.scorer.bp(v)[span] for k, v in ctx.pred.items()}
+    fits = []
+    for topic in (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE):
+        if topic in done or not d.has(topic):
+            continue
+        mm = {k for k in ctx.pred if MEASURED[k.split(".")[1]] == topic}
+        mp = {k for k in ctx.pred if k.startswith("rider.") and topic == T.IMU_SEAT}
+        if not mm and not mp:
+            continue
+
+        def cost(log_g: float, mm: set[str] = mm, mp: set[str] = mp) -> float:
+            g = math.exp(log_g)  # NRMSE^2 of each comparison, as Scorer.cost: normalised by its measurement
+            c = 0.0
+            for k in ctx.pred:
+                m = bp_m[k] / g if k in mm else bp_m[k]
+                p = bp_p[k] / g if k in mp else bp_p[k]
+                c += float(np.mean((m - p) ** 2) / max(float(np.mean(m**2)), 1e-30))
+            return c
+
+        res = optimize.minimize_scalar(cost, bounds=tuple(math.log(x) for x in GAIN_RANGE), method="bounded",
+                                       options={"xatol": 1e-5})
+        eff = SensorGain(topic, round(math.exp(float(res.x)), 5))
         fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
     return fits
 

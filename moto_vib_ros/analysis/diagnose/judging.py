@@ -27,6 +27,7 @@ from moto_vib_ros.analysis.diagnose.refinement import (
 from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, head, span_len
 from moto_vib_ros.analysis.diagnose.result import Round, effect_parameters
 from moto_vib_ros.analysis.diagnose.settings import (
+    AT_BOUND,
     BAND_HZ,
     MIN_GAIN,
     SIGNIFICANCE_T,
@@ -221,12 +222,15 @@ class Judging:
         ivs: list[tuple[Effect, Intervals]] = []
         while added:
             ivs = self.joint_intervals(model, n0, added)
-            unresolved = [(e, iv) for e, (_, iv) in zip(added, ivs, strict=True) if self._nulls(e, iv)]
+            unresolved = [(e, iv) for e, (_, iv) in zip(added, ivs, strict=True)
+                          if self._nulls(e, iv) or self._at_bound(e, iv)]
             if not unresolved:
                 break
             eff, iv = unresolved[0]  # the last one left too: an interval that holds its null is never reported
-            self._reject(eff, "not resolved jointly with the other effects: the interval of "
-                         f"{', '.join(self._nulls(eff, iv))} holds its null once their uncertainty is counted", iv)
+            nulls = self._nulls(eff, iv)
+            self._reject(eff, "not resolved jointly with the other effects: " + (
+                f"the interval of {', '.join(nulls)} holds its null once their uncertainty is counted" if nulls
+                else self._at_bound(eff, iv)), iv)
             added = tuple(e for e in added if e is not eff)
             ivs = []
             if not nonlinear and len(added) > 1:
@@ -308,6 +312,8 @@ class Judging:
         nulls = cls._nulls(effect, iv)
         if nulls:
             return f"interval contains the null value of {', '.join(nulls)}"
+        if bound := cls._at_bound(effect, iv):
+            return bound
         return next((f"not resolved: {meaning} within the interval" for a, null, meaning in effect.NULL_CONTRASTS
                      if iv.contrast_contains(dict(a), null)), "")
 
@@ -316,6 +322,26 @@ class Judging:
         """The fitted parameters whose interval holds their null value."""
         return [k for k in iv.names if effect.PARAMETERS[k].null is not None
                 and iv.contains(k, float(effect.PARAMETERS[k].null))]  # type: ignore[arg-type]
+
+    @staticmethod
+    def _at_bound(effect: Effect, iv: Intervals) -> str:
+        """Why a fitted parameter is not found ("" when none is): its value within :data:`AT_BOUND` of a
+        bound of its parameter (relative, in log space for a log parameter) or its interval reaching one. A
+        bound that is the null value is left to the null rule; a phase has none."""
+        hits = []
+        for k in iv.names:
+            p, x = effect.PARAMETERS[k], float(getattr(effect, k))
+            if p.circular:
+                continue
+            for b in (p.low, p.high):
+                if b == p.null:
+                    continue
+                near = (abs(math.log(x / b)) <= math.log1p(AT_BOUND) if p.log and x > 0 and b > 0
+                        else abs(x - b) <= AT_BOUND * max(abs(b), p.fit_scale))
+                if near or iv.contains(k, b):
+                    hits.append(f"{k} {x:.4g} {p.unit} [{', '.join(f'{v:.4g}' for v in iv.as_dict()[k])}] "
+                                f"at its bound {b:g}")
+        return f"a parameter at its bound, not a value the data give: {'; '.join(hits)}" if hits else ""
 
     @staticmethod
     def _in_bounds(effect: Effect) -> bool:

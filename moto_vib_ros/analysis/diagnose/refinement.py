@@ -130,11 +130,13 @@ class SpanProblem:
         self._meas_cache: dict[tuple[tuple[str, float], ...], dict[str, np.ndarray]] = {}
 
     def _meas_bp(self, model: Model) -> dict[str, np.ndarray]:
-        offs = tuple(sorted(InputTransform(model).offsets(self.ctx.data.topics).items()))
-        if offs not in self._meas_cache:  # only a stamp offset moves the measurement
+        inputs = InputTransform(model)
+        key = tuple(sorted(inputs.offsets(self.ctx.data.topics).items())) + tuple(sorted(  # only the sensor
+            (f"gain {t}", g) for t, g in inputs.gains(self.ctx.data.topics).items()))  # effects move it
+        if key not in self._meas_cache:
             meas = measured(model, self.ctx.data, self._stop)
-            self._meas_cache[offs] = {k: self.ctx.scorer.bp(meas[k.split(".")[1]])[self.span] for k in self.keys}
-        return self._meas_cache[offs]
+            self._meas_cache[key] = {k: self.ctx.scorer.bp(meas[k.split(".")[1]])[self.span] for k in self.keys}
+        return self._meas_cache[key]
 
     @property
     def n(self) -> int:
@@ -306,7 +308,9 @@ def simex_correct_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: flo
     laws = any(e.stage is Stage.ELEMENT for e in effects)
     if element_laws is None:
         element_laws = SIMEX_ELEMENT_LAWS
-    if (laws and not element_laws) or not (laws or any(e.stage is Stage.LINEAR for e in effects)):
+    # a sensor's gain is a scale fitted through the noisy drives like a linear change (attenuated alike)
+    scales = any(e.stage is Stage.LINEAR or e.stream_gain(str(e.target)) != 1.0 for e in effects)
+    if (laws and not element_laws) or not (laws or scales):
         return effects, None
     paths = joint_paths(ctx, effects)
     topics = ([T.ROAD_FRONT, T.ROAD_REAR] if "road" in paths else []) + ([T.IMU_SEAT] if "rider" in paths else [])

@@ -113,7 +113,8 @@ def road_inputs(model: Model, data: RideData, stop: int, substeps: int = 1, begi
         rear = data.true(T.ROAD_REAR, inputs, span, substeps)
     else:
         tau = inputs.rear_delay(data.speed) or 0.0  # the spline evaluates the delayed front exactly
-        rear = data.delayed(T.ROAD_FRONT, inputs.stamp_offset(T.ROAD_FRONT), tau, span, substeps) if tau else front
+        rear = (inputs.true_values(T.ROAD_FRONT, data.delayed(T.ROAD_FRONT, inputs.stamp_offset(T.ROAD_FRONT), tau,
+                                                              span, substeps)) if tau else front)
     return np.column_stack([front, rear])
 
 

@@ -31,6 +31,7 @@ from moto_vib_ros.analysis.diagnose.fitters import (
     Fit,
     fit_engine_harmonics,
     fit_rider_mass_scale,
+    fit_sensor_gains,
     fit_sensor_time_offsets,
     fit_wheelbase_delay,
 )
@@ -61,6 +62,7 @@ from moto_vib_ros.analysis.diagnose.settings import (
 )
 from moto_vib_ros.analysis.diagnose.structural_fits import screen_attached_bodies, screen_structural_effects
 from moto_vib_ros.analysis.validate import measured_curves, model_magnitude
+from moto_vib_ros.dsp.plausibility import IMU_TOPICS, MODEL_BAND_TOP_HZ
 from moto_vib_ros.dsp.spectra import log_band_grid
 from moto_vib_ros.dynamics.frequency import goodness_of_fit
 from moto_vib_ros.model import Model, load_model
@@ -74,6 +76,8 @@ class Diagnosis(Judging):
 
     def __init__(self, ride: Ride, model: Model, fs: float = ANALYSIS_RATE_HZ,
                  progress: Callable[[str], None] | None = None) -> None:
+        ride.check_contract((*IMU_TOPICS, T.SEAT_FORCE, T.SPEED), MODEL_BAND_TOP_HZ,
+                            "the model's band")  # never diagnose a sensor's unit
         self.ride = ride
         self.data = RideData(ride, fs)
         self.split = Split.of(self.data.t.size, fs)
@@ -93,7 +97,7 @@ class Diagnosis(Judging):
                        predict(model, self.data))
 
     def errors(self, ctx: Context) -> dict[str, Any]:
-        """The issue's error figures on the held-out part, and per comparison."""
+        """The error figures on the held-out part (NRMSE of seat, head and force), and per comparison."""
         nr = self.scorer.nrmse(ctx.meas, ctx.pred, self.split.hold)
 
         def pick(k: str) -> float | None:
@@ -124,8 +128,10 @@ class Diagnosis(Judging):
 
     def measured_curves(self, inputs: InputTransform) -> dict[str, Any]:
         """The ride's measured STH/AM/DPMI on the report's grid at the true sample times ``inputs`` gives,
-        once per set of stamp offsets (an hour's Welch estimate costs seconds; most effects leave them alone)."""
-        key = tuple(sorted(inputs.offsets(list(self.ride.streams)).items()))
+        once per set of stamp offsets and sensor gains (an hour's Welch estimate costs seconds; most effects
+        leave them alone)."""
+        topics = list(self.ride.streams)
+        key = tuple(sorted(inputs.offsets(topics).items())) + tuple(sorted(inputs.gains(topics).items()))
         if key not in self._curves:
             try:
                 self._curves[key] = measured_curves(self.ride, log_band_grid(BAND_HZ[0], BAND_HZ[1], 30), inputs=inputs)
@@ -193,6 +199,8 @@ class Diagnosis(Judging):
             fits.append(f)
         self.progress("sensor time offsets")
         fits += fit_sensor_time_offsets(ctx)
+        self.progress("sensor gains")
+        fits += fit_sensor_gains(ctx)
         self.progress("rider mass")
         f = fit_rider_mass_scale(ctx)
         if f:

@@ -24,6 +24,7 @@ PROMISE = 0.025  # a candidate is checked on the held-out part when it lowers th
 MAX_EFFECTS = 3
 REFINE_CANDIDATES = 3  # distinct screened element effects integrated and refined per round
 STRUCTURAL_CANDIDATES = 3  # distinct screened structural changes refined per round and path (linear: cheap)
+AT_BOUND = 0.03  # a fitted value within 3 % of its parameter's bound, or an interval reaching it, is not found
 TIE = 0.02  # held-out costs within 2 % are equally good whatever the noise: the simpler explanation is taken
 CHECKED_CANDIDATES = 5  # best fits per round checked for significance and on the held-out part
 DRIFT_BAND_HZ = (0.1, 0.45)  # under the band: where the sensors' drift is read on the residual

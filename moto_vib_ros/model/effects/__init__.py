@@ -33,13 +33,16 @@ from moto_vib_ros.model.effects.mass_change import MassChange
 from moto_vib_ros.model.effects.missing_element import MissingElement
 from moto_vib_ros.model.effects.progressive_stiffness import ProgressiveStiffness
 from moto_vib_ros.model.effects.rider_mass_scale import RiderMassScale
+from moto_vib_ros.model.effects.sensor_gain import SensorGain
 from moto_vib_ros.model.effects.sensor_time_offset import SensorTimeOffset
 from moto_vib_ros.model.effects.wheelbase_delay import WheelbaseDelay
 
 # The registry, in the order equally good explanations are preferred (the more common physical cause first).
-# Linear changes of the netlist come before the nonlinear laws that could mimic them (fewer assumptions).
+# A sensor's gain, one parameter on one stream, comes before physics spread over the body; linear changes
+# of the netlist come before the nonlinear laws that could mimic them (fewer assumptions).
 EFFECT_TYPES: dict[str, type[Effect]] = {cls.name: cls for cls in (
     WheelbaseDelay,
+    SensorGain,
     RiderMassScale,
     ElementChange,
     MassChange,
@@ -54,7 +57,8 @@ EFFECT_TYPES: dict[str, type[Effect]] = {cls.name: cls for cls in (
 
 __all__ = ["EFFECT_TYPES", "AsymmetricDamping", "AttachedMass", "CoulombFriction", "Effect", "EffectConfigError",
            "ElementChange", "ElementEffect", "EngineHarmonic", "MassChange", "MissingElement", "ModelNames",
-           "Parameter", "ProgressiveStiffness", "RiderMassScale", "SensorTimeOffset", "Stage", "WheelbaseDelay",
+           "Parameter", "ProgressiveStiffness", "RiderMassScale", "SensorGain", "SensorTimeOffset", "Stage",
+           "WheelbaseDelay",
            "effect_from_dict", "effects_from_list"]
 
 

@@ -7,8 +7,8 @@ other hooks keep their neutral defaults, so no code outside an effect's module a
 Stages (:class:`Stage`), each realised once, in :mod:`moto_vib_ros.model.realisation`:
 
 * ``linear`` - changes the netlist (``M``, ``C``, ``K``): :meth:`Effect.apply_linear`;
-* ``input`` - transforms the measured inputs (stamps, the rear road): :meth:`Effect.stamp_offset_s`,
-  :meth:`Effect.rear_delay_s`;
+* ``input`` - transforms the measured streams (stamps, values, the rear road): :meth:`Effect.stamp_offset_s`,
+  :meth:`Effect.stream_gain`, :meth:`Effect.rear_delay_s`;
 * ``element`` - a state-dependent extra tension of one element: :meth:`Effect.element_law`, with
   :meth:`Effect.linearise` for frequency-domain use (a named equivalent linearisation);
 * ``source`` - an exogenous force at a node: :meth:`Effect.node_force`.
@@ -233,6 +233,10 @@ class Effect:
     def stamp_offset_s(self, topic: str) -> float:
         """How much later than the true sample time ``topic``'s stamps are [s] (``input`` stage)."""
         return 0.0
+
+    def stream_gain(self, topic: str) -> float:
+        """What ``topic``'s sensor reads per unit of the true value (``input`` stage; 1 for a true sensor)."""
+        return 1.0
 
     def rear_delay_s(self, speed_m_s: float | None) -> float | None:
         """The delay of the rear road behind the front [s], or None when this effect sets none."""
