@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
+import io
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -16,9 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from moto_vib_ros.analysis.reference import ReferenceFileError, load_reference
-from moto_vib_ros.cli_args import OneLineParser, error_line, number
+from moto_vib_ros.cli_args import POSITIVE, OneLineParser, error_line, number
 from moto_vib_ros.dynamics.frequency import default_grid, goodness_of_fit, peak, rider_responses
 from moto_vib_ros.model import ModelConfigError, load_model
+from moto_vib_ros.outputs import json_text, output_folder, write_text_atomic
 from moto_vib_ros.progress import reading_progress
 from moto_vib_ros.recording.bagio import BagError
 from moto_vib_ros.recording.lab_import import LabImportError
@@ -65,31 +67,31 @@ def cmd_frf(args: argparse.Namespace) -> int:
     f = _grid(args)
     resp = rider_responses(model, f)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    curves = {"sth": resp.sth, "am": resp.am, "dpmi": resp.dpmi}
-    with open(out / "frf.csv", "w", newline="") as fh:  # provenance in summary.json: no comment line
-        w = csv.writer(fh)
-        w.writerow(FRF_COLUMNS)
-        cols = [f] + [x for q in ("sth", "am", "dpmi") for x in (curves[q].magnitude, curves[q].phase_deg)]
-        for row in zip(*cols, strict=True):
-            w.writerow([f"{v:.10g}" for v in row])
-    refs = [load_reference(p) for p in [*_standard_references(args), *(args.reference or [])]]
-    summary: dict[str, object] = {"model": model.name, "model_file": args.model or "default paper model",
-                                  "n_frequencies": int(f.size),
-                                  "linearisation": list(resp.linearisation)}
-    for q, r in curves.items():
-        pf, pm = peak(r)
-        summary[q] = {"peak_hz": pf, "peak_magnitude": pm, "unit": r.unit}
-        fits = {}
-        for ref in refs:
-            c = ref.curves.get(q)
-            if c is not None and c.freq_hz.size >= 3:
-                model_at = np.abs(getattr(rider_responses(model, c.freq_hz), q).value)
-                fits[ref.label] = goodness_of_fit(c.magnitude, model_at)
-        if fits:
-            summary[q]["goodness_of_fit_eq18"] = fits  # type: ignore[index]
-        plot_response(q, [(f"model: {model.name}", r)], refs, out / f"{q}.png")
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    with output_folder(out) as stage:  # written whole at the end, one run at a time
+        curves = {"sth": resp.sth, "am": resp.am, "dpmi": resp.dpmi}
+        with open(stage / "frf.csv", "w", newline="") as fh:  # provenance in summary.json: no comment line
+            w = csv.writer(fh)
+            w.writerow(FRF_COLUMNS)
+            cols = [f] + [x for q in ("sth", "am", "dpmi") for x in (curves[q].magnitude, curves[q].phase_deg)]
+            for row in zip(*cols, strict=True):
+                w.writerow([f"{v:.10g}" for v in row])
+        refs = [load_reference(p) for p in [*_standard_references(args), *(args.reference or [])]]
+        summary: dict[str, object] = {"model": model.name, "model_file": args.model or "default paper model",
+                                      "n_frequencies": int(f.size),
+                                      "linearisation": list(resp.linearisation)}
+        for q, r in curves.items():
+            pf, pm = peak(r)
+            summary[q] = {"peak_hz": pf, "peak_magnitude": pm, "unit": r.unit}
+            fits = {}
+            for ref in refs:
+                c = ref.curves.get(q)
+                if c is not None and c.freq_hz.size >= 3:
+                    model_at = np.abs(getattr(rider_responses(model, c.freq_hz), q).value)
+                    fits[ref.label] = goodness_of_fit(c.magnitude, model_at)
+            if fits:
+                summary[q]["goodness_of_fit_eq18"] = fits  # type: ignore[index]
+            plot_response(q, [(f"model: {model.name}", r)], refs, stage / f"{q}.png")
+        (stage / "summary.json").write_text(json_text(summary))
     print(f"wrote {out / 'frf.csv'} ({f.size} frequencies) and sth.png, am.png, dpmi.png")
     for note in resp.linearisation:
         print(f"  frequency domain: {note}")
@@ -113,13 +115,33 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     names = data.dtype.names or ()
     if "t" not in names or "road_front" not in names:
         raise CliError(f"{args.input}: header {names}: expected columns t, road_front[, road_rear] (s, m)")
+    for name in ("road_front", "road_rear"):
+        if name in names:
+            _check_road_column(args.input, name, np.atleast_1d(data[name]))
     # without a rear column the model's input stage gives the rear road (its wheelbase delay, or none)
     u = np.column_stack([data["road_front"], data["road_rear"]]) if "road_rear" in names else data["road_front"]
     res = simulate_model(model, data["t"], u, outputs=args.outputs)
     header = ",".join(("t", *res.output_names))
-    np.savetxt(args.out, np.column_stack([res.t, res.y]), delimiter=",", header=header, comments="")
+    buf = io.StringIO()
+    np.savetxt(buf, np.column_stack([res.t, res.y]), delimiter=",", header=header, comments="")
+    write_text_atomic(args.out, buf.getvalue())
     print(f"wrote {args.out}: {res.t.size} samples, outputs {', '.join(res.output_names)}")
     return 0
+
+
+def _check_road_column(path: str, name: str, z: np.ndarray) -> None:
+    """Refuse a road column that is not a displacement in metres: the live gate's range about its median."""
+    from moto_vib_ros.dsp.conditioning import ROAD_LIMIT_M
+
+    finite = np.isfinite(z)
+    if not finite.all():
+        raise CliError(f"{path}: {name} has {np.count_nonzero(~finite)} empty or non-finite values (first at row "
+                       f"{int(np.argmin(finite)) + 1}); expected a road displacement at every time")
+    off = np.abs(z - np.median(z))
+    if z.size and off.max() > ROAD_LIMIT_M:
+        k = int(np.argmax(off))
+        raise CliError(f"{path}: {name} is {z[k]:.6g} at row {k + 1}, {off[k]:.3g} from its median; expected a "
+                       f"road displacement in m within {ROAD_LIMIT_M} m of its median (a profile in mm?)")
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -191,13 +213,12 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
             print(f"  {name:28s} {b:g} -> {a:g}")
         result["optimisation"] = {"before": opt.before, "after": opt.after, "parameters": opt.parameters,
                                   "bounds": dict(zip(args.optimise, bounds, strict=True)), "success": opt.success}
-        if args.out:
-            Path(args.out).mkdir(parents=True, exist_ok=True)
-            path = save_model(opt.model, Path(args.out) / "optimised_model.yaml")
-            print(f"wrote {path}")
     if args.out:
-        Path(args.out).mkdir(parents=True, exist_ok=True)
-        (Path(args.out) / "sensitivity.json").write_text(json.dumps(result, indent=2))
+        with output_folder(args.out) as stage:
+            if args.optimise:
+                save_model(opt.model, stage / "optimised_model.yaml")
+                print(f"wrote {Path(args.out) / 'optimised_model.yaml'}")
+            (stage / "sensitivity.json").write_text(json_text(result))
     return 0
 
 
@@ -247,10 +268,22 @@ def cmd_fleet(args: argparse.Namespace) -> int:
     if args.model:
         load_model(args.model)  # a bad model file is one line here, not one per ride
     total = len(find_rides(args.bag_dir))
-    with LazyBar(not args.quiet, total=total, desc="fleet", unit="ride") as bar:
-        bar.update(0)
-        doc = fleet(args.bag_dir, args.out, args.workers, args.scheduler, args.model,
-                    progress=lambda ride: bar.update(1, ride))
+    done: list[str] = []
+
+    def arrived(ride: str) -> None:
+        done.append(ride)
+        bar.update(1, ride)
+
+    try:
+        with LazyBar(not args.quiet, total=total, desc="fleet", unit="ride") as bar:
+            bar.update(0)
+            doc = fleet(args.bag_dir, args.out, args.workers, args.scheduler, args.model, progress=arrived,
+                        timeout_s=args.timeout)
+    except KeyboardInterrupt:  # each ride's results are whole once written: a rerun goes on from there
+        print(error_line("moto-vib", f"fleet stopped by Ctrl-C: {len(done)} of {total} rides finished, their "
+                         f"results under {Path(args.out) / 'rides'}; run the same command again to go on"),
+              file=sys.stderr)
+        return 130
     s = doc["summary"]
     print(f"wrote {Path(args.out) / 'fleet.json'}, fleet.csv: {s['rides']} rides, {s['diagnosed']} diagnosed, "
           f"{s['failed']} failed, {s['skipped_as_done']} already done")
@@ -272,6 +305,8 @@ def cmd_import(args: argparse.Namespace) -> int:
 
     rep = import_files(args.files, [load_mapping(m) for m in args.mapping], args.out, show_progress=not args.quiet)
     print(f"wrote {rep.bag} from {', '.join(rep.files)}")
+    for note in rep.notes:
+        print(f"  read {note}")
     for topic, n in rep.samples.items():
         skipped = rep.skipped_non_finite.get(topic, 0)
         print(f"  {topic:16s} {n:8d} samples" + (f" ({skipped} empty or non-finite cells left out)" if skipped else ""))
@@ -282,16 +317,31 @@ def cmd_export(args: argparse.Namespace) -> int:
     """Every numeric topic of a bag as one CSV (or Parquet) table each, with a provenance sidecar."""
     from moto_vib_ros.recording.export import export_bag
 
-    meta = export_bag(args.bag, args.out, args.format)  # --quiet: no bag-reading bar (main)
+    meta = export_bag(args.bag, args.out, args.format, args.all_fields, args.units_in_names)  # --quiet: no bar
     print(f"wrote {len(meta['topics'])} tables and export.json to {args.out}")
     for topic, reason in meta["skipped"].items():
         print(f"  left out {topic}: {reason}")
     return 0
 
 
+def cmd_layout(args: argparse.Namespace) -> int:
+    """The Foxglove layout for a node under a namespace."""
+    from moto_vib_ros.live.layout import load_layout, namespaced_layout, valid_namespace
+
+    if not valid_namespace(args.namespace):
+        raise ValueError(f"--namespace: got {args.namespace!r}, expected a ROS namespace such as /bike1")
+    out = Path(args.out)
+    if out.exists():
+        raise ValueError(f"{out}: exists already; expected a new file for the layout (nothing was overwritten)")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(out, json_text(namespaced_layout(load_layout(), args.namespace)) + "\n")
+    print(f"wrote {out}: the Foxglove layout for a node under {'/' + args.namespace.strip('/')}")
+    return 0
+
+
 def cmd_recover(args: argparse.Namespace) -> int:
     """Salvage a bag whose writer was killed."""
-    from moto_vib_ros.recording.bagio import recover_bag
+    from moto_vib_ros.recording.recover import recover_bag
 
     rep = recover_bag(args.bag)
     for name, f in rep["files"].items():
@@ -393,6 +443,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="folder for fleet.json, fleet.csv, rides/ (a rerun skips rides done)")
     p.add_argument("--workers", type=WORKERS, default=2, help="LocalCluster worker processes (default 2)")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler (tcp:// or tls://) instead")
+    p.add_argument("--timeout", type=POSITIVE, default=20.0,
+                   help="seconds for the scheduler's connect and handshake (default 20)")
     p.add_argument("--model", help="model YAML (default: the paper's model)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_fleet)
@@ -410,8 +462,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("bag")
     p.add_argument("--out", required=True, help="folder to create for the tables and export.json")
     p.add_argument("--format", choices=("csv", "parquet"), default="csv")
+    p.add_argument("--all-fields", action="store_true", help="covariances and fields zero throughout too")
+    p.add_argument("--units-in-names", action="store_true", help="columns named 'field [unit]'")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("layout", help="the Foxglove layout for a node under a namespace (two bikes, one network)")
+    p.add_argument("--namespace", required=True, help="the node's namespace, e.g. /bike1")
+    p.add_argument("--out", required=True, help="the layout file to write (JSON, new)")
+    p.set_defaults(func=cmd_layout)
 
     p = sub.add_parser("recover", help="make a bag whose writer died readable again")
     p.add_argument("bag")
@@ -443,11 +502,25 @@ def main(argv: Sequence[str] | None = None) -> int:
         msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
         print(error_line("moto-vib", msg), file=sys.stderr)
         return 2
-    except OSError as exc:  # an output that cannot be written: a read-only place, a file where a folder goes
-        where = exc.filename or ""
-        msg = f"{where}: cannot write ({exc.strerror or exc}); expected a writable new path for --out"
-        print(error_line("moto-vib", msg), file=sys.stderr)
+    except KeyboardInterrupt:  # Ctrl-C: one line, the shell's status for SIGINT
+        print(error_line("moto-vib", f"{argv[0]} stopped by Ctrl-C before it finished"), file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # stdout closed by the reader (| head): say so once, on stderr
+        sys.stdout = open(os.devnull, "w")  # the interpreter's final flush must not fail again
+        print(error_line("moto-vib", "standard output was closed (a broken pipe) before the summary was printed"),
+              file=sys.stderr)
         return 2
+    except OSError as exc:  # a place that cannot be read or written: read-only, full, a file where a folder goes
+        print(error_line("moto-vib", os_error_line(exc, getattr(args, "out", None))), file=sys.stderr)
+        return 2
+
+
+def os_error_line(exc: OSError, out: str | None) -> str:
+    """One line for an OSError: the path it came from (the output place when the error names none)."""
+    where = exc.filename or out or "a file of this run"
+    second = f" -> {exc.filename2}" if exc.filename2 else ""
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    return f"{where}{second}: {reason}; expected readable inputs and a writable place with free space"
 
 
 if __name__ == "__main__":

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+STANDARD_GRAVITY = 9.80665  # m/s^2, ISO 80000-3: an IMU's specific force at rest, and the g of a "g" unit
+
 # Inputs: SI units, z up, header.stamp is the sample time.
 ROAD_FRONT = "/road/front"  # geometry_msgs/msg/PointStamped, point.z [m]
 ROAD_REAR = "/road/rear"  # geometry_msgs/msg/PointStamped, point.z [m]; optional
@@ -82,6 +84,13 @@ DASHBOARD_ONLY_TOPICS = frozenset((*CURVE_TOPICS.values(), *BAND_TOPICS.values()
 LATCHED_TOPICS = (*SPECTRUM_TOPICS.values(), *SUMMARY_TOPICS.values(), *CURVE_TOPICS.values(),
                   *BAND_TOPICS.values())  # transient local: a late dashboard
 GLOBAL_TOPICS = (DIAGNOSTICS, CLOCK)  # ROS conventions: one /diagnostics and one /clock per system
+
+
+def namespaced(namespace: str, topic: str) -> str:
+    """``topic`` of the contract as a node under ``namespace`` sees it (``/diagnostics``, ``/clock`` stay)."""
+    if not namespace or namespace == "/" or topic in GLOBAL_TOPICS:
+        return topic
+    return "/" + namespace.strip("/") + topic
 
 
 def ros_name(topic: str) -> str:

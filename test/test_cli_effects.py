@@ -77,7 +77,7 @@ def test_frf_realises_a_linear_effect(tmp_path, capsys):
     # quasi-static limit: the rider moves with the seat, AM -> the total rider mass (1.5 x 60.67 kg)
     assert heavy[0, 3] == pytest.approx(1.5 * PAPER_RIDER_MASS_KG, rel=5e-3)
     am_half_hz = np.interp(0.5, heavy[:, 0], heavy[:, 3])
-    assert am_half_hz == pytest.approx(92.7, abs=0.1)  # the figure: 61.43 kg when the effect was ignored
+    assert am_half_hz == pytest.approx(92.7, abs=0.1)  # 61.43 kg if the effect were ignored
     assert summary["linearisation"] == []
 
 

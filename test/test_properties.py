@@ -115,7 +115,7 @@ words = st.one_of(st.sampled_from(["--out", "--model", "--points", "--f-min", "-
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                  HealthCheck.function_scoped_fixture])
 @given(st.sampled_from(["frf", "simulate", "validate", "report", "exposure", "diagnose", "recover", "export",
-                        "import", "replay"]), st.lists(words, max_size=5))
+                        "import", "replay", "layout"]), st.lists(words, max_size=5))
 def test_every_command_answers_random_arguments_with_0_or_2(tmp_path, capsys, command, argv):
     import os
 

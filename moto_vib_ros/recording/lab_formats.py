@@ -1,7 +1,8 @@
 """A lab logger's file as named float columns: CSV (any delimiter), TDMS (npTDMS) and MDF 3/4 (asammdf).
 
 Every reader returns a :class:`Table`; ``moto-vib import`` needs nothing else of the file. TDMS channels
-are named by their channel name, or ``group/channel`` when two groups share a name. An MDF file keeps a
+are named by their channel name, or ``group/channel`` when two groups share a name; a waveform channel
+(LabVIEW's ``wf_increment``, ``wf_start_time``, ``wf_start_offset``) brings its own time base. An MDF file keeps a
 time base (master channel) per channel group: a mapping whose ``time.column`` names the master (usually
 ``time``) gives every channel the time stamps of its own group, so one mapping can take channels logged
 at different rates; the file's start time is the clock unless the mapping names a ``start``.
@@ -13,10 +14,11 @@ import csv
 import gc
 import logging
 import math
+import re
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from datetime import timezone
+from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +30,9 @@ CSV_SUFFIXES = (".csv", ".txt", ".tsv", ".dat")
 TDMS_SUFFIXES = (".tdms",)
 MDF_SUFFIXES = (".mf4", ".mdf", ".dat4", ".mf3")
 PROGRESS_ROWS = 50000  # rows between progress updates while a CSV is parsed
+DECIMAL_COMMA = re.compile(r"^[-+]?\d+,\d+$")  # "1,25": a locale that writes decimals with a comma
+UNIT_CELL = re.compile(r"^[\[(]?\s*[A-Za-zµ°%][A-Za-z0-9µ°%/^*·²³ .\-]{0,15}\s*[\])]?$")  # "[ms]", "m/s^2", "(g)"
+DATE_TIME = re.compile(r"^\d{4}-\d{2}-\d{2}[ T]\d{2}:\d{2}(:\d{2}(\.\d+)?)?(Z|[+-]\d{2}:?\d{2})?$")
 
 
 class LabFileError(ValueError):
@@ -51,6 +56,10 @@ class Table:
     own_times: dict[str, np.ndarray] = field(default_factory=dict)
     start_s: float | None = None
     master_names: tuple[str, ...] = ()
+    waveform_step_s: dict[str, float] = field(default_factory=dict)  # TDMS waveform channels' sample step
+    units: dict[str, str] = field(default_factory=dict)  # a column's unit as the file states it (a units row)
+    date_time_columns: tuple[str, ...] = ()  # columns of date-times, as seconds since the epoch (UTC)
+    notes: tuple[str, ...] = ()  # what was detected of the file's layout, said to the user
 
     def where(self, i: int) -> str:
         return f"{self.row_word} {int(self.rows[i])}"
@@ -70,6 +79,8 @@ def read_table(path: str | Path, needed: Sequence[str], optional: Sequence[str] 
     """The ``needed`` columns of a logger file and those of ``optional`` it has (by file type)."""
     p = Path(path)
     kind = file_kind(p)
+    if p.exists() and not p.is_file():
+        raise LabFileError(f"{p}: not a regular file (a folder, pipe or device?); expected a logger file to import")
     if not p.is_file():
         raise LabFileError(f"{p}: no such file; expected a logger file to import")
     reader = {"csv": read_csv, "tdms": read_tdms, "mdf": read_mdf}[kind]
@@ -80,6 +91,9 @@ def read_table(path: str | Path, needed: Sequence[str], optional: Sequence[str] 
 
 
 def _missing(p: Path, name: str, header: Sequence[str], what: str) -> LabFileError:
+    if not [h for h in header if h]:
+        return LabFileError(f"{p}: no {what}s at all (an empty file?); expected a header naming the {what}s, "
+                            f"{name!r} among them")
     listed = ", ".join(header[:40]) + (" ..." if len(header) > 40 else "")
     return LabFileError(f"{p}: no {what} {name!r}{did_you_mean(name, header)}; the file has {listed}")
 
@@ -88,6 +102,11 @@ def _pick(p: Path, header: Sequence[str], needed: Sequence[str], optional: Seque
     for name in needed:
         if name not in header:
             raise _missing(p, name, header, what)
+    for name in [*needed, *optional]:
+        if header.count(name) > 1:
+            where = ", ".join(str(i + 1) for i, h in enumerate(header) if h == name)
+            raise LabFileError(f"{p}: {what} {name!r} appears {header.count(name)} times (positions {where}); "
+                               f"expected each {what} name once")
     return list(dict.fromkeys([*needed, *(n for n in optional if n in header)]))
 
 
@@ -123,6 +142,7 @@ def read_csv(p: Path, needed: Sequence[str], optional: Sequence[str] = (),
         cols: dict[str, list[float]] = {n: [] for n in names}
         lines: list[int] = []
         done = 0
+        layout = _Layout(delimiter=reader.dialect.delimiter)
         try:
             for row in reader:
                 line = reader.line_num
@@ -131,16 +151,13 @@ def read_csv(p: Path, needed: Sequence[str], optional: Sequence[str] = (),
                 if len(row) < len(header):
                     raise LabFileError(f"{p}: line {line}: {len(row)} cells, expected {len(header)} "
                                        f"({', '.join(header)})")
+                if not lines and layout.first_row(p, line, {n: row[i].strip() for n, i in idx.items()}):
+                    continue  # a units row under the header
                 for name, i in idx.items():
-                    cell = row[i].strip()
-                    try:
-                        cols[name].append(float(cell) if cell else math.nan)
-                    except ValueError:
-                        raise LabFileError(f"{p}: line {line}, column {name!r}: got {cell[:40]!r}, expected a "
-                                           "number") from None
+                    cols[name].append(layout.number(p, line, name, row[i].strip()))
                 lines.append(line)
                 if progress is not None and len(lines) % PROGRESS_ROWS == 0:
-                    pos = fh.tell()
+                    pos = fh.buffer.tell()  # the text layer's tell() is disabled while it is iterated
                     progress(pos - done)
                     done = pos
         except UnicodeDecodeError:
@@ -150,8 +167,72 @@ def read_csv(p: Path, needed: Sequence[str], optional: Sequence[str] = (),
     if progress is not None:
         progress(max(p.stat().st_size - done, 0))
     if not lines:
-        raise LabFileError(f"{p}: a header row but no data rows")
-    return Table(str(p), header, {n: np.array(v, dtype=float) for n, v in cols.items()}, np.array(lines))
+        raise LabFileError(f"{p}: a header row but no data rows; expected at least one row of values")
+    return Table(str(p), header, {n: np.array(v, dtype=float) for n, v in cols.items()}, np.array(lines),
+                 units=layout.units, date_time_columns=tuple(sorted(layout.date_times)), notes=tuple(layout.notes()))
+
+
+@dataclass
+class _Layout:
+    """How a CSV writes its values, read off its first rows: a units row under the header, decimal commas
+    (a delimiter other than ',' and a first value such as 1,25), date-time columns (ISO 8601, UTC unless
+    the cell says otherwise)."""
+
+    delimiter: str
+    decimal_comma: bool = False
+    units: dict[str, str] = field(default_factory=dict)
+    date_times: set[str] = field(default_factory=set)
+
+    def first_row(self, p: Path, line: int, cells: dict[str, str]) -> bool:
+        """Learn the layout from the first row; True when it is a units row (to be skipped)."""
+        if cells and all(c and UNIT_CELL.match(c) and not _is_number(c) for c in cells.values()):
+            self.units = {n: c.strip("[]() ") for n, c in cells.items()}
+            return True
+        for name, c in cells.items():
+            if DATE_TIME.match(c):
+                self.date_times.add(name)
+            elif self.delimiter != "," and DECIMAL_COMMA.match(c):
+                self.decimal_comma = True
+        return False
+
+    def number(self, p: Path, line: int, name: str, cell: str) -> float:
+        if not cell:
+            return math.nan
+        if name in self.date_times:
+            try:  # naive date-times are UTC
+                dt = datetime.fromisoformat(cell.replace("Z", "+00:00"))
+            except ValueError:
+                raise LabFileError(f"{p}: line {line}, column {name!r}: got {cell[:40]!r}, expected a date and "
+                                   "time like the first row's (ISO 8601)") from None
+            return (dt if dt.tzinfo else dt.replace(tzinfo=timezone.utc)).timestamp()
+        text = cell.replace(",", ".", 1) if self.decimal_comma and "." not in cell else cell
+        if "_" in text or (self.decimal_comma and "." in cell):  # '1_0' reads as 10 in Python; '1.234,5' is
+            text = "?"  # a thousands separator no logger writes
+        try:
+            return float(text)
+        except ValueError:
+            comma = (" (a decimal comma? expected a decimal point)" if DECIMAL_COMMA.match(cell) and not
+                     self.decimal_comma else "")
+            raise LabFileError(f"{p}: line {line}, column {name!r}: got {cell[:40]!r}, expected a "
+                               f"number{comma}") from None
+
+    def notes(self) -> list[str]:
+        out = []
+        if self.units:
+            out.append("a units row under the header (" + ", ".join(f"{n}: {u}" for n, u in self.units.items()) + ")")
+        if self.decimal_comma:
+            out.append(f"decimal commas (delimiter {self.delimiter!r})")
+        if self.date_times:
+            out.append(f"date-time column {', '.join(sorted(self.date_times))} (UTC unless it says otherwise)")
+        return out
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell.replace(",", "."))
+        return True
+    except ValueError:
+        return False
 
 
 def _as_float(p: Path, name: str, values: Any) -> np.ndarray:
@@ -194,14 +275,37 @@ def read_tdms(p: Path, needed: Sequence[str], optional: Sequence[str] = (),
             raise
         except Exception as exc:  # noqa: BLE001 - a damaged segment fails in the reader's own ways
             raise LabFileError(f"{p}: channel {name!r}: cannot read its data ({str(exc)[:120]})") from None
-    sizes = {n: c.size for n, c in cols.items()}
+    steps, own, start_s = _waveform_timing(p, {n: by_name[n][0] for n in names})
+    sizes = {n: c.size for n, c in cols.items() if n not in steps}  # a waveform channel has its own times
     if len(set(sizes.values())) > 1:
         raise LabFileError(f"{p}: channels of different lengths ({', '.join(f'{n}: {s}' for n, s in sizes.items())}); "
                            "expected one row per time (use one mapping per rate)")
-    n = next(iter(sizes.values()), 0)
-    if n == 0:
+    n = max((c.size for c in cols.values()), default=0)
+    if n == 0 or any(c.size == 0 for c in cols.values()):
         raise LabFileError(f"{p}: the channels hold no samples")
-    return Table(str(p), header, cols, np.arange(n), row_word="sample")
+    units = {name: u for name in names if isinstance(u := by_name[name][0].properties.get("unit_string"), str) and u}
+    return Table(str(p), header, cols, np.arange(n), row_word="sample", own_times=own, start_s=start_s,
+                 waveform_step_s=steps, units=units)
+
+
+def _waveform_timing(p: Path, channels: dict[str, Any]) -> tuple[dict[str, float], dict[str, np.ndarray], float | None]:
+    """The sample step, times [s] since the earliest start, and that start (epoch s) of waveform channels."""
+    steps: dict[str, float] = {}
+    starts: dict[str, int] = {}  # ns since the epoch
+    for name, ch in channels.items():
+        if "wf_increment" not in ch.properties:
+            continue
+        step = ch.properties["wf_increment"]
+        if not isinstance(step, (int, float, np.number)) or not (math.isfinite(step) and step > 0):
+            raise LabFileError(f"{p}: channel {name!r}: waveform increment {step!r}; expected a time step > 0 s")
+        steps[name] = float(step)
+        start = ch.properties.get("wf_start_time")
+        if isinstance(start, np.datetime64):  # LabVIEW time stamps are UTC
+            starts[name] = int(start.astype("datetime64[ns]").astype(np.int64))
+    t0 = min(starts.values()) if len(starts) == len(steps) and starts else None
+    own = {name: ch.time_track() + ((starts[name] - t0) * 1e-9 if t0 is not None else 0.0)  # offset + k step
+           for name, ch in channels.items() if name in steps}
+    return steps, own, (t0 * 1e-9 if t0 is not None else None)
 
 
 def read_mdf(p: Path, needed: Sequence[str], optional: Sequence[str] = (),

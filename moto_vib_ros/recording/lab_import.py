@@ -4,6 +4,7 @@ topic contract, which every command then treats exactly like a recorded one.
 The mapping (YAML, validated strictly: an unknown key, column or unit is refused naming it)::
 
     time: {column: time_ms, unit: ms}        # s | ms | us | ns; or {rate_hz: 500}; optional start: ISO 8601
+                                             # (left out: the file's own timing, a TDMS waveform's)
     topics:
       /road/front: {column: road_front_mm, unit: mm}                     # m | mm
       /imu/seat: {column: seat_az_g, unit: g, gravity_included: true}    # m/s^2 | g; optional scale, sign
@@ -24,6 +25,8 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
+import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -39,6 +42,8 @@ from moto_vib_ros.progress import LazyBar
 from moto_vib_ros.recording.contract_bag import write_contract_bag
 from moto_vib_ros.recording.lab_formats import LabFileError, Table, read_table
 
+STAMP_MAX_S = 2.0**31  # builtin_interfaces/Time.sec is an int32
+
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9}
 UNITS: dict[str, dict[str, float]] = {  # factor to the contract's SI unit, per message type of the topic
     "geometry_msgs/msg/PointStamped": {"m": 1.0, "mm": 1e-3},
@@ -48,6 +53,9 @@ UNITS: dict[str, dict[str, float]] = {  # factor to the contract's SI unit, per 
 }
 DEFAULT_START = "2000-01-01T00:00:00Z"  # time 0 of a relative time column when the mapping names no start
 TIME_KEYS = ("column", "unit", "rate_hz", "start")
+# how loggers write the units the mapping names, for the check against a file's own units row or header
+UNIT_SPELLINGS = {"m/s²": "m/s^2", "m/s2": "m/s^2", "m s^-2": "m/s^2", "ms^-2": "m/s^2", "m/s/s": "m/s^2",
+                  "sec": "s", "msec": "ms", "µs": "us", "μs": "us", "kmh": "km/h", "kph": "km/h", "m/sec": "m/s"}
 TOPIC_KEYS = ("column", "unit", "gravity_included", "scale", "sign")
 
 
@@ -61,6 +69,7 @@ class TopicMapping:
     column: str
     factor: float  # unit, scale and sign
     add_gravity: bool
+    unit: str = ""  # as the mapping names it
 
 
 @dataclass(frozen=True)
@@ -83,6 +92,7 @@ class ImportReport:
     files: list[str]
     samples: dict[str, int] = field(default_factory=dict)
     skipped_non_finite: dict[str, int] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)  # what was detected of each file's layout
 
 
 def _fail(source: str, where: str, msg: str) -> LabImportError:
@@ -124,22 +134,22 @@ def parse_start(source: str, text: Any) -> float:
 def mapping_from_dict(data: Any, source: str = "<mapping>") -> LoggerMapping:
     """Validate a parsed mapping; raises :class:`LabImportError` naming the key at fault."""
     data = _check_keys(source, "", data, ("time", "topics"))
-    if "time" not in data or "topics" not in data:
-        raise LabImportError(f"{source}: expected the keys 'time' and 'topics'")
-    tm = _check_keys(source, "time", data["time"], TIME_KEYS)
+    if "topics" not in data:
+        raise LabImportError(f"{source}: expected the key 'topics' (and 'time', unless the file times its samples)")
+    tm = _check_keys(source, "time", data.get("time", {}), TIME_KEYS)
     column, rate = tm.get("column"), tm.get("rate_hz")
-    if (column is None) == (rate is None):
-        raise _fail(source, "time", "expected either 'column' (with 'unit') or 'rate_hz'")
+    if column is not None and rate is not None:
+        raise _fail(source, "time", "expected either 'column' (with 'unit') or 'rate_hz', not both")
     factor, rate_hz = 1.0, None
     if column is not None:
         if not isinstance(column, str):
             raise _fail(source, "time.column", f"got {column!r}, expected a column name")
         unit = tm.get("unit", "s")
-        if unit not in TIME_UNITS:
+        if not isinstance(unit, str) or unit not in TIME_UNITS:
             raise _fail(source, "time.unit", f"got {unit!r}{did_you_mean(unit, TIME_UNITS)}, expected one of "
                         f"{', '.join(TIME_UNITS)}")
         factor = TIME_UNITS[unit]
-    else:
+    elif rate is not None:
         rate_hz = _number(source, "time.rate_hz", rate, positive=True)
     start = parse_start(source, tm["start"]) if "start" in tm else None
     topics = _check_keys(source, "topics", data["topics"], list(T.INPUT_TYPES))
@@ -154,7 +164,7 @@ def mapping_from_dict(data: Any, source: str = "<mapping>") -> LoggerMapping:
             raise _fail(source, f"{w}.column", f"got {col!r}, expected a column name")
         units = UNITS[T.INPUT_TYPES[topic]]
         unit = spec.get("unit", next(iter(units)))
-        if unit not in units:
+        if not isinstance(unit, str) or unit not in units:
             raise _fail(source, f"{w}.unit", f"got {unit!r}{did_you_mean(unit, units)}, expected one of "
                         f"{', '.join(units)}")
         scale = _number(source, f"{w}.scale", spec.get("scale", 1.0))
@@ -167,12 +177,14 @@ def mapping_from_dict(data: Any, source: str = "<mapping>") -> LoggerMapping:
         if "gravity_included" in spec and T.INPUT_TYPES[topic] != "sensor_msgs/msg/Imu":
             raise _fail(source, f"{w}.gravity_included", "only an IMU topic has gravity in its values")
         out.append(TopicMapping(topic, col, units[unit] * scale * sign, T.INPUT_TYPES[topic] ==
-                                "sensor_msgs/msg/Imu" and not grav))
+                                "sensor_msgs/msg/Imu" and not grav, unit))
     return LoggerMapping(source, column, factor, rate_hz, start, tuple(out))
 
 
 def load_mapping(path: str | Path) -> LoggerMapping:
     p = Path(path)
+    if p.exists() and not p.is_file():
+        raise LabImportError(f"{p}: not a regular file (a folder, pipe or device?); expected a mapping YAML")
     try:
         text = p.read_text()
     except (OSError, UnicodeDecodeError) as exc:
@@ -187,12 +199,26 @@ def load_mapping(path: str | Path) -> LoggerMapping:
 def _times(table: Table, mapping: LoggerMapping, column: str) -> np.ndarray:
     """Seconds since the epoch of each value of ``column``."""
     n = table.columns[column].size
-    if mapping.time_column is None:
-        assert mapping.rate_hz is not None
+    step = table.waveform_step_s.get(column)
+    if mapping.time_column is None and step is not None:  # a TDMS waveform: its own time base
+        if mapping.rate_hz is not None and abs(mapping.rate_hz * step - 1.0) > 1e-6:
+            raise LabImportError(f"{table.path}: channel {column!r} is a waveform at {1.0 / step:.6g} Hz "
+                                 f"(wf_increment {step:.6g} s), the mapping's time.rate_hz {mapping.rate_hz:g}; "
+                                 "expected them to agree (leave rate_hz out to use the file's timing)")
+        t = table.own_times[column]
+    elif mapping.time_column is None:
+        if mapping.rate_hz is None:
+            raise LabImportError(f"{table.path}: column {column!r} has no time base of its own (not a TDMS "
+                                 "waveform); expected time.column or time.rate_hz in the mapping")
         t = np.arange(n) / mapping.rate_hz
     else:
         if mapping.time_column in table.master_names:  # an MDF channel group's own time base
             t = table.own_times[column] * mapping.time_factor
+        elif mapping.time_column in table.date_time_columns:  # date-times: already seconds since the epoch
+            if mapping.time_factor != 1.0:
+                raise LabImportError(f"{table.path}: column {mapping.time_column!r} holds date-times; expected "
+                                     "no time.unit in the mapping (or s)")
+            t = table.columns[mapping.time_column]
         else:
             t = table.columns[mapping.time_column] * mapping.time_factor
             if t.size != n:
@@ -211,7 +237,7 @@ def _times(table: Table, mapping: LoggerMapping, column: str) -> np.ndarray:
         return mapping.start_s + (t - t[0] if t[0] > 1e8 else t)
     if t[0] > 1e8:  # already seconds since the epoch
         return t
-    if table.start_s is not None:  # the file's own clock (MDF header)
+    if table.start_s is not None:  # the file's own clock (MDF header, TDMS waveform start)
         return table.start_s + t
     return parse_start(mapping.source, DEFAULT_START) + t
 
@@ -239,8 +265,11 @@ def import_files(files: Sequence[str | Path], mappings: Sequence[LoggerMapping],
                 table = read_table(path, needed, topic_cols if shared else (), bar.update)
             except LabFileError as exc:
                 raise LabImportError(str(exc)) from None
+            report.notes += [f"{path.name}: {note}" for note in table.notes]
+            _check_time_unit(table, mp)
             wanted = [tm for tm in mp.topics if tm.column in table.columns]
             for tm in wanted:
+                _check_file_unit(table, tm)
                 if tm.topic in streams:
                     raise LabImportError(f"{path}: column {tm.column!r}: {tm.topic} comes from another file too; "
                                        "expected each topic in one file")
@@ -250,13 +279,68 @@ def import_files(files: Sequence[str | Path], mappings: Sequence[LoggerMapping],
                 if np.count_nonzero(ok) < 2:
                     raise LabImportError(f"{path}: column {tm.column!r}: fewer than 2 finite values; expected a signal")
                 t = _times(table, mp, tm.column)
+                _check_stamp_range(path, tm.column, t[ok])
                 streams[tm.topic] = (t[ok], v[ok])
                 report.samples[tm.topic] = int(np.count_nonzero(ok))
     missing = [tm.topic for mp in mappings for tm in mp.topics if tm.topic not in streams]
     if missing:
         raise LabImportError(f"no file has the column for {', '.join(sorted(set(missing)))}")
-    write_contract_bag(out, streams, {
-        "source": "imported by moto-vib import from " + ", ".join(p.name for p, _ in pairs),
-        "skipped_non_finite": ", ".join(f"{k}={v}" for k, v in report.skipped_non_finite.items() if v) or "none",
-    }, frame_prefix="imported_")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.importing-", dir=out.parent))
+    try:  # written whole beside ``out`` and renamed into place: a failure leaves no half bag
+        write_contract_bag(stage / out.name, streams, {
+            "source": "imported by moto-vib import from " + ", ".join(p.name for p, _ in pairs),
+            "skipped_non_finite": ", ".join(f"{k}={v}" for k, v in report.skipped_non_finite.items() if v) or "none",
+        }, frame_prefix="imported_")
+        os.rename(stage / out.name, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
     return report
+
+
+def file_unit(table: Table, column: str) -> str | None:
+    """The unit the file itself gives ``column``: its units row, or a bracketed suffix of its name."""
+    stated = table.units.get(column)
+    if stated is None:
+        tail = column.rstrip()
+        for a, b in (("[", "]"), ("(", ")")):
+            if tail.endswith(b) and a in tail:
+                stated = tail[tail.rindex(a) + 1:-1]
+                break
+    if not stated:
+        return None
+    stated = stated.strip()
+    return UNIT_SPELLINGS.get(stated.lower(), UNIT_SPELLINGS.get(stated, stated))
+
+
+def _check_file_unit(table: Table, tm: TopicMapping) -> None:
+    """A unit the file states that the mapping contradicts is refused (a column in g mapped as m/s^2 gives
+    an exposure ~10x low and a body ~10x heavy); a unit the contract does not know is left to the mapping."""
+    stated = file_unit(table, tm.column)
+    known = UNITS[T.INPUT_TYPES[tm.topic]]
+    if stated is not None and stated in known and stated != tm.unit:
+        raise LabImportError(f"{table.path}: column {tm.column!r} is in {stated} by the file, the mapping says "
+                             f"{tm.unit} for {tm.topic}; expected them to agree (set unit: {stated})")
+
+
+def _check_time_unit(table: Table, mp: LoggerMapping) -> None:
+    col = mp.time_column
+    if col is None or col not in table.columns or col in table.date_time_columns:
+        return
+    stated = file_unit(table, col)
+    if stated in TIME_UNITS and TIME_UNITS[stated] != mp.time_factor:
+        said = next(u for u, f in TIME_UNITS.items() if f == mp.time_factor)
+        raise LabImportError(f"{table.path}: time column {col!r} is in {stated} by the file, the mapping says "
+                             f"{said}; expected them to agree (set time.unit: {stated})")
+
+
+def _check_stamp_range(path: Path, column: str, t: np.ndarray) -> None:
+    """A ROS stamp is int32 seconds since the epoch (builtin_interfaces/Time): refuse times it cannot hold."""
+    low, high = float(t.min()), float(t.max())
+    if low < 0 or high >= STAMP_MAX_S:
+        bad = low if low < 0 else high
+        when = (f"the year {datetime.fromtimestamp(bad, timezone.utc).year}" if -6.2e10 < bad < 2.5e11
+                else "beyond the calendar")
+        raise LabImportError(f"{path}: the times of column {column!r}: {bad:.6g} s since the epoch ({when}); "
+                             "expected times a ROS stamp holds, 1970 to 2038 (a time in ms or ns declared as s, "
+                             "or a 'start' outside those years?)")

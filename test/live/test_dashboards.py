@@ -81,3 +81,25 @@ def test_every_panel_is_placed_in_the_layout():
     def leaves(node):
         return [node] if isinstance(node, str) else leaves(node["first"]) + leaves(node["second"])
     assert sorted(leaves(LAYOUT["layout"])) == sorted(LAYOUT["configById"])
+
+
+def test_the_layout_for_a_namespaced_node_follows_its_topics(tmp_path, capsys):
+    """`moto-vib layout --namespace /bike1`: every path names the topic where a node under __ns:=/bike1
+    publishes it (its relative name under the namespace; /diagnostics stays global), nothing else moves."""
+    from moto_vib_ros.cli import main
+
+    out = tmp_path / "bike1.json"
+    assert main(["layout", "--namespace", "/bike1", "--out", str(out)]) == 0
+    moved = json.loads(out.read_text())
+    assert moved.keys() == LAYOUT.keys() and moved["configById"].keys() == LAYOUT["configById"].keys()
+    for pid, cfg in _panels():
+        new = moved["configById"][pid]
+        old_paths = [p["value"] for p in cfg["paths"]] + ([cfg["xAxisPath"]["value"]] if "xAxisPath" in cfg else [])
+        new_paths = [p["value"] for p in new["paths"]] + ([new["xAxisPath"]["value"]] if "xAxisPath" in new else [])
+        for a, b in zip(old_paths, new_paths, strict=True):
+            topic, _ = _split(a)
+            where = topic if topic in T.GLOBAL_TOPICS else "/bike1/" + T.ros_name(topic)  # as rcl resolves it
+            assert b == where + a[len(topic):], (a, b)
+        assert new["title"] == cfg["title"]
+    assert main(["layout", "--namespace", "/bike1", "--out", str(out)]) == 2  # never overwritten
+    assert "exists already" in capsys.readouterr().err
