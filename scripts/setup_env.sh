@@ -15,5 +15,19 @@ if [ ! -f "$STAMP" ] || [ "$ROOT/setup.py" -nt "$STAMP" ]; then
   "$VENV/bin/python" -m pip install --quiet -e "$ROOT[ros,test]"
   touch "$STAMP"
 fi
+# The compiled model kernels are specialised per shape (modes, inputs, outputs) and cached on disk; a
+# diagnosis of the bundled ride compiles those a diagnosis uses once here, not in a user's first command.
+WARM="$("$VENV/bin/python" -c 'from moto_vib_ros.dynamics.compiled import cache_dir; print(cache_dir())')/.warmed"
+if [ ! -f "$WARM" ] || [ "$ROOT/setup.py" -nt "$WARM" ] || [ "$ROOT/moto_vib_ros/dynamics/compiled.py" -nt "$WARM" ]; then
+  echo "compiling the model's kernels (once, about a minute)" >&2
+  SCRATCH="$(mktemp -d)"
+  if MPLBACKEND=Agg "$VENV/bin/python" -m moto_vib_ros diagnose "$ROOT/bags/iso8608_class_c" --out "$SCRATCH/warm" \
+      --quiet > "$SCRATCH/log" 2>&1; then
+    mkdir -p "$(dirname "$WARM")" && touch "$WARM" && rm -rf "$SCRATCH"
+  else
+    echo "warning: the kernel warm-up failed (see $SCRATCH/log); kernels compile on first use instead" >&2
+    rm -rf "$SCRATCH/warm"
+  fi
+fi
 export PATH="$VENV/bin:$PATH"
 export MPLBACKEND=Agg
