@@ -1,4 +1,4 @@
-"""The README's commands run as written (in a scratch folder beside links to config/, bags/, examples/).
+"""The README's and the docs' commands run as written (in a scratch folder beside links to config/, bags/, examples/).
 
 Left to other tests, and said why: the two set-up commands (this suite is one of them; CI runs the
 other's parts), and the ROS lines - the node and `moto-vib replay` need the DDS middleware and run in
@@ -28,9 +28,14 @@ ROS_OR_SETUP = ("bash scripts/", "moto_vib_node ", "ros2 ", "python -m moto_vib_
 QUICK_START = re.search(r"## Quick start\n\n```bash\n(.*?)```", README, re.S).group(1)
 
 
+DOCS = [ROOT / "docs" / f"{name}.md" for name in ("analysis", "model", "lab_data", "diagnosis", "robustness", "node")]
+
+
 def _commands() -> list[str]:
+    """The bash lines of the README, then of the docs pages, in that order (later ones read earlier outputs)."""
     out = []
-    for block in re.findall(r"```bash\n(.*?)```", README, re.S):
+    texts = [README, *(p.read_text() for p in DOCS)]
+    for block in (b for text in texts for b in re.findall(r"```bash\n(.*?)```", text, re.S)):
         if block == QUICK_START:  # run as one script (node in the background) below
             continue
         for raw in block.replace("\\\n", " ").splitlines():
@@ -40,8 +45,10 @@ def _commands() -> list[str]:
     return out
 
 
-def _python_blocks() -> list[str]:
-    return re.findall(r"```python\n(.*?)```", README, re.S)
+def _python_blocks() -> list[tuple[str, str]]:
+    """(page, code) of every Python block of the README and the docs pages."""
+    pages = [("README.md", README), *((f"docs/{p.name}", p.read_text()) for p in DOCS)]
+    return [(name, code) for name, text in pages for code in re.findall(r"```python\n(.*?)```", text, re.S)]
 
 
 @pytest.fixture(scope="module")
@@ -104,5 +111,5 @@ def test_readme_python_snippets_run(scratch, monkeypatch):
     monkeypatch.chdir(scratch)
     blocks = _python_blocks()
     assert len(blocks) >= 2
-    for code in blocks:
-        exec(compile(code, "README.md", "exec"), {})
+    for page, code in blocks:
+        exec(compile(code, page, "exec"), {})
