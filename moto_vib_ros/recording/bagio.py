@@ -21,12 +21,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from moto_vib_ros.progress import READ_STEP, reading_bar
 from moto_vib_ros.recording.mcap_append import add_messages
+from moto_vib_ros.recording.mcap_blocks import BlockPart, block_path_works, write_chunk
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 BAG_VERSION = 9
@@ -152,11 +154,13 @@ class BagRecorder:
     compression : chunk compression, ``"zstd"`` (or True, the default), ``"lz4"`` or ``"none"`` (or False).
     flush_period_s : close the open chunk and flush to the OS at least this often, in wall time and in
         log time (a replay at rate 4 runs log time 4x faster than the wall).
+    blocks : messages come in blocks of fixed-layout rows (:meth:`write_block`, a chunk each, laid out by
+        numpy: an imported hour in seconds); :meth:`write` and :meth:`write_batch` are then not used.
     """
 
     def __init__(self, path: str | Path, split_duration_s: float = 60.0, split_size_bytes: int = 256 * 2**20,
                  flush_period_s: float = 0.5, compression: bool | str = True,
-                 custom_data: dict[str, str] | None = None) -> None:
+                 custom_data: dict[str, str] | None = None, blocks: bool = False) -> None:
         self.path = Path(path)
         kinds = {True: CompressionType.ZSTD, False: CompressionType.NONE, "zstd": CompressionType.ZSTD,
                  "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
@@ -181,12 +185,14 @@ class BagRecorder:
         self.newest_t_ns: int | None = None  # newest log time written (flushed within flush_period_s)
         self.messages_written = 0
         self.closed = False
+        self._blocks = blocks and block_path_works()  # else message by message, the library's chunks
         self._open_file()
 
     def _open_file(self) -> None:
         name = f"{self.path.name}_{len(self.files)}.mcap"
         self._stream = open(self.path / name, "wb")
-        self._writer = Writer(self._stream, chunk_size=256 * 1024, compression=self.compression)
+        self._writer = Writer(self._stream, chunk_size=256 * 1024, compression=self.compression,
+                              use_chunking=not self._blocks)
         self._writer.start(profile="ros2", library="moto_vib_ros")
         self._channels = {}
         self.files.append(_FileStats(name))
@@ -280,6 +286,31 @@ class BagRecorder:
             i = j
         if self.newest_t_ns is not None and self._unflushed_from_ns is not None:
             self._flush_if_due(self.newest_t_ns)
+
+    def write_block(self, parts: Sequence[tuple[str, np.ndarray, np.ndarray]]) -> None:
+        """Write ``(topic, stamps_ns, payloads)`` parts as one chunk: each part's log times ascending (int64
+        ns), its messages one row each of an (n, size) uint8 array; equal times go in ``parts`` order."""
+        if self.closed or self._writer is None:
+            raise BagError(f"{self.path}: recorder is closed")
+        parts = [p for p in parts if len(p[1])]
+        if not parts:
+            return
+        first, last = min(int(p[1][0]) for p in parts), max(int(p[1][-1]) for p in parts)
+        cur = self._file_for(first)
+        if self._blocks:
+            write_chunk(self._writer, [BlockPart(self._channels[topic], np.asarray(ns, np.int64), rows)
+                                       for topic, ns, rows in parts], self.compression)
+        else:
+            msgs = sorted(((int(t), k, rows[i].tobytes()) for k, (_, ns, rows) in enumerate(parts)
+                           for i, t in enumerate(ns)), key=lambda m: (m[0], m[1]))
+            add_messages(self._writer, [self._channels[parts[k][0]] for _, k, _ in msgs], [m[0] for m in msgs],
+                         [m[2] for m in msgs])
+        cur.start_ns = first if cur.start_ns is None else min(cur.start_ns, first)
+        cur.end_ns = max(cur.end_ns, last)
+        for topic, ns, _ in parts:
+            cur.counts[topic] += len(ns)
+            self.messages_written += len(ns)
+        self.newest_t_ns = last if self.newest_t_ns is None else max(self.newest_t_ns, last)
 
     def flush(self) -> None:
         """Close the open chunk and hand everything to the OS (survives a SIGKILL of this process)."""

@@ -57,19 +57,27 @@ def encode(msgtype: str, frame: str, stamp_ns: int, doubles: tuple[float, ...]) 
     return st.pack(ENCAPSULATION, sec, nsec, len(frame) + 1, frame.encode() + b"\x00", *doubles)
 
 
-def encode_block(msgtype: str, frame: str, stamps_ns: np.ndarray, doubles: np.ndarray) -> list[bytes]:
-    """:func:`encode` for many messages of one type and frame: one row of ``doubles`` per stamp [ns]."""
+def encode_rows(msgtype: str, frame: str, stamps_ns: np.ndarray, doubles: np.ndarray) -> np.ndarray:
+    """:func:`encode` for many messages of one type and frame, as rows of an (n, size) uint8 array: one row
+    of ``doubles`` (n, fields) per stamp [ns]."""
     st, n_str = _encoder(msgtype, frame)
     stamps_ns = np.asarray(stamps_ns, dtype=np.int64)
     n, size = stamps_ns.size, st.size
-    rows = np.frombuffer(encode(msgtype, frame, 0, (0.0,) * DOUBLES[msgtype]) * n, np.uint8).reshape(n, size).copy()
+    rows = np.empty((n, size), np.uint8)
+    rows[:] = np.frombuffer(encode(msgtype, frame, 0, (0.0,) * DOUBLES[msgtype]), np.uint8)
     sec, nsec = np.divmod(stamps_ns, 1_000_000_000)
     rows[:, 4:8] = sec.astype("<i4").view(np.uint8).reshape(n, 4)
     rows[:, 8:12] = nsec.astype("<u4").view(np.uint8).reshape(n, 4)
     start = _doubles_offset(n_str)
     rows[:, start:] = np.ascontiguousarray(doubles, dtype="<f8").view(np.uint8).reshape(n, size - start)
-    flat = rows.tobytes()
-    return [flat[k : k + size] for k in range(0, n * size, size)]
+    return rows
+
+
+def encode_block(msgtype: str, frame: str, stamps_ns: np.ndarray, doubles: np.ndarray) -> list[bytes]:
+    """:func:`encode_rows` as one ``bytes`` per message."""
+    rows = encode_rows(msgtype, frame, stamps_ns, doubles)
+    size, flat = rows.shape[1], rows.tobytes()
+    return [flat[k : k + size] for k in range(0, rows.size, size)]
 
 
 _HEAD = struct.Struct("<4siII")

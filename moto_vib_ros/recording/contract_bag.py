@@ -11,7 +11,9 @@ import numpy as np
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.recording.bagio import BagRecorder
-from moto_vib_ros.recording.cdr import DOUBLES, SCALAR_INDEX, encode
+from moto_vib_ros.recording.cdr import DOUBLES, SCALAR_INDEX, encode, encode_rows
+
+CHUNK_MESSAGES = 20_000  # messages per chunk: about 4 MB of IMU records, compressed at once
 
 
 def frame_id(topic: str, prefix: str) -> str:
@@ -39,14 +41,31 @@ def encode_contract(topic: str, t: float, value: float, prefix: str, accel_varia
 
 def write_contract_bag(path: str | Path, streams: dict[str, tuple[np.ndarray, np.ndarray]],
                        custom_data: dict[str, str], frame_prefix: str, accel_variance: float = 0.0) -> Path:
-    """Write ``{topic: (t [s], value)}`` as a rosbag2 MCAP bag of contract messages, in time order."""
-    events = []
-    for topic, (t, v) in streams.items():
-        events += [(float(ti), topic, float(vi)) for ti, vi in zip(t, v, strict=True)]
-    events.sort(key=lambda e: (e[0], e[1]))
-    with BagRecorder(path, split_duration_s=0, flush_period_s=1e9, custom_data=custom_data) as rec:
-        for topic in streams:
+    """Write ``{topic: (t [s], value)}`` (each ``t`` ascending) as a rosbag2 MCAP bag of contract messages,
+    in time order (equal times in topic order), a chunk of about :data:`CHUNK_MESSAGES` at a time."""
+    topics = sorted(streams)
+    stamps = {topic: np.rint(np.asarray(streams[topic][0], float) * 1e9).astype(np.int64) for topic in topics}
+    values = {topic: np.asarray(streams[topic][1], float) for topic in topics}
+    templates = {topic: doubles_template(T.INPUT_TYPES[topic], accel_variance) for topic in topics}
+    pos = dict.fromkeys(topics, 0)
+    quota = max(1, CHUNK_MESSAGES // max(len(topics), 1))
+    with BagRecorder(path, split_duration_s=0, flush_period_s=1e9, custom_data=custom_data, blocks=True) as rec:
+        for topic in topics:
             rec.add_topic(topic, T.INPUT_TYPES[topic])
-        for t, topic, v in events:
-            rec.write(topic, round(t * 1e9), encode_contract(topic, t, v, frame_prefix, accel_variance))
+        while True:
+            open_ = [k for k in topics if pos[k] < stamps[k].size]
+            if not open_:
+                break
+            # the chunk ends where the first stream's quota ends: no stream gives more than ``quota``
+            end = min(int(stamps[k][min(pos[k] + quota, stamps[k].size) - 1]) for k in open_)
+            parts = []
+            for k in open_:
+                hi = int(np.searchsorted(stamps[k], end, side="right"))
+                template, idx = templates[k]
+                doubles = np.tile(np.array(template, float), (hi - pos[k], 1))
+                doubles[:, idx] = values[k][pos[k]:hi]
+                ns = stamps[k][pos[k]:hi]
+                parts.append((k, ns, encode_rows(T.INPUT_TYPES[k], frame_id(k, frame_prefix), ns, doubles)))
+                pos[k] = hi
+            rec.write_block(parts)
     return Path(path)

@@ -139,6 +139,13 @@ def read_csv(p: Path, needed: Sequence[str], optional: Sequence[str] = (),
             raise LabFileError(f"{p}: line 1: not a readable header row; expected a CSV") from None
         names = _pick(p, header, needed, optional, "column")
         idx = {n: header.index(n) for n in names}
+        from moto_vib_ros.recording import lab_csv_arrow  # the reader of plain files, when pyarrow is there
+
+        fast = lab_csv_arrow.read(p, sample, reader.dialect, header, idx)
+        if fast is not None:
+            if progress is not None:
+                progress(p.stat().st_size)
+            return fast
         cols: dict[str, list[float]] = {n: [] for n in names}
         lines: list[int] = []
         done = 0

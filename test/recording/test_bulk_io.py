@@ -1,0 +1,194 @@
+"""Lab files at real size: the CSV parse by pyarrow against the line-by-line reader, and bags written a
+chunk at a time against the message-by-message recording (the mcap library's own writer).
+
+The files and streams are SYNTHETIC (seeded noise)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from mcap.reader import make_reader
+from rosbags.highlevel import AnyReader
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.recording import bagio, lab_csv_arrow
+from moto_vib_ros.recording.bagio import BagRecorder
+from moto_vib_ros.recording.contract_bag import CHUNK_MESSAGES, encode_contract, write_contract_bag
+from moto_vib_ros.recording.lab_formats import LabFileError, read_table
+
+pytest.importorskip("pyarrow")
+
+ROWS = 20_000
+rng = np.random.default_rng(5)
+T_S, A, B = np.arange(ROWS) / 400.0, rng.normal(1.0, 0.1, ROWS), rng.normal(800.0, 50.0, ROWS)
+
+
+def _text(sep: str, decimal: str = ".", units: str | None = None, newline: str = "\n", last_newline: bool = True,
+          empty_every: int = 0, quoted: bool = False, clock: bool = False) -> str:
+    head = ["clock" if clock else "t", "a", "b"]
+    lines = [sep.join(head)] + ([sep.join(units.split(","))] if units else [])
+    for i in range(ROWS):
+        t = (str(np.datetime64("2025-06-14T10:00:00.000000") + np.timedelta64(2500 * i, "us")).replace("T", " ")
+             if clock else f"{T_S[i]:.4f}")
+        a = "" if empty_every and i % empty_every == 3 else f"{A[i]:.6f}"
+        cells = [t, a, f"{B[i]:.3f}"]
+        if decimal == ",":
+            cells = [c.replace(".", ",") for c in cells] if not clock else [cells[0], *(c.replace(".", ",")
+                                                                                       for c in cells[1:])]
+        if quoted:
+            cells = [f'"{c}"' for c in cells]
+        lines.append(sep.join(cells))
+    return newline.join(lines) + (newline if last_newline else "")
+
+
+LAYOUTS = {
+    "comma": dict(sep=","),
+    "semicolon, decimal commas, a units row": dict(sep=";", decimal=",", units="[s],[g],[N]"),
+    "spaces": dict(sep=" "),
+    "tabs, CRLF, no newline at the end": dict(sep="\t", newline="\r\n", last_newline=False),
+    "empty cells": dict(sep=",", empty_every=97),
+    "quoted numbers": dict(sep=",", quoted=True),
+    "a date-time clock": dict(sep=",", clock=True),
+}
+
+
+def _without_pyarrow(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # an import of it raises ImportError
+    monkeypatch.setitem(sys.modules, "pyarrow.csv", None)
+
+
+@pytest.mark.parametrize("layout", list(LAYOUTS))
+def test_pyarrow_reads_every_layout_as_the_line_reader_does(tmp_path, monkeypatch, layout):
+    """The same columns (bit for bit, NaN where a cell is empty), file lines, units and notes; and the
+    parse was pyarrow's, not the fallback."""
+    path = tmp_path / "log.csv"
+    path.write_bytes(_text(**LAYOUTS[layout]).encode())
+    needed = ["clock" if LAYOUTS[layout].get("clock") else "t", "a", "b"]
+    spy = []
+    real = lab_csv_arrow.read
+    monkeypatch.setattr(lab_csv_arrow, "read", lambda *a: spy.append(real(*a)) or spy[-1])
+    fast = read_table(path, needed)
+    assert spy and spy[0] is not None, "pyarrow's parse was not taken"
+    monkeypatch.undo()
+    _without_pyarrow(monkeypatch)
+    slow = read_table(path, needed)
+    assert fast.header == slow.header and fast.units == slow.units and fast.notes == slow.notes
+    assert fast.date_time_columns == slow.date_time_columns
+    np.testing.assert_array_equal(fast.rows, slow.rows)
+    for name in needed:
+        np.testing.assert_array_equal(fast.columns[name], slow.columns[name])
+    assert slow.columns["b"].size == ROWS and np.count_nonzero(np.isnan(slow.columns["a"])) == (
+        len(range(3, ROWS, 97)) if LAYOUTS[layout].get("empty_every") else 0)
+
+
+@pytest.mark.parametrize(("damage", "said"), [
+    (lambda lines: lines.insert(5000, ""), None),  # a blank line: read, and the lines after it counted right
+    (lambda lines: lines.__setitem__(12000, "1.0,2.0"), "line 12001: 2 cells, expected 3"),
+    (lambda lines: lines.__setitem__(15000, "1.0,abc,2.0"), "line 15001, column 'a': got 'abc', expected a number"),
+    (lambda lines: lines.__setitem__(9000, "1.0,1.5,2,5"), None),  # a cell more than the header: read as before
+])
+def test_a_file_pyarrow_does_not_take_is_read_or_refused_as_before(tmp_path, monkeypatch, damage, said):
+    """Blank lines, short rows and bad cells: the same table, or the same one-line error naming the line,
+    with pyarrow installed as without it."""
+    lines = _text(",").splitlines()
+    damage(lines)
+    path = tmp_path / "log.csv"
+    path.write_text("\n".join(lines) + "\n")
+
+    def read():
+        try:
+            return read_table(path, ["t", "a", "b"])
+        except LabFileError as exc:
+            return str(exc)
+
+    fast = read()
+    _without_pyarrow(monkeypatch)
+    slow = read()
+    if said is not None:
+        assert fast == slow and said in fast, (fast, slow)
+        return
+    assert not isinstance(fast, str) and not isinstance(slow, str), (fast, slow)
+    np.testing.assert_array_equal(fast.rows, slow.rows)
+    for name in ("t", "a", "b"):
+        np.testing.assert_array_equal(fast.columns[name], slow.columns[name])
+
+
+def _streams() -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Three rates, a stream with samples left out (its times not every row's), two streams on one clock."""
+    out = {}
+    for topic, rate in ((T.IMU_SEAT, 400.0), (T.IMU_HEAD, 250.0), (T.ROAD_FRONT, 200.0)):
+        t = 1.75e9 + np.arange(int(60 * rate)) / rate
+        out[topic] = (t, rng.normal(9.81 if topic.startswith("/imu") else 0.0, 0.5, t.size))
+    keep = rng.random(out[T.IMU_HEAD][0].size) > 0.01
+    out[T.IMU_HEAD] = (out[T.IMU_HEAD][0][keep], out[T.IMU_HEAD][1][keep])
+    t = 1.75e9 + np.arange(6000) / 100.0
+    out[T.SEAT_FORCE], out[T.SPEED] = (t, rng.normal(800, 40, t.size)), (t, rng.normal(12, 1, t.size))
+    return out
+
+
+def _by_message(path: Path, streams: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+    """The reference: every message through ``BagRecorder.write`` (the mcap library's ``add_message``)."""
+    events = sorted((float(ti), topic, float(vi)) for topic, (t, v) in streams.items()
+                    for ti, vi in zip(t, v, strict=True))
+    with BagRecorder(path, split_duration_s=0, flush_period_s=1e9, custom_data={"synthetic": "true"}) as rec:
+        for topic in sorted(streams):
+            rec.add_topic(topic, T.INPUT_TYPES[topic])
+        for t, topic, v in events:
+            rec.write(topic, round(t * 1e9), encode_contract(topic, t, v, "test_", 0.0009))
+
+
+def _messages(bag: Path) -> list[tuple[str, int, bytes]]:
+    with AnyReader([bag]) as reader:
+        return [(c.topic, t, bytes(d)) for c, t, d in reader.messages()]
+
+
+@pytest.mark.parametrize("blocks", [True, False], ids=["chunks by numpy", "the library's chunks"])
+def test_a_bag_written_a_chunk_at_a_time_holds_the_recorded_messages(tmp_path, monkeypatch, blocks):
+    """Every message, its time, its bytes and its place in the order equal the message-by-message
+    recording's, read by rosbags; the chunk CRCs check out with mcap's reader; metadata.yaml says the same.
+    Without the chunk path (an mcap whose layout the check refuses) the library's chunks are written."""
+    streams = _streams()
+    if not blocks:
+        monkeypatch.setattr(bagio, "block_path_works", lambda: False)
+    ref, got = tmp_path / "ref", tmp_path / "got"
+    _by_message(ref, streams)
+    write_contract_bag(got, streams, {"synthetic": "true"}, "test_", 0.0009)
+    expected = _messages(ref)
+    assert len(expected) == sum(t.size for t, _ in streams.values()) > 3 * CHUNK_MESSAGES
+    assert _messages(got) == expected
+    with open(got / "got_0.mcap", "rb") as fh:
+        reader = make_reader(fh, validate_crcs=True)
+        assert sum(1 for _ in reader.iter_messages()) == len(expected)
+        assert reader.get_summary().statistics.chunk_count >= (4 if blocks else 1)
+    meta = [yaml.safe_load((b / "metadata.yaml").read_text())["rosbag2_bagfile_information"] for b in (ref, got)]
+    for m in meta:
+        m.pop("relative_file_paths")
+        for f in m["files"]:
+            f.pop("path")
+    assert meta[0] == meta[1]
+
+
+def test_the_chunk_path_check_compares_with_the_library(monkeypatch):
+    """The once-per-process check finds this mcap's layout right, and a chunk written wrongly wrong."""
+    from moto_vib_ros.recording import mcap_blocks
+
+    mcap_blocks.block_path_works.cache_clear()
+    assert mcap_blocks.block_path_works()
+    real = mcap_blocks._records
+
+    def one_log_time_off(parts):
+        buf, index = real(parts)
+        buf = buf.copy()
+        buf[15] ^= 1  # the first record's log time (after opcode, length, channel id, sequence)
+        return buf, index
+
+    monkeypatch.setattr(mcap_blocks, "_records", one_log_time_off)
+    mcap_blocks.block_path_works.cache_clear()
+    assert not mcap_blocks.block_path_works()
+    monkeypatch.undo()
+    mcap_blocks.block_path_works.cache_clear()
+    assert mcap_blocks.block_path_works()
