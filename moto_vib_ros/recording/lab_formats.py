@@ -1,4 +1,5 @@
-"""A lab logger's file as named float columns: CSV (any delimiter), TDMS (npTDMS) and MDF 3/4 (asammdf).
+"""A lab logger's file as named float columns: CSV (any delimiter), TDMS (npTDMS), MDF 3/4 (asammdf), and
+Parquet, Feather and HDF5 tables (:mod:`.lab_tables`).
 
 Every reader returns a :class:`Table`; ``moto-vib import`` needs nothing else of the file. TDMS channels
 are named by their channel name, or ``group/channel`` when two groups share a name; a waveform channel
@@ -29,6 +30,7 @@ from moto_vib_ros.model.keys import did_you_mean
 CSV_SUFFIXES = (".csv", ".txt", ".tsv", ".dat")
 TDMS_SUFFIXES = (".tdms",)
 MDF_SUFFIXES = (".mf4", ".mdf", ".dat4", ".mf3")
+TABLE_SUFFIXES = (".parquet", ".pq", ".feather", ".arrow", ".h5", ".hdf5", ".hdf")  # lab_tables
 PROGRESS_ROWS = 50000  # rows between progress updates while a CSV is parsed
 DECIMAL_COMMA = re.compile(r"^[-+]?\d+,\d+$")  # "1,25": a locale that writes decimals with a comma
 UNIT_CELL = re.compile(r"^[\[(]?\s*[A-Za-zµ°%][A-Za-z0-9µ°%/^*·²³ .\-]{0,15}\s*[\])]?$")  # "[ms]", "m/s^2", "(g)"
@@ -67,11 +69,13 @@ class Table:
 
 def file_kind(path: Path) -> str:
     suffix = path.suffix.lower()
-    for kind, suffixes in (("csv", CSV_SUFFIXES), ("tdms", TDMS_SUFFIXES), ("mdf", MDF_SUFFIXES)):
+    for kind, suffixes in (("csv", CSV_SUFFIXES), ("tdms", TDMS_SUFFIXES), ("mdf", MDF_SUFFIXES),
+                           ("table", TABLE_SUFFIXES)):
         if suffix in suffixes:
             return kind
     raise LabFileError(f"{path}: unknown file type {path.suffix!r}; expected a CSV ({', '.join(CSV_SUFFIXES)}), "
-                       f"a TDMS ({', '.join(TDMS_SUFFIXES)}) or an MDF file ({', '.join(MDF_SUFFIXES)})")
+                       f"a TDMS ({', '.join(TDMS_SUFFIXES)}), an MDF file ({', '.join(MDF_SUFFIXES)}) or a "
+                       f"Parquet, Feather or HDF5 table ({', '.join(TABLE_SUFFIXES)})")
 
 
 def read_table(path: str | Path, needed: Sequence[str], optional: Sequence[str] = (),
@@ -83,7 +87,10 @@ def read_table(path: str | Path, needed: Sequence[str], optional: Sequence[str] 
         raise LabFileError(f"{p}: not a regular file (a folder, pipe or device?); expected a logger file to import")
     if not p.is_file():
         raise LabFileError(f"{p}: no such file; expected a logger file to import")
-    reader = {"csv": read_csv, "tdms": read_tdms, "mdf": read_mdf}[kind]
+    if kind == "table":
+        from moto_vib_ros.recording.lab_tables import read_columnar as reader
+    else:
+        reader = {"csv": read_csv, "tdms": read_tdms, "mdf": read_mdf}[kind]
     table = reader(p, needed, optional, progress)
     if progress is not None and kind != "csv":
         progress(p.stat().st_size)

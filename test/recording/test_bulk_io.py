@@ -192,3 +192,70 @@ def test_the_chunk_path_check_compares_with_the_library(monkeypatch):
     monkeypatch.undo()
     mcap_blocks.block_path_works.cache_clear()
     assert mcap_blocks.block_path_works()
+
+
+@pytest.mark.parametrize("fmt", ["parquet", "feather", "h5"])
+def test_parquet_feather_and_hdf5_tables_import_as_their_csv_does(tmp_path, capsys, fmt):
+    """A 300 s, 400 Hz table (120 000 rows) a lab's pandas script wrote: the same bag as the CSV of the same
+    values (read by the CSV reader); HDF5 with the time as a date-time index. A damaged file, a text column
+    and a file of two tables are one line each."""
+    import pandas as pd
+
+    from moto_vib_ros.cli import main
+    from moto_vib_ros.recording.dataset import load_bag
+
+    if fmt == "h5":
+        pytest.importorskip("tables")
+    n, rate = 120_000, 400.0
+    t = np.arange(n) / rate
+    seat = np.round(1.0 + 0.05 * np.sin(2 * np.pi * 3.0 * t) + rng.normal(0, 0.01, n), 6)
+    df = pd.DataFrame({"time_s": t, "seat_g": seat})
+    csv_path = tmp_path / "ride.csv"
+    df.to_csv(csv_path, index=False, float_format="%.17g")
+    mapping = tmp_path / "m.yaml"
+    mapping.write_text(yaml.safe_dump({"time": {"column": "time_s", "unit": "s", "start": "2025-06-14T10:00:00Z"},
+                                       "topics": {"/imu/seat": {"column": "seat_g", "unit": "g"}}}))
+    path = tmp_path / f"ride.{fmt}"
+    if fmt == "parquet":
+        df.to_parquet(path)
+    elif fmt == "feather":
+        df.to_feather(path)
+    else:  # time as the index, date-times as pandas writes them
+        clock = pd.DatetimeIndex(pd.Timestamp("2025-06-14 10:00:00") + pd.to_timedelta(np.arange(n) * 2500, "us"),
+                                 name="clock")
+        df.drop(columns="time_s").set_index(clock).to_hdf(path, key="ride")
+        mapping.write_text(yaml.safe_dump({"time": {"column": "clock"},
+                                           "topics": {"/imu/seat": {"column": "seat_g", "unit": "g"}}}))
+    for src, bag in ((csv_path, tmp_path / "from_csv"), (path, tmp_path / "from_table")):
+        m = mapping if src == path else tmp_path / "m_csv.yaml"
+        if src == csv_path:
+            m.write_text(yaml.safe_dump({"time": {"column": "time_s", "unit": "s", "start": "2025-06-14T10:00:00Z"},
+                                         "topics": {"/imu/seat": {"column": "seat_g", "unit": "g"}}}))
+        assert main(["import", str(src), "--mapping", str(m), "--out", str(bag), "--quiet"]) == 0
+    want, got = (load_bag(tmp_path / b).streams[T.IMU_SEAT] for b in ("from_csv", "from_table"))
+    assert got.t.size == n
+    np.testing.assert_allclose(got.t, want.t, atol=1e-6)
+    np.testing.assert_array_equal(got.v, want.v)
+    capsys.readouterr()
+    bad = tmp_path / f"bad.{fmt}"
+    bad.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    text = tmp_path / f"text.{fmt}"
+    words = df.assign(seat_g=["n/a"] * n)
+    if fmt == "parquet":
+        words.to_parquet(text)
+    elif fmt == "feather":
+        words.to_feather(text)
+    else:
+        words.to_hdf(text, key="a")
+        df.to_hdf(text.with_name("two.h5"), key="b")
+        df.to_hdf(text.with_name("two.h5"), key="c")
+    cases = [(bad, f"not a readable {'HDF5' if fmt == 'h5' else fmt.capitalize()} file"),
+             (text, "column 'seat_g' holds text values; expected numbers")]
+    if fmt == "h5":
+        cases = [cases[0], (text.with_name("two.h5"), "2 tables (/b, /c); expected an HDF5 file of one pandas table")]
+    for src, said in cases:
+        m = tmp_path / "m_csv.yaml"
+        assert main(["import", str(src), "--mapping", str(m), "--out", str(tmp_path / "refused"), "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert said in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+        assert not (tmp_path / "refused").exists()
