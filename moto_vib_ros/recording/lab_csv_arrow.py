@@ -2,8 +2,8 @@
 
 Plain means one line per row, every row as wide as the header, each wanted cell a number (or a date-time
 like the first row's) or empty. Anything else (blank lines, short rows, a bad cell) returns None, and
-:func:`.lab_formats.read_csv`'s line reader reads the file, or names the line at fault. Both read the
-layout (units row, decimal commas, date-time columns) with the same :class:`.lab_formats._Layout`.
+:func:`.lab_csv.read_csv`'s line reader reads the file, or names the line at fault. Both read the
+layout (units row, decimal commas, date-time columns) with the same :class:`.lab_csv._Layout`.
 """
 
 from __future__ import annotations
@@ -16,27 +16,30 @@ from typing import Any
 
 import numpy as np
 
-from moto_vib_ros.recording.lab_formats import Table, _Layout
+from moto_vib_ros.recording.lab_csv import _Layout
+from moto_vib_ros.recording.lab_formats import Table
 
 
-def read(p: Path, sample: str, dialect: Any, header: list[str], idx: dict[str, int]) -> Table | None:
+def read(p: Path, sample: str, dialect: Any, header: list[str], idx: dict[str, int], layout: _Layout,
+         above: int = 0) -> Table | None:
     """The table parsed by pyarrow's CSV reader (C++, both cores), when pyarrow is installed and the file
-    is plain: one line per row, every row as wide as the header, each wanted cell a number (or a date-time
-    like the first row's) or empty. None otherwise; the caller's reader then finds the line at fault."""
+    (after ``above`` lines of preamble) is plain: one line per row, every row as wide as the header, each
+    wanted cell a number (or a date-time like the first row's) or empty. None otherwise; the caller's
+    reader then finds the line at fault."""
     try:
         import pyarrow as pa
         from pyarrow import csv as pacsv
     except ImportError:
         return None
-    layout, skip = _Layout(delimiter=dialect.delimiter), 1
+    skip = above + 1  # the preamble and the header
     first = list(csv.reader(io.StringIO(sample), dialect))[1:3]  # the sample's first rows under the header
     if not first or len(first[0]) < len(header):
         return None
-    if layout.first_row(p, 2, {n: first[0][i].strip() for n, i in idx.items()}):
-        skip = 2
+    if layout.first_row(p, skip + 1, {n: first[0][i].strip() for n, i in idx.items()}):
+        skip += 1
         if len(first) < 2 or len(first[1]) < len(header):
             return None
-        layout.first_row(p, 3, {n: first[1][i].strip() for n, i in idx.items()})
+        layout.first_row(p, skip + 1, {n: first[1][i].strip() for n, i in idx.items()})
     names = [f"c{i}" for i in range(len(header))]
     types = {f"c{i}": pa.timestamp("ns") if n in layout.date_times else pa.float64() for n, i in idx.items()}
     try:

@@ -1,5 +1,5 @@
-"""A lab logger's file as named float columns: CSV (any delimiter), TDMS (npTDMS), MDF 3/4 (asammdf), and
-Parquet, Feather and HDF5 tables (:mod:`.lab_tables`).
+"""A lab logger's file as named float columns: CSV (any delimiter, :mod:`.lab_csv`), TDMS (npTDMS), MDF 3/4
+(asammdf), and Parquet, Feather and HDF5 tables (:mod:`.lab_tables`).
 
 Every reader returns a :class:`Table`; ``moto-vib import`` needs nothing else of the file. TDMS channels
 are named by their channel name, or ``group/channel`` when two groups share a name; a waveform channel
@@ -11,30 +11,27 @@ at different rates; the file's start time is the clock unless the mapping names 
 
 from __future__ import annotations
 
-import csv
 import gc
 import logging
 import math
-import re
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import timezone
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from moto_vib_ros.model.keys import did_you_mean
 
+if TYPE_CHECKING:
+    from moto_vib_ros.recording.lab_csv import CsvOptions
+
 CSV_SUFFIXES = (".csv", ".txt", ".tsv", ".dat")
 TDMS_SUFFIXES = (".tdms",)
 MDF_SUFFIXES = (".mf4", ".mdf", ".dat4", ".mf3")
 TABLE_SUFFIXES = (".parquet", ".pq", ".feather", ".arrow", ".h5", ".hdf5", ".hdf")  # lab_tables
-PROGRESS_ROWS = 50000  # rows between progress updates while a CSV is parsed
-DECIMAL_COMMA = re.compile(r"^[-+]?\d+,\d+$")  # "1,25": a locale that writes decimals with a comma
-UNIT_CELL = re.compile(r"^[\[(]?\s*[A-Za-zµ°%][A-Za-z0-9µ°%/^*·²³ .\-]{0,15}\s*[\])]?$")  # "[ms]", "m/s^2", "(g)"
-DATE_TIME = re.compile(r"^\d{4}-\d{2}-\d{2}[ T]\d{2}:\d{2}(:\d{2}(\.\d+)?)?(Z|[+-]\d{2}:?\d{2})?$")
 
 
 class LabFileError(ValueError):
@@ -79,20 +76,26 @@ def file_kind(path: Path) -> str:
 
 
 def read_table(path: str | Path, needed: Sequence[str], optional: Sequence[str] = (),
-               progress: Callable[[int], None] | None = None) -> Table:
-    """The ``needed`` columns of a logger file and those of ``optional`` it has (by file type)."""
+               progress: Callable[[int], None] | None = None, csv_options: CsvOptions | None = None) -> Table:
+    """The ``needed`` columns of a logger file and those of ``optional`` it has (by file type); a CSV as
+    ``csv_options`` say it is written."""
     p = Path(path)
     kind = file_kind(p)
     if p.exists() and not p.is_file():
         raise LabFileError(f"{p}: not a regular file (a folder, pipe or device?); expected a logger file to import")
     if not p.is_file():
         raise LabFileError(f"{p}: no such file; expected a logger file to import")
+    if kind == "csv":
+        from moto_vib_ros.recording.lab_csv import read_csv
+
+        return read_csv(p, needed, optional, progress, csv_options)
     if kind == "table":
-        from moto_vib_ros.recording.lab_tables import read_columnar as reader
+        from moto_vib_ros.recording.lab_tables import read_columnar
+
+        table = read_columnar(p, needed, optional)
     else:
-        reader = {"csv": read_csv, "tdms": read_tdms, "mdf": read_mdf}[kind]
-    table = reader(p, needed, optional, progress)
-    if progress is not None and kind != "csv":
+        table = (read_tdms if kind == "tdms" else read_mdf)(p, needed, optional)
+    if progress is not None:
         progress(p.stat().st_size)
     return table
 
@@ -115,138 +118,6 @@ def _pick(p: Path, header: Sequence[str], needed: Sequence[str], optional: Seque
             raise LabFileError(f"{p}: {what} {name!r} appears {header.count(name)} times (positions {where}); "
                                f"expected each {what} name once")
     return list(dict.fromkeys([*needed, *(n for n in optional if n in header)]))
-
-
-def _dialect(sample: str) -> Any:
-    try:
-        return csv.Sniffer().sniff(sample, delimiters=",;\t ")
-    except csv.Error:
-        return csv.excel
-
-
-def read_csv(p: Path, needed: Sequence[str], optional: Sequence[str] = (),
-             progress: Callable[[int], None] | None = None) -> Table:
-    """A CSV with a header row (delimiter detected: , ; tab or space)."""
-    try:
-        fh = open(p, newline="", encoding="utf-8-sig")
-    except OSError as exc:
-        raise LabFileError(f"{p}: cannot read ({exc.strerror})") from None
-    with fh:
-        try:
-            sample = fh.read(65536)
-        except UnicodeDecodeError:
-            raise LabFileError(f"{p}: not a UTF-8 text file; expected a CSV with a header row") from None
-        fh.seek(0)
-        reader = csv.reader(fh, _dialect(sample))
-        try:
-            header = [h.strip() for h in next(reader)]
-        except StopIteration:
-            raise LabFileError(f"{p}: empty file; expected a header row and data rows") from None
-        except (UnicodeDecodeError, csv.Error):
-            raise LabFileError(f"{p}: line 1: not a readable header row; expected a CSV") from None
-        names = _pick(p, header, needed, optional, "column")
-        idx = {n: header.index(n) for n in names}
-        from moto_vib_ros.recording import lab_csv_arrow  # the reader of plain files, when pyarrow is there
-
-        fast = lab_csv_arrow.read(p, sample, reader.dialect, header, idx)
-        if fast is not None:
-            if progress is not None:
-                progress(p.stat().st_size)
-            return fast
-        cols: dict[str, list[float]] = {n: [] for n in names}
-        lines: list[int] = []
-        done = 0
-        layout = _Layout(delimiter=reader.dialect.delimiter)
-        try:
-            for row in reader:
-                line = reader.line_num
-                if not row or all(not c.strip() for c in row):
-                    continue
-                if len(row) < len(header):
-                    raise LabFileError(f"{p}: line {line}: {len(row)} cells, expected {len(header)} "
-                                       f"({', '.join(header)})")
-                if not lines and layout.first_row(p, line, {n: row[i].strip() for n, i in idx.items()}):
-                    continue  # a units row under the header
-                for name, i in idx.items():
-                    cols[name].append(layout.number(p, line, name, row[i].strip()))
-                lines.append(line)
-                if progress is not None and len(lines) % PROGRESS_ROWS == 0:
-                    pos = fh.buffer.tell()  # the text layer's tell() is disabled while it is iterated
-                    progress(pos - done)
-                    done = pos
-        except UnicodeDecodeError:
-            raise LabFileError(f"{p}: line {reader.line_num + 1}: not UTF-8 text") from None
-        except csv.Error as exc:
-            raise LabFileError(f"{p}: line {reader.line_num}: {exc}") from None
-    if progress is not None:
-        progress(max(p.stat().st_size - done, 0))
-    if not lines:
-        raise LabFileError(f"{p}: a header row but no data rows; expected at least one row of values")
-    return Table(str(p), header, {n: np.array(v, dtype=float) for n, v in cols.items()}, np.array(lines),
-                 units=layout.units, date_time_columns=tuple(sorted(layout.date_times)), notes=tuple(layout.notes()))
-
-
-@dataclass
-class _Layout:
-    """How a CSV writes its values, read off its first rows: a units row under the header, decimal commas
-    (a delimiter other than ',' and a first value such as 1,25), date-time columns (ISO 8601, UTC unless
-    the cell says otherwise)."""
-
-    delimiter: str
-    decimal_comma: bool = False
-    units: dict[str, str] = field(default_factory=dict)
-    date_times: set[str] = field(default_factory=set)
-
-    def first_row(self, p: Path, line: int, cells: dict[str, str]) -> bool:
-        """Learn the layout from the first row; True when it is a units row (to be skipped)."""
-        if cells and all(c and UNIT_CELL.match(c) and not _is_number(c) for c in cells.values()):
-            self.units = {n: c.strip("[]() ") for n, c in cells.items()}
-            return True
-        for name, c in cells.items():
-            if DATE_TIME.match(c):
-                self.date_times.add(name)
-            elif self.delimiter != "," and DECIMAL_COMMA.match(c):
-                self.decimal_comma = True
-        return False
-
-    def number(self, p: Path, line: int, name: str, cell: str) -> float:
-        if not cell:
-            return math.nan
-        if name in self.date_times:
-            try:  # naive date-times are UTC
-                dt = datetime.fromisoformat(cell.replace("Z", "+00:00"))
-            except ValueError:
-                raise LabFileError(f"{p}: line {line}, column {name!r}: got {cell[:40]!r}, expected a date and "
-                                   "time like the first row's (ISO 8601)") from None
-            return (dt if dt.tzinfo else dt.replace(tzinfo=timezone.utc)).timestamp()
-        text = cell.replace(",", ".", 1) if self.decimal_comma and "." not in cell else cell
-        if "_" in text or (self.decimal_comma and "." in cell):  # '1_0' reads as 10 in Python; '1.234,5' is
-            text = "?"  # a thousands separator no logger writes
-        try:
-            return float(text)
-        except ValueError:
-            comma = (" (a decimal comma? expected a decimal point)" if DECIMAL_COMMA.match(cell) and not
-                     self.decimal_comma else "")
-            raise LabFileError(f"{p}: line {line}, column {name!r}: got {cell[:40]!r}, expected a "
-                               f"number{comma}") from None
-
-    def notes(self) -> list[str]:
-        out = []
-        if self.units:
-            out.append("a units row under the header (" + ", ".join(f"{n}: {u}" for n, u in self.units.items()) + ")")
-        if self.decimal_comma:
-            out.append(f"decimal commas (delimiter {self.delimiter!r})")
-        if self.date_times:
-            out.append(f"date-time column {', '.join(sorted(self.date_times))} (UTC unless it says otherwise)")
-        return out
-
-
-def _is_number(cell: str) -> bool:
-    try:
-        float(cell.replace(",", "."))
-        return True
-    except ValueError:
-        return False
 
 
 def _as_float(p: Path, name: str, values: Any) -> np.ndarray:

@@ -5,6 +5,8 @@ The mapping (YAML, validated strictly: an unknown key, column or unit is refused
 
     time: {column: time_ms, unit: ms}        # s | ms | us | ns; or {rate_hz: 500}; optional start: ISO 8601
                                              # (left out: the file's own timing, a TDMS waveform's)
+    csv: {delimiter: ';', decimal: ',', units_row: true, skip_rows: 3, comment: '#'}  # optional; each key
+                                             # left out is read off the file (and what was read is said)
     topics:
       /road/front: {column: road_front_mm, unit: mm}                     # m | mm
       /imu/seat: {column: seat_az_g, unit: g, gravity_included: true}    # m/s^2 | g; optional scale, sign
@@ -40,6 +42,7 @@ from moto_vib_ros.model import STANDARD_GRAVITY  # the g of a logger's "g" unit
 from moto_vib_ros.model.keys import YamlLimitError, did_you_mean, load_yaml_limited, short, unknown_key
 from moto_vib_ros.progress import LazyBar
 from moto_vib_ros.recording.contract_bag import write_contract_bag
+from moto_vib_ros.recording.lab_csv import CsvOptions
 from moto_vib_ros.recording.lab_formats import LabFileError, Table, read_table
 
 STAMP_MAX_S = 2.0**31  # builtin_interfaces/Time.sec is an int32
@@ -57,6 +60,7 @@ TIME_KEYS = ("column", "unit", "rate_hz", "start")
 UNIT_SPELLINGS = {"m/s²": "m/s^2", "m/s2": "m/s^2", "m s^-2": "m/s^2", "ms^-2": "m/s^2", "m/s/s": "m/s^2",
                   "sec": "s", "msec": "ms", "µs": "us", "μs": "us", "kmh": "km/h", "kph": "km/h", "m/sec": "m/s"}
 TOPIC_KEYS = ("column", "unit", "gravity_included", "scale", "sign")
+CSV_KEYS = ("delimiter", "decimal", "units_row", "skip_rows", "comment")
 
 
 class LabImportError(ValueError):
@@ -82,6 +86,7 @@ class LoggerMapping:
     rate_hz: float | None
     start_s: float | None
     topics: tuple[TopicMapping, ...]
+    csv: CsvOptions | None = None  # how its CSV is written, where the mapping says
 
 
 @dataclass
@@ -133,7 +138,7 @@ def parse_start(source: str, text: Any) -> float:
 
 def mapping_from_dict(data: Any, source: str = "<mapping>") -> LoggerMapping:
     """Validate a parsed mapping; raises :class:`LabImportError` naming the key at fault."""
-    data = _check_keys(source, "", data, ("time", "topics"))
+    data = _check_keys(source, "", data, ("time", "topics", "csv"))
     if "topics" not in data:
         raise LabImportError(f"{source}: expected the key 'topics' (and 'time', unless the file times its samples)")
     tm = _check_keys(source, "time", data.get("time", {}), TIME_KEYS)
@@ -178,7 +183,37 @@ def mapping_from_dict(data: Any, source: str = "<mapping>") -> LoggerMapping:
             raise _fail(source, f"{w}.gravity_included", "only an IMU topic has gravity in its values")
         out.append(TopicMapping(topic, col, units[unit] * scale * sign, T.INPUT_TYPES[topic] ==
                                 "sensor_msgs/msg/Imu" and not grav, unit))
-    return LoggerMapping(source, column, factor, rate_hz, start, tuple(out))
+    return LoggerMapping(source, column, factor, rate_hz, start, tuple(out), _csv_options(source, data.get("csv")))
+
+
+def _csv_options(source: str, raw: Any) -> CsvOptions | None:
+    """The mapping's ``csv:`` block: how its CSV is written (each key left out is read off the file)."""
+    if raw is None:
+        return None
+    spec = _check_keys(source, "csv", raw, CSV_KEYS)
+    one = {}
+    for key in ("delimiter", "comment"):
+        v = spec.get(key)
+        if v is not None and (not isinstance(v, str) or len(v) != 1 or v in "\r\n\"" or (key == "comment" and
+                                                                                      v.isalnum())):
+            raise _fail(source, f"csv.{key}", f"got {v!r}, expected one character such as "
+                        f"{'; , a tab or a space' if key == 'delimiter' else '#'}")
+        one[key] = v
+    decimal = spec.get("decimal")
+    if decimal is not None and decimal not in (".", ","):
+        raise _fail(source, "csv.decimal", f"got {decimal!r}, expected '.' or ','")
+    if decimal == "," and one["delimiter"] in (None, ","):
+        raise _fail(source, "csv.decimal", "decimal ',' needs a delimiter other than ',' (csv.delimiter, "
+                    "such as ';')")
+    units_row = spec.get("units_row")
+    if units_row is not None and not isinstance(units_row, bool):
+        raise _fail(source, "csv.units_row", f"got {units_row!r}, expected true or false")
+    skip = spec.get("skip_rows", 0)
+    if isinstance(skip, bool) or not isinstance(skip, int) or not 0 <= skip <= 10_000:
+        raise _fail(source, "csv.skip_rows", f"got {skip!r}, expected a whole number of lines from 0 to 10000")
+    if one["comment"] is not None and one["comment"] == one["delimiter"]:
+        raise _fail(source, "csv.comment", "the same character as csv.delimiter; expected another")
+    return CsvOptions(one["delimiter"], decimal, units_row, skip, one["comment"])
 
 
 def load_mapping(path: str | Path) -> LoggerMapping:
@@ -262,7 +297,7 @@ def import_files(files: Sequence[str | Path], mappings: Sequence[LoggerMapping],
             topic_cols = [tm.column for tm in mp.topics]
             needed = ([mp.time_column] if mp.time_column else []) + ([] if shared else topic_cols)
             try:
-                table = read_table(path, needed, topic_cols if shared else (), bar.update)
+                table = read_table(path, needed, topic_cols if shared else (), bar.update, mp.csv)
             except LabFileError as exc:
                 raise LabImportError(str(exc)) from None
             report.notes += [f"{path.name}: {note}" for note in table.notes]

@@ -23,6 +23,7 @@ from moto_vib_ros.recording.lab_formats import LabFileError, read_table
 pytest.importorskip("pyarrow")
 
 ROWS = 20_000
+G_ = 9.80665  # the g of a "g" unit (ISO 80000-3)
 rng = np.random.default_rng(5)
 T_S, A, B = np.arange(ROWS) / 400.0, rng.normal(1.0, 0.1, ROWS), rng.normal(800.0, 50.0, ROWS)
 
@@ -259,3 +260,75 @@ def test_parquet_feather_and_hdf5_tables_import_as_their_csv_does(tmp_path, caps
         err = capsys.readouterr().err
         assert said in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
         assert not (tmp_path / "refused").exists()
+
+
+def _preamble_file(path: Path, n: int, comments: bool, bad_row: int | None = None) -> np.ndarray:
+    """A DAQ's export: three preamble lines, a ';' header, a units row, decimal commas, 500 Hz, and (with
+    ``comments``) a '#' line every 10 000 rows. Returns the seat values in g."""
+    seat = np.round(1.0 + 0.05 * np.sin(2 * np.pi * 2.0 * np.arange(n) / 500.0), 6)
+    lines = ["Logger DX-4 export", "Serial: 0815;Channels: 2", "Sample rate: 500 Hz", "Zeit;Sitz", "ms;g"]
+    for i in range(n):
+        if comments and i % 10_000 == 5_000:
+            lines.append("# marker: pothole")
+        cell = "x,1" if i == bad_row else f"{seat[i]:.6f}".replace(".", ",")
+        lines.append(f"{2.0 * i:.1f}".replace(".", ",") + ";" + cell)
+    path.write_text("\n".join(lines) + "\n")
+    return seat
+
+
+@pytest.mark.parametrize("comments", [False, True], ids=["a preamble", "a preamble and comment lines"])
+def test_a_csv_block_in_the_mapping_says_how_the_file_is_written(tmp_path, capsys, monkeypatch, comments):
+    """120 000 rows after a preamble, imported as the mapping's ``csv:`` block says (delimiter, decimal
+    commas, units row, preamble lines, comments); what the mapping said is not repeated as detected. A bad
+    cell is named by its line in the file, comment and preamble lines counted."""
+    from moto_vib_ros.cli import main
+    from moto_vib_ros.recording.dataset import load_bag
+
+    n = 120_000
+    path = tmp_path / "daq.csv"
+    seat = _preamble_file(path, n, comments)
+    block = {"delimiter": ";", "decimal": ",", "units_row": True, "skip_rows": 3}
+    if comments:
+        block["comment"] = "#"
+    mapping = tmp_path / "m.yaml"
+    mapping.write_text(yaml.safe_dump({"csv": block, "time": {"column": "Zeit", "unit": "ms",
+                                                             "start": "2025-06-14T10:00:00Z"},
+                                       "topics": {"/imu/seat": {"column": "Sitz", "unit": "g"}}}))
+    spy = []
+    real = lab_csv_arrow.read
+    monkeypatch.setattr(lab_csv_arrow, "read", lambda *a: spy.append(real(*a)) or spy[-1])
+    assert main(["import", str(path), "--mapping", str(mapping), "--out", str(tmp_path / "bag")]) == 0
+    out = capsys.readouterr().out
+    assert "decimal commas" not in out and "units row" not in out and "delimiter" not in out, out
+    assert bool(spy and spy[0] is not None) is not comments  # pyarrow reads it unless comments need the lines
+    s = load_bag(tmp_path / "bag").streams[T.IMU_SEAT]
+    assert s.t.size == n
+    np.testing.assert_allclose(s.t - 1749895200.0, np.arange(n) / 500.0, atol=1e-6)
+    np.testing.assert_allclose(s.v, G_ * seat, rtol=1e-12)
+    bad_row = 70_000
+    _preamble_file(path, n, comments, bad_row=bad_row)
+    assert main(["import", str(path), "--mapping", str(mapping), "--out", str(tmp_path / "b2"), "--quiet"]) == 2
+    line = 5 + bad_row + 1 + (bad_row // 10_000 + (bad_row % 10_000 > 5_000) if comments else 0)
+    err = capsys.readouterr().err
+    assert f"line {line}, column 'Sitz': got 'x,1', expected a number" in err, (line, err)
+
+
+@pytest.mark.parametrize(("block", "said"), [
+    ({"decimal": ","}, "field 'csv.decimal': decimal ',' needs a delimiter other than ','"),
+    ({"delimiter": ";;"}, "field 'csv.delimiter': got ';;', expected one character"),
+    ({"skip_rows": -1}, "field 'csv.skip_rows': got -1, expected a whole number of lines"),
+    ({"units_row": "yes"}, "field 'csv.units_row': got 'yes', expected true or false"),
+    ({"sep": ";"}, "field 'csv.sep': unknown key"),
+    ({"comment": ";", "delimiter": ";"}, "field 'csv.comment': the same character as csv.delimiter"),
+])
+def test_a_wrong_csv_block_is_refused_naming_its_key(tmp_path, capsys, block, said):
+    from moto_vib_ros.cli import main
+
+    path = tmp_path / "x.csv"
+    path.write_text("t;a\n0;1\n1;2\n")
+    mapping = tmp_path / "m.yaml"
+    mapping.write_text(yaml.safe_dump({"csv": block, "time": {"column": "t"},
+                                       "topics": {"/imu/seat": {"column": "a"}}}))
+    assert main(["import", str(path), "--mapping", str(mapping), "--out", str(tmp_path / "bag"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert said in err and len(err.strip().splitlines()) == 1, err
