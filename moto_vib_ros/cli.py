@@ -62,6 +62,7 @@ def _standard_references(args: argparse.Namespace) -> list[str]:
 def cmd_frf(args: argparse.Namespace) -> int:
     """Frequency responses STH, AM, DPMI of a model: frf.csv, figures, summary.json."""
     from moto_vib_ros.analysis.figures import plot_response
+    from moto_vib_ros.analysis.standards import ISO5982_BAND_HZ, iso5982_sth
 
     model = load_model(args.model)
     f = _grid(args)
@@ -71,10 +72,13 @@ def cmd_frf(args: argparse.Namespace) -> int:
         curves = {"sth": resp.sth, "am": resp.am, "dpmi": resp.dpmi}
         with open(stage / "frf.csv", "w", newline="") as fh:  # provenance in summary.json: no comment line
             w = csv.writer(fh)
-            w.writerow(FRF_COLUMNS)
+            iso = not args.no_standard_reference  # ISO 5982 Annex C's STH beside the model's, in its band
+            w.writerow(FRF_COLUMNS + (("iso5982_sth_mag",) if iso else ()))
             cols = [f] + [x for q in ("sth", "am", "dpmi") for x in (curves[q].magnitude, curves[q].phase_deg)]
-            for row in zip(*cols, strict=True):
-                w.writerow([f"{v:.10g}" for v in row])
+            iso_mag = iso5982_sth(f).magnitude
+            in_band = (f >= ISO5982_BAND_HZ[0] - 1e-9) & (f <= ISO5982_BAND_HZ[1] + 1e-9)
+            for i, row in enumerate(zip(*cols, strict=True)):
+                w.writerow([f"{v:.10g}" for v in row] + ([f"{iso_mag[i]:.10g}" if in_band[i] else ""] if iso else []))
         refs = [load_reference(p) for p in [*_standard_references(args), *(args.reference or [])]]
         summary: dict[str, object] = {"model": model.name, "model_file": args.model or "default paper model",
                                       "n_frequencies": int(f.size),

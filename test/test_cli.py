@@ -18,8 +18,8 @@ from moto_vib_ros.model import package_share
 def _read_frf(path):
     with open(path) as fh:
         rows = [r for r in csv.reader(line for line in fh if not line.startswith("#"))]
-    assert tuple(rows[0]) == FRF_COLUMNS
-    return np.array(rows[1:], dtype=float)
+    assert tuple(rows[0]) == (*FRF_COLUMNS, "iso5982_sth_mag")
+    return np.array([[float(x) if x else np.nan for x in r] for r in rows[1:]])  # ISO 5982: empty off its band
 
 
 def test_frf_command_reproduces_paper(tmp_path):

@@ -61,7 +61,8 @@ def _frf(tmp_path: Path, model: str, tag: str, *extra: str) -> tuple[np.ndarray,
     assert main(["frf", "--model", model, "--out", str(out), *extra]) == 0
     with open(out / "frf.csv") as fh:
         rows = [r for r in csv.reader(line for line in fh if not line.startswith("#"))]
-    return np.array(rows[1:], dtype=float), json.loads((out / "summary.json").read_text())
+    return np.array([[float(x) if x else np.nan for x in r] for r in rows[1:]]), json.loads(
+        (out / "summary.json").read_text())
 
 
 HEAVY = {"effect": "rider_mass_scale", "scale": 1.5}

@@ -12,6 +12,7 @@ linear effects exact, element effects by their named equivalent linearisation, l
 
 from __future__ import annotations
 
+import csv
 from pathlib import Path
 from typing import Any
 
@@ -149,6 +150,24 @@ def make_validation_report(bag: str | Path, out: str | Path, model: Model | None
             lines.append(f"| {q.upper()} | {e['coherent_bins']}/{f.size} | {'-' if eps is None else f'{eps:.4f}'} | "
                          f"{refs_txt} |")
         lines += ["", *[f"![{q}]({q}.png)" for q in res["quantities"]], ""]
+        write_curves_csv(res, out / "curves.csv")
         (out / "validation.json").write_text(json_text(res))
         (out / "report.md").write_text("\n".join(lines))
     return res
+
+
+CURVE_COLUMNS = ("quantity", "unit", "freq_hz", "measured_magnitude", "measured_phase_deg", "coherence", "coherent",
+                 "model_magnitude")
+
+
+def write_curves_csv(result: dict[str, Any], path: Path) -> None:
+    """:func:`validate`'s curves as one long table: a row per quantity and frequency (H1 estimate, its
+    coherence and whether it counts for eps, the model's magnitude); pandas reads it as it is."""
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CURVE_COLUMNS)
+        for q, e in result["quantities"].items():
+            for f, m, ph, coh, mod in zip(e["freq_hz"], e["measured_magnitude"], e["measured_phase_deg"],
+                                          e["coherence"], e["model_magnitude"], strict=True):
+                w.writerow([q, UNITS.get(q, "N s/m"), f"{f:.10g}", f"{m:.10g}", f"{ph:.10g}", f"{coh:.6g}",
+                            int(coh >= result["min_coherence"]), f"{mod:.10g}"])

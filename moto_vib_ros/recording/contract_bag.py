@@ -50,7 +50,7 @@ def write_contract_bag(path: str | Path, streams: dict[str, tuple[np.ndarray, np
     pos = dict.fromkeys(topics, 0)
     quota = max(1, CHUNK_MESSAGES // max(len(topics), 1))
     with BagRecorder(path, split_duration_s=0, flush_period_s=1e9, custom_data=custom_data, blocks=True) as rec:
-        for topic in topics:
+        for topic in streams:  # channels in the order given, as a recorder registers them
             rec.add_topic(topic, T.INPUT_TYPES[topic])
         while True:
             open_ = [k for k in topics if pos[k] < stamps[k].size]

@@ -28,6 +28,18 @@ def test_rig_bag_measured_curves_match_model(tmp_path):
         np.testing.assert_allclose(np.array(e["measured_magnitude"])[band], model_q, rtol=0.03, err_msg=q)
         assert (tmp_path / f"{q}.png").stat().st_size > 10_000
     assert "paper_text_experimental_points" in res["quantities"]["sth"]["references"]
+    # the same curves as one long table that pandas reads as it is
+    import pandas as pd
+
+    df = pd.read_csv(tmp_path / "curves.csv")
+    for q in ("sth", "am", "dpmi"):
+        rows, e = df[df.quantity == q], res["quantities"][q]
+        np.testing.assert_allclose(rows.freq_hz, e["freq_hz"], rtol=1e-9)
+        np.testing.assert_allclose(rows.measured_magnitude, e["measured_magnitude"], rtol=1e-9)
+        np.testing.assert_allclose(rows.model_magnitude, np.abs(getattr(rider_responses(model, rows.freq_hz.to_numpy()),
+                                                                        q).value), rtol=1e-9)
+        assert int(rows.coherent.sum()) == e["coherent_bins"] and set(rows.unit) == {
+            {"sth": "-", "am": "kg", "dpmi": "N s/m"}[q]}
 
 
 def test_heavier_rider_is_seen_in_measured_apparent_mass(tmp_path):

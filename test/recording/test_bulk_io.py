@@ -136,7 +136,7 @@ def _by_message(path: Path, streams: dict[str, tuple[np.ndarray, np.ndarray]]) -
     events = sorted((float(ti), topic, float(vi)) for topic, (t, v) in streams.items()
                     for ti, vi in zip(t, v, strict=True))
     with BagRecorder(path, split_duration_s=0, flush_period_s=1e9, custom_data={"synthetic": "true"}) as rec:
-        for topic in sorted(streams):
+        for topic in streams:
             rec.add_topic(topic, T.INPUT_TYPES[topic])
         for t, topic, v in events:
             rec.write(topic, round(t * 1e9), encode_contract(topic, t, v, "test_", 0.0009))

@@ -227,6 +227,11 @@ def test_frf_csv_reads_with_plain_pandas(tmp_path):
     assert main(["frf", "--out", str(tmp_path), "--points", "20"]) == 0
     df = pd.read_csv(tmp_path / "frf.csv")
     assert list(df.columns)[:2] == ["freq_hz", "sth_mag"] and len(df) == 20
+    # ISO 5982:2001 Annex C's STH beside the model's, within its 0.5-20 Hz band: its check value at 20 Hz
+    assert df.iso5982_sth_mag.iloc[-1] == pytest.approx(0.495, abs=5e-4) and df.freq_hz.iloc[-1] == 20.0
+    assert df.iso5982_sth_mag[df.freq_hz < 0.5].isna().all() and df.iso5982_sth_mag[df.freq_hz >= 0.5].notna().all()
+    assert main(["frf", "--out", str(tmp_path / "none"), "--points", "20", "--no-standard-reference"]) == 0
+    assert "iso5982_sth_mag" not in pd.read_csv(tmp_path / "none" / "frf.csv").columns
     assert json.loads((tmp_path / "summary.json").read_text())["model_file"] == "default paper model"
 
 
