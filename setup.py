@@ -37,12 +37,12 @@ setup(
             "ros-jazzy-rosgraph-msgs",
         ],
         "data": ["pandas>=2", "pyarrow>=14"],  # export --format parquet, Ride.to_dataframe()
-        "lab": ["npTDMS>=1.9", "asammdf>=8"],  # import of TDMS and MDF logger files
+        "lab": ["npTDMS>=1.9", "asammdf>=8", "tables>=3.8"],  # import of TDMS, MDF and HDF5 logger files
         "foxglove": ["foxglove-sdk>=0.14"],  # the node's read-only WebSocket server (foxglove_port)
         "fleet": ["dask[distributed]>=2024.1"],  # moto-vib fleet: one Dask task per ride
         "fast": ["numba>=0.60"],  # the compiled batch-simulation engine (dynamics/compiled.py)
-        "test": ["pytest>=7", "ruff>=0.5", "pandas>=2", "pyarrow>=14", "npTDMS>=1.9", "asammdf>=8", "hypothesis>=6",
-                 "dask[distributed]>=2024.1", "numba>=0.60",
+        "test": ["pytest>=7", "pytest-xdist>=3", "ruff>=0.5", "pandas>=2", "pyarrow>=14", "npTDMS>=1.9", "asammdf>=8",
+                 "tables>=3.8", "hypothesis>=6", "dask[distributed]>=2024.1", "numba>=0.60",
                  "colcon-core>=0.15", "colcon-ros>=0.4", "foxglove-sdk>=0.14", "websockets>=12"],  # test/ros/test_packaging.py builds with colcon
     },
     zip_safe=True,
