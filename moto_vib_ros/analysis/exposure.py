@@ -118,7 +118,8 @@ def make_exposure_report(bag: str | Path, out_dir: str | Path, topic: str = T.IM
         starts = np.cumsum([0.0] + [t[-1] - t[0] for t, _ in periods])  # segments end to end
         plot_exposure([(t - t[0] + t0, aw, running_rms(t, aw)) for (t, aw), t0 in zip(periods, starts, strict=False)],
                       off["aw_rms"], ACTION_A8, LIMIT_A8,
-                      f"ISO 2631-1 seat vertical exposure: {Path(bag).name}", out / "exposure.png")
+                      f"ISO 2631-1 seat vertical exposure: {Path(bag).name}", out / "exposure.png",
+                      daily_exposure_s / 3600.0)
         (out / "exposure.json").write_text(json_text(res))
         h = lambda s: "never" if not np.isfinite(s) else f"{s / 3600:.2f} h"  # noqa: E731
         excluded = res["excluded_samples"]

@@ -39,17 +39,19 @@ def plot_response(
         ax_m.plot(resp.freq_hz, resp.magnitude, label=label)
         ax_p.plot(resp.freq_hz, resp.phase_deg, label=label)
     markers = "osD^v<>"
-    for i, ref in enumerate(references):
+    for i, ref in enumerate(references):  # one marker and colour per reference, in both panels
         c = ref.curves.get(quantity)
         if c is None:
             continue
-        ax_m.plot(c.freq_hz, c.magnitude, markers[i % len(markers)], mfc="none", label=ref.label)
+        style = {"marker": markers[i % len(markers)], "ls": "none", "mfc": "none",
+                 "color": f"C{(len(curves) + i) % 10}", "label": ref.label}
+        ax_m.plot(c.freq_hz, c.magnitude, **style)
         if c.phase_deg is not None:
-            ax_p.plot(c.freq_hz, c.phase_deg, markers[i % len(markers)], mfc="none", label=ref.label)
+            ax_p.plot(c.freq_hz, c.phase_deg, **style)
     for ax in (ax_m, ax_p):
         ax.set_xlabel("Frequency [Hz]")
-        ax.grid(True, alpha=0.3)
-        ax.set_xlim(left=0)
+        ax.set_xscale("log")  # as every frequency axis of the project: the band spans decades
+        ax.grid(True, which="both", alpha=0.3)
     ax_m.set_ylabel(ylabel)
     ax_p.set_ylabel("Phase [deg]")
     ax_m.legend(fontsize=8)
@@ -126,26 +128,41 @@ def plot_residual_nrmse(t: np.ndarray, v: np.ndarray, path: str | Path) -> None:
 
 
 def plot_exposure(segments: list[tuple[np.ndarray, np.ndarray, np.ndarray]], aw_rms: float, action: float,
-                  limit: float, title: str, path: str | Path) -> None:
-    """Weighted acceleration, its 1 s running r.m.s. and the Directive's daily action and limit values;
-    ``segments`` are (t, a_w, running r.m.s.) of each time-line segment, put end to end."""
-    fig, ax = plt.subplots(figsize=(11, 4))
+                  limit: float, title: str, path: str | Path, daily_exposure_h: float = 8.0) -> plt.Figure:
+    """Top: weighted acceleration and its 1 s running r.m.s. (what MTVV reads). Bottom, like with like: the
+    overall r.m.s. from the start (what becomes a_w) against the a_w that gives the Directive's daily
+    action and limit A(8) over ``daily_exposure_h`` of riding (A(8) = a_w sqrt(T / 8 h)). ``segments`` are
+    (t, a_w, running r.m.s.) of each time-line segment, put end to end."""
+    fig, (ax, ax_c) = plt.subplots(2, 1, figsize=(11, 6), sharex=True)
+    power, count = 0.0, 0
     for i, (t, aw, running) in enumerate(segments):
         ax.plot(t, aw, lw=0.5, color="0.6", label="weighted acceleration a_w(t) (Wk)" if i == 0 else None)
         ax.plot(t, running, lw=1.2, color="C0", label="running r.m.s. (1 s)" if i == 0 else None)
+        overall = np.sqrt((power + np.cumsum(aw**2)) / (count + np.arange(1, aw.size + 1)))
+        power, count = power + float(np.sum(aw**2)), count + aw.size
+        ax_c.plot(t, overall, lw=1.2, color="k", label="overall r.m.s. from the start" if i == 0 else None)
         if i:
-            ax.axvline(t[0], color="0.3", lw=0.8, ls=":", label="stamp jump (segments end to end)" if i == 1 else None)
-    ax.axhline(action, color="orange", ls="--", label=f"EU action value A(8) {action} m/s^2")
-    ax.axhline(limit, color="red", ls="--", label=f"EU limit value A(8) {limit} m/s^2")
-    ax.axhline(aw_rms, color="k", lw=0.8, label=f"a_w = {aw_rms:.3f} m/s^2")
-    ax.set_xlabel("time since start [s]")
+            for a in (ax, ax_c):
+                a.axvline(t[0], color="0.3", lw=0.8, ls=":", label="stamp jump (segments end to end)"
+                          if i == 1 and a is ax else None)
+    scale = np.sqrt(8.0 / daily_exposure_h)
+    ax_c.axhline(action * scale, color="orange", ls="--",
+                 label=f"a_w giving the action value A(8) {action} m/s^2 over {daily_exposure_h:g} h")
+    ax_c.axhline(limit * scale, color="red", ls="--",
+                 label=f"a_w giving the limit value A(8) {limit} m/s^2 over {daily_exposure_h:g} h")
+    ax_c.axhline(aw_rms, color="C0", lw=0.8, label=f"a_w = {aw_rms:.3f} m/s^2 (the whole ride)")
+    ax_c.set_xlabel("time since start [s]")
     ax.set_ylabel("weighted acceleration [m/s^2]")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="upper right")
+    ax_c.set_ylabel("overall r.m.s. [m/s^2]")
+    ax_c.set_ylim(bottom=0)
+    for a in (ax, ax_c):
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7, loc="upper right")
     ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return fig
 
 
 def plot_fleet_parameters(recurring: list[dict[str, Any]], rides: list[dict[str, Any]], path: str | Path) -> None:

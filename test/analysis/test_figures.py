@@ -40,6 +40,10 @@ def _check(figures):
             if "PSD" in ax.get_ylabel():
                 lo, hi = ax.get_xlim()
                 assert lo == pytest.approx(BAND_HZ[0]) and hi == pytest.approx(BAND_HZ[1]), path
+                labels = [line.get_label() for line in ax.lines]
+                assert "noise floor (sensors alone)" in labels, (path, labels)  # what the residual is judged by
+            if "frequency" in ax.get_xlabel().lower():
+                assert ax.get_xscale() == "log", f"{path}: a linear frequency axis"
 
 
 @pytest.mark.parametrize("argv", [
@@ -52,3 +56,47 @@ def _check(figures):
 def test_every_figure_has_labelled_axes_with_units(tmp_path, saved, argv):
     assert main([a.format(tmp=tmp_path) for a in argv]) == 0
     _check(saved)
+
+
+def test_a_reference_keeps_its_marker_and_colour_in_both_panels(tmp_path):
+    """A reference without phase before one with it: the second is drawn alike in magnitude and phase."""
+    import numpy as np
+
+    from moto_vib_ros.analysis.figures import plot_response
+    from moto_vib_ros.analysis.reference import Reference
+    from moto_vib_ros.dsp.response import FrequencyResponse
+    from moto_vib_ros.dynamics.frequency import rider_responses
+    from moto_vib_ros.model import load_model
+
+    f = np.geomspace(0.5, 20, 12)
+    model = rider_responses(load_model(), f)
+    a, b = Reference("a.csv", "a"), Reference("b.csv", "b")  # (path, label): a without phase, b with it
+    a.curves["sth"] = FrequencyResponse(f, np.abs(model.sth.value), name="sth", phase_known=False)
+    b.curves["sth"] = FrequencyResponse(f, model.sth.value * 1.1, name="sth")
+    fig = plot_response("sth", [("model", model.sth)], [a, b], tmp_path / "sth.png")
+    mag, phase = fig.axes[0], fig.axes[1]
+    drawn = {ax: {line.get_label(): (line.get_marker(), line.get_color()) for line in ax.lines} for ax in (mag, phase)}
+    assert drawn[mag]["b"] == drawn[phase]["b"] and drawn[mag]["a"] != drawn[mag]["b"]
+    assert "a" not in drawn[phase]
+
+
+def test_the_exposure_figure_compares_like_with_like(tmp_path):
+    """The daily action and limit values are drawn as the a_w that reaches them over the day's riding
+    (A(8) = a_w sqrt(T / 8 h)) beside the overall r.m.s. from the start, whose end is the ride's a_w."""
+    import numpy as np
+
+    from moto_vib_ros.analysis.figures import plot_exposure
+
+    rng = np.random.default_rng(2)
+    t = np.arange(20_000) / 100.0
+    aw = rng.normal(0.0, 0.6, t.size)
+    running = np.sqrt(np.convolve(aw**2, np.ones(100) / 100, mode="same"))
+    aw_rms = float(np.sqrt(np.mean(aw**2)))
+    fig = plot_exposure([(t, aw, running)], aw_rms, 0.5, 1.15, "test", tmp_path / "e.png", daily_exposure_h=2.0)
+    lines = {line.get_label(): line for line in fig.axes[1].lines}
+    assert lines["overall r.m.s. from the start"].get_ydata()[-1] == pytest.approx(aw_rms, rel=1e-12)
+    action = next(v for k, v in lines.items() if k.startswith("a_w giving the action value"))
+    limit = next(v for k, v in lines.items() if k.startswith("a_w giving the limit value"))
+    assert action.get_ydata()[0] == pytest.approx(0.5 * 2.0) and limit.get_ydata()[0] == pytest.approx(1.15 * 2.0)
+    assert not any(k.startswith("a_w giving") for k in (line.get_label() for line in fig.axes[0].lines))
+

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from scipy import signal
 
+from moto_vib_ros.analysis.diagnose.classify import noise_only_residual_psd
 from moto_vib_ros.analysis.diagnose.result import DiagnosisResult
 from moto_vib_ros.analysis.diagnose.settings import BAND_HZ
 from moto_vib_ros.analysis.validate import model_magnitude
@@ -40,6 +41,9 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
             ax.loglog(f[1:], S[1:], label=f"residual {label}", **style)
         f, S = signal.welch(before.meas[out_k][hold], d.fs, nperseg=int(8 * d.fs))
         ax.loglog(f[1:], S[1:], "k:", label="measured")
+        floor = noise_only_residual_psd(result.final_model, d, k.split(".")[0], out_k)
+        if floor is not None:  # what the classification judges the residual against
+            ax.loglog(f[1:], floor(f[1:]), color="0.4", lw=0.8, ls="--", label="noise floor (sensors alone)")
         ax.set_xlim(*BAND_HZ)  # the analysis band: nothing outside it is fitted or judged
         ax.set_ylabel(f"{k} PSD [({UNITS[out_k]})²/Hz]")
         ax.grid(True, which="both", alpha=0.3)
@@ -77,6 +81,8 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
         fig.savefig(out / "curves_before_after.png", dpi=110)
         plt.close(fig)
         files.append("curves_before_after.png")
+    if not result.rounds:  # nothing fitted: no contribution to draw
+        return files
     # Time series of the fitted effect's contribution
     k = keys[0]
     out_k = k.split(".")[1]
@@ -88,7 +94,7 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
     ax.plot(d.t[sl] - d.t[0], after.pred[k][sl], label="model after", **AFTER)
     ax.set_xlabel("time since start [s]")
     ax.set_ylabel(f"{k}, dynamic [{UNITS[out_k]}]")
-    ax.set_title("Fitted effect: " + (", ".join(r.effect.name for r in result.rounds) or "none"))
+    ax.set_title("Fitted effect: " + ", ".join(r.effect.name for r in result.rounds))
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "fitted_effect.png", dpi=110)
