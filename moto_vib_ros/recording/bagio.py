@@ -287,6 +287,11 @@ class BagRecorder:
         if self.newest_t_ns is not None and self._unflushed_from_ns is not None:
             self._flush_if_due(self.newest_t_ns)
 
+    def mark(self, key: str, value: str) -> None:
+        """Set ``custom_data[key]`` in ``metadata.yaml`` now (it stays through a crash)."""
+        self.custom[key] = value
+        _write_metadata(self.path, self.files, self.topics, self.custom)
+
     def write_block(self, parts: Sequence[tuple[str, np.ndarray, np.ndarray]]) -> None:
         """Write ``(topic, stamps_ns, payloads)`` parts as one chunk: each part's log times ascending (int64
         ns), its messages one row each of an (n, size) uint8 array; equal times go in ``parts`` order."""

@@ -206,6 +206,15 @@ class RecorderProcess:
                 self.error = self.error or f"{self.path}: the recorder process did not finish within {timeout:g} s"
 
 
+SYNTHETIC_FRAME = b"synthetic_"  # the frame-id prefix of the SYNTHETIC sample bags' messages (samples.py)
+
+
+def _synthetic_frame(data: bytes) -> bool:
+    """Whether a CDR message's ``header.frame_id`` (after encapsulation, stamp and string length) is a
+    SYNTHETIC sample's."""
+    return data[16:16 + len(SYNTHETIC_FRAME)] == SYNTHETIC_FRAME
+
+
 def _serve(conn: Connection, config: dict[str, Any]) -> int:
     """The child: open the bag, write every batch received, close the bag on 'close' or end of file."""
     try:
@@ -232,6 +241,8 @@ def _serve(conn: Connection, config: dict[str, Any]) -> int:
             if isinstance(msg, tuple) and msg and msg[0] == "close":
                 break
             rec.write_batch([(names[i], t_ns, data) for i, t_ns, data in msg])
+            if "synthetic" not in rec.custom and any(_synthetic_frame(data) for _, _, data in msg[:64]):
+                rec.mark("synthetic", "true")  # a ride recorded from SYNTHETIC inputs is SYNTHETIC too
             try:
                 conn.send(("stats", rec.messages_written, len(rec.files), rec.newest_t_ns))
             except OSError:

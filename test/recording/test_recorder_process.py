@@ -228,3 +228,24 @@ def test_a_recorder_on_a_full_disk_says_so_once_without_a_traceback(tmp_path):
     raised, lost, error = run.stdout.split(maxsplit=2)
     assert int(raised) > 0 and int(lost) > 0, run.stdout  # every message after the failure is counted as lost
     assert "recording failed" in error and "File too large" in error, error
+
+
+@pytest.mark.parametrize(("prefix", "synthetic"), [("synthetic_", True), ("lab_", False)])
+def test_a_ride_recorded_from_synthetic_inputs_stays_synthetic(tmp_path, prefix, synthetic):
+    """Inputs whose frame ids are the SYNTHETIC sample bags' (``synthetic_*``) mark the recording
+    SYNTHETIC in its metadata, as soon as they arrive; a lab's frames do not."""
+    from moto_vib_ros.recording.bagio import read_custom_data
+    from moto_vib_ros.recording.contract_bag import encode_contract
+    from moto_vib_ros.recording.dataset import load_bag
+
+    bag = tmp_path / "bag"
+    rec = RecorderProcess(bag, TOPICS)
+    for k in range(200):
+        rec.write(T.ROAD_FRONT, round(k * 1e7), encode_contract(T.ROAD_FRONT, k / 100, 1e-3 * k, prefix))
+    rec.flush()
+    deadline = time.monotonic() + 10
+    while synthetic and read_custom_data(bag).get("synthetic") != "true" and time.monotonic() < deadline:
+        time.sleep(0.05)  # the child marks the bag on the batch it writes
+    assert (read_custom_data(bag).get("synthetic") == "true") is synthetic  # while recording
+    rec.close()
+    assert load_bag(bag).synthetic is synthetic

@@ -65,6 +65,7 @@ def test_replay_node_recording_end_to_end(tmp_path):
     assert "recorded" in out, out
     assert node.returncode == 0 and "Traceback" not in out, out  # SIGINT ends the input thread's wait cleanly
     ride = load_bag(rec)
+    assert ride.synthetic  # recorded from the SYNTHETIC sample bag: the recording says so too
     s = ride.streams
     front, rear = s[T.ROAD_FRONT], s[T.ROAD_REAR]
     # The bag's clock is the ride's (use_sim_time): it starts at the first sample and lasts the ride,
