@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.html_report import write_html_report
 from moto_vib_ros.dsp.iso2631 import (
     ACTION_A8,
     EIGHT_HOURS_S,
@@ -151,4 +152,5 @@ def make_exposure_report(bag: str | Path, out_dir: str | Path, topic: str = T.IM
                 lines.append(f"Live node ({side} seat): A(8) {live['a8']:.4f} m/s^2, VDV {live['vdv']:.4f} m/s^1.75")
         lines += ["", "![exposure](exposure.png)", ""]
         (out / "report.md").write_text("\n".join(lines))
+        write_html_report(out / "report.md", f"ISO 2631-1 exposure: {Path(bag).name}")
     return res

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.html_report import write_html_report
 from moto_vib_ros.dsp.plausibility import IMU_TOPICS, MODEL_BAND_TOP_HZ
 from moto_vib_ros.dsp.spectra import log_band_grid
 from moto_vib_ros.dynamics.frequency import goodness_of_fit, rider_responses
@@ -106,11 +107,12 @@ def make_report(bag: str | Path, out: str | Path, model: Model | None = None) ->
             summary["final_nrmse"] = {"seat": float(v[-1, 0]), "head": float(v[-1, 1]), "force": float(v[-1, 2])}
 
         (out / "report.json").write_text(json_text(summary))
-        (out / "report.md").write_text(_markdown(summary))
+        (out / "report.md").write_text(_markdown(summary, {p.name for p in out.glob("*.png")}))
+        write_html_report(out / "report.md", f"Session report: {Path(str(summary.get('bag', out))).name}")
     return summary
 
 
-def _markdown(s: dict[str, Any]) -> str:
+def _markdown(s: dict[str, Any], figures: set[str]) -> str:
     lines = [f"# moto_vib session report: `{s['bag']}`", "", f"Model: `{s['model']}`", "",
              *([s["segments_note"], ""] if s.get("segments_note") else []),
              *[f"Linearised for the analytic curves: {note}" for note in s.get("linearisation", [])], "",
@@ -128,6 +130,8 @@ def _markdown(s: dict[str, Any]) -> str:
         n = s["final_nrmse"]
         lines += ["", f"Final running NRMSE (measured - predicted): seat {n['seat']:.3f}, head {n['head']:.3f}, "
                       f"force {n['force']:.3f}"]
-    lines += ["", "![predicted vs measured](predicted_vs_measured.png)", "",
-              "![running STH and AM](running_sth_am.png)", "", "![residual NRMSE](residual_nrmse.png)", ""]
-    return "\n".join(lines)
+    for alt, name in (("predicted vs measured", "predicted_vs_measured.png"), ("running STH and AM",
+                      "running_sth_am.png"), ("residual NRMSE", "residual_nrmse.png")):
+        if name in figures:  # only what was drawn: a ride without the node's outputs has fewer
+            lines += ["", f"![{alt}]({name})"]
+    return "\n".join([*lines, ""])

@@ -20,6 +20,7 @@ import numpy as np
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.alignment import AlignedRide, AlignmentError
+from moto_vib_ros.analysis.html_report import write_html_report
 from moto_vib_ros.analysis.reference import Reference, load_reference
 from moto_vib_ros.dsp.plausibility import MODEL_BAND_TOP_HZ
 from moto_vib_ros.dsp.response import FrequencyResponse
@@ -138,9 +139,9 @@ def make_validation_report(bag: str | Path, out: str | Path, model: Model | None
             h = np.array(e["measured_magnitude"]) * np.exp(1j * np.radians(e["measured_phase_deg"]))
             measured = Reference("measured", f"measured (H1, coherence >= {res['min_coherence']})")
             measured.curves[q] = FrequencyResponse(f[ok], h[ok], name=q)
-            plot_response(q, [(f"model: {model.name}", getattr(dense, q))], [measured, *refs], out / f"{q}.png",
-                          title_suffix=" - validation")
             eps = e["eps_model_vs_measured"]
+            plot_response(q, [(f"model: {model.name}", getattr(dense, q))], [measured, *refs], out / f"{q}.png",
+                          title_suffix=" - validation" + ("" if eps is None else f", ε (eq. 18) = {eps:.3f}"))
 
             def fmt(x: float | None) -> str:
                 return "- (< 3 points)" if x is None else f"{x:.4f}"
@@ -153,6 +154,7 @@ def make_validation_report(bag: str | Path, out: str | Path, model: Model | None
         write_curves_csv(res, out / "curves.csv")
         (out / "validation.json").write_text(json_text(res))
         (out / "report.md").write_text("\n".join(lines))
+        write_html_report(out / "report.md", f"Validation: {Path(bag).name}")
     return res
 
 

@@ -4,6 +4,7 @@ spectra over the analysis band only. Figures are inspected as they are saved."""
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import matplotlib.figure
 import pytest
@@ -56,6 +57,17 @@ def _check(figures):
 def test_every_figure_has_labelled_axes_with_units(tmp_path, saved, argv):
     assert main([a.format(tmp=tmp_path) for a in argv]) == 0
     _check(saved)
+    if argv[0] == "frf":
+        return
+    # beside report.md, one self-contained page: its tables, and every figure it names embedded
+    out = Path(argv[argv.index("--out") + 1].format(tmp=tmp_path))
+    page = (out / "report.html").read_text()
+    names = re.findall(r"!\[[^\]]*\]\(([^)]+\.png)\)", (out / "report.md").read_text())
+    assert names and page.count('src="data:image/png;base64,') == len(names), names
+    assert "<table>" in page and 'src="' + names[0] not in page
+    if argv[0] == "validate":  # eps of eq. 18 on each validation plot
+        titles = [fig._suptitle.get_text() for _, fig in saved if fig._suptitle is not None]
+        assert any("ε (eq. 18) = 0." in t for t in titles), titles
 
 
 def test_a_reference_keeps_its_marker_and_colour_in_both_panels(tmp_path):

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from moto_vib_ros.analysis.diagnose.selection import diagnose
+from moto_vib_ros.analysis.html_report import write_html_report
 from moto_vib_ros.model import Model, save_model
 from moto_vib_ros.outputs import json_text, output_folder
 from moto_vib_ros.progress import LazyBar
@@ -30,6 +31,7 @@ def make_diagnosis_report(bag: str | Path, out: str | Path, model: Model | None 
                              figures=diagnosis_figures(result, stage))
         (stage / "diagnosis.json").write_text(json_text(doc))
         (stage / "report.md").write_text(markdown(doc))
+        write_html_report(stage / "report.md", f"Diagnosis: {Path(str(doc['bag'])).name}")
     return doc
 
 
