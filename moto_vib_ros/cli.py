@@ -16,14 +16,13 @@ from pathlib import Path
 
 import numpy as np
 
-from moto_vib_ros.analysis.reference import ReferenceFileError, load_reference
+from moto_vib_ros.analysis.reference import load_reference
 from moto_vib_ros.cli_args import POSITIVE, OneLineParser, error_line, number
 from moto_vib_ros.dynamics.frequency import default_grid, goodness_of_fit, peak, rider_responses
-from moto_vib_ros.model import ModelConfigError, load_model
+from moto_vib_ros.errors import MotoVibError
+from moto_vib_ros.model import load_model
 from moto_vib_ros.outputs import json_text, output_folder, write_text_atomic
 from moto_vib_ros.progress import reading_progress
-from moto_vib_ros.recording.bagio import BagError
-from moto_vib_ros.recording.lab_import import LabImportError
 
 # Numeric options, checked on entry (finite, in range): one line and exit 2 otherwise.
 FREQUENCY = number("a frequency [Hz]", 0.0, 1e4, open_low=True)
@@ -37,7 +36,7 @@ WORKERS = number("a number of worker processes", 1, 256, integer=True)
 FRF_COLUMNS = ("freq_hz", "sth_mag", "sth_phase_deg", "am_mag", "am_phase_deg", "dpmi_mag", "dpmi_phase_deg")
 
 
-class CliError(Exception):
+class CliError(MotoVibError):
     """A user error to report in one line."""
 
 
@@ -333,10 +332,10 @@ def cmd_layout(args: argparse.Namespace) -> int:
     from moto_vib_ros.live.layout import load_layout, namespaced_layout, valid_namespace
 
     if not valid_namespace(args.namespace):
-        raise ValueError(f"--namespace: got {args.namespace!r}, expected a ROS namespace such as /bike1")
+        raise CliError(f"--namespace: got {args.namespace!r}, expected a ROS namespace such as /bike1")
     out = Path(args.out)
     if out.exists():
-        raise ValueError(f"{out}: exists already; expected a new file for the layout (nothing was overwritten)")
+        raise CliError(f"{out}: exists already; expected a new file for the layout (nothing was overwritten)")
     out.parent.mkdir(parents=True, exist_ok=True)
     write_text_atomic(out, json_text(namespaced_layout(load_layout(), args.namespace)) + "\n")
     print(f"wrote {out}: the Foxglove layout for a node under {'/' + args.namespace.strip('/')}")
@@ -502,9 +501,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         with reading_progress(not getattr(args, "quiet", False)):  # a bar with its total per bag read
             return int(args.func(args))
-    except (CliError, ModelConfigError, ReferenceFileError, BagError, LabImportError, KeyError, ValueError) as exc:
-        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-        print(error_line("moto-vib", msg), file=sys.stderr)
+    except MotoVibError as exc:  # a user's error; anything else is a bug, and a traceback says where
+        print(error_line("moto-vib", str(exc)), file=sys.stderr)
         return 2
     except KeyboardInterrupt:  # Ctrl-C: one line, the shell's status for SIGINT
         print(error_line("moto-vib", f"{argv[0]} stopped by Ctrl-C before it finished"), file=sys.stderr)

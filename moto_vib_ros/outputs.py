@@ -22,12 +22,14 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from moto_vib_ros.errors import MotoVibError
+
 __all__ = ["LOCK_NAME", "OutputError", "json_text", "new_folder", "output_folder", "write_text_atomic"]
 
 LOCK_NAME = ".moto-vib.lock"
 
 
-class OutputError(ValueError):
+class OutputError(MotoVibError):
     """An output place that cannot be used (busy, not a folder, not empty), naming it."""
 
 

@@ -19,6 +19,7 @@ from scipy import interpolate, signal
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.dynamics.simulate import finer_grid
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model.effects.wheelbase_delay import MIN_SPEED_M_S
 from moto_vib_ros.model.realisation import InputTransform
 from moto_vib_ros.model.rear_wheel import rear_contact_times, travelled_distance
@@ -31,7 +32,7 @@ ROAD_TOPICS = (T.ROAD_FRONT, T.ROAD_REAR)
 CACHE_BYTES = 256 << 20  # evaluated streams kept (an hour at 400 Hz is 11.5 MB a stream): the rest is re-evaluated
 
 
-class AlignmentError(ValueError):
+class AlignmentError(MotoVibError):
     """Streams that cannot be put on a common grid, saying what is missing."""
 
 

@@ -28,6 +28,7 @@ from moto_vib_ros.dsp.iso2631 import (
     weighted_acceleration,
 )
 from moto_vib_ros.dsp.plausibility import WK_BAND_TOP_HZ, check_streams
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model import STANDARD_GRAVITY
 from moto_vib_ros.outputs import json_text, output_folder
 from moto_vib_ros.recording.dataset import load_bag
@@ -60,7 +61,7 @@ def exposure_of_bag(bag: str | Path, topic: str = T.IMU_SEAT, gravity: float = S
     segment, ``[(t [s], a_w [m/s^2]), ...]`` (one unless stamp jumps split the ride)."""
     ride = load_bag(bag)
     if topic not in ride.streams:
-        raise ValueError(ride.missing(topic))
+        raise MotoVibError(ride.missing(topic))
     check_streams({topic: (ride.streams[topic].t, ride.streams[topic].v)}, [topic], WK_BAND_TOP_HZ,
                   "ISO 2631-1's Wk weighting", source=str(bag))
     periods: list[tuple[np.ndarray, np.ndarray]] = []
@@ -84,11 +85,11 @@ def exposure_of_bag(bag: str | Path, topic: str = T.IMU_SEAT, gravity: float = S
             continue
         periods.append((t, aw))
     if kept < 2 or sum(excluded.values()) > kept:  # more left out than kept: no honest exposure figure
-        raise ValueError(f"{bag}: {topic} has {kept} valid samples and {sum(excluded.values())} left out "
+        raise MotoVibError(f"{bag}: {topic} has {kept} valid samples and {sum(excluded.values())} left out "
                          f"({', '.join(f'{k}: {n}' for k, n in excluded.items()) or 'none'}); expected a "
                          "mostly valid seat acceleration")
     if not periods:
-        raise ValueError(f"{bag}: {topic} spans {max(short, default=0.0):.2f} s; expected at least 1 s of samples")
+        raise MotoVibError(f"{bag}: {topic} spans {max(short, default=0.0):.2f} s; expected at least 1 s of samples")
     summaries = [summarise(t, aw, daily_exposure_s) for t, aw in periods]
     summary = (summaries[0] if len(summaries) == 1 else combine_periods(summaries, daily_exposure_s)).as_dict()
     out: dict[str, Any] = {"bag": str(bag), "topic": topic, "weighting": "Wk", "sample_rate_hz": fs,

@@ -31,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.outputs import json_text
 
 CONNECT_TIMEOUT_S = 20.0  # a scheduler's connect and handshake
@@ -40,7 +41,7 @@ CONSENSUS_SHARE = 0.5  # an effect in at least this share of the diagnosed rides
 METRICS = ("seat_nrmse", "head_nrmse", "force_nrmse", "sth_eps", "am_eps")
 
 
-class FleetError(ValueError):
+class FleetError(MotoVibError):
     """A fleet that cannot start (no rides, no Dask, a scheduler that does not answer)."""
 
 

@@ -18,11 +18,12 @@ from pathlib import Path
 import numpy as np
 
 from moto_vib_ros.dsp.response import FrequencyResponse
+from moto_vib_ros.errors import MotoVibError
 
 QUANTITIES = ("sth", "am", "dpmi")
 
 
-class ReferenceFileError(ValueError):
+class ReferenceFileError(MotoVibError):
     """A reference CSV that cannot be read, naming the file, line and column."""
 
 

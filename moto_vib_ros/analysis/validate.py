@@ -26,6 +26,7 @@ from moto_vib_ros.dsp.plausibility import MODEL_BAND_TOP_HZ
 from moto_vib_ros.dsp.response import FrequencyResponse
 from moto_vib_ros.dsp.spectra import h1_estimate, log_band_grid
 from moto_vib_ros.dynamics.frequency import RiderResponses, goodness_of_fit, rider_responses
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model import Model, load_model
 from moto_vib_ros.model.realisation import InputTransform
 from moto_vib_ros.outputs import json_text, output_folder
@@ -69,7 +70,7 @@ def validate(bag: str | Path, model: Model | None = None, references: list[Refer
     ride.check_contract((T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE), MODEL_BAND_TOP_HZ, "the model's band")
     meas = measured_curves(ride, centres, inputs=InputTransform(model))
     if not meas:
-        raise ValueError(f"{bag}: needs /imu/seat with /imu/head (STH) and/or /seat/force (AM, DPMI)")
+        raise MotoVibError(f"{bag}: needs /imu/seat with /imu/head (STH) and/or /seat/force (AM, DPMI)")
     curves = rider_responses(model, centres)
     result: dict[str, Any] = {"bag": str(bag), "model": model.name, "min_coherence": min_coherence,
                               "linearisation": list(curves.linearisation), "quantities": {}}

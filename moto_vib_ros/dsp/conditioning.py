@@ -14,6 +14,8 @@ from enum import Enum
 
 import numpy as np
 
+from moto_vib_ros.errors import UnknownNameError
+
 # Plausible-magnitude bounds (SI). A road height of 15 "m" is 15 mm sent as metres, 600 m/s^2 is
 # a unit or scaling error, not a ride.
 ROAD_LIMIT_M = 0.5
@@ -36,7 +38,7 @@ def topic_limits(topic: str, gravity: float = 9.80665) -> tuple[float, float]:
         return FORCE_LIMIT_N, 0.0
     if kind == "geometry_msgs/msg/TwistStamped":
         return SPEED_LIMIT_M_S, 0.0
-    raise KeyError(f"{topic}: not an input topic of the contract")
+    raise UnknownNameError(f"{topic}: not an input topic of the contract")
 
 
 def reject_values(values, limit: float, offset: float = 0.0):

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
+from moto_vib_ros.errors import MotoVibError
+
 # EU Directive 2002/44/EC, whole-body vibration, A(8) [m/s^2] and VDV [m/s^1.75].
 ACTION_A8 = 0.5
 LIMIT_A8 = 1.15
@@ -98,7 +100,7 @@ def weighting_sos(fs: float, weighting: Weighting | str = WK) -> np.ndarray:
     """
     w = WEIGHTINGS[weighting] if isinstance(weighting, str) else weighting
     if fs <= 0:
-        raise ValueError(f"fs: expected a sample rate > 0 Hz, got {fs}")
+        raise MotoVibError(f"fs: expected a sample rate > 0 Hz, got {fs}")
     rows = []
     for i, (b, a, f_warp) in enumerate(_sections(w)):
         fw = min(f_warp, 0.45 * fs)
@@ -177,7 +179,7 @@ def summarise(t: np.ndarray, aw: np.ndarray, daily_exposure_s: float = EIGHT_HOU
     t = np.asarray(t, dtype=float)
     aw = np.asarray(aw, dtype=float)
     if t.size < 2:
-        raise ValueError("summarise: expected at least 2 samples")
+        raise MotoVibError("summarise: expected at least 2 samples")
     dt = np.diff(t, prepend=t[0] - (t[1] - t[0]))
     T = float(np.sum(dt))
     rms = math.sqrt(float(np.sum(aw * aw * dt)) / T)
@@ -192,7 +194,7 @@ def combine_periods(parts: list[ExposureSummary], daily_exposure_s: float = EIGH
     equivalent a_w = [sum a_wi^2 T_i / sum T_i]^1/2; VDV by its fourth power, [sum VDV_i^4]^1/4, clause
     6.3.2; MTVV and peak are the largest of the periods')."""
     if not parts:
-        raise ValueError("combine_periods: expected at least one period")
+        raise MotoVibError("combine_periods: expected at least one period")
     T = sum(p.duration_s for p in parts)
     rms = math.sqrt(sum(p.aw_rms**2 * p.duration_s for p in parts) / T)
     vdv = sum(p.vdv**4 for p in parts) ** 0.25

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.topics import STANDARD_GRAVITY
 
 __all__ = [
@@ -59,7 +60,7 @@ REMEDY = {"g with gravity": "as an IMU in g: its values x 9.80665 are the contra
           "upside down": "as an IMU mounted upside down (import with sign: -1)"}
 
 
-class SensorContractError(ValueError):
+class SensorContractError(MotoVibError):
     """A stream that is not what the topic contract says (unit, gravity, rate, a constant value)."""
 
 

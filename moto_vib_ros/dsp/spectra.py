@@ -15,12 +15,13 @@ import numpy as np
 from scipy import signal
 
 from moto_vib_ros.dsp.response import FrequencyResponse
+from moto_vib_ros.errors import MotoVibError
 
 
 def log_band_grid(f_min: float = 0.5, f_max: float = 20.0, n_bins: int = 24) -> np.ndarray:
     """Band centres [Hz], log-spaced; edges are the geometric midpoints."""
     if not (0 < f_min < f_max) or n_bins < 2:
-        raise ValueError(f"log grid: expected 0 < f_min < f_max and n_bins >= 2, got {f_min}, {f_max}, {n_bins}")
+        raise MotoVibError(f"log grid: expected 0 < f_min < f_max and n_bins >= 2, got {f_min}, {f_max}, {n_bins}")
     return np.geomspace(f_min, f_max, n_bins)
 
 
@@ -52,11 +53,11 @@ def h1_estimate(x: np.ndarray, y: np.ndarray, fs: float, centres: np.ndarray | N
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     if x.shape != y.shape or x.ndim != 1:
-        raise ValueError(f"h1_estimate: expected two 1-D signals of equal length, got {x.shape}, {y.shape}")
+        raise MotoVibError(f"h1_estimate: expected two 1-D signals of equal length, got {x.shape}, {y.shape}")
     centres = log_band_grid() if centres is None else np.asarray(centres, dtype=float)
     nper = int(min(x.size, round(window_s * fs)))
     if nper < 16:
-        raise ValueError(f"h1_estimate: {x.size} samples at {fs} Hz are too few for a spectrum")
+        raise MotoVibError(f"h1_estimate: {x.size} samples at {fs} Hz are too few for a spectrum")
     f, sxy = signal.csd(x, y, fs=fs, nperseg=nper, detrend="constant")
     _, sxx = signal.welch(x, fs=fs, nperseg=nper, detrend="constant")
     _, syy = signal.welch(y, fs=fs, nperseg=nper, detrend="constant")
@@ -75,7 +76,7 @@ class RunningTransferEstimator:
     def __init__(self, fs: float, centres: np.ndarray | None = None, window_s: float = 8.0,
                  forgetting_s: float = 60.0) -> None:
         if fs <= 0 or window_s <= 0 or forgetting_s <= 0:
-            raise ValueError("RunningTransferEstimator: fs, window_s and forgetting_s must be > 0")
+            raise MotoVibError("RunningTransferEstimator: fs, window_s and forgetting_s must be > 0")
         self.fs = float(fs)
         self.centres = log_band_grid() if centres is None else np.asarray(centres, dtype=float)
         self.nper = round(window_s * fs)

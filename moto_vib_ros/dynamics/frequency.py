@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from moto_vib_ros.dsp.response import FrequencyResponse
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model import Matrices, Model, assemble
 from moto_vib_ros.model.realisation import InputTransform, equivalent_linear
 
@@ -24,7 +25,7 @@ from moto_vib_ros.model.realisation import InputTransform, equivalent_linear
 def _as_grid(freq_hz: Sequence[float] | np.ndarray) -> np.ndarray:
     f = np.atleast_1d(np.asarray(freq_hz, dtype=float))
     if f.ndim != 1 or not np.all(np.isfinite(f)) or np.any(f <= 0):
-        raise ValueError("freq_hz: expected a 1-D array of finite frequencies > 0 Hz")
+        raise MotoVibError("freq_hz: expected a 1-D array of finite frequencies > 0 Hz")
     return f
 
 
@@ -64,7 +65,7 @@ def node_displacement_frf(
     else:
         weights = np.asarray(input_weights, dtype=complex)
         if weights.shape[-1] != m or weights.ndim > 2:
-            raise ValueError(f"input_weights: expected {m} weights (one per input {mats.input_names}), "
+            raise MotoVibError(f"input_weights: expected {m} weights (one per input {mats.input_names}), "
                              f"got {weights.shape}")
     return impedance_solve(mats, f, weights)[1]
 
@@ -137,12 +138,12 @@ def goodness_of_fit(measured: Sequence[float] | np.ndarray, computed: Sequence[f
     tm = np.asarray(measured, dtype=float)
     tc = np.asarray(computed, dtype=float)
     if tm.shape != tc.shape or tm.ndim != 1:
-        raise ValueError(f"goodness_of_fit: expected two 1-D arrays of equal length, got {tm.shape} and {tc.shape}")
+        raise MotoVibError(f"goodness_of_fit: expected two 1-D arrays of equal length, got {tm.shape} and {tc.shape}")
     if tm.size < 3:
-        raise ValueError(f"goodness_of_fit: expected at least 3 points (eq. 18 divides by N-2), got {tm.size}")
+        raise MotoVibError(f"goodness_of_fit: expected at least 3 points (eq. 18 divides by N-2), got {tm.size}")
     mean = tm.mean()
     if mean == 0:
-        raise ValueError("goodness_of_fit: the measured points average to 0; eq. (18) is undefined")
+        raise MotoVibError("goodness_of_fit: the measured points average to 0; eq. (18) is undefined")
     rms_dev = np.sqrt(np.sum((tm - tc) ** 2) / (tm.size - 2))
     return float(1.0 - rms_dev / mean)
 

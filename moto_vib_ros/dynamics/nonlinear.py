@@ -43,6 +43,7 @@ from moto_vib_ros.dynamics.statespace import (
     free_nodes_for,
     mode_state_space,
 )
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model.effects import Stage
 from moto_vib_ros.model.netlist import Model
 from moto_vib_ros.model.realisation import InputTransform, element_ends, element_laws, linear_part
@@ -80,7 +81,7 @@ class EffectRealisation:
 
     def __init__(self, model: Model, realisation: str = "road", outputs: Sequence[str] | None = None) -> None:
         if realisation not in REALISATIONS:
-            raise ValueError(f"realisation: got {realisation!r}, expected one of {REALISATIONS}")
+            raise MotoVibError(f"realisation: got {realisation!r}, expected one of {REALISATIONS}")
         self.model = model
         base = linear_part(model)
         n = len(base.nodes)
@@ -177,7 +178,8 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
         return simulate(real.ss, t, real.full_inputs(t, u), x0=x0, uniform_grid=uniform_grid)
     dt = uniform_step(t, float_resolution=uniform_grid, rel_tol=1e-6)
     if dt is None:
-        raise ValueError("t: simulate_model with effects needs a uniform grid; use EffectStepper for irregular stamps")
+        raise MotoVibError("t: simulate_model with effects needs a uniform grid; use EffectStepper for irregular "
+                           "stamps")
     nsub = real.substeps(dt, max_step_s)
     tf = finer_grid(t, nsub)
     uf = np.column_stack([np.interp(tf, t, u[:, j]) for j in range(u.shape[1])])  # FOH: exact
@@ -360,7 +362,7 @@ class EffectStepper:
             return self.reset(t, u)
         dt = t - self._t
         if not dt > 0:
-            raise ValueError(f"t: expected a time after {self._t!r} s, got {t!r}")
+            raise MotoVibError(f"t: expected a time after {self._t!r} s, got {t!r}")
         u = np.asarray(u, float).reshape(self.real.n_drive)
         nsub = self.real.substeps(dt, self.max_step_s)
         h = dt / nsub

@@ -31,6 +31,7 @@ from scipy import optimize
 
 from moto_vib_ros.dsp.iso2631 import weighting_response
 from moto_vib_ros.dynamics.frequency import impedance_solve
+from moto_vib_ros.errors import MotoVibError, UnknownNameError
 from moto_vib_ros.model import Model, assemble
 from moto_vib_ros.model.effects import Stage
 from moto_vib_ros.model.realisation import InputTransform, equivalent_linear
@@ -60,7 +61,7 @@ class RoadExcitation:
     def psd(self, f: np.ndarray) -> np.ndarray:
         """Road displacement PSD in time [m^2/Hz] at temporal frequency f."""
         if self.road_class not in ISO8608_GD0:
-            raise ValueError(f"road class: got {self.road_class!r}, expected one of {sorted(ISO8608_GD0)}")
+            raise MotoVibError(f"road class: got {self.road_class!r}, expected one of {sorted(ISO8608_GD0)}")
         return ISO8608_GD0[self.road_class] * 0.1**2 * self.speed_m_s / f**2
 
 
@@ -75,7 +76,7 @@ def _effect_parameter(model: Model, name: str) -> tuple[int, str] | None:
     for i, e in enumerate(model.effects):
         if e.label == label and field in e.PARAMETERS:
             return i, field
-    raise KeyError(f"parameter {name!r}: no effect {label!r} with a parameter {field!r}; effect parameters are "
+    raise UnknownNameError(f"parameter {name!r}: no effect {label!r} with a parameter {field!r}; effect parameters are "
                    f"{', '.join(effect_parameter_names(model)) or 'none'}")
 
 
@@ -105,7 +106,7 @@ def get_parameter(model: Model, name: str) -> float:
         return model.element(target).damping
     if kind == "m":
         return float(model.masses[model.node_index(target)])
-    raise KeyError(f"parameter {name!r}: expected k:<element>, c:<element>, m:<node> or <effect>.<parameter>")
+    raise UnknownNameError(f"parameter {name!r}: expected k:<element>, c:<element>, m:<node> or <effect>.<parameter>")
 
 
 def set_parameter(model: Model, name: str, value: float) -> Model:
@@ -121,7 +122,7 @@ def set_parameter(model: Model, name: str, value: float) -> Model:
         return model.with_element(target, damping=value)
     if kind == "m":
         return model.with_mass(target, value)
-    raise KeyError(f"parameter {name!r}: expected k:<element>, c:<element>, m:<node> or <effect>.<parameter>")
+    raise UnknownNameError(f"parameter {name!r}: expected k:<element>, c:<element>, m:<node> or <effect>.<parameter>")
 
 
 def _realised_vector(model: Model) -> np.ndarray:
@@ -267,7 +268,7 @@ def _realised_metric(model: Model, metric: str, params: Sequence[str], ride: Roa
         da2 = np.trapezoid(dintegrand, f, axis=0)
         aw = float(np.sqrt(a2))
         return aw, da2 / (2 * aw)
-    raise ValueError(f"metric: got {metric!r}, expected one of {METRICS}")
+    raise MotoVibError(f"metric: got {metric!r}, expected one of {METRICS}")
 
 
 def elasticities(model: Model, metric: str, params: Sequence[str] | None = None,
@@ -296,13 +297,13 @@ def optimise(model: Model, metric: str, params: Sequence[str], bounds: Sequence[
     """Minimise ``metric`` over ``params`` within ``bounds`` (physical units), L-BFGS-B with the
     analytic gradient, in variables scaled by the starting values."""
     if len(bounds) != len(params):
-        raise ValueError(f"bounds: expected one (low, high) per parameter ({len(params)}), got {len(bounds)}")
+        raise MotoVibError(f"bounds: expected one (low, high) per parameter ({len(params)}), got {len(bounds)}")
     p0 = np.array([get_parameter(model, p) for p in params])
     for name, v, (lo, hi) in zip(params, p0, bounds, strict=True):
         if not (0 <= lo <= hi):
-            raise ValueError(f"bounds for {name}: expected 0 <= low <= high, got ({lo}, {hi})")
+            raise MotoVibError(f"bounds for {name}: expected 0 <= low <= high, got ({lo}, {hi})")
         if not lo <= v <= hi:
-            raise ValueError(f"bounds for {name}: the starting value {v} is outside ({lo}, {hi})")
+            raise MotoVibError(f"bounds for {name}: the starting value {v} is outside ({lo}, {hi})")
     scale = np.where(p0 > 0, p0, 1.0)
 
     def build(x: np.ndarray) -> Model:

@@ -32,6 +32,7 @@ from moto_vib_ros.dynamics.statespace import (
     foh_mode_weights_block,
     linear_recurrence,
 )
+from moto_vib_ros.errors import MotoVibError, UnknownNameError
 
 
 @dataclass(frozen=True)
@@ -47,7 +48,7 @@ class SimulationResult:
         try:
             return self.y[:, self.output_names.index(name)]
         except ValueError:
-            raise KeyError(f"unknown output {name!r}; outputs are {', '.join(self.output_names)}") from None
+            raise UnknownNameError(f"unknown output {name!r}; outputs are {', '.join(self.output_names)}") from None
 
 
 def _initial_state(ss: StateSpace, u0: np.ndarray, x0: str | np.ndarray | None) -> np.ndarray:
@@ -57,7 +58,7 @@ def _initial_state(ss: StateSpace, u0: np.ndarray, x0: str | np.ndarray | None) 
         return np.zeros(ss.n_states)
     x = np.asarray(x0, dtype=float)
     if x.shape != (ss.n_states,):
-        raise ValueError(f"x0: expected 'rest', 'zero' or an array of {ss.n_states} states, got shape {x.shape}")
+        raise MotoVibError(f"x0: expected 'rest', 'zero' or an array of {ss.n_states} states, got shape {x.shape}")
     return x.copy()
 
 
@@ -91,14 +92,14 @@ def check_inputs(t: np.ndarray, u: np.ndarray, n_inputs: int, input_names: Seque
     if u.ndim == 1:
         u = u[:, None]
     if t.ndim != 1 or t.size < 2:
-        raise ValueError(f"t: expected a 1-D array of at least 2 sample times [s], got shape {t.shape}")
+        raise MotoVibError(f"t: expected a 1-D array of at least 2 sample times [s], got shape {t.shape}")
     if u.shape != (t.size, n_inputs):
         names = f" for inputs {tuple(input_names)}" if input_names else ""
-        raise ValueError(f"u: expected shape ({t.size}, {n_inputs}){names}, got {u.shape}")
+        raise MotoVibError(f"u: expected shape ({t.size}, {n_inputs}){names}, got {u.shape}")
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(u))):
-        raise ValueError("t, u: expected finite values (found NaN or Inf)")
+        raise MotoVibError("t, u: expected finite values (found NaN or Inf)")
     if np.any(np.diff(t) <= 0):
-        raise ValueError("t: expected strictly increasing sample times")
+        raise MotoVibError("t: expected strictly increasing sample times")
     return t, u
 
 
@@ -132,9 +133,9 @@ def simulate(
         resolution is uniform. Recorded stamps are otherwise taken step by step as they are.
     """
     if engine not in ("auto", "lfilter", "compiled"):
-        raise ValueError(f"engine: expected 'auto', 'lfilter' or 'compiled', got {engine!r}")
+        raise MotoVibError(f"engine: expected 'auto', 'lfilter' or 'compiled', got {engine!r}")
     if engine == "compiled" and not compiled.numba_installed():
-        raise ValueError("engine 'compiled' needs numba (pip install 'moto_vib_ros[fast]')")
+        raise MotoVibError("engine 'compiled' needs numba (pip install 'moto_vib_ros[fast]')")
     t, u = check_inputs(t, u, ss.n_inputs, ss.input_names)
     sel = ss.select_outputs(outputs)
     x_init = _initial_state(ss, u[0], x0)
@@ -414,7 +415,7 @@ class StreamingSimulator:
         W = self._last_W
         if not abs(dt - self._last_dt) < self._half_res:  # fast path: a uniform stream reuses the last W
             if not dt > 0:
-                raise ValueError(f"t: expected a time after {self._t!r} s, got {t!r}")
+                raise MotoVibError(f"t: expected a time after {self._t!r} s, got {t!r}")
             W = self._cache.get(dt)
         self._t = t
         if W is None and self._kernel is not None:  # a step length without a cached W, compiled
@@ -446,12 +447,12 @@ class StreamingSimulator:
         t = np.asarray(t, dtype=float)
         u = np.asarray(u, dtype=float).reshape(t.size, self._m)
         if self._t is None:
-            raise ValueError("step_block: expected a started simulator (reset or step first)")
+            raise MotoVibError("step_block: expected a started simulator (reset or step first)")
         dts = np.empty_like(t)
         dts[0] = t[0] - self._t
         np.subtract(t[1:], t[:-1], out=dts[1:])
         if not (dts > 0).all():
-            raise ValueError(f"t: expected increasing times after {self._t!r} s")
+            raise MotoVibError(f"t: expected increasing times after {self._t!r} s")
         blk = self._block
         if blk is None or t.size == 1:  # a defective A has no modal recursion: one by one
             return np.array([self.step(tk, uk) for tk, uk in zip(t, u, strict=True)])

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg
 
+from moto_vib_ros.errors import MotoVibError, UnknownNameError
 from moto_vib_ros.model import Element, Model, assemble
 
 
@@ -56,7 +57,7 @@ class StateSpace:
         idx = []
         for n in names:
             if n not in self.output_names:
-                raise KeyError(f"unknown output {n!r}; outputs are {', '.join(self.output_names)}")
+                raise UnknownNameError(f"unknown output {n!r}; outputs are {', '.join(self.output_names)}")
             idx.append(self.output_names.index(n))
         return np.array(idx, dtype=int)
 
@@ -183,7 +184,7 @@ def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_
     driven = tuple(driven)
     free = free_nodes_for(model, driven)
     if not free:
-        raise ValueError(f"driving {driven} leaves no node whose motion it determines")
+        raise MotoVibError(f"driving {driven} leaves no node whose motion it determines")
     mats = assemble(model)
     fi = [model.node_index(x) for x in free]
     pi = [model.node_index(x) for x in driven]
@@ -293,9 +294,9 @@ def driving_nodes(model: Model, mode: str) -> tuple[str, ...]:
     if mode == "imu_axles":
         wheels = tuple(i.wheel for i in model.inputs if i.wheel)
         if len(wheels) != 2:
-            raise ValueError("imu_axles mode: the model's inputs must name their front and rear wheels")
+            raise MotoVibError("imu_axles mode: the model's inputs must name their front and rear wheels")
         return wheels
-    raise ValueError(f"mode: got {mode!r}, expected one of {MODES}")
+    raise MotoVibError(f"mode: got {mode!r}, expected one of {MODES}")
 
 
 def rider_chain(model: Model) -> tuple[str, ...]:
@@ -330,7 +331,7 @@ class DiscreteFOH:
 def discretize_foh(ss: StateSpace, dt: float) -> DiscreteFOH:
     """Van Loan's block exponential: expm([[A, B, 0], [0, 0, I], [0, 0, 0]] dt)."""
     if not (dt > 0 and np.isfinite(dt)):
-        raise ValueError(f"dt: expected a finite step > 0 s, got {dt!r}")
+        raise MotoVibError(f"dt: expected a finite step > 0 s, got {dt!r}")
     n, m = ss.n_states, ss.n_inputs
     blk = np.zeros((n + 2 * m, n + 2 * m))
     blk[:n, :n] = ss.A * dt

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from moto_vib_ros.dynamics.statespace import MODES
+from moto_vib_ros.errors import MotoVibError
 
 
 @dataclass(frozen=True)
@@ -31,11 +32,11 @@ class NodeParameter:
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
             value, ok = float(value), True
         if not ok:
-            raise ValueError(f"parameter {self.name}: got {value!r}, expected a value of type {kind.__name__}")
+            raise MotoVibError(f"parameter {self.name}: got {value!r}, expected a value of type {kind.__name__}")
         if self.low is not None and self.high is not None and not (self.low <= value <= self.high):
-            raise ValueError(f"parameter {self.name}: got {value!r}, expected {self.low:g} to {self.high:g}")
+            raise MotoVibError(f"parameter {self.name}: got {value!r}, expected {self.low:g} to {self.high:g}")
         if self.choices and value not in self.choices:
-            raise ValueError(f"parameter {self.name}: got {value!r}, expected one of {', '.join(self.choices)}")
+            raise MotoVibError(f"parameter {self.name}: got {value!r}, expected one of {', '.join(self.choices)}")
         return value
 
 

@@ -36,6 +36,7 @@ from moto_vib_ros.dsp.spectra import RunningTransferEstimator, log_band_grid
 from moto_vib_ros.dynamics.nonlinear import REALISATIONS, EffectRealisation, EffectStepper
 from moto_vib_ros.dynamics.simulate import StreamingSimulator
 from moto_vib_ros.dynamics.statespace import MODES, driving_nodes, mode_state_space
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.live.parameters import default_float, default_int, default_str, pipeline_values
 from moto_vib_ros.live.running_spectra import GridResampler, PairedEstimator, band_means
 from moto_vib_ros.model import Model, load_model
@@ -79,11 +80,11 @@ class PipelineConfig:
 
     def validate(self) -> None:
         if self.mode not in MODES:
-            raise ValueError(f"mode: got {self.mode!r}, expected one of {MODES}")
+            raise MotoVibError(f"mode: got {self.mode!r}, expected one of {MODES}")
         if not (0 < self.spectrum_f_min_hz < self.spectrum_f_max_hz < self.spectrum_rate_hz / 2):
-            raise ValueError("spectrum band: expected 0 < f_min < f_max < spectrum_rate_hz / 2")
+            raise MotoVibError("spectrum band: expected 0 < f_min < f_max < spectrum_rate_hz / 2")
         if self.publish_decimation < 1:
-            raise ValueError(f"publish_decimation: got {self.publish_decimation}, expected >= 1")
+            raise MotoVibError(f"publish_decimation: got {self.publish_decimation}, expected >= 1")
 
 
 MATCHED_TOPICS = {  # residual topic, measured-dynamic topic, kind
@@ -143,7 +144,7 @@ class LivePipeline:
         self.rear_contact = RearContact()  # the front's recent profile, for the rear tyre
         driven = driving_nodes(lin, cfg.mode)
         if cfg.mode == "imu_seat" and len(driven) > 1:
-            raise ValueError(f"imu_seat mode: the model joins the rider to {', '.join(driven[1:])} across the seat, "
+            raise MotoVibError(f"imu_seat mode: the model joins the rider to {', '.join(driven[1:])} across the seat, "
                              "and this mode measures the seat's motion only; expected mode road for this model")
         self.ss = mode_state_space(lin, cfg.mode)
         primary, secondary = {"road": (T.ROAD_FRONT, T.ROAD_REAR), "imu_seat": (T.IMU_SEAT, None),
@@ -158,7 +159,7 @@ class LivePipeline:
         if self._realisation is not None:
             self._with_forces = not EffectRealisation(self.model, self._realisation, self._outs).is_linear
         elif any(e.stage in (Stage.ELEMENT, Stage.SOURCE) for e in self.model.effects):
-            raise ValueError("imu_axles mode: element effects and engine harmonics are integrated in the road and "
+            raise MotoVibError("imu_axles mode: element effects and engine harmonics are integrated in the road and "
                              "imu_seat modes only; expected a model without them for imu_axles")
         self.stepper = self._new_stepper()
         self.gates = {t: InputGate(t, *topic_limits(t, g), gap_s=1e9 if t == T.SPEED else cfg.gap_s)

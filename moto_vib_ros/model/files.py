@@ -15,6 +15,7 @@ from typing import Any
 
 import yaml
 
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model.effects import EffectConfigError, ModelNames, effects_from_list
 from moto_vib_ros.model.keys import YamlLimitError, did_you_mean, load_yaml_limited, short, unknown_key
 from moto_vib_ros.model.netlist import STANDARD_GRAVITY, Element, Input, Model, Node
@@ -33,7 +34,7 @@ INPUT_KEYS = ("name", "kind", "wheel")
 ELEMENT_KEYS = ("name", "between", "stiffness", "damping", "paper")
 
 
-class ModelConfigError(ValueError):
+class ModelConfigError(MotoVibError):
     """A model description that cannot be used, with the file and field at fault."""
 
 

@@ -6,6 +6,8 @@ import difflib
 from collections.abc import Iterable, Mapping
 from typing import Any
 
+from moto_vib_ros.errors import MotoVibError
+
 
 def did_you_mean(key: Any, known: Iterable[str]) -> str:
     """`` (did you mean 'damping'?)`` for a near miss (spelling or letter case), else ``''``."""
@@ -26,7 +28,7 @@ MAX_YAML_DEPTH = 64
 MAX_YAML_NODES = 100_000  # after expanding aliases: a model is a few hundred
 
 
-class YamlLimitError(ValueError):
+class YamlLimitError(MotoVibError):
     """A YAML text beyond what a model file or mapping needs (size, nesting, expanded aliases)."""
 
 

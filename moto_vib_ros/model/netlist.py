@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from moto_vib_ros.errors import UnknownNameError
 from moto_vib_ros.model.effects import Effect
 from moto_vib_ros.topics import STANDARD_GRAVITY  # m/s^2, ISO 80000-3 (the contract's)
 
@@ -77,13 +78,13 @@ class Model:
         try:
             return self.node_names.index(name)
         except ValueError:
-            raise KeyError(f"unknown node {name!r}; nodes are {', '.join(self.node_names)}") from None
+            raise UnknownNameError(f"unknown node {name!r}; nodes are {', '.join(self.node_names)}") from None
 
     def element(self, name: str) -> Element:
         for e in self.elements:
             if e.name == name:
                 return e
-        raise KeyError(f"unknown element {name!r}; elements are {', '.join(e.name for e in self.elements)}")
+        raise UnknownNameError(f"unknown element {name!r}; elements are {', '.join(e.name for e in self.elements)}")
 
     @property
     def masses(self) -> np.ndarray:

@@ -26,6 +26,7 @@ import yaml
 from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.progress import READ_STEP, reading_bar
 from moto_vib_ros.recording.mcap_append import add_messages
 from moto_vib_ros.recording.mcap_blocks import BlockPart, block_path_works, write_chunk
@@ -35,7 +36,7 @@ BAG_VERSION = 9
 WRITER_LOCK = ".writer.lock"  # flock held by the bag's writer (a recorder, recover) while it writes
 
 
-class BagError(ValueError):
+class BagError(MotoVibError):
     """A bag that cannot be read or written, naming the path and what is wrong."""
 
 

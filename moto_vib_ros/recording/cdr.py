@@ -17,6 +17,8 @@ from functools import cache
 
 import numpy as np
 
+from moto_vib_ros.errors import MotoVibError
+
 ENCAPSULATION = b"\x00\x01\x00\x00"
 
 # Number of float64 after the header, and the index of the contract's scalar among them.
@@ -37,7 +39,7 @@ SCALAR_INDEX = {
 }
 
 
-class CdrError(ValueError):
+class CdrError(MotoVibError):
     """Bytes that are not the expected message layout."""
 
 

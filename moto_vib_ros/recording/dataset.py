@@ -28,6 +28,7 @@ import yaml
 from moto_vib_ros import topics as T
 from moto_vib_ros.dsp.conditioning import reject_values, time_lines, topic_limits
 from moto_vib_ros.dsp.plausibility import SensorContractError, check_streams
+from moto_vib_ros.errors import UnknownNameError
 from moto_vib_ros.recording.bagio import BagError, read_custom_data, read_raw
 from moto_vib_ros.recording.cdr import SCALAR_INDEX, CdrError, decode_scalars, decode_vector3
 
@@ -129,7 +130,7 @@ class Ride:
             raise ImportError("Ride.to_dataframe needs pandas: pip install 'moto_vib_ros[data]' (or pandas)") from None
         if topic is not None:
             if topic not in self.streams:
-                raise KeyError(f"no stream {topic!r}; streams are {', '.join(sorted(self.streams))}")
+                raise UnknownNameError(f"no stream {topic!r}; streams are {', '.join(sorted(self.streams))}")
             s = self.streams[topic]
             return pd.DataFrame({"stamp_s": s.t, "value": s.v})
         parts = [pd.DataFrame({"stamp_s": s.t, "topic": name, "value": s.v}) for name, s in self.streams.items()]

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.outputs import json_text, new_folder
 from moto_vib_ros.recording.bagio import BagError, deserialize, read_raw
 
@@ -185,16 +186,17 @@ def export_bag(bag: str | Path, out: str | Path, fmt: str = "csv", all_fields: b
     """Write one table per topic into the new folder ``out`` and ``export.json``; returns the latter.
     ``all_fields``: covariances and fields zero throughout too; ``units_in_names``: ``name [unit]`` columns."""
     if fmt not in ("csv", "parquet"):
-        raise ValueError(f"--format: got {fmt!r}, expected csv or parquet")
+        raise MotoVibError(f"--format: got {fmt!r}, expected csv or parquet")
     if fmt == "parquet":
         try:
             import pyarrow as pa
             import pyarrow.parquet as pq
         except ImportError:
-            raise ValueError("--format parquet needs pyarrow: pip install 'moto_vib_ros[data]' (or pyarrow)") from None
+            raise MotoVibError("--format parquet needs pyarrow: pip install 'moto_vib_ros[data]' (or pyarrow)"
+                               ) from None
     out = Path(out)
     if out.exists() and any(out.iterdir()):
-        raise ValueError(f"{out}: exists and is not empty; expected a new folder (nothing was overwritten)")
+        raise MotoVibError(f"{out}: exists and is not empty; expected a new folder (nothing was overwritten)")
     tables, skipped = topic_tables(bag)
     if not tables:
         raise BagError(f"{bag}: no topic with numeric fields to export")

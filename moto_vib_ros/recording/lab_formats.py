@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model.keys import did_you_mean
 
 if TYPE_CHECKING:
@@ -34,7 +35,7 @@ MDF_SUFFIXES = (".mf4", ".mdf", ".dat4", ".mf3")
 TABLE_SUFFIXES = (".parquet", ".pq", ".feather", ".arrow", ".h5", ".hdf5", ".hdf")  # lab_tables
 
 
-class LabFileError(ValueError):
+class LabFileError(MotoVibError):
     """A logger file that cannot be read, naming the file, line (or sample) and column."""
 
 

@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model import STANDARD_GRAVITY  # the g of a logger's "g" unit
 from moto_vib_ros.model.keys import YamlLimitError, did_you_mean, load_yaml_limited, short, unknown_key
 from moto_vib_ros.progress import LazyBar
@@ -63,7 +64,7 @@ TOPIC_KEYS = ("column", "unit", "gravity_included", "scale", "sign")
 CSV_KEYS = ("delimiter", "decimal", "units_row", "skip_rows", "comment")
 
 
-class LabImportError(ValueError):
+class LabImportError(MotoVibError):
     """A lab file or mapping that cannot be imported, naming the file, line, column or key."""
 
 

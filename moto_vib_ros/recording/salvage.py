@@ -14,6 +14,8 @@ import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from moto_vib_ros.errors import MotoVibError
+
 MAGIC = b"\x89MCAP0\r\n"
 OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_FOOTER = 0x03, 0x04, 0x05, 0x06, 0x02
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
@@ -134,7 +136,7 @@ def _decompress(compression: str, data: bytes | memoryview, size: int, complete:
         if complete:
             return lz4.frame.decompress(bytes(data))
         return lz4.frame.LZ4FrameDecompressor().decompress(bytes(data))
-    raise ValueError(f"unknown chunk compression {compression!r}")
+    raise MotoVibError(f"unknown chunk compression {compression!r}")
 
 
 def _chunk(body: memoryview, out: Salvage, complete: bool) -> None:

@@ -28,6 +28,7 @@ from moto_vib_ros import topics as T
 from moto_vib_ros.cli_args import OneLineParser, error_line
 from moto_vib_ros.dynamics.simulate import simulate
 from moto_vib_ros.dynamics.statespace import road_state_space
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model import Model, ModelConfigError, load_model
 from moto_vib_ros.progress import LazyBar
 from moto_vib_ros.recording.bagio import TYPESTORE
@@ -92,7 +93,7 @@ def _plant_measurements(model: Model, t_fine: np.ndarray, road_front: np.ndarray
 def _decimate(x: np.ndarray, fine_rate: float, rate: float) -> np.ndarray:
     factor = round(fine_rate / rate)
     if abs(fine_rate / factor - rate) > 1e-9:
-        raise ValueError(f"sensor rate {rate} Hz must divide the plant rate {fine_rate} Hz")
+        raise MotoVibError(f"sensor rate {rate} Hz must divide the plant rate {fine_rate} Hz")
     return signal.resample_poly(x, 1, factor)  # FIR anti-alias filter, zero phase
 
 

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.cli_args import OneLineParser, error_line, number
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.recording.bagio import TYPESTORE, BagError, read_raw
 
 RATE = number("a playback speed factor", 0.0, 1000.0, open_low=True)
@@ -105,7 +106,7 @@ def _replay(bag: str, rate: float, loop: bool, topics: Sequence[str] | None, clo
     from moto_vib_ros.ros.rosconv import seconds_to_stamp
 
     if rate <= 0:
-        raise ValueError(f"--rate: got {rate}, expected > 0")
+        raise MotoVibError(f"--rate: got {rate}, expected > 0")
     messages = [m for m in read_raw(bag, topics) if m[0] != T.CLOCK]
     if not messages:
         raise BagError(f"{bag}: no messages to replay" + (f" on topics {list(topics)}" if topics else ""))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model.effects import EFFECT_TYPES
 
 ANALYSIS_RATE_HZ = 400.0
@@ -45,5 +46,5 @@ MODEL_OUTPUT = {"seat": "acc.{seat}", "head": "acc.{head}", "force": "seat_force
 
 
 
-class DiagnosisError(ValueError):
+class DiagnosisError(MotoVibError):
     """A bag that cannot be diagnosed, saying what is missing."""

@@ -24,11 +24,13 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from moto_vib_ros.errors import MotoVibError
+
 if TYPE_CHECKING:
     from moto_vib_ros.model.netlist import Model
 
 
-class EffectConfigError(ValueError):
+class EffectConfigError(MotoVibError):
     """An effect description that cannot be used, naming the field at fault."""
 
 
