@@ -7,9 +7,9 @@ not part of the measured figures:
   23.56 km/h, front profile only (the plant's rear wheel meets it a wheelbase later), seat/head IMUs
   at 400 Hz, force at 250 Hz, realistic noise. A linear effect: no nonlinear integration.
 * ``cushion``: a structural change outside the paper's model (the seat cushion 0.7 x as stiff and 1.5 x as
-  damped), exact steady state of the test plants' own netlist (test/plants.py), multisine road, both
+  damped), exact steady state of the test plants' own netlist (test/support/plants.py), multisine road, both
   wheels measured, all streams at 400 Hz: the structural screening and SIMEX-corrected intervals.
-* ``asymmetric``: the test plant of test/effect_plants.py (RK4 at 2 kHz) with asymmetric damping on the
+* ``asymmetric``: the test plant of test/support/effect_plants.py (RK4 at 2 kHz) with asymmetric damping on the
   rear suspension (2000 / 7000 N s/m against the model's 4000), ISO 8608 class C at 8 m/s, all
   streams at 400 Hz. Every candidate check integrates the element law sample by sample.
 
@@ -43,8 +43,8 @@ def _wheelbase_ride(cache: Path, minutes: float) -> Path:
 
 def _asymmetric_ride(cache: Path, minutes: float) -> Path:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-    from effect_plants import PLANT_RATE_HZ, rk4_plant, shifted, write_ride
-    from plants import MultiSine
+    from support.effect_plants import PLANT_RATE_HZ, rk4_plant, shifted, write_ride
+    from support.plants import MultiSine
 
     model = load_model()
     front = MultiSine.iso8608(np.random.default_rng(8), "C", 8.0)
@@ -57,8 +57,8 @@ def _asymmetric_ride(cache: Path, minutes: float) -> Path:
 
 def _cushion_ride(cache: Path, minutes: float) -> Path:
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-    from effect_plants import PLANT_RATE_HZ, shifted, steady_state_plant, write_ride
-    from plants import MultiSine, Plant
+    from support.effect_plants import PLANT_RATE_HZ, shifted, steady_state_plant, write_ride
+    from support.plants import MultiSine, Plant
 
     plant = Plant.paper().element_changed("seat_cushion", 0.7, 1.5)
     front = MultiSine.random(np.random.default_rng(9), f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)

@@ -3,7 +3,7 @@ noise seeds, with the fit and interval exactly as diagnose reports an accepted l
 by SIMEX (``SIMEX_ACCEPTED_LAWS``). ``--uncorrected`` gives them as a candidate is judged (no correction), to
 show what the correction buys and costs; the half-width of the interval without the correction's own
 spread (the block sandwich alone) is printed beside. SYNTHETIC: a rear damper 2000 N s/m in compression,
-7000 in rebound, RK4 at 2 kHz in the test plant's coordinates (test/effect_plants.py), 40 s multisine rides,
+7000 in rebound, RK4 at 2 kHz in the test plant's coordinates (test/support/effect_plants.py), 40 s multisine rides,
 400 Hz streams with realistic sensor noise.
 
     python benchmarks/element_law_coverage.py --seeds 4
@@ -37,8 +37,8 @@ def main() -> None:
     ap.add_argument("--uncorrected", action="store_true")
     args = ap.parse_args()
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-    from effect_plants import rk4_plant, shifted, write_ride
-    from plants import MultiSine, Plant
+    from support.effect_plants import rk4_plant, shifted, write_ride
+    from support.plants import MultiSine, Plant
 
     cc, cr, c_lin = 2000.0, 7000.0, 4000.0
     t = np.arange(0.0, 40.0, 1.0 / 2000.0)

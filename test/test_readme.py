@@ -18,7 +18,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from ros_helpers import requires_ros, ros_env
+
+from support.ros_helpers import requires_ros, ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()

@@ -9,12 +9,13 @@ import json
 
 import numpy as np
 import pytest
-from effect_plants import PLANT_RATE_HZ, shifted, steady_state_plant, write_ride
-from plants import MultiSine, Plant
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.cli import main
 from moto_vib_ros.model import load_model
+
+from support.effect_plants import PLANT_RATE_HZ, shifted, steady_state_plant, write_ride
+from support.plants import MultiSine, Plant
 
 pytest.importorskip("distributed")
 RATES = {T.ROAD_FRONT: 250.0, T.ROAD_REAR: 250.0, T.IMU_SEAT: 400.0, T.IMU_HEAD: 400.0, T.SEAT_FORCE: 200.0}

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import PLANT_RATE_HZ, rk4_plant, shifted
-from plants import MultiSine
 from scipy import signal
 
 from moto_vib_ros.dynamics.nonlinear import EffectStepper, simulate_model
 from moto_vib_ros.model import load_model
 from moto_vib_ros.model.effects import AsymmetricDamping, CoulombFriction, ProgressiveStiffness
+
+from support.effect_plants import PLANT_RATE_HZ, rk4_plant, shifted
+from support.plants import MultiSine
 
 
 @pytest.mark.parametrize("effect,tension,rate,tol", [

@@ -352,11 +352,11 @@ def test_a_rider_joined_across_the_seat_is_driven_by_both_ends(paper_model, lowe
     matches an independent plant (exact steady state of an analytic multi-sine road, plants.py): head
     acceleration, and the seat pad's force as the buttocks element carries it (the rider's inertia, eq. 14,
     less what the new element takes)."""
-    from plants import MultiSine, steady_state_road_plant
-
     from moto_vib_ros.dynamics.nonlinear import simulate_model
     from moto_vib_ros.dynamics.statespace import driving_nodes, mode_state_space, rider_chain
     from moto_vib_ros.model.effects import MissingElement
+
+    from support.plants import MultiSine, steady_state_road_plant
 
     model = paper_model.with_effects(MissingElement((lower, "upper_torso"), 8000.0, 300.0))
     lin = linear_part(model)
@@ -397,11 +397,11 @@ def test_a_body_carried_by_the_rider_is_in_the_rider_chain_and_on_the_pad(paper_
     """A backpack (attached_mass on the upper torso): the imu_seat realisation integrates it with the rider,
     and its head acceleration and pad force (eq. 14 over the rider with the backpack) match the buttocks
     element's force and the head of the full road model's exact steady state (plants.py), within 2e-3."""
-    from plants import MultiSine, steady_state_road_plant
-
     from moto_vib_ros.dynamics.nonlinear import simulate_model
     from moto_vib_ros.dynamics.statespace import driving_nodes, rider_chain
     from moto_vib_ros.model.effects import AttachedMass
+
+    from support.plants import MultiSine, steady_state_road_plant
 
     model = paper_model.with_effects(AttachedMass("upper_torso", 5.0, 6.4, 0.37))
     lin = linear_part(model)
@@ -424,7 +424,7 @@ def test_a_body_carried_by_the_rider_is_in_the_rider_chain_and_on_the_pad(paper_
 def test_axle_driven_matches_independent_plant(paper_model, fs, seed):
     """Axle IMUs drive the motorcycle from the wheels. The "measured" wheel accelerations come from
     an independent plant (exact steady state of an analytic multi-sine road, see plants.py)."""
-    from plants import MultiSine, steady_state_road_plant
+    from support.plants import MultiSine, steady_state_road_plant
 
     rng = np.random.default_rng(seed)
     t = np.arange(int(12 * fs)) / fs

@@ -44,17 +44,17 @@ def test_structural_effects_change_the_netlist_every_command_uses():
 
 def test_an_attached_mass_is_the_independent_plants_added_node():
     """A 12 kg top box on the chassis (40 kN/m, 80 N s/m as mass, frequency and damping ratio): the road ->
-    seat and head accelerance equal those of test/plants.py's netlist with the node added (its own M, C, K),
+    seat and head accelerance equal those of test/support/plants.py's netlist with the node added (its own M, C, K),
     within 1e-9 relative over 0.5-20 Hz; and the host feels den Hartog's dynamic mass m (cs + k)/(ms^2 + cs + k)."""
     import math
     import sys
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from plants import Plant
-
     from moto_vib_ros.dynamics.statespace import mode_state_space
     from moto_vib_ros.model.realisation import linear_part
+
+    from support.plants import Plant
 
     m, k, c = 12.0, 40000.0, 80.0
     wn = math.sqrt(k / m)

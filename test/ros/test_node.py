@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from ros_helpers import requires_ros, ros_env, start_node, stop_node
 from scipy import signal as sps
 
 from moto_vib_ros import topics as T
@@ -26,6 +25,8 @@ from moto_vib_ros.recording.bagio import read_messages
 from moto_vib_ros.recording.dataset import load_bag
 from moto_vib_ros.recording.recover import recover_bag
 from moto_vib_ros.recording.samples import T0_S, write_input_bag
+
+from support.ros_helpers import requires_ros, ros_env, start_node, stop_node
 
 pytestmark = requires_ros
 NATIVE_BAG = package_share() / "bags" / "iso8608_class_c"  # the bundled SYNTHETIC sample ride
@@ -303,7 +304,7 @@ def test_foxglove_client_receives_the_live_node_without_ros(tmp_path):
     import socket
     import threading
 
-    from foxglove_client import collect
+    from support.foxglove_client import collect
 
     with socket.socket() as probe:
         probe.bind(("127.0.0.1", 0))

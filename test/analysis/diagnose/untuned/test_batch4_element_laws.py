@@ -1,4 +1,4 @@
-"""Fourth batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): written
+"""Fourth batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/support/effect_plants.py): written
 before their own first run, after the refit of added effects with each candidate
 (Diagnosis.refit_with), and never used to adjust the method. Unlike the earlier batches it has element
 (nonlinear) laws, alone and beside other kinds, one of them not of the library's form; rates 100-2000 Hz.
@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import rear_track, rk4_plant, sinusoidal_speed, steady_state_plant, write_ride
-from plants import MultiSine, Plant
-from untuned_cases import T_S, by_name, diagnosed, rates, travelled
 
 from moto_vib_ros import topics as T
+
+from support.effect_plants import rear_track, rk4_plant, sinusoidal_speed, steady_state_plant, write_ride
+from support.plants import MultiSine, Plant
+from support.untuned_cases import T_S, by_name, diagnosed, rates, travelled
 
 
 def test_untuned4_friction_in_a_suspension_seat(tmp_path):

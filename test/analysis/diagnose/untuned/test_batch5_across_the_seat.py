@@ -1,4 +1,4 @@
-"""Fifth batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): written
+"""Fifth batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/support/effect_plants.py): written
 before the method could join the motorcycle to the rider across the seat, committed
 before that method was written and run once after it; never used to adjust it. Elements across the seat
 (the rider's arms on the handlebar, a backrest), one beside an in-library effect, and the cushion changed
@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import rear_track, steady_state_plant, write_ride
-from plants import MultiSine, Plant
-from untuned_cases import T_S, by_name, diagnosed, rates
 
 from moto_vib_ros import topics as T
+
+from support.effect_plants import rear_track, steady_state_plant, write_ride
+from support.plants import MultiSine, Plant
+from support.untuned_cases import T_S, by_name, diagnosed, rates
 
 
 def _road(seed: int, road_class: str, speed: float) -> tuple[MultiSine, MultiSine]:

@@ -1,12 +1,17 @@
 """`diagnose` on SYNTHETIC rides with two and three undeclared effects of different kinds at once (plants in
-test/effect_plants.py; nothing declared to the code under test). Every effect found is asserted, with its
+test/support/effect_plants.py; nothing declared to the code under test). Every effect found is asserted, with its
 parameters within the stated 5 %, and nothing else may be reported."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import (
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose import diagnose
+from moto_vib_ros.model import load_model
+
+from support.effect_plants import (
     PLANT_RATE_HZ,
     TravelledRoad,
     ramp_speed,
@@ -15,11 +20,7 @@ from effect_plants import (
     steady_state_plant,
     write_ride,
 )
-from plants import MultiSine, Plant
-
-from moto_vib_ros import topics as T
-from moto_vib_ros.analysis.diagnose import diagnose
-from moto_vib_ros.model import load_model
+from support.plants import MultiSine, Plant
 
 
 def _rates(road: float, seat: float, head: float, force: float) -> dict[str, float]:
@@ -93,7 +94,7 @@ def test_joint_intervals_cover_two_effects_over_ten_noise_seeds(tmp_path):
     from moto_vib_ros.recording.dataset import load_bag
 
     tau, factor = 0.13, 1.3
-    plant = Plant.paper().mass_changed("chassis", factor)  # SYNTHETIC plant netlist of test/plants.py
+    plant = Plant.paper().mass_changed("chassis", factor)  # SYNTHETIC plant netlist of test/support/plants.py
     t = np.arange(0.0, 40.0, 1 / PLANT_RATE_HZ)
     hits = {"delay_s": 0, "factor": 0}
     widths = []

@@ -1,4 +1,4 @@
-"""Third batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): written
+"""Third batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/support/effect_plants.py): written
 after the speed-varying rear tyre, the joint intervals and the noise-class rule, before
 their own first run, and never used to adjust the method - except the braking case, which did and is labelled
 tuned. Roads are profiles over distance met at a varying
@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import ramp_speed, rear_track, rk4_plant, sinusoidal_speed, steady_state_plant, write_ride
-from plants import MultiSine, Plant
-from untuned_cases import T_S, diagnosed, rates, travelled
 
 from moto_vib_ros import topics as T
+
+from support.effect_plants import ramp_speed, rear_track, rk4_plant, sinusoidal_speed, steady_state_plant, write_ride
+from support.plants import MultiSine, Plant
+from support.untuned_cases import T_S, diagnosed, rates, travelled
 
 
 def test_tuned_braking_with_a_late_seat_clock(tmp_path):

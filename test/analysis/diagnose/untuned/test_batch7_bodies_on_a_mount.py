@@ -1,8 +1,8 @@
-"""Seventh batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): a body the model
+"""Seventh batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/support/effect_plants.py): a body the model
 lacks on a mount (a top box, a tank bag), a degree of freedom of its own. Written
 and committed before the library's `attached_mass` effect and its screening were written, to be run once
 after them and never used to adjust the method. The plants add the node in their own netlist
-(test/plants.py `node_added`). Tolerances: those stated for structural effects (k within 30 %, c within 50 %),
+(test/support/plants.py `node_added`). Tolerances: those stated for structural effects (k within 30 %, c within 50 %),
 and the body's mass within 30 %; k and c from the fitted mass, frequency and damping ratio. First run: 3 of 3
 passed. The backpack case was added after that run and after bodies on a rider segment were made the rider's
 (their inertia reaches the pad), before its own first run."""
@@ -13,9 +13,10 @@ import math
 
 import numpy as np
 import pytest
-from effect_plants import rear_track, steady_state_plant, write_ride
-from plants import MultiSine, Plant
-from untuned_cases import T_S, by_name, diagnosed, rates
+
+from support.effect_plants import rear_track, steady_state_plant, write_ride
+from support.plants import MultiSine, Plant
+from support.untuned_cases import T_S, by_name, diagnosed, rates
 
 
 def _body(found: dict, node: str, mass: float, k: float, c: float) -> None:

@@ -1,5 +1,5 @@
-"""Second batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): written
-after the first batch (test_diagnose_untuned.py) had been used to change the method, before
+"""Second batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/support/effect_plants.py): written
+after the first batch (untuned/test_batch1_linear_and_clocks.py) had been used to change the method, before
 their own first run, and never used to adjust it. The stated precision is asserted; the
 README quotes what they measured at their first run."""
 
@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import PLANT_RATE_HZ, rear_track, steady_state_plant, write_ride
-from plants import MultiSine, Plant
-from untuned_cases import diagnosed, rates
 
 from moto_vib_ros import topics as T
+
+from support.effect_plants import PLANT_RATE_HZ, rear_track, steady_state_plant, write_ride
+from support.plants import MultiSine, Plant
+from support.untuned_cases import diagnosed, rates
 
 
 def _run(tmp_path, plant, seed, rates, road_class="C", speed=9.0, **kw):

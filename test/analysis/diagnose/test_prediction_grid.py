@@ -1,4 +1,4 @@
-"""The diagnosis's predictions against an exact SYNTHETIC plant (test/effect_plants.py: the steady state from
+"""The diagnosis's predictions against an exact SYNTHETIC plant (test/support/effect_plants.py: the steady state from
 its own impedance matrix), and the finer grid they are integrated on.
 
 First-order hold of the inputs on the 400 Hz analysis grid delayed the road -> seat prediction by up to 140 us
@@ -10,9 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import PLANT_RATE_HZ, shifted, steady_state_plant, write_ride
-from plants import MultiSine, Plant
-from untuned_cases import rates
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose import residuals
@@ -24,11 +21,15 @@ from moto_vib_ros.model import load_model
 from moto_vib_ros.model.effects import EngineHarmonic, SensorTimeOffset
 from moto_vib_ros.recording.dataset import load_bag
 
+from support.effect_plants import PLANT_RATE_HZ, shifted, steady_state_plant, write_ride
+from support.plants import MultiSine, Plant
+from support.untuned_cases import rates
+
 
 @pytest.fixture(scope="module")
 def quiet_ride(tmp_path_factory):
     """A clean ride with sensors 1000 x quieter than the realistic ones, /imu/seat stamps 8 ms late."""
-    import effect_plants
+    from support import effect_plants
 
     saved = effect_plants.ACCEL_NOISE, effect_plants.FORCE_NOISE, effect_plants.ROAD_NOISE
     effect_plants.ACCEL_NOISE, effect_plants.FORCE_NOISE, effect_plants.ROAD_NOISE = 3e-5, 2e-3, 2e-7

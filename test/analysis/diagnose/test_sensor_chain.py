@@ -1,5 +1,5 @@
 """`diagnose` on SYNTHETIC rides whose sensors, not the body, differ from the model: a calibration error
-(test/effect_plants.py makes the sensor read a multiple of what it senses, gravity or weight included).
+(test/support/effect_plants.py makes the sensor read a multiple of what it senses, gravity or weight included).
 
 The code under test is given only the bag and the paper's model. A sensor's gain acts on one stream and
 so on every comparison that uses it (a seat IMU's on road -> seat, and, as the rider path's drive, on
@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import PLANT_RATE_HZ, shifted, steady_state_plant, write_ride
-from plants import MultiSine, Plant
 from scipy import signal
 
 from moto_vib_ros import topics as T
@@ -21,6 +19,9 @@ from moto_vib_ros.analysis.diagnose import diagnose
 from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
 from moto_vib_ros.model import load_model, save_model
 from moto_vib_ros.recording.dataset import load_bag
+
+from support.effect_plants import PLANT_RATE_HZ, shifted, steady_state_plant, write_ride
+from support.plants import MultiSine, Plant
 
 DURATION_S = 50.0
 
@@ -35,7 +36,7 @@ def _rates(road: float, seat: float, head: float, force: float) -> dict[str, flo
     (T.SEAT_FORCE, 1.05, _rates(250, 500, 500, 500), 63),
 ])
 def test_a_sensor_gain_is_found_as_the_sensor_not_as_physics(tmp_path, topic, gain, rates, seed):
-    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/support/plants.py (its own M, C, K)
     front = MultiSine.random(np.random.default_rng(seed), f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)
     rear = shifted(front, 0.15)
     t = np.arange(0.0, DURATION_S, 1.0 / PLANT_RATE_HZ)

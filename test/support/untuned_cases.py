@@ -7,13 +7,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from effect_plants import PLANT_RATE_HZ, TravelledRoad
-from plants import MultiSine
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose import diagnose
 from moto_vib_ros.model import load_model
 from moto_vib_ros.model.effects import EFFECT_TYPES
+
+from support.effect_plants import PLANT_RATE_HZ, TravelledRoad
+from support.plants import MultiSine
 
 T_S = np.arange(0.0, 50.0, 1.0 / PLANT_RATE_HZ)  # 50 s rides on the plant's grid
 

@@ -18,11 +18,12 @@ from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
-from plants import MultiSine, Plant, as_plant
 from scipy import signal
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.recording.samples import T0_S, write_input_bag
+
+from support.plants import MultiSine, Plant, as_plant
 
 PLANT_RATE_HZ = 2000.0
 ACCEL_NOISE, FORCE_NOISE, ROAD_NOISE = 0.03, 2.0, 0.2e-3  # realistic sensor noise
@@ -259,4 +260,4 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
     elif speed is not None:
         ts = np.arange(t[keep][0], t[-1], 0.1)
         streams[T.SPEED] = (T0_S + ts, np.full(ts.size, speed))
-    return write_input_bag(path, streams, f"SYNTHETIC test ride from test/effect_plants.py ({label})")
+    return write_input_bag(path, streams, f"SYNTHETIC test ride from test/support/effect_plants.py ({label})")

@@ -1,7 +1,7 @@
-"""First batch of cases written as *untuned* (SYNTHETIC rides, test/effect_plants.py) before
+"""First batch of cases written as *untuned* (SYNTHETIC rides, test/support/effect_plants.py) before
 their first run. At that run 1 of 5 passed (the steering-head element); the failures then led to method
 changes (the held-out gain measured above the noise floor, structural screening per path, the joint refit
-with elimination), so these cases are **tuned** now; the untuned ones are in test_diagnose_untuned2.py.
+with elimination), so these cases are **tuned** now; the untuned ones are the later batches.
 Each asserts the stated precision: in-library effects within 5 %, structural ones on the right
 element or node pair with k within 30 % and c within 50 %, clean rides untouched."""
 
@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import PLANT_RATE_HZ, rear_track, shifted, steady_state_plant, write_ride
-from plants import MultiSine, Plant
-from untuned_cases import diagnosed, rates
 
 from moto_vib_ros import topics as T
+
+from support.effect_plants import PLANT_RATE_HZ, rear_track, shifted, steady_state_plant, write_ride
+from support.plants import MultiSine, Plant
+from support.untuned_cases import diagnosed, rates
 
 
 def _run(tmp_path, plant, seed, rates, road_class="B", speed=12.0, rear_measured=True, **kw):
@@ -71,7 +72,7 @@ def test_untuned_a_wheelbase_delay_and_a_late_seat_imu(tmp_path):
 def test_untuned_a_clean_ride_on_a_rough_road(tmp_path):
     """No effect: class D road at 5 m/s, stamps jittered 0.3 ms. It was `unexplained` (marked xfail) until
     the cause was traced: the floors were read on the raw samples, which do not show the jitter's x' j
-    (test/analysis/test_noise_floor.py); read as the stamps place the samples, it passes."""
+    (test/analysis/diagnose/test_noise_floor.py); read as the stamps place the samples, it passes."""
     res = _run(tmp_path, Plant.paper(), 305, rates(300, 300, 300, 300), road_class="D", speed=5.0, jitter_s=3e-4)
     assert res["effects"] == []
     assert res["verdict"] == "no_significant_residual"

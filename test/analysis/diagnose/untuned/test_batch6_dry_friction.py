@@ -1,4 +1,4 @@
-"""Sixth batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/effect_plants.py): dry friction.
+"""Sixth batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/support/effect_plants.py): dry friction.
 Written and committed before the friction law got its own transition velocity and
 the integrator its sub-steps for it, to be run once after that change and never used to adjust the method.
 First run (before the drift-aware noise class): 2 of 3 passed; the shock-and-clock case failed and is tuned since.
@@ -9,11 +9,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import rear_track, rk4_plant, write_ride
-from plants import MultiSine, Plant
-from untuned_cases import T_S, by_name, diagnosed, rates
 
 from moto_vib_ros import topics as T
+
+from support.effect_plants import rear_track, rk4_plant, write_ride
+from support.plants import MultiSine, Plant
+from support.untuned_cases import T_S, by_name, diagnosed, rates
 
 
 def test_untuned6_friction_in_a_suspension_seat_of_another_shape(tmp_path):

@@ -1,18 +1,24 @@
-"""`diagnose` on SYNTHETIC rides with one undeclared effect each (test/effect_plants.py).
+"""`diagnose` on SYNTHETIC rides with one undeclared effect each (test/support/effect_plants.py).
 
 The code under test is given only the bag and the paper's model: it must name the effect and nothing else,
 recover its parameters within 5 % (the README's stated precision; Coulomb friction 10 %: the plant's law is
 a tanh of its own width), give each a 95 % interval, and at least halve the error. Rates differ per stream
 and per case (100-2000 Hz), noise is at a realistic level, amplitudes and seeds vary. The second
 case of a kind (``variant``) was written before later method changes and is *not* untuned; the untuned
-cases are in test_diagnose_untuned.py.
+cases are in untuned/test_batch1_linear_and_clocks.py.
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import (
+
+from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose import diagnose
+from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
+from moto_vib_ros.model import load_model
+
+from support.effect_plants import (
     PLANT_RATE_HZ,
     TravelledRoad,
     ramp_speed,
@@ -22,12 +28,7 @@ from effect_plants import (
     steady_state_plant,
     write_ride,
 )
-from plants import MultiSine, Plant
-
-from moto_vib_ros import topics as T
-from moto_vib_ros.analysis.diagnose import diagnose
-from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
-from moto_vib_ros.model import load_model
+from support.plants import MultiSine, Plant
 
 DURATION_S = 50.0
 
@@ -78,7 +79,7 @@ def _param(res, name):
     pytest.param(14.0, 1.45, _rates(1000, 400, 100, 250), 12, id="variant"),
 ])
 def test_wheelbase_delay_is_found(tmp_path, speed, wheelbase, rates, seed):
-    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/support/plants.py (its own M, C, K)
     front = _road(seed)
     tau = wheelbase / speed
     t = _t()
@@ -99,7 +100,7 @@ def test_wheelbase_delay_is_found(tmp_path, speed, wheelbase, rates, seed):
 def test_wheelbase_delay_at_a_varying_speed_is_found(tmp_path, speed_law, wheelbase, rates, seed):
     """The road is a profile over distance and the speed varies: the rear tyre meets the front's profile a
     wheelbase of travel later, so the delay varies with the speed (by 1.9x on the sinusoidal ride)."""
-    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K), RK4 at 2 kHz
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/support/plants.py (its own M, C, K), RK4 at 2 kHz
     v, x = speed_law
     profile = MultiSine.iso8608(np.random.default_rng(seed), "C", 1.0, f_lo=0.05, f_hi=4.0)  # cycles/m
     front, rear = TravelledRoad(profile, x, v), TravelledRoad(profile, x, v, behind_m=wheelbase)
@@ -119,7 +120,7 @@ def test_a_varying_speed_not_recorded_is_not_called_explained(tmp_path):
     """The accelerating ride above without its speed topic: no constant delay fits, and a residual 10^4 x
     above the sensors' floor (but no longer coherent with the front road) must not be classed noise - before
     that fix the verdict was `explained` at NRMSE 1.0, with a proxy that decoupled the rear tyre."""
-    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K), RK4 at 2 kHz
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/support/plants.py (its own M, C, K), RK4 at 2 kHz
     v, x = ramp_speed(4.0, 0.12)
     profile = MultiSine.iso8608(np.random.default_rng(14), "C", 1.0, f_lo=0.05, f_hi=4.0)  # cycles/m
     front, rear = TravelledRoad(profile, x, v), TravelledRoad(profile, x, v, behind_m=1.40)
@@ -137,7 +138,7 @@ def test_a_varying_speed_not_recorded_is_not_called_explained(tmp_path):
     pytest.param(T.SEAT_FORCE, -0.02, _rates(500, 2000, 1000, 500), 22, id="variant"),
 ])
 def test_sensor_time_offset_is_found(tmp_path, topic, offset, rates, seed):
-    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/support/plants.py (its own M, C, K)
     front = _road(seed)
     rear = shifted(front, 0.15)
     t = _t()
@@ -152,7 +153,7 @@ def test_sensor_time_offset_is_found(tmp_path, topic, offset, rates, seed):
 
 def test_rider_mass_scale_is_found(tmp_path):
     scale = 1.25
-    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/support/plants.py (its own M, C, K)
     for r in plant.rider:
         plant = plant.mass_changed(r, scale)
     front = _road(31)
@@ -167,7 +168,7 @@ def test_rider_mass_scale_is_found(tmp_path):
 
 
 def test_engine_harmonic_is_found(tmp_path):
-    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/support/plants.py (its own M, C, K)
     f, amp = 14.3, 80.0
     front = _road(41)
     rear = shifted(front, 0.2)
@@ -186,7 +187,7 @@ def test_engine_harmonic_is_found(tmp_path):
 
 def _element_ride(tmp_path, element, tension, seed, rates, road_class="C", speed=8.0):
     """An ISO 8608 road at ``speed`` (both wheels, the rear 1.25 m later), RK4 plant with the effect."""
-    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/support/plants.py (its own M, C, K)
     front = MultiSine.iso8608(np.random.default_rng(seed), road_class, speed)
     rear = shifted(front, 1.25 / speed)
     t = _t()
@@ -274,7 +275,7 @@ def test_coulomb_friction_is_found(tmp_path):
 
 
 def test_clean_ride_adds_nothing(tmp_path):
-    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/support/plants.py (its own M, C, K)
     front = _road(81)
     rear = shifted(front, 0.17)
     t = _t()
@@ -288,7 +289,7 @@ def test_clean_ride_adds_nothing(tmp_path):
 
 def test_effect_outside_the_library_is_not_explained(tmp_path):
     """A rider's own broadband motion (a force on the upper torso, 1-4 Hz): no library effect."""
-    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/support/plants.py (its own M, C, K)
     rng = np.random.default_rng(91)
     front = _road(91)
     rear = shifted(front, 0.14)
@@ -308,7 +309,7 @@ def test_effect_outside_the_library_is_not_explained(tmp_path):
 
 def test_augmented_model_improves_the_live_pipeline(tmp_path):
     """Close the loop: the diagnosed model, run by the node's pipeline on the same ride, predicts better."""
-    plant = Plant.paper()  # SYNTHETIC plant netlist of test/plants.py (its own M, C, K)
+    plant = Plant.paper()  # SYNTHETIC plant netlist of test/support/plants.py (its own M, C, K)
     speed, wheelbase = 9.0, 1.25
     front = _road(101)
     t = _t()

@@ -1,5 +1,5 @@
 """`diagnose` beyond the named nonlinear effects: a changed element, a missing element, a changed mass, on
-SYNTHETIC rides from plants whose netlists are edited in test code (test/plants.py builds their M, C, K
+SYNTHETIC rides from plants whose netlists are edited in test code (test/support/plants.py builds their M, C, K
 itself); the code under test gets only the bag and the paper's model.
 
 Tolerances are those stated for structural effects (k within 30 %, c within 50 %) and the right target;
@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from effect_plants import PLANT_RATE_HZ, rear_track, rk4_plant, shifted, steady_state_plant, write_ride
-from plants import MultiSine, Plant
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose import diagnose
@@ -21,6 +19,9 @@ from moto_vib_ros.analysis.diagnose.selection import Diagnosis
 from moto_vib_ros.model import load_model
 from moto_vib_ros.model.effects import MissingElement, SensorTimeOffset
 from moto_vib_ros.recording.dataset import load_bag
+
+from support.effect_plants import PLANT_RATE_HZ, rear_track, rk4_plant, shifted, steady_state_plant, write_ride
+from support.plants import MultiSine, Plant
 
 
 def _rates(road: float, seat: float, head: float, force: float) -> dict[str, float]:
