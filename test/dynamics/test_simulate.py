@@ -108,6 +108,37 @@ def test_compiled_engine_on_two_threads_equals_lsim(paper_model, road_ss, drive,
 
 
 @pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="the compiled engine needs numba (extra [fast])")
+def test_the_generic_kernel_runs_short_recordings_and_a_shape_kernel_long_ones(road_ss, monkeypatch, tmp_path):
+    """Below SPECIALISE_FROM samples the generic kernel (compiled once for every shape) runs; from it the
+    shape's own kernel, which is then marked compiled and taken for short recordings of that shape too. Both
+    equal lsim to 1e-9 and each other to 1e-13 (the same sums, in the same order)."""
+    from moto_vib_ros.dynamics import compiled
+
+    monkeypatch.setenv("MOTO_VIB_KERNEL_CACHE", str(tmp_path))
+    monkeypatch.setattr(compiled, "_kernels", {})
+    used = []
+    call = compiled._call
+    monkeypatch.setattr(compiled, "_call", lambda job, u: (used.append(job[0] is compiled.generic_kernel()),
+                                                           call(job, u)))
+    ss = road_ss.select_outputs(["acc.head", "seat_force"])
+    rng = np.random.default_rng(5)
+    t = np.arange(6000) / 400.0
+    u = signal.lfilter([1.0], [1.0, -0.95], rng.standard_normal((t.size, 2)), axis=0) * 1e-3
+    ref = _lsim_outputs(ss, t, u, np.zeros(ss.n_states))
+    scale = np.abs(ref).max(axis=0)
+    generic = simulate(ss, t, u, x0="zero", engine="compiled").y
+    monkeypatch.setattr(compiled, "SPECIALISE_FROM", 5000)
+    shaped = simulate(ss, t, u, x0="zero", engine="compiled").y
+    monkeypatch.setattr(compiled, "SPECIALISE_FROM", 200_000)
+    monkeypatch.setattr(compiled, "_kernels", {})  # a new process: the mark in the cache says it is compiled
+    again = simulate(ss, t[:3000], u[:3000], x0="zero", engine="compiled").y
+    assert used == [True, False, False]
+    assert np.max(np.abs(generic - ref) / scale) < 1e-9 and np.max(np.abs(shaped - generic) / scale) < 1e-13
+    np.testing.assert_array_equal(again, shaped[:3000])
+    assert len(list(tmp_path.glob("modal_kernel_*.compiled"))) == 1
+
+
+@pytest.mark.skipif(importlib.util.find_spec("numba") is None, reason="the compiled engine needs numba (extra [fast])")
 def test_compiled_kernel_loads_from_its_cache_in_a_new_process(tmp_path):
     """A kernel compiled by one process is loaded by the next from the cache directory (numba finds
     the generated module by name), and gives the same numbers."""

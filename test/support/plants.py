@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-PAPER_YAML = Path(__file__).resolve().parents[1] / "config" / "paper_model.yaml"
+PAPER_YAML = Path(__file__).resolve().parents[2] / "config" / "paper_model.yaml"
 
 
 @dataclass(frozen=True)
