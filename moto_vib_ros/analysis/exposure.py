@@ -86,8 +86,8 @@ def exposure_of_bag(bag: str | Path, topic: str = T.IMU_SEAT, gravity: float = S
         periods.append((t, aw))
     if kept < 2 or sum(excluded.values()) > kept:  # more left out than kept: no honest exposure figure
         raise MotoVibError(f"{bag}: {topic} has {kept} valid samples and {sum(excluded.values())} left out "
-                         f"({', '.join(f'{k}: {n}' for k, n in excluded.items()) or 'none'}); expected a "
-                         "mostly valid seat acceleration")
+                           f"({', '.join(f'{k}: {n}' for k, n in excluded.items()) or 'none'}); expected a "
+                           "mostly valid seat acceleration")
     if not periods:
         raise MotoVibError(f"{bag}: {topic} spans {max(short, default=0.0):.2f} s; expected at least 1 s of samples")
     summaries = [summarise(t, aw, daily_exposure_s) for t, aw in periods]

@@ -66,7 +66,7 @@ def node_displacement_frf(
         weights = np.asarray(input_weights, dtype=complex)
         if weights.shape[-1] != m or weights.ndim > 2:
             raise MotoVibError(f"input_weights: expected {m} weights (one per input {mats.input_names}), "
-                             f"got {weights.shape}")
+                               f"got {weights.shape}")
     return impedance_solve(mats, f, weights)[1]
 
 

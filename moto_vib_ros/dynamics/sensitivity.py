@@ -77,7 +77,7 @@ def _effect_parameter(model: Model, name: str) -> tuple[int, str] | None:
         if e.label == label and field in e.PARAMETERS:
             return i, field
     raise UnknownNameError(f"parameter {name!r}: no effect {label!r} with a parameter {field!r}; effect parameters are "
-                   f"{', '.join(effect_parameter_names(model)) or 'none'}")
+                           f"{', '.join(effect_parameter_names(model)) or 'none'}")
 
 
 def effect_parameter_names(model: Model) -> list[str]:

@@ -2,8 +2,8 @@
 
 :class:`LivePipeline` takes ``push(topic, stamp_s, value)`` for every input sample (the scalar the
 topic contract names) and returns the :class:`Publication` list to send. The ROS node only converts
-messages to these calls and publications back to messages, so all of this is testable in plain
-Python, and a bag replayed through it offline gives what the node gives live.
+messages to these calls and back, so all of this is testable in plain Python, and a bag replayed
+through it offline gives what the node gives live.
 
 Modes (parameter ``mode``):
 
@@ -145,7 +145,7 @@ class LivePipeline:
         driven = driving_nodes(lin, cfg.mode)
         if cfg.mode == "imu_seat" and len(driven) > 1:
             raise MotoVibError(f"imu_seat mode: the model joins the rider to {', '.join(driven[1:])} across the seat, "
-                             "and this mode measures the seat's motion only; expected mode road for this model")
+                               "and this mode measures the seat's motion only; expected mode road for this model")
         self.ss = mode_state_space(lin, cfg.mode)
         primary, secondary = {"road": (T.ROAD_FRONT, T.ROAD_REAR), "imu_seat": (T.IMU_SEAT, None),
                               "imu_axles": (T.IMU_FRONT_AXLE, T.IMU_REAR_AXLE)}[cfg.mode]
@@ -155,12 +155,11 @@ class LivePipeline:
             del self.measured_topics[T.IMU_SEAT]  # the seat drives the model: nothing to compare it with
         self._outs = [f"acc.{self.model.seat}", f"acc.{self.model.head}", "seat_force"]
         self._realisation = cfg.mode if cfg.mode in REALISATIONS else None
-        self._with_forces = False
-        if self._realisation is not None:
-            self._with_forces = not EffectRealisation(self.model, self._realisation, self._outs).is_linear
-        elif any(e.stage in (Stage.ELEMENT, Stage.SOURCE) for e in self.model.effects):
+        self._with_forces = self._realisation is not None and not EffectRealisation(
+            self.model, self._realisation, self._outs).is_linear
+        if self._realisation is None and any(e.stage in (Stage.ELEMENT, Stage.SOURCE) for e in self.model.effects):
             raise MotoVibError("imu_axles mode: element effects and engine harmonics are integrated in the road and "
-                             "imu_seat modes only; expected a model without them for imu_axles")
+                               "imu_seat modes only; expected a model without them for imu_axles")
         self.stepper = self._new_stepper()
         self.gates = {t: InputGate(t, *topic_limits(t, g), gap_s=1e9 if t == T.SPEED else cfg.gap_s)
                       for t in (T.ROAD_FRONT, T.ROAD_REAR, T.SPEED, T.SEAT_FORCE, T.IMU_SEAT, T.IMU_HEAD,

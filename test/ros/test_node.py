@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -597,7 +598,14 @@ LISTENER = textwrap.dedent("""
     from geometry_msgs.msg import PointStamped
     rclpy.init()
     n = rclpy.create_node("listener")
-    n.create_subscription(PointStamped, "/road/front", lambda m: None, 10)
+    got = []
+
+    def first(msg):  # says when the replay's messages reach it
+        if not got:
+            got.append(msg)
+            print("got", flush=True)
+
+    n.create_subscription(PointStamped, "/road/front", first, 10)
     print("ready", flush=True)
     while True:
         rclpy.spin_once(n, timeout_sec=0.05)
@@ -618,7 +626,9 @@ def test_replay_to_nobody_is_an_error_and_a_part_of_the_ride_plays_as_asked(tmp_
         rp = subprocess.Popen([sys.executable, "-m", "moto_vib_ros", "replay", str(NATIVE_BAG),
                                "--wait-for-subscribers", "20"], env=env, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
-        time.sleep(6.0)  # discovery, then a few seconds of playing
+        ready, _, _ = select.select([listener.stdout], [], [], 30.0)  # discovery: the first message arrives
+        assert ready and listener.stdout.readline().strip() == "got"
+        time.sleep(1.0)  # a second of playing to it
         listener.kill()
         out, err = rp.communicate(timeout=60)
     finally:
