@@ -26,6 +26,7 @@ from moto_vib_ros.analysis.diagnose.settings import (
     WARMUP_S,
     DiagnosisError,
 )
+from moto_vib_ros.dsp.zero_phase import ZeroPhaseFilter
 from moto_vib_ros.dynamics.nonlinear import simulate_model
 from moto_vib_ros.dynamics.statespace import across_seat_ends
 from moto_vib_ros.model import Model
@@ -38,13 +39,13 @@ INPUT_TOPICS = (T.ROAD_FRONT, T.ROAD_REAR, T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)
 
 
 @functools.lru_cache(maxsize=8)
-def _band_sos(fs: float) -> np.ndarray:
-    return signal.butter(4, BAND_HZ, btype="bandpass", fs=fs, output="sos")
+def _band(fs: float) -> ZeroPhaseFilter:
+    return ZeroPhaseFilter(signal.butter(4, BAND_HZ, btype="bandpass", fs=fs, output="sos"))
 
 
 def bandpass(x: np.ndarray, fs: float) -> np.ndarray:
-    """Zero-phase 0.5-20 Hz band-pass (Butterworth order 4, forward and back)."""
-    return signal.sosfiltfilt(_band_sos(fs), x, axis=0)
+    """Zero-phase 0.5-20 Hz band-pass (Butterworth order 4, forward and back: ``sosfiltfilt``)."""
+    return _band(fs)(x)
 
 
 class RideData(AlignedRide):
