@@ -99,11 +99,35 @@ def fit_span_s(*effects: Effect) -> float:
 
 
 def _solve(prob: SpanProblem, z0: np.ndarray, build: Callable[[np.ndarray], Any], max_nfev: int, xtol: float,
-           ftol: float) -> np.ndarray:
-    """Least squares of ``prob``'s residual over the fit-space vector ``z`` (every caller's one solver)."""
+           ftol: float, jacobian_at_start: bool = False) -> np.ndarray:
+    """Least squares of ``prob``'s residual over the fit-space vector ``z`` (every caller's one solver).
+
+    ``jacobian_at_start``: the Jacobian is differenced once, at ``z0``, and kept (a chord method): for a
+    problem whose solution lies close to ``z0`` (a SIMEX replicate, a few per cent of noise away from the
+    clean fit) it converges to the same point to second order in the distance, and each iteration then
+    costs one integration instead of one per parameter more."""
     scale = 1.0 / math.sqrt(prob.n)
-    res = optimize.least_squares(lambda z: prob.residual(build(z)) * scale, z0, method="trf", diff_step=1e-3,
-                                 max_nfev=max_nfev, x_scale=1.0, xtol=xtol, ftol=ftol)
+
+    def fun(z: np.ndarray) -> np.ndarray:
+        return prob.residual(build(z)) * scale
+
+    if not jacobian_at_start:
+        res = optimize.least_squares(fun, z0, method="trf", diff_step=1e-3, max_nfev=max_nfev, x_scale=1.0,
+                                     xtol=xtol, ftol=ftol)
+        return np.asarray(res.x, float)
+    r0 = fun(z0)
+    h = 1e-3 * np.where(z0 >= 0, 1.0, -1.0) * np.maximum(1.0, np.abs(z0))  # least_squares' own 2-point step
+    J0 = np.empty((r0.size, z0.size))
+    for j in range(z0.size):
+        zj = z0.copy()
+        zj[j] += h[j]
+        J0[:, j] = (fun(zj) - r0) / (zj[j] - z0[j])
+
+    def fun_from_start(z: np.ndarray) -> np.ndarray:
+        return r0 if np.array_equal(z, z0) else fun(z)
+
+    res = optimize.least_squares(fun_from_start, z0, jac=lambda _z: J0, method="trf", max_nfev=max_nfev,
+                                 x_scale=1.0, xtol=xtol, ftol=ftol)
     return np.asarray(res.x, float)
 
 
@@ -327,7 +351,8 @@ def simex_correct_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: flo
         for _ in range(SIMEX_REPLICATES):
             noisy = ctx.data.with_added_noise(topics, scale, rng)
             nctx = Context(ctx.model, noisy, ctx.split, ctx.scorer, ctx.meas, ctx.pred)  # type: ignore[arg-type]
-            zs.append(_solve(SpanProblem(nctx, span, paths), z0, build, 12 * len(effects), xtol=1e-5, ftol=1e-6))
+            zs.append(_solve(SpanProblem(nctx, span, paths), z0, build, 12 * len(effects), xtol=1e-5, ftol=1e-6,
+                              jacobian_at_start=True))
         zs_a = np.array(zs)
         means.append(zs_a.mean(axis=0))
         sims.append(np.cov(zs_a.T, ddof=1).reshape(z0.size, z0.size) / SIMEX_REPLICATES)
