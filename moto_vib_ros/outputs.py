@@ -24,7 +24,8 @@ from pathlib import Path
 
 from moto_vib_ros.errors import MotoVibError
 
-__all__ = ["LOCK_NAME", "OutputError", "json_text", "new_folder", "output_folder", "write_text_atomic"]
+__all__ = ["LOCK_NAME", "LockHeld", "OutputError", "hold_lock", "json_text", "new_folder", "output_folder",
+           "write_text_atomic"]
 
 LOCK_NAME = ".moto-vib.lock"
 
@@ -33,19 +34,38 @@ class OutputError(MotoVibError):
     """An output place that cannot be used (busy, not a folder, not empty), naming it."""
 
 
-def _lock(folder: Path) -> int:
-    """An exclusive lock on ``folder`` held through the returned descriptor; refused when another run holds it."""
-    fd = os.open(folder / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+class LockHeld(Exception):  # noqa: N818 - a state, not a fault: each caller says it in its own words
+    """A lock another live process holds; ``holder`` is what that process wrote into the lock file."""
+
+    def __init__(self, holder: str) -> None:
+        super().__init__(holder)
+        self.holder = holder
+
+
+def hold_lock(path: Path, tag: str) -> int:
+    """An exclusive ``flock`` on ``path`` (created if needed), held through the returned descriptor and
+    freed by the kernel when the holder dies, even by SIGKILL; ``tag`` is written into it for whoever is
+    refused. :class:`LockHeld` when a live process holds it."""
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
-        holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "unknown"
+        holder = os.pread(fd, 64, 0).decode(errors="replace").strip()
         os.close(fd)
-        raise OutputError(f"{folder}: another moto-vib run (pid {holder}) is writing there; expected a folder "
-                          "no other run is writing to (wait for it, or choose another --out)") from None
+        raise LockHeld(holder) from None
     os.ftruncate(fd, 0)
-    os.pwrite(fd, str(os.getpid()).encode(), 0)
+    os.pwrite(fd, tag.encode(), 0)
     return fd
+
+
+def _lock(folder: Path) -> int:
+    """An exclusive lock on ``folder`` held through the returned descriptor; refused when another run holds it."""
+    try:
+        return hold_lock(folder / LOCK_NAME, str(os.getpid()))
+    except LockHeld as held:
+        raise OutputError(f"{folder}: another moto-vib run (pid {held.holder or 'unknown'}) is writing there; "
+                          "expected a folder no other run is writing to (wait for it, or choose another --out)"
+                          ) from None
 
 
 def _move_into(stage: Path, out: Path) -> None:

@@ -11,8 +11,10 @@ import pytest
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.model import package_share
-from moto_vib_ros.recording.bagio import BagRecorder, serialize
+from moto_vib_ros.recording.bagio import BagRecorder
 from moto_vib_ros.recording.samples import message_for
+
+from support.messages import serialize
 
 NATIVE = package_share() / "bags" / "iso8608_class_c"
 MCAP = "iso8608_class_c_0.mcap"

@@ -106,9 +106,11 @@ def test_a_negative_forward_speed_is_refused_not_read_as_a_negative_wheelbase(tm
 
 
 def test_stamps_running_backwards_in_log_order_are_refused_not_analysed_reversed(tmp_path):
-    from moto_vib_ros.recording.bagio import BagRecorder, serialize
+    from moto_vib_ros.recording.bagio import BagRecorder
     from moto_vib_ros.recording.dataset import load_bag
     from moto_vib_ros.recording.samples import message_for
+
+    from support.messages import serialize
 
     ride = load_bag(NATIVE)
     bag = tmp_path / "reversed"

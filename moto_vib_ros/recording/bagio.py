@@ -12,7 +12,6 @@
 
 from __future__ import annotations
 
-import fcntl
 import os
 import time
 from collections import Counter, defaultdict
@@ -27,6 +26,7 @@ from mcap.writer import CompressionType, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from moto_vib_ros.errors import MotoVibError
+from moto_vib_ros.outputs import LockHeld, hold_lock
 from moto_vib_ros.progress import READ_STEP, reading_bar
 from moto_vib_ros.recording.mcap_append import add_messages
 from moto_vib_ros.recording.mcap_blocks import BlockPart, block_path_works, write_chunk
@@ -43,26 +43,16 @@ class BagError(MotoVibError):
 def lock_bag(bag: Path, what: str) -> int:
     """Take the bag's writer lock (``flock`` on ``BAG/.writer.lock``, freed by the kernel when the holder
     dies, even by SIGKILL); the descriptor to :func:`unlock_bag`. Refused while a live writer holds it."""
-    fd = os.open(bag / WRITER_LOCK, os.O_RDWR | os.O_CREAT, 0o644)
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        holder = os.pread(fd, 64, 0).decode(errors="replace").strip() or "a live process"
-        os.close(fd)
-        raise BagError(f"{bag}: is being written by {holder}; expected a bag no live writer holds (stop the "
-                       f"recording first, then {what})") from None
-    os.ftruncate(fd, 0)
-    os.pwrite(fd, f"pid {os.getpid()}".encode(), 0)
-    return fd
+        return hold_lock(bag / WRITER_LOCK, f"pid {os.getpid()}")
+    except LockHeld as held:
+        raise BagError(f"{bag}: is being written by {held.holder or 'a live process'}; expected a bag no live "
+                       f"writer holds (stop the recording first, then {what})") from None
 
 
 def unlock_bag(bag: Path, fd: int) -> None:
     (bag / WRITER_LOCK).unlink(missing_ok=True)
     os.close(fd)
-
-
-def serialize(msg: Any, msgtype: str) -> bytes:
-    return bytes(TYPESTORE.serialize_cdr(msg, msgtype))
 
 
 def deserialize(data: bytes, msgtype: str) -> Any:

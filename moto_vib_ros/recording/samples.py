@@ -32,7 +32,7 @@ from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model import Model, ModelConfigError, load_model
 from moto_vib_ros.progress import LazyBar
 from moto_vib_ros.recording.bagio import TYPESTORE
-from moto_vib_ros.recording.contract_bag import encode_contract, frame_id, write_contract_bag
+from moto_vib_ros.recording.contract_bag import frame_id, write_contract_bag
 
 PLANT_RATE_HZ = 4000.0
 SAMPLE_NAMES = ("rig_sine_sweep", "iso8608_class_c")
@@ -133,11 +133,6 @@ def message_for(topic: str, t: float, value: float):
 
 def _frame(topic: str) -> str:
     return frame_id(topic, "synthetic_")
-
-
-def encode_input(topic: str, t: float, value: float) -> bytes:
-    """CDR bytes of :func:`message_for` without building the message (fixed layout, ``struct``)."""
-    return encode_contract(topic, t, value, "synthetic_", ACCEL_NOISE**2)
 
 
 def write_input_bag(path: str | Path, streams: dict[str, tuple[np.ndarray, np.ndarray]],

@@ -14,9 +14,9 @@ pytest.importorskip("websockets")
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.live.foxglove_server import FoxgloveForwarder, FoxgloveServerError
-from moto_vib_ros.recording.samples import encode_input
 
 from support.foxglove_client import collect
+from support.messages import encode_input
 
 TOPICS = {T.IMU_SEAT: "sensor_msgs/msg/Imu", T.ROAD_FRONT: "geometry_msgs/msg/PointStamped",
           T.SPECTRUM_TOPICS[("sth", "model")]: "std_msgs/msg/Float64MultiArray"}

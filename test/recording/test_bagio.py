@@ -14,9 +14,11 @@ import pytest
 import yaml
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.recording.bagio import BagError, BagRecorder, message_counts, read_messages, serialize
+from moto_vib_ros.recording.bagio import BagError, BagRecorder, message_counts, read_messages
 from moto_vib_ros.recording.recover import recover_bag
 from moto_vib_ros.recording.samples import message_for
+
+from support.messages import serialize
 
 
 def _point(t: float, z: float) -> bytes:
@@ -205,8 +207,11 @@ def test_a_bit_flip_is_reported_damaged_and_the_other_chunks_kept(tmp_path, caps
 
 WRITER = textwrap.dedent("""
     import sys, time
-    from moto_vib_ros.recording.bagio import BagRecorder, serialize
+    from moto_vib_ros.recording.bagio import BagRecorder
+    from moto_vib_ros.recording.bagio import TYPESTORE
     from moto_vib_ros.recording.samples import message_for
+    def serialize(msg, msgtype):  # rosbags' serializer, as support.messages
+        return bytes(TYPESTORE.serialize_cdr(msg, msgtype))
     rec = BagRecorder(sys.argv[1], split_duration_s=2.0, flush_period_s=0.5)
     rec.add_topic("/road/front", "geometry_msgs/msg/PointStamped")
     print("ready", flush=True)

@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.recording.bagio import TYPESTORE, serialize
+from moto_vib_ros.recording.bagio import TYPESTORE
 from moto_vib_ros.recording.cdr import DOUBLES, CdrError, decode_scalar, decode_vector3, encode, encode_block
 from moto_vib_ros.recording.samples import message_for
+
+from support.messages import encode_input, serialize
 
 TY = TYPESTORE.types
 
@@ -80,7 +82,6 @@ def test_malformed_bytes_raise_cdr_error():
 @pytest.mark.parametrize("topic", list(T.INPUT_TYPES))
 def test_sample_bag_encoder_matches_rosbags(topic):
     """The bag writer's struct encoder gives the bytes rosbags serializes for the same message."""
-    from moto_vib_ros.recording.samples import encode_input
 
     for t, value in ((1_750_000_012.25, 9.80665), (0.5, -0.0123)):
         assert encode_input(topic, t, value) == serialize(message_for(topic, t, value), T.INPUT_TYPES[topic])
@@ -89,7 +90,6 @@ def test_sample_bag_encoder_matches_rosbags(topic):
 def test_decode_scalars_equals_one_by_one_and_flags_bad_bytes():
     """The vectorised decoder gives decode_scalar's stamps and values; damaged messages are flagged."""
     from moto_vib_ros.recording.cdr import decode_scalars
-    from moto_vib_ros.recording.samples import encode_input
 
     rng = np.random.default_rng(2)
     for topic in T.INPUT_TYPES:

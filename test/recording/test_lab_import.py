@@ -373,7 +373,9 @@ def test_exported_tables_carry_units_and_need_no_reshaping(tmp_path):
     """The IMU table without its covariances and zeros, units and quantities in export.json (and in the
     names on request), time from the start beside epoch, and a node's spectrum as a long table (one row per
     stamp and bin) whose rows are what the message's layout names."""
-    from moto_vib_ros.recording.bagio import TYPESTORE, BagRecorder, serialize
+    from moto_vib_ros.recording.bagio import TYPESTORE, BagRecorder
+
+    from support.messages import serialize
 
     out = tmp_path / "tables"
     assert main(["export", str(NATIVE), "--out", str(out), "--quiet"]) == 0

@@ -12,10 +12,12 @@ import time
 import pytest
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.recording.bagio import BagError, message_counts, read_messages, serialize
+from moto_vib_ros.recording.bagio import BagError, message_counts, read_messages
 from moto_vib_ros.recording.recorder_process import RecorderProcess
 from moto_vib_ros.recording.recover import recover_bag
 from moto_vib_ros.recording.samples import message_for
+
+from support.messages import serialize
 
 TOPICS = {T.ROAD_FRONT: T.INPUT_TYPES[T.ROAD_FRONT], T.SEAT_FORCE: T.INPUT_TYPES[T.SEAT_FORCE]}
 
@@ -99,8 +101,10 @@ def test_a_dead_recorder_is_reported_not_hidden(tmp_path):
 WRITER = textwrap.dedent("""
     import sys, time
     from moto_vib_ros.recording.recorder_process import RecorderProcess
-    from moto_vib_ros.recording.bagio import serialize
+    from moto_vib_ros.recording.bagio import TYPESTORE
     from moto_vib_ros.recording.samples import message_for
+    def serialize(msg, msgtype):  # rosbags' serializer, as support.messages
+        return bytes(TYPESTORE.serialize_cdr(msg, msgtype))
     rec = RecorderProcess(sys.argv[1], {"/road/front": "geometry_msgs/msg/PointStamped"},
                           split_duration_s=2.0, flush_period_s=0.5)
     print(rec._proc.pid, flush=True)
@@ -201,8 +205,11 @@ def test_a_starved_recorder_holds_at_most_max_backlog_s(tmp_path):
 FULL_DISK = textwrap.dedent("""
     import resource, signal, sys, time
     from moto_vib_ros.recording.recorder_process import RecorderProcess
-    from moto_vib_ros.recording.bagio import BagError, serialize
+    from moto_vib_ros.recording.bagio import BagError
+    from moto_vib_ros.recording.bagio import TYPESTORE
     from moto_vib_ros.recording.samples import message_for
+    def serialize(msg, msgtype):  # rosbags' serializer, as support.messages
+        return bytes(TYPESTORE.serialize_cdr(msg, msgtype))
     # a file-size limit the child inherits: its writes fail with EFBIG, as on a device that is full
     signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))

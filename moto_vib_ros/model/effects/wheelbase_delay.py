@@ -43,7 +43,3 @@ class WheelbaseDelay(Effect):
         if self.wheelbase_m is not None and speed_m_s is not None and speed_m_s > MIN_SPEED_M_S:
             return self.wheelbase_m / speed_m_s
         return self.delay_s
-
-    def delay_at(self, speed_m_s: float | None) -> float:
-        """The delay [s] at ``speed_m_s`` (the stated ``delay_s`` without a usable speed)."""
-        return self.rear_delay_s(speed_m_s)
