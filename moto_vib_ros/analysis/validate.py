@@ -81,8 +81,8 @@ def validate(bag: str | Path, model: Model | None = None, references: list[Refer
         ok = est.coherent(min_coherence)
         model_at = model_magnitude(model, q, est.freq_hz)
         entry: dict[str, Any] = {
-            "freq_hz": est.freq_hz.tolist(), "measured_magnitude": np.nan_to_num(est.magnitude).tolist(),
-            "measured_phase_deg": np.nan_to_num(est.phase_deg).tolist(),
+            "freq_hz": est.freq_hz.tolist(), "measured_magnitude": np.asarray(est.magnitude).tolist(),
+            "measured_phase_deg": np.asarray(est.phase_deg).tolist(),  # NaN: null, never 0
             "coherence": np.asarray(est.coherence).tolist(),
             "model_magnitude": model_at.tolist(), "coherent_bins": int(ok.sum()),
             "eps_model_vs_measured": goodness_of_fit(est.magnitude[ok], model_at[ok]) if ok.sum() >= 3 else None,
