@@ -34,6 +34,7 @@
   <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-lz4</exec_depend>
   <exec_depend>python3-markdown</exec_depend>
+  <exec_depend>python3-threadpoolctl</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

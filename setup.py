@@ -26,7 +26,7 @@ setup(
     python_requires=">=3.10",
     # zstandard and lz4 (mcap's own): recover decodes MCAP chunks itself
     install_requires=["numpy>=1.24", "scipy>=1.10", "PyYAML>=6", "matplotlib>=3.6", "rosbags>=0.10", "mcap>=1.2",
-                      "tqdm>=4.60", "zstandard>=0.20", "lz4>=4", "Markdown>=3.4"],
+                      "tqdm>=4.60", "zstandard>=0.20", "lz4>=4", "Markdown>=3.4", "threadpoolctl>=3.1"],
     extras_require={
         "ros": [
             "ros-jazzy-rclpy[fastrtps]",

@@ -18,6 +18,7 @@ import numpy as np
 
 from moto_vib_ros.analysis.reference import load_reference
 from moto_vib_ros.cli_args import POSITIVE, OneLineParser, error_line, number
+from moto_vib_ros.dynamics.blas import one_blas_thread
 from moto_vib_ros.dynamics.frequency import default_grid, goodness_of_fit, peak, rider_responses
 from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model import load_model
@@ -499,8 +500,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(delegate(argv[1:]))
     args = ap.parse_args(argv)
     try:
-        with reading_progress(not getattr(args, "quiet", False)):  # a bar with its total per bag read
-            return int(args.func(args))
+        with reading_progress(not getattr(args, "quiet", False)), one_blas_thread():  # a bar per bag read;
+            return int(args.func(args))  # one BLAS thread: the model's matrices are small (dynamics/blas.py)
     except MotoVibError as exc:  # a user's error; anything else is a bug, and a traceback says where
         print(error_line("moto-vib", str(exc)), file=sys.stderr)
         return 2

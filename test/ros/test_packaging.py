@@ -30,7 +30,7 @@ COLCON = shutil.which("colcon") or str(Path(sys.executable).with_name("colcon"))
 ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
                "matplotlib": "python3-matplotlib", "tqdm": "python3-tqdm", "rosbags": "python3-rosbags-pip",
                "mcap": "python3-mcap-pip", "zstandard": "python3-zstandard", "lz4": "python3-lz4",
-               "markdown": "python3-markdown"}
+               "markdown": "python3-markdown", "threadpoolctl": "python3-threadpoolctl"}
 OPTIONAL = {"pandas", "pyarrow", "nptdms", "asammdf", "tables", "foxglove", "distributed"}  # extras: data, lab,
 # foxglove, fleet
 ROS_PACKAGES = {"rclpy", "rcl_interfaces", "builtin_interfaces", "sensor_msgs", "geometry_msgs", "std_msgs",

@@ -64,6 +64,7 @@ from moto_vib_ros.analysis.diagnose.structural_fits import screen_attached_bodie
 from moto_vib_ros.analysis.validate import measured_curves, model_magnitude
 from moto_vib_ros.dsp.plausibility import IMU_TOPICS, MODEL_BAND_TOP_HZ
 from moto_vib_ros.dsp.spectra import log_band_grid
+from moto_vib_ros.dynamics.blas import one_blas_thread
 from moto_vib_ros.dynamics.frequency import goodness_of_fit
 from moto_vib_ros.model import Model, load_model
 from moto_vib_ros.model.effects import Effect, Stage
@@ -374,4 +375,5 @@ class Diagnosis(Judging):
 def diagnose(bag: str | Path, model: Model | None = None, progress: Callable[[str], None] | None = None,
              fs: float = ANALYSIS_RATE_HZ) -> DiagnosisResult:
     """Diagnose a bag (read once): the effects found, the errors before and after, the verdict."""
-    return Diagnosis(load_bag(bag), model or load_model(), fs, progress).run()
+    with one_blas_thread():  # small matrices: a BLAS thread pool only costs (dynamics/blas.py)
+        return Diagnosis(load_bag(bag), model or load_model(), fs, progress).run()
