@@ -200,15 +200,22 @@ def generic_kernel() -> Callable[..., None]:
         return _kernels["generic"]
 
 
+@functools.cache
 def _shape_name(nc: int, nr: int, m: int, p: int) -> str:
     digest = hashlib.sha1(kernel_source(nc, nr, m, p).encode()).hexdigest()[:12]
     return f"modal_kernel_{nc}c{nr}r{m}i{p}o_{digest}"
 
 
 def specialised_ready(nc: int, nr: int, m: int, p: int) -> bool:
-    """Whether this shape's own kernel is loaded here or was compiled into the cache before (its mark)."""
+    """Whether this shape's own kernel is loaded here or was compiled into the cache before (its mark; looked
+    for once per process and cache folder: a diagnosis asks thousands of times)."""
+    return (nc, nr, m, p) in _kernels or _marked(str(cache_dir()), _shape_name(nc, nr, m, p))
+
+
+@functools.lru_cache(maxsize=256)
+def _marked(folder: str, name: str) -> bool:
     try:
-        return (nc, nr, m, p) in _kernels or (cache_dir() / f"{_shape_name(nc, nr, m, p)}.compiled").exists()
+        return (Path(folder) / f"{name}.compiled").exists()
     except OSError:
         return False
 
@@ -218,6 +225,7 @@ def _mark_compiled(nc: int, nr: int, m: int, p: int) -> None:
         (cache_dir() / f"{_shape_name(nc, nr, m, p)}.compiled").touch()
     except OSError:
         pass  # an unwritable cache: the next process uses the generic kernel, as it may
+    _marked.cache_clear()
 
 
 def kernel(nc: int, nr: int, m: int, p: int) -> Callable[..., None]:
