@@ -32,6 +32,7 @@ from moto_vib_ros.analysis.diagnose.settings import (
     MIN_GAIN,
     SIGNIFICANCE_T,
     TIE,
+    WORSE_T,
 )
 from moto_vib_ros.model import Model
 from moto_vib_ros.model.effects import Effect, Stage
@@ -62,16 +63,35 @@ class Judging:
 
     def holdout_block_costs(self, ctx: Context) -> np.ndarray:
         """The held-out cost per BLOCK_S block (their mean is :meth:`holdout_cost`): for paired comparisons."""
+        per = self.holdout_block_costs_by_comparison(ctx)
+        return np.sum(list(per.values()), axis=0) if per else np.zeros(1)
+
+    def holdout_block_costs_by_comparison(self, ctx: Context) -> dict[str, np.ndarray]:
+        """Each comparison's held-out cost per BLOCK_S block (whole blocks only)."""
         hold = self.split.hold
         blk = (np.arange(span_len(hold)) / self.data.fs // BLOCK_S).astype(int)
-        total = np.zeros(max(int(span_len(hold) / self.data.fs // BLOCK_S), 1))  # whole blocks only
-        inside = blk < total.size
+        n = max(int(span_len(hold) / self.data.fs // BLOCK_S), 1)
+        inside = blk < n
         blk = np.where(inside, blk, 0)
+        out = {}
         for key, p in ctx.pred.items():
             m = self.scorer.bp(head(ctx.meas[key.split(".")[1]], p.size))[hold]
             r2 = (m - self.scorer.bp(p)[hold]) ** 2 / max(float(np.mean(m**2)), 1e-30)
-            total += np.bincount(blk, r2 * inside, total.size) / np.bincount(blk, inside, total.size)
-        return total
+            out[key] = np.bincount(blk, r2 * inside, n) / np.bincount(blk, inside, n)
+        return out
+
+    def made_worse(self, before: Context, after: Context) -> list[str]:
+        """The comparisons ``after`` leaves worse on the held-out part than ``before`` by more than their noise
+        band: the mean paired block difference above WORSE_T standard errors and above TIE of the cost."""
+        b0 = self.holdout_block_costs_by_comparison(before)
+        b1 = self.holdout_block_costs_by_comparison(after)
+        worse = []
+        for key in b0.keys() & b1.keys():
+            d = b1[key] - b0[key]
+            se = float(np.std(d, ddof=1) / math.sqrt(d.size)) if d.size > 1 else 0.0
+            if float(np.mean(d)) > max(WORSE_T * se, TIE * float(np.mean(b0[key]))):
+                worse.append(key)
+        return sorted(worse)
 
     def improves(self, before: Context, after: Context) -> bool:
         """Whether ``after`` is a real improvement on the held-out part: the comparisons it changes lose at

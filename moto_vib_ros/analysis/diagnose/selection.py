@@ -311,6 +311,10 @@ class Diagnosis(Judging):
                     eff, iv = sig
                     self.progress(f"held-out check {eff.name}")
                     c2 = self.context(rest.with_effects(eff))
+                    if worse := self.made_worse(base_ctx, c2):  # never an output worse than the model given
+                        self._reject(eff, f"leaves {', '.join(worse)} worse on the held-out part than the model "
+                                     "given, beyond the noise of its 3 s blocks", iv)
+                        continue
                     checked.append((self.holdout_cost(c2), c2, eff, iv, self.holdout_block_costs(c2)))
                 if not checked:
                     break
