@@ -43,7 +43,7 @@ import yaml
 from moto_vib_ros import topics as T
 from moto_vib_ros.model import package_share
 from moto_vib_ros.outputs import LOCK_NAME
-from moto_vib_ros.recording.bagio import BagRecorder, serialize
+from moto_vib_ros.recording.bagio import TYPESTORE, BagRecorder
 from moto_vib_ros.recording.dataset import load_bag
 from moto_vib_ros.recording.samples import message_for, write_input_bag
 
@@ -51,6 +51,11 @@ G = 9.80665
 BAD = ("data loss", "silent wrong answer", "traceback", "hang")
 NATIVE = package_share() / "bags" / "iso8608_class_c"
 Check = Callable[[Path, subprocess.CompletedProcess], str | None]  # None when right, else what is wrong
+
+
+def serialize(msg: object, msgtype: str) -> bytes:
+    """CDR bytes of a message, as rosbags writes them."""
+    return bytes(TYPESTORE.serialize_cdr(msg, msgtype))
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,6 @@
 * the lock a bag's writer holds (:func:`lock_bag`), which ``moto-vib recover``
   (:mod:`moto_vib_ros.recording.recover`) honours;
 * :func:`read_messages` / :func:`message_counts` - read any rosbag2 bag with ``rosbags``.
-* :func:`serialize` - CDR bytes of a message built from rosbags' Jazzy type store.
 """
 
 from __future__ import annotations
