@@ -130,3 +130,37 @@ def test_compiled_feedback_loop_equals_the_python_loop(monkeypatch, effects, mod
         assert scale > 0 and np.max(np.abs(fast[name] - slow[name])) <= 1e-10 * scale, name
     np.testing.assert_allclose(fast.final_state, slow.final_state, rtol=0,
                                atol=1e-10 * np.max(np.abs(slow.final_state)))
+
+
+@pytest.mark.parametrize("laws", ["none", "one law and a node force", "two laws"])
+def test_the_test_plants_compiled_rk4_loop_is_its_python_loop(laws, monkeypatch):
+    """SYNTHETIC: the test plant's RK4 compiled (support/rk4_loop.py) and in Python give the same motion."""
+    import importlib.util
+
+    import support.effect_plants as plants
+
+    if importlib.util.find_spec("numba") is None:
+        pytest.skip("the compiled loop needs numba (extra [fast])")
+    ran, original = [], plants.compiled_rk4
+
+    def spy(*args):
+        out = original(*args)
+        ran.append(out is not None)
+        return out
+
+    monkeypatch.setattr(plants, "compiled_rk4", spy)
+    model = load_model()
+    front = MultiSine.random(np.random.default_rng(4), f_lo=0.5, f_hi=20.0, n=30, rms_m=3e-3)
+    rear = shifted(front, 0.14)
+    t = np.arange(0.0, 1.5, 1.0 / PLANT_RATE_HZ)
+    kw = {"none": {}, "one law and a node force": {
+        "tensions": {"rear_suspension": lambda e, v: ((2000.0 if v < 0 else 7000.0) - 4000.0) * v},
+        "node_forces": [("chassis", lambda x: 50.0 * np.sin(2 * np.pi * 9.1 * x))]}, "two laws": {
+        "tensions": {"rear_suspension": lambda e, v: 80.0 * np.tanh(v / 0.002),
+                     "buttocks": lambda e, v: 49340.0 * e**3 / 0.0003**2}}}[laws]
+    fast = rk4_plant(model, front, rear, t, **kw)
+    slow = rk4_plant(model, front, rear, t, compiled=False, **kw)
+    assert ran == [True]  # the compiled loop ran once (the Python loop never calls it)
+    for key in ("seat", "head", "force"):
+        scale = np.max(np.abs(slow[key]))
+        assert scale > 0 and np.max(np.abs(fast[key] - slow[key])) <= 1e-10 * scale, key

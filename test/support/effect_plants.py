@@ -24,6 +24,7 @@ from moto_vib_ros import topics as T
 from moto_vib_ros.recording.samples import T0_S, write_input_bag
 
 from support.plants import MultiSine, Plant, as_plant
+from support.rk4_loop import compiled_rk4
 
 PLANT_RATE_HZ = 2000.0
 ACCEL_NOISE, FORCE_NOISE, ROAD_NOISE = 0.03, 2.0, 0.2e-3  # realistic sensor noise
@@ -79,7 +80,7 @@ def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | 
               element: str | None = None,
               tension: Tension | None = None, *, tensions: Mapping[str, Tension] | None = None,
               node_forces: Sequence[tuple[str, Callable[[float], float]]] = (),
-              rate_hz: float = PLANT_RATE_HZ) -> dict[str, np.ndarray]:
+              rate_hz: float = PLANT_RATE_HZ, compiled: bool = True) -> dict[str, np.ndarray]:
     """SYNTHETIC: RK4 at ``rate_hz`` of ``M z'' + C z' + K z = Bk u + Bc u' + extra tensions + forces``.
 
     A law whose slope on a light node is steep needs a finer step than PLANT_RATE_HZ: RK4 chatters once
@@ -89,6 +90,7 @@ def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | 
     ``tensions[element](e, v)`` is an element's extra tension beyond its linear spring-damper (elongation
     ``e`` = second end minus first, ``v`` its rate; a road end is the lower one); it pulls the second end
     down and the first up. ``node_forces``: ``(node, f(t))`` exogenous forces [N] (``t`` from 0).
+    ``compiled``: the loop compiled by numba where the laws compile (:mod:`support.rk4_loop`), else in Python.
     """
     plant = as_plant(plant)
     laws = dict(tensions or {})
@@ -132,6 +134,8 @@ def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | 
         return out
 
     x = np.concatenate([np.linalg.solve(K, (u[0] @ Bk.T)), np.zeros(n)])
+    if compiled and (done := compiled_rk4(A, b, terms, x, h, t.size)) is not None:
+        return plant.outputs(*done)
     acc, disp, vel = np.empty((t.size, n)), np.empty((t.size, n)), np.empty((t.size, n))
     for i in range(t.size):
         k = 2 * i

@@ -1,0 +1,84 @@
+"""SYNTHETIC: the RK4 loop of :func:`effect_plants.rk4_plant`, compiled by numba when its force laws compile.
+
+The same classical RK4 in physical coordinates ``[z, z']`` as the Python loop, the same stage times and the
+same sums, only in compiled loops (the matrix-vector products summed in order rather than by BLAS: the two
+agree to round-off, ``test/dynamics/test_nonlinear.py``). A law numba cannot type, or more than two laws,
+leaves the Python loop to the caller (``None``). Nothing here is the package's: its integrator is FOH in
+other coordinates.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+Terms = Sequence[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, Callable[[float, float], float]]]
+
+if importlib.util.find_spec("numba") is not None:
+    import numba
+
+    LAW_TYPE = "float64(float64, float64)"  # one type for every law: the loop compiles once per process
+
+    @numba.njit(LAW_TYPE, cache=True)
+    def _no_law(e, v):  # pragma: no cover - compiled
+        return 0.0
+
+    @numba.njit
+    def _rhs(A, b, W, CE, CV, EIN, VIN, law0, law1, nl, x, k, out):  # pragma: no cover - compiled
+        m = x.size
+        for i in range(m):
+            s = 0.0
+            for j in range(m):
+                s += A[i, j] * x[j]
+            out[i] = s + b[k, i]
+        for li in range(nl):
+            e = 0.0
+            v = 0.0
+            for j in range(m):
+                e += CE[li, j] * x[j]
+                v += CV[li, j] * x[j]
+            e += EIN[li, k]
+            v += VIN[li, k]
+            f = law0(e, v) if li == 0 else law1(e, v)
+            for j in range(m):
+                out[j] += W[li, j] * f
+
+    @numba.njit
+    def _loop(A, b, W, CE, CV, EIN, VIN, law0, law1, nl, x, h, acc, disp, vel):  # pragma: no cover - compiled
+        nt, n = acc.shape
+        m = 2 * n
+        a1, a2, a3, a4 = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+        for i in range(nt):
+            k = 2 * i
+            _rhs(A, b, W, CE, CV, EIN, VIN, law0, law1, nl, x, k, a1)
+            acc[i] = a1[n:]
+            disp[i] = x[:n]
+            vel[i] = x[n:]
+            if i == nt - 1:
+                break
+            _rhs(A, b, W, CE, CV, EIN, VIN, law0, law1, nl, x + 0.5 * h * a1, k + 1, a2)
+            _rhs(A, b, W, CE, CV, EIN, VIN, law0, law1, nl, x + 0.5 * h * a2, k + 1, a3)
+            _rhs(A, b, W, CE, CV, EIN, VIN, law0, law1, nl, x + h * a3, k + 2, a4)
+            x = x + (h / 6) * (a1 + 2 * a2 + 2 * a3 + a4)
+
+
+def compiled_rk4(A: np.ndarray, b: np.ndarray, terms: Terms, x0: np.ndarray, h: float, nt: int
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``(acc, disp, vel)`` (nt, n) of the RK4 loop, or None when it cannot be compiled here."""
+    if importlib.util.find_spec("numba") is None or len(terms) > 2:
+        return None
+    n = A.shape[0] // 2
+    m = 2 * n
+    nl = len(terms)
+    W, CE, CV = (np.array([t[i] for t in terms]).reshape(nl, m) for i in range(3))
+    EIN, VIN = (np.array([t[i] for t in terms]).reshape(nl, b.shape[0]) for i in (3, 4))
+    try:
+        laws = [numba.njit(LAW_TYPE)(t[5]) for t in terms] + [_no_law] * (2 - nl)
+        acc, disp, vel = np.empty((nt, n)), np.empty((nt, n)), np.empty((nt, n))
+        _loop(np.ascontiguousarray(A), np.ascontiguousarray(b), W, CE, CV, EIN, VIN, laws[0], laws[1], nl,
+              np.array(x0, float), float(h), acc, disp, vel)
+    except (numba.core.errors.NumbaError, TypeError, ValueError):
+        return None
+    return acc, disp, vel
