@@ -9,10 +9,12 @@ python -m ruff check moto_vib_ros test benchmarks examples launch
 if [ "$#" -gt 0 ]; then
   exec python -m pytest -q --durations=15 "$@"
 fi
-# The analysis tests are CPU-bound, one core each and independent: two workers share them. The rest
-# (ROS nodes, recorders, signals, replay at the recorded rate) run alone, as their timing assumes.
-# Each part prints its slowest 15 tests.
+# Every test but the ROS nodes' is independent and needs one core: two workers share them. The ROS
+# nodes and the README's quick start (the node in the background, replay at the recorded rate, SIGKILL
+# during a replay) run alone, as their timing assumes. Each part prints its slowest 15 tests.
+QUICK_START=test/test_readme.py::test_quick_start_runs_as_a_script
 status=0
-python -m pytest -q --durations=15 -n 2 --dist worksteal test/analysis || status=$?
-python -m pytest -q --durations=15 test --ignore=test/analysis || status=$?
+python -m pytest -q --durations=15 -n 2 --dist worksteal test --ignore=test/ros --deselect "$QUICK_START" \
+  || status=$?
+python -m pytest -q --durations=15 test/ros "$QUICK_START" || status=$?
 exit "$status"
