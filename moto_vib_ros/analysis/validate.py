@@ -39,7 +39,8 @@ UNITS = {"sth": "-", "am": "kg"}
 
 def measured_curves(ride: Ride, centres: np.ndarray, window_s: float = 8.0,
                     inputs: InputTransform | None = None) -> dict[str, FrequencyResponse]:
-    """H1 estimates of STH, AM and DPMI from the measured streams (those the ride has)."""
+    """H1 estimates of STH, AM and DPMI from the measured streams (those the ride has), as the true streams
+    give them when ``inputs`` (the model's input stage) says how the sensors read (stamps, gains, filters)."""
     curves: dict[str, FrequencyResponse] = {}
     errors: list[AlignmentError] = []
     for q, (x, y) in PAIRS.items():
@@ -52,7 +53,10 @@ def measured_curves(ride: Ride, centres: np.ndarray, window_s: float = 8.0,
             continue
         at = (lambda tp, al=al: al.at(tp)) if inputs is None else (lambda tp, al=al: al.true(tp, inputs))
         est = h1_estimate(at(x), at(y), COMMON_RATE_HZ, centres, window_s)
-        curves[q] = FrequencyResponse(est.freq_hz, est.value, UNITS[q], q, est.coherence, est.n_averages)
+        value = est.value  # the sensors' filters divided out: y reads H_y y_true, x reads H_x x_true
+        if inputs is not None and (inputs.filters(x) or inputs.filters(y)):
+            value = value * inputs.filter_response(x, est.freq_hz) / inputs.filter_response(y, est.freq_hz)
+        curves[q] = FrequencyResponse(est.freq_hz, value, UNITS[q], q, est.coherence, est.n_averages)
     if not curves and errors:
         raise errors[0]
     if "am" in curves:

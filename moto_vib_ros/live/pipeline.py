@@ -19,7 +19,7 @@ import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +38,9 @@ from moto_vib_ros.dynamics.simulate import StreamingSimulator
 from moto_vib_ros.dynamics.statespace import MODES, driving_nodes, mode_state_space
 from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.live.parameters import default_float, default_int, default_str, pipeline_values
+from moto_vib_ros.live.publications import Publication, PublicationBlock
 from moto_vib_ros.live.running_spectra import GridResampler, PairedEstimator, band_means
+from moto_vib_ros.live.sensor_chain import LiveSensorChain
 from moto_vib_ros.model import Model, load_model
 from moto_vib_ros.model.effects import Stage
 from moto_vib_ros.model.realisation import InputTransform, linear_part
@@ -94,26 +96,6 @@ MATCHED_TOPICS = {  # residual topic, measured-dynamic topic, kind
 }
 
 
-class Publication(NamedTuple):
-    """One message to publish: ``kind`` is 'accel' | 'force' | 'vector3' | 'point' | 'spectrum' | 'curve'.
-
-    A named tuple: three or more are made per input sample (a frozen dataclass costs 5x to build)."""
-
-    topic: str
-    stamp: float
-    kind: str
-    value: Any
-
-
-class PublicationBlock(NamedTuple):
-    """One message per stamp on one topic, from :meth:`LivePipeline.push_block`; kind 'accel' | 'force'."""
-
-    topic: str
-    stamps: np.ndarray
-    kind: str
-    values: np.ndarray
-
-
 @dataclass
 class _Driver:
     """The driving input streams and their synchronisation state."""
@@ -150,6 +132,7 @@ class LivePipeline:
         primary, secondary = {"road": (T.ROAD_FRONT, T.ROAD_REAR), "imu_seat": (T.IMU_SEAT, None),
                               "imu_axles": (T.IMU_FRONT_AXLE, T.IMU_REAR_AXLE)}[cfg.mode]
         self.driver = _Driver(primary, secondary)
+        self.sensors = LiveSensorChain.of(self.inputs, primary, secondary)  # the model's sensor low-pass filters
         self.measured_topics = {T.IMU_SEAT: "seat", T.IMU_HEAD: "head", T.SEAT_FORCE: "force"}
         if lin.seat in driven:
             del self.measured_topics[T.IMU_SEAT]  # the seat drives the model: nothing to compare it with
@@ -369,7 +352,7 @@ class LivePipeline:
             self._restart_integration()
             return
         self.counters["predictions"] += 1
-        self.history.append((t, seat, head, force))
+        self.history.append((t, *self.sensors.predictions(t, (seat, head, force))))  # as the sensors read them
         while self.history and self.history[0][0] < t - HISTORY_S:
             self.history.popleft()
         self._n_pred += 1
@@ -399,7 +382,8 @@ class LivePipeline:
         n = t.size
         self.counters["predictions"] += n
         tl, seat_l = t.tolist(), seat.tolist()
-        self.history.extend(zip(tl, seat_l, head.tolist(), force.tolist(), strict=True))
+        read = self.sensors.prediction_block(t, (seat, head, force))  # as the compared sensors read them
+        self.history.extend(zip(tl, *(v.tolist() for v in read), strict=True))
         while self.history and self.history[0][0] < tl[-1] - HISTORY_S:
             self.history.popleft()
         dec = self.config.publish_decimation
@@ -435,7 +419,7 @@ class LivePipeline:
         if len(self.pending_meas) >= MAX_PENDING:
             self.pending_meas.popleft()
             self.counters["unmatched_measurements"] += 1
-        self.pending_meas.append((stamp, key, dyn))
+        self.pending_meas.append((stamp, key, self.sensors.measurement(key, stamp, dyn)))
         self._match_pending(out)
 
     def _feed_spectra(self, name: str, t: float, v: float) -> None:
@@ -540,6 +524,7 @@ class LivePipeline:
         self.stepper = self._new_stepper()
         self.rear_contact.clear()
         self.history.clear()
+        self.sensors.reset_predicted()
         for n in ("pred_seat", "pred_head", "pred_force"):
             self.resamplers[n].reset()
         for e in self.estimators:
@@ -554,6 +539,7 @@ class LivePipeline:
         self.rear_contact.clear()
         self.history.clear()
         self.pending_meas.clear()
+        self.sensors.reset()
         d = self.driver
         d.queue.clear()
         d.sec_hist.clear()

@@ -4,8 +4,10 @@
   scale): what :func:`~moto_vib_ros.model.assembly.assemble` builds ``M, C, K`` from, and what the
   integrators realise exactly.
 * **input** (:class:`InputTransform`) - the ``input`` effects: stamp offsets per topic (true time =
-  stamp - offset), sensor gains (true value = reading / gain) and the rear road as the front one delayed
-  by the wheelbase. Offline analysis and the live pipeline both ask this one object.
+  stamp - offset), sensor gains (true value = reading / gain), sensor low-pass filters (a compared
+  stream's prediction passes through its filter; a driving stream's filter is divided out of what it
+  drives) and the rear road as the front one delayed by the wheelbase. Offline analysis and the live
+  pipeline both ask this one object.
 * **element** (:class:`ElementLaw`) - the ``element`` effects of one element combined into the extra
   tension ``g(e, de/dt)`` that :mod:`moto_vib_ros.dynamics.nonlinear` feeds back.
 * **source** - exogenous node forces (:meth:`Effect.node_force <moto_vib_ros.model.effects.Effect.node_force>`).
@@ -24,6 +26,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from moto_vib_ros.dsp.sensor_filter import SensorFilter
 from moto_vib_ros.model.effects import Effect, Stage
 from moto_vib_ros.model.netlist import Model
 
@@ -111,6 +114,37 @@ class InputTransform:
         """``topic``'s readings as true values (``values`` itself when its sensor is true)."""
         g = self.gain(topic)
         return values if g == 1.0 else np.asarray(values, float) / g
+
+    def filters(self, topic: str) -> tuple[SensorFilter, ...]:
+        """The low-pass filters ``topic``'s sensor reads through (none for an unfiltered sensor)."""
+        return tuple(f for f in (e.stream_filter(topic) for e in self.effects) if f is not None)
+
+    def filtered(self, topics: list[str] | tuple[str, ...]) -> dict[str, tuple[SensorFilter, ...]]:
+        """``{topic: filters}`` of the topics whose sensor filters."""
+        return {t: self.filters(t) for t in topics if self.filters(t)}
+
+    def filter_response(self, topic: str, freq_hz: np.ndarray) -> np.ndarray:
+        """The complex response of ``topic``'s sensor filters at ``freq_hz`` [Hz] (1 without any)."""
+        h = np.ones(np.asarray(freq_hz).shape, dtype=complex)
+        for f in self.filters(topic):
+            h = h * f.response(freq_hz)
+        return h
+
+    def as_compared(self, x: np.ndarray, fs: float, compared: str, driving: tuple[str, ...]) -> np.ndarray:
+        """A prediction ``x`` on a grid of ``fs`` [Hz], from rest, as the sensor of ``compared`` would read it
+        when the model is driven by ``driving``: through the compared sensor's filters, and with the driving
+        sensors' filters divided out (the model is linear in its drive; exact in the analysis band). ``x``
+        itself when no filter acts."""
+        mine = self.filters(compared)
+        theirs = [self.filters(t) for t in driving]
+        if any(th != theirs[0] for th in theirs[1:]):
+            raise ValueError(f"the driving sensors {', '.join(driving)} filter differently; expected one filter "
+                             "on all of them, as one front and rear road sensor")
+        for f in mine:
+            x = f.apply(x, fs)
+        for f in theirs[0] if theirs else ():
+            x = f.undo(x, fs)
+        return x
 
     @property
     def delays_rear(self) -> bool:

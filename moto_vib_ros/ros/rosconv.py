@@ -27,7 +27,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.dsp.response import FrequencyResponse
-from moto_vib_ros.live.pipeline import Publication, PublicationBlock
+from moto_vib_ros.live.publications import Publication, PublicationBlock
 from moto_vib_ros.recording.cdr import encode, encode_block
 
 INPUT_CLASSES: dict[str, type] = {

@@ -14,6 +14,7 @@ from moto_vib_ros.model.effects import (
     MassChange,
     MissingElement,
     ProgressiveStiffness,
+    SensorLowpass,
     WheelbaseDelay,
 )
 
@@ -22,7 +23,8 @@ def test_effects_round_trip_through_yaml(tmp_path):
     m = load_model().with_effects(WheelbaseDelay(0.19, 1.23), AsymmetricDamping("rear_suspension", 3000.0, 6000.0),
                                   ElementChange("seat_cushion", damping_factor=1.5), MassChange("head", 1.3),
                                   MissingElement(("chassis", "road_front"), stiffness=5000.0),
-                                  AttachedMass("chassis", 12.0, 9.2, 0.06), CoulombFriction("neck", 5.0, 0.004))
+                                  AttachedMass("chassis", 12.0, 9.2, 0.06), CoulombFriction("neck", 5.0, 0.004),
+                                  SensorLowpass("/imu/head", 21.0, 4, "bessel"))
     back = load_model(save_model(m, tmp_path / "m.yaml"))
     assert back.effects == m.effects
 
@@ -105,6 +107,11 @@ def test_a_body_resolved_only_with_its_resonance_in_the_band():
      "a mount frequency > 0 Hz"),
     ({"effect": "coulomb_friction", "element": "neck", "force_n": 5, "transition_m_s": -1},
      "a transition velocity > 0 m/s"),
+    ({"effect": "sensor_lowpass", "topic": "/imu/head", "cutoff_hz": 0.0}, "a -3 dB cutoff > 0"),
+    ({"effect": "sensor_lowpass", "topic": "/imu/head", "cutoff_hz": 20.0, "order": 2.5}, "effects[0].order"),
+    ({"effect": "sensor_lowpass", "topic": "/imu/head", "cutoff_hz": 20.0, "order": 9}, "an integer from 1 to 8"),
+    ({"effect": "sensor_lowpass", "topic": "/imu/head", "cutoff_hz": 20.0, "kind": "fir"},
+     "expected one of butterworth, bessel"),
 ])
 def test_bad_effects_name_the_field(effect, message):
     data = model_to_dict(load_model())

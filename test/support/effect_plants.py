@@ -221,13 +221,16 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
                speed: float | Callable[[np.ndarray], np.ndarray] | None = None,
                stamp_offsets: dict[str, float] | None = None, warmup_s: float = 0.0, jitter_s: float = 0.0,
                coloured: bool = False, label: str = "one undeclared effect",
-               sensor_gains: dict[str, float] | None = None) -> Path:
+               sensor_gains: dict[str, float] | None = None,
+               sensor_lowpass: dict[str, tuple[int, float] | tuple[int, float, str]] | None = None) -> Path:
     """SYNTHETIC bag: resample the plant outputs to each sensor's rate, add noise, gravity and weight.
 
     ``stamp_offsets`` shifts a stream's stamps (a sensor clock that runs late by that much); ``jitter_s``
     adds Gaussian jitter of that std to every stamp; ``coloured`` makes half the sensor noise's variance drift;
     ``sensor_gains`` makes a sensor read that many times what it senses, gravity or weight included (a
-    calibration error), before its own noise.
+    calibration error), before its own noise; ``sensor_lowpass`` {topic: (order, cutoff_hz[, 'bessel'])} makes it
+    read through a digital Butterworth (or Bessel) low-pass (a MEMS DLPF) running at the plant's fine rate, settled on gravity
+    or weight at the start, before its output is resampled to the sensor's rate.
     """
     plant = as_plant(plant)
     rng = np.random.default_rng(seed)
@@ -247,7 +250,13 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
     for key, topic, std, bias in (("seat", T.IMU_SEAT, ACCEL_NOISE, g), ("head", T.IMU_HEAD, ACCEL_NOISE, g),
                                   ("force", T.SEAT_FORCE, FORCE_NOISE, weight)):
         rate = rates[topic]
-        v = _decimate(out[key][keep], fine, rate)
+        sensed = out[key][keep]
+        if topic in (sensor_lowpass or {}):
+            order, fc, *kind = sensor_lowpass[topic]  # type: ignore[index]
+            sos = (signal.bessel(order, fc, norm="mag", fs=fine, output="sos") if kind == ["bessel"] else
+                   signal.butter(order, fc, fs=fine, output="sos"))
+            sensed = signal.sosfilt(sos, sensed + bias, zi=signal.sosfilt_zi(sos) * bias)[0] - bias
+        v = _decimate(sensed, fine, rate)
         ts = t[keep][0] + np.arange(v.size) / rate
         inside = ts <= t[-1]
         ts, v = ts[inside], v[inside]

@@ -22,7 +22,9 @@ from moto_vib_ros.analysis.diagnose.residuals import (
     predict,
     road_inputs,
 )
+from moto_vib_ros.analysis.diagnose.result import Round, effect_parameters
 from moto_vib_ros.analysis.diagnose.settings import BAND_HZ, MEASURED
+from moto_vib_ros.dsp.sensor_filter import SensorFilter
 from moto_vib_ros.dynamics.simulate import simulate
 from moto_vib_ros.dynamics.statespace import mode_state_space, rider_chain
 from moto_vib_ros.model import Model
@@ -31,6 +33,7 @@ from moto_vib_ros.model.effects import (
     EngineHarmonic,
     RiderMassScale,
     SensorGain,
+    SensorLowpass,
     SensorTimeOffset,
     WheelbaseDelay,
 )
@@ -41,6 +44,7 @@ from moto_vib_ros.model.realisation import InputTransform, equivalent_linear_mod
 class Fit:
     effect: Effect
     cost_fit: float  # on the fit span of the training part
+    equivalent: tuple[Effect, ...] = ()  # other forms of the same effect that fit as well (the same in the band)
 
 
 @dataclass
@@ -195,6 +199,84 @@ def fit_sensor_gains(ctx: Context) -> list[Fit]:
         eff = SensorGain(topic, round(math.exp(float(res.x)), 5))
         fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
     return fits
+
+
+# the forms tried, simplest first: the DLPFs of MEMS IMUs and loggers' anti-alias filters (Bessel 1 = Butterworth 1)
+LOWPASS_FORMS = (("butterworth", 1), ("butterworth", 2), ("bessel", 2), ("butterworth", 4), ("bessel", 4))
+LOWPASS_GRID_HZ = (2.0, 1000.0, 32)  # cutoffs searched first (log grid: from, to, points), then refined
+LOWPASS_FORM_GAIN = 0.005  # a form later in LOWPASS_FORMS must lower the fit cost by 0.5 % to be taken
+
+
+def fit_sensor_lowpasses(ctx: Context, topics: tuple[str, ...] = (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)
+                         ) -> list[Fit]:
+    """One low-pass per measured sensor. A filter on a compared stream passes the predictions compared with
+    it through the filter; on the seat IMU it also divides the rider path's predictions (which it drives) by
+    its response. Filtering commutes with the band-pass, so each candidate is a search over the band-passed
+    predictions, no integration; the form (kind and order, :data:`LOWPASS_FORMS`) is the one that fits best."""
+    d = ctx.data
+    done = set(InputTransform(ctx.model).filtered(d.topics))
+    stop, span = ctx.fit_stop, ctx.split.fit
+    bp_m = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]][:stop])[span] for k in ctx.pred}
+    bp_p = {k: ctx.scorer.bp(v[:stop]) for k, v in ctx.pred.items()}
+    norm = {k: max(float(np.mean(m**2)), 1e-30) for k, m in bp_m.items()}
+    fits = []
+    for topic in topics:
+        if topic in done or not d.has(topic):
+            continue
+        mm = {k for k in ctx.pred if MEASURED[k.split(".")[1]] == topic}
+        mp = {k for k in ctx.pred if k.startswith("rider.") and topic == T.IMU_SEAT}
+        if not mm and not mp:
+            continue
+        fixed = sum(float(np.mean((bp_m[k] - bp_p[k][span]) ** 2)) / norm[k] for k in ctx.pred
+                    if k not in mm | mp)
+
+        def cost(log_fc: float, form: tuple[str, int], mm: set[str] = mm, mp: set[str] = mp,
+                 fixed: float = fixed) -> float:
+            filt = SensorFilter(form[0], form[1], math.exp(log_fc))
+            c = fixed
+            for k in mm | mp:
+                p = bp_p[k]
+                p = filt.apply(p, d.fs) if k in mm else p
+                p = filt.undo(p, d.fs) if k in mp else p
+                c += float(np.mean((bp_m[k] - p[span]) ** 2)) / norm[k]
+            return c
+
+        forms: list[tuple[float, SensorLowpass]] = []
+        grid = np.linspace(math.log(LOWPASS_GRID_HZ[0]), math.log(LOWPASS_GRID_HZ[1]), LOWPASS_GRID_HZ[2])
+        for kind, order in LOWPASS_FORMS:
+            vals = [cost(z, (kind, order)) for z in grid]
+            i = int(np.argmin(vals))
+            res = optimize.minimize_scalar(lambda z, f=(kind, order): cost(z, f), method="bounded",
+                                           bounds=(grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]),
+                                           options={"xatol": 1e-4})
+            c, z = (float(res.fun), float(res.x)) if res.fun <= vals[i] else (vals[i], float(grid[i]))
+            forms.append((c, SensorLowpass(topic, round(math.exp(z), 4), order, kind)))
+        best = forms[0]
+        for f in forms[1:]:
+            if f[0] < best[0] * (1 - LOWPASS_FORM_GAIN):  # a later form must fit better, not as well
+                best = f
+        same = tuple(e for c, e in forms if e is not best[1] and c <= best[0] * (1 + LOWPASS_FORM_GAIN))
+        fits.append(Fit(best[1], ctx.cost_of(ctx.model.with_effects(best[1])), same))
+    return fits
+
+
+def reform_lowpasses(context: Callable[[Model], Context], n0: int, model: Model, rounds: list[Round]) -> Model:
+    """Each sensor low-pass added beside other effects in the form that fits best with them in the model: it
+    was chosen before they explained their share, which its form may have taken up. Its cutoff is refitted
+    with the rest after this (the joint refit); the forms the same in the band are said again."""
+    added = list(model.effects[n0:])
+    for i, e in enumerate(added):
+        if not isinstance(e, SensorLowpass) or len(added) < 2:
+            continue
+        others = replace(model, effects=model.effects[:n0] + tuple(added[:i] + added[i + 1:]))
+        fit = fit_sensor_lowpasses(context(others), (e.topic,))[0]
+        added[i] = fit.effect
+        for r in rounds:
+            if r.effect.label == e.label:
+                r.effect = fit.effect
+                r.alternatives = [a for a in r.alternatives if not a.get("same_in_band")] + [
+                    {"name": x.name, "parameters": effect_parameters(x), "same_in_band": True} for x in fit.equivalent]
+    return replace(model, effects=model.effects[:n0] + tuple(added))
 
 
 def fit_rider_mass_scale(ctx: Context) -> Fit | None:

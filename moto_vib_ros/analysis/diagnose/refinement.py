@@ -332,8 +332,9 @@ def simex_correct_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: flo
     laws = any(e.stage is Stage.ELEMENT for e in effects)
     if element_laws is None:
         element_laws = SIMEX_ELEMENT_LAWS
-    # a sensor's gain is a scale fitted through the noisy drives like a linear change (attenuated alike)
-    scales = any(e.stage is Stage.LINEAR or e.stream_gain(str(e.target)) != 1.0 for e in effects)
+    # a sensor's gain or filter scales what it reads, fitted through the noisy drives like a linear change
+    scales = any(e.stage is Stage.LINEAR or e.stream_gain(str(e.target)) != 1.0
+                 or e.stream_filter(str(e.target)) is not None for e in effects)
     if (laws and not element_laws) or not (laws or scales):
         return effects, None
     paths = joint_paths(ctx, effects)

@@ -60,7 +60,9 @@ def markdown(res: dict[str, Any]) -> str:
         lines.append(f"- `{e['name']}` ({params}): held-out cost {e['holdout_cost_before']:.4g} -> "
                      f"{e['holdout_cost_after']:.4g}, BIC {e['bic_before']:.1f} -> {e['bic_after']:.1f}")
         for alt in e.get("alternatives", []):
-            lines.append(f"  - equally good on the held-out part: `{alt['name']}` "
+            how = ("the same in the band (fits as well)" if alt.get("same_in_band") else
+                   "equally good on the held-out part")
+            lines.append(f"  - {how}: `{alt['name']}` "
                          f"({', '.join(f'{k}={fmt(v)}' for k, v in alt['parameters'].items())})")
     if res["effects"]:
         lines += ["", "Brackets: 95 % intervals (cluster-robust over 3 s blocks; linear-stage fits and the "

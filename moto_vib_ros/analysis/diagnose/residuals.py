@@ -205,6 +205,29 @@ def predict(model: Model, data: RideData, stop: int | None = None, paths: Sequen
                           across_seat_drive(model, data, stop, road))
         for k in keys:
             out[f"rider.{k}"] = res[names[k]]
+    return as_compared(model, data, out)
+
+
+def driving_topics(data: RideData, path: str) -> tuple[str, ...]:
+    """The measured streams that drive a path's prediction."""
+    if path == "rider":
+        return (T.IMU_SEAT,)
+    return (T.ROAD_FRONT, T.ROAD_REAR) if data.has_rear else (T.ROAD_FRONT,)
+
+
+def as_compared(model: Model, data: RideData, pred: Predictions) -> Predictions:
+    """The predictions as the compared sensors read them, the driving sensors' filters divided out (the
+    model's sensor low-pass filters; ``pred`` itself without any)."""
+    inputs = InputTransform(model)
+    if not inputs.filtered(data.topics):
+        return pred
+    out = {}
+    for key, p in pred.items():
+        path, q = key.split(".")
+        try:
+            out[key] = inputs.as_compared(p, data.fs, MEASURED[q], driving_topics(data, path))
+        except ValueError as exc:
+            raise DiagnosisError(str(exc)) from None
     return out
 
 

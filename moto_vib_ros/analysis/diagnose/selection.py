@@ -32,8 +32,10 @@ from moto_vib_ros.analysis.diagnose.fitters import (
     fit_engine_harmonics,
     fit_rider_mass_scale,
     fit_sensor_gains,
+    fit_sensor_lowpasses,
     fit_sensor_time_offsets,
     fit_wheelbase_delay,
+    reform_lowpasses,
 )
 from moto_vib_ros.analysis.diagnose.judging import Judging
 from moto_vib_ros.analysis.diagnose.locate import locate_residual
@@ -202,6 +204,8 @@ class Diagnosis(Judging):
         fits += fit_sensor_time_offsets(ctx)
         self.progress("sensor gains")
         fits += fit_sensor_gains(ctx)
+        self.progress("sensor low-pass filters")
+        fits += fit_sensor_lowpasses(ctx)
         self.progress("rider mass")
         f = fit_rider_mass_scale(ctx)
         if f:
@@ -326,6 +330,8 @@ class Diagnosis(Judging):
                                                               c[0]))
                 alternatives = [{"name": c[2].name, "parameters": effect_parameters(c[2]),
                                  "holdout_cost": round(c[0], 6)} for c in tied if c[2] is not eff]
+                alternatives += [{"name": e.name, "parameters": effect_parameters(e), "same_in_band": True}
+                                 for f in fits if f.effect.label == eff.label for e in f.equivalent]
                 bic1 = self.bic(c2, n_params + len(eff.fitted_parameters()))
                 if not (self.improves(ctx, c2) and bic1 < bic0):
                     break
@@ -345,6 +351,7 @@ class Diagnosis(Judging):
                 if all(s.residual_class == "noise" for s in stats.values()):
                     break
         joint = len(rounds) >= 2 or accepted > len(rounds)  # several added, or one left of several
+        model = reform_lowpasses(self.context, len(self.base_model.effects), model, rounds)
         if joint:
             model = self.joint_refit(model, rounds, alone_again=len(rounds) == 1)
         laws = refinement.SIMEX_ACCEPTED_LAWS and any(r.effect.stage is Stage.ELEMENT for r in rounds)

@@ -34,12 +34,14 @@ from moto_vib_ros.model.effects.missing_element import MissingElement
 from moto_vib_ros.model.effects.progressive_stiffness import ProgressiveStiffness
 from moto_vib_ros.model.effects.rider_mass_scale import RiderMassScale
 from moto_vib_ros.model.effects.sensor_gain import SensorGain
+from moto_vib_ros.model.effects.sensor_lowpass import SensorLowpass
 from moto_vib_ros.model.effects.sensor_time_offset import SensorTimeOffset
 from moto_vib_ros.model.effects.wheelbase_delay import WheelbaseDelay
 
 # The registry, in the order equally good explanations are preferred (the more common physical cause first).
 # A sensor's gain, one parameter on one stream, comes before physics spread over the body; linear changes
-# of the netlist come before the nonlinear laws that could mimic them (fewer assumptions).
+# of the netlist come before the nonlinear laws that could mimic them (fewer assumptions). A sensor's low-pass
+# comes after its clock offset: above the band both are a delay, and the offset has no magnitude to claim.
 EFFECT_TYPES: dict[str, type[Effect]] = {cls.name: cls for cls in (
     WheelbaseDelay,
     SensorGain,
@@ -53,11 +55,13 @@ EFFECT_TYPES: dict[str, type[Effect]] = {cls.name: cls for cls in (
     CoulombFriction,
     EngineHarmonic,
     SensorTimeOffset,
+    SensorLowpass,
 )}
 
 __all__ = ["EFFECT_TYPES", "AsymmetricDamping", "AttachedMass", "CoulombFriction", "Effect", "EffectConfigError",
            "ElementChange", "ElementEffect", "EngineHarmonic", "MassChange", "MissingElement", "ModelNames",
-           "Parameter", "ProgressiveStiffness", "RiderMassScale", "SensorGain", "SensorTimeOffset", "Stage",
+           "Parameter", "ProgressiveStiffness", "RiderMassScale", "SensorGain", "SensorLowpass", "SensorTimeOffset",
+           "Stage",
            "WheelbaseDelay",
            "effect_from_dict", "effects_from_list"]
 

@@ -8,7 +8,7 @@ Stages (:class:`Stage`), each realised once, in :mod:`moto_vib_ros.model.realisa
 
 * ``linear`` - changes the netlist (``M``, ``C``, ``K``): :meth:`Effect.apply_linear`;
 * ``input`` - transforms the measured streams (stamps, values, the rear road): :meth:`Effect.stamp_offset_s`,
-  :meth:`Effect.stream_gain`, :meth:`Effect.rear_delay_s`;
+  :meth:`Effect.stream_gain`, :meth:`Effect.stream_filter`, :meth:`Effect.rear_delay_s`;
 * ``element`` - a state-dependent extra tension of one element: :meth:`Effect.element_law`, with
   :meth:`Effect.linearise` for frequency-domain use (a named equivalent linearisation);
 * ``source`` - an exogenous force at a node: :meth:`Effect.node_force`.
@@ -27,6 +27,7 @@ import numpy as np
 from moto_vib_ros.errors import MotoVibError
 
 if TYPE_CHECKING:
+    from moto_vib_ros.dsp.sensor_filter import SensorFilter
     from moto_vib_ros.model.netlist import Model
 
 
@@ -239,6 +240,10 @@ class Effect:
     def stream_gain(self, topic: str) -> float:
         """What ``topic``'s sensor reads per unit of the true value (``input`` stage; 1 for a true sensor)."""
         return 1.0
+
+    def stream_filter(self, topic: str) -> SensorFilter | None:
+        """The low-pass ``topic``'s sensor reads the true value through (``input`` stage; None: unfiltered)."""
+        return None
 
     def rear_delay_s(self, speed_m_s: float | None) -> float | None:
         """The delay of the rear road behind the front [s], or None when this effect sets none."""

@@ -1,0 +1,127 @@
+"""A sensor's own low-pass filter: an IMU's digital low-pass (a MEMS DLPF) or a logger's anti-alias filter.
+
+The filter is described as its datasheet or configuration states it: kind (Butterworth or Bessel), order
+and -3 dB cutoff. :class:`SensorFilter` gives its analog response, and realises it on sampled signals two
+ways, each exact for what it is used for:
+
+* :meth:`SensorFilter.apply` (offline): the analog response multiplied in the frequency domain on a
+  zero-padded record that starts from rest, i.e. the causal filter's linear convolution, at any grid rate
+  and any cutoff (no bilinear warping);
+* :meth:`SensorFilter.undo` (offline): the same division, limited in gain, for a filtered *driving*
+  stream: in the analysis band the division is exact, out of it the comparisons are band-passed away;
+* :class:`StreamingFilter` (live): second-order sections designed at the stream's own rate
+  (:func:`scipy.signal.butter` / :func:`scipy.signal.bessel` with ``fs``, prewarped at the cutoff as a
+  digital DLPF is), stepped one sample at a time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import fft, signal
+
+__all__ = ["FILTER_KINDS", "MAX_UNDO_GAIN", "SensorFilter", "StreamingFilter"]
+
+FILTER_KINDS = ("butterworth", "bessel")
+MAX_UNDO_GAIN = 100.0  # |1 / H| is limited to this (40 dB) where a filter is undone: far outside the band
+PAD_TIME_CONSTANTS = 40.0  # zero padding of the FFT realisation, in 1 / (2 pi fc): the impulse response is gone
+
+
+@dataclass(frozen=True)
+class SensorFilter:
+    """A low-pass of ``kind`` and ``order`` with its -3 dB point at ``cutoff_hz`` [Hz].
+
+    Examples
+    --------
+    >>> f = SensorFilter("butterworth", 2, 20.0)
+    >>> round(abs(f.response(np.array([20.0]))[0]), 4)  # -3 dB at the cutoff
+    0.7071
+    >>> round(f.group_delay_s(0.0) * 1e3, 2)  # sqrt(2) / (2 pi 20 Hz), in ms
+    11.25
+    """
+
+    kind: str
+    order: int
+    cutoff_hz: float
+
+    def __post_init__(self) -> None:
+        if self.kind not in FILTER_KINDS:
+            raise ValueError(f"filter kind {self.kind!r}; expected one of {', '.join(FILTER_KINDS)}")
+        if not (1 <= int(self.order) <= 8) or not (math.isfinite(self.cutoff_hz) and self.cutoff_hz > 0):
+            raise ValueError(f"filter order {self.order} and cutoff {self.cutoff_hz} Hz; expected 1-8 and > 0")
+
+    def _analog_zpk(self) -> tuple[np.ndarray, np.ndarray, float]:
+        wc = 2 * math.pi * self.cutoff_hz
+        if self.kind == "butterworth":
+            return signal.butter(self.order, wc, analog=True, output="zpk")
+        return signal.bessel(self.order, wc, analog=True, norm="mag", output="zpk")
+
+    def response(self, freq_hz: np.ndarray) -> np.ndarray:
+        """Complex analog response at ``freq_hz`` [Hz]."""
+        z, p, k = self._analog_zpk()
+        _, h = signal.freqs_zpk(z, p, k, worN=2 * math.pi * np.asarray(freq_hz, float))
+        return h
+
+    def group_delay_s(self, freq_hz: float) -> float:
+        """Group delay [s] at ``freq_hz`` (at 0: the delay the filter adds to slow motion)."""
+        _, p, _ = self._analog_zpk()
+        w = 2 * math.pi * freq_hz
+        return float(np.sum(-p.real / (p.real**2 + (w - p.imag) ** 2)))
+
+    def _on_grid(self, n: int, fs: float) -> tuple[int, np.ndarray]:
+        pad = math.ceil(PAD_TIME_CONSTANTS * fs / (2 * math.pi * self.cutoff_hz))
+        m = fft.next_fast_len(n + pad, real=True)
+        return m, self.response(np.fft.rfftfreq(m, 1.0 / fs))
+
+    def apply(self, x: np.ndarray, fs: float) -> np.ndarray:
+        """``x`` [any unit] sampled at ``fs`` [Hz] and at rest before its first sample, as the sensor reads it."""
+        x = np.asarray(x, float)
+        m, h = self._on_grid(x.shape[0], fs)
+        return fft.irfft(fft.rfft(x, m, axis=0) * (h if x.ndim == 1 else h[:, None]), m, axis=0)[: x.shape[0]]
+
+    def undo(self, x: np.ndarray, fs: float) -> np.ndarray:
+        """What the sensor read ``x`` came from, in the analysis band (its gain limited to MAX_UNDO_GAIN)."""
+        x = np.asarray(x, float)
+        n = x.shape[0]
+        m, h = self._on_grid(n, fs)
+        inv = 1.0 / np.where(np.abs(h) * MAX_UNDO_GAIN < 1.0, h / (np.abs(h) * MAX_UNDO_GAIN), h)
+        # the record goes on past its end: continue it (odd reflection, value and slope kept) and taper that
+        # to zero, since dividing by a low-pass differentiates and a cut end would ring through the record
+        k = min(m - n, n - 1)
+        tail = 2 * x[-1] - x[-2 : -k - 2 : -1]
+        taper = 0.5 * (1 + np.cos(np.pi * np.arange(1, k + 1) / (k + 1)))
+        ext = np.concatenate([x, tail * (taper if x.ndim == 1 else taper[:, None])])
+        return fft.irfft(fft.rfft(ext, m, axis=0) * (inv if x.ndim == 1 else inv[:, None]), m, axis=0)[:n]
+
+    def sos(self, fs: float) -> np.ndarray:
+        """Second-order sections of the filter as a digital filter at ``fs`` [Hz] designs it (prewarped at
+        the cutoff); above 0.45 fs the analog filter by the bilinear transform without prewarping."""
+        if self.cutoff_hz < 0.45 * fs:
+            if self.kind == "butterworth":
+                return signal.butter(self.order, self.cutoff_hz, fs=fs, output="sos")
+            return signal.bessel(self.order, self.cutoff_hz, norm="mag", fs=fs, output="sos")
+        z, p, k = self._analog_zpk()
+        return signal.zpk2sos(*signal.bilinear_zpk(z, p, k, fs))
+
+
+class StreamingFilter:
+    """:class:`SensorFilter` stepped sample by sample at a stream's rate ``fs`` [Hz], from rest."""
+
+    def __init__(self, filt: SensorFilter, fs: float) -> None:
+        self.filter, self.fs = filt, fs
+        self._sos = filt.sos(fs)
+        self._z = np.zeros((self._sos.shape[0], 2))
+
+    def reset(self) -> None:
+        self._z[:] = 0.0
+
+    def __call__(self, x: float) -> float:
+        y, self._z = signal.sosfilt(self._sos, [x], zi=self._z)
+        return float(y[0])
+
+    def block(self, x: np.ndarray) -> np.ndarray:
+        """Consecutive samples ``x`` at once (the same as one call each)."""
+        y, self._z = signal.sosfilt(self._sos, np.asarray(x, float), zi=self._z)
+        return y
