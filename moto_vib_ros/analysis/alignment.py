@@ -113,14 +113,17 @@ class AlignedRide:
         one of ``t[span]``): the finer grid the model integrates on."""
         return finer_grid(self.t[span or slice(0, self.t.size)], substeps)
 
-    def at(self, topic: str, offset_s: float = 0.0, span: slice | None = None, substeps: int = 1) -> np.ndarray:
+    def at(self, topic: str, offset_s: float = 0.0, span: slice | None = None, substeps: int = 1,
+           drift: tuple[float, float] | None = None) -> np.ndarray:
         """``topic`` on ``t[span]`` (at ``substeps`` x its rate, :meth:`grid`) with its stamps corrected by
-        ``offset_s`` (true time = stamp - offset)."""
+        ``offset_s`` (true time = stamp - offset) and a clock ``drift = (rate, since_s)`` (stamps gaining
+        ``rate`` s/s on the true time from ``since_s``)."""
         span = span or slice(0, self.t.size)
-        key = (topic, float(offset_s), span.start or 0, span.stop or self.t.size, substeps)
+        key = (topic, float(offset_s), span.start or 0, span.stop or self.t.size, substeps, drift)
         hit = self._cache.get(key)
         if hit is None:
-            hit = self._splines[topic](self.grid(span, substeps) + offset_s)
+            g = self.grid(span, substeps)
+            hit = self._splines[topic](g + offset_s if drift is None else g + offset_s + drift[0] * (g - drift[1]))
             if len(self._cache) < 64 and self._cache_bytes + hit.nbytes <= CACHE_BYTES:
                 self._cache[key] = hit
                 self._cache_bytes += hit.nbytes
@@ -142,17 +145,20 @@ class AlignedRide:
         return np.interp(self.grid(span, substeps), self.t[span], rear)  # smooth in t: between grid points
 
     def delayed(self, topic: str, offset_s: float, delay_s: float, span: slice | None = None,
-                substeps: int = 1) -> np.ndarray:
-        """``topic`` (stamps corrected by ``offset_s``) where the rear tyre meets it, ``delay_s`` behind at the
-        median speed (:meth:`rear_times`)."""
+                substeps: int = 1, drift: tuple[float, float] | None = None) -> np.ndarray:
+        """``topic`` (stamps corrected by ``offset_s`` and ``drift``, as :meth:`at`) where the rear tyre meets
+        it, ``delay_s`` behind at the median speed (:meth:`rear_times`)."""
         if not self.speed_varies:
-            return self.at(topic, offset_s - delay_s, span, substeps)
-        return self._splines[topic](self.rear_times(delay_s, span, substeps) + offset_s)
+            return self.at(topic, offset_s - delay_s, span, substeps,
+                           None if drift is None else (drift[0], drift[1] + delay_s))
+        rear = self.rear_times(delay_s, span, substeps)
+        return self._splines[topic](rear + offset_s + (0.0 if drift is None else drift[0] * (rear - drift[1])))
 
     def true(self, topic: str, inputs: InputTransform, span: slice | None = None, substeps: int = 1) -> np.ndarray:
         """``topic`` at the true sample times the model's input stage gives its stamps, as true values (its
         sensor's gain divided out)."""
-        return inputs.true_values(topic, self.at(topic, inputs.stamp_offset(topic), span, substeps))
+        return inputs.true_values(topic, self.at(topic, inputs.stamp_offset(topic), span, substeps,
+                                                 inputs.drift(topic)))
 
     def noise_density(self, topic: str) -> float | None:
         """White noise floor of a stream [unit^2/Hz], read on its samples above the band.

@@ -119,7 +119,9 @@ class LivePipeline:
         self.gravity = g
         lin = linear_part(self.model)  # the effects' linear share (rider mass scale); the rest below
         self.inputs = InputTransform(self.model)  # stamp offsets, wheelbase delay: the input stage
-        self._offsets, self._gains = self.inputs.offsets(list(T.INPUT_TYPES)), self.inputs.gains(list(T.INPUT_TYPES))
+        topics = list(T.INPUT_TYPES)
+        self._offsets, self._gains, self._drifts = (self.inputs.offsets(topics), self.inputs.gains(topics),
+                                                    self.inputs.drifts(topics))
         self._delay_rear = cfg.mode == "road" and self.inputs.delays_rear
         self._rear_delay = self.inputs.rear_delay_function()
         self._wheelbase = self.inputs.rear_wheelbase()
@@ -218,8 +220,10 @@ class LivePipeline:
     def _accept(self, topic: str, stamp: float, value: float, out: list[Publication], drain: bool = True) -> None:
         """Gate one sample and route it; ``drain=False`` leaves driving samples queued for one block step."""
         gate = self.gates[topic]
-        if self._offsets or self._gains:  # the input stage's sensor effects: the true sample time and value
-            stamp, value = stamp - self._offsets.get(topic, 0.0), value / self._gains.get(topic, 1.0)
+        if self._offsets or self._gains or self._drifts:  # the input stage's sensor effects: true time and value
+            rate, since = self._drifts.get(topic, (0.0, 0.0))
+            stamp = (stamp - self._offsets.get(topic, 0.0) + rate * since) / (1.0 + rate)
+            value = value / self._gains.get(topic, 1.0)
         verdict = gate.check(stamp, value)
         if verdict is Verdict.REJECT:
             return

@@ -4,7 +4,7 @@
   scale): what :func:`~moto_vib_ros.model.assembly.assemble` builds ``M, C, K`` from, and what the
   integrators realise exactly.
 * **input** (:class:`InputTransform`) - the ``input`` effects: stamp offsets per topic (true time =
-  stamp - offset), sensor gains (true value = reading / gain), sensor low-pass filters (a compared
+  stamp - offset, and a clock's drift), sensor gains (true value = reading / gain), sensor low-pass filters (a compared
   stream's prediction passes through its filter; a driving stream's filter is divided out of what it
   drives) and the rear road as the front one delayed by the wheelbase. Offline analysis and the live
   pipeline both ask this one object.
@@ -98,9 +98,35 @@ class InputTransform:
         """``{topic: offset_s}`` of the topics with a non-zero offset."""
         return {t: self.stamp_offset(t) for t in topics if self.stamp_offset(t) != 0.0}
 
+    def drift(self, topic: str) -> tuple[float, float] | None:
+        """``(rate, since_s)``: ``topic``'s stamps gain ``rate`` [s/s] on the true time from stamp ``since_s``,
+        beyond :meth:`stamp_offset` (the clock-rate effects combined); None for a clock of the right rate."""
+        parts = [d for d in (e.stamp_drift(topic) for e in self.effects) if d is not None]
+        rate = sum(r for r, _ in parts)
+        if not parts or rate == 0.0:
+            return None
+        return rate, sum(r * s for r, s in parts) / rate
+
+    def drifts(self, topics: list[str] | tuple[str, ...]) -> dict[str, tuple[float, float]]:
+        """``{topic: (rate, since_s)}`` of the topics whose clock drifts."""
+        return {t: d for t in topics if (d := self.drift(t)) is not None}
+
+    def stamps_of(self, topic: str, true_t: np.ndarray) -> np.ndarray:
+        """The stamps ``topic``'s sensor gives the samples taken at the true times ``true_t`` [s]."""
+        d = self.drift(topic)
+        st = np.asarray(true_t, float) + self.stamp_offset(topic)
+        return st if d is None else st + d[0] * (np.asarray(true_t, float) - d[1])
+
     def true_times(self, topic: str, stamps: np.ndarray) -> np.ndarray:
         """True sample times [s] of ``topic``'s stamps (a new array)."""
-        return np.asarray(stamps, float) - self.stamp_offset(topic)
+        t = np.asarray(stamps, float) - self.stamp_offset(topic)
+        d = self.drift(topic)
+        return t if d is None else (t + d[0] * d[1]) / (1.0 + d[0])
+
+    def clock_key(self, topics: list[str] | tuple[str, ...]) -> tuple:
+        """What the measured streams depend on, hashable: every stamp offset, drift and gain."""
+        return (tuple(sorted(self.offsets(topics).items())), tuple(sorted(self.drifts(topics).items())),
+                tuple(sorted(self.gains(topics).items())))
 
     def gain(self, topic: str) -> float:
         """What ``topic``'s sensor reads per unit of the true value (the product of its gain effects)."""

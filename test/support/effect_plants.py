@@ -222,15 +222,17 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
                stamp_offsets: dict[str, float] | None = None, warmup_s: float = 0.0, jitter_s: float = 0.0,
                coloured: bool = False, label: str = "one undeclared effect",
                sensor_gains: dict[str, float] | None = None,
-               sensor_lowpass: dict[str, tuple[int, float] | tuple[int, float, str]] | None = None) -> Path:
+               sensor_lowpass: dict[str, tuple[int, float] | tuple[int, float, str]] | None = None,
+               clock_rates_ppm: dict[str, float] | None = None) -> Path:
     """SYNTHETIC bag: resample the plant outputs to each sensor's rate, add noise, gravity and weight.
 
     ``stamp_offsets`` shifts a stream's stamps (a sensor clock that runs late by that much); ``jitter_s``
     adds Gaussian jitter of that std to every stamp; ``coloured`` makes half the sensor noise's variance drift;
     ``sensor_gains`` makes a sensor read that many times what it senses, gravity or weight included (a
-    calibration error), before its own noise; ``sensor_lowpass`` {topic: (order, cutoff_hz[, 'bessel'])} makes it
-    read through a digital Butterworth (or Bessel) low-pass (a MEMS DLPF) running at the plant's fine rate, settled on gravity
-    or weight at the start, before its output is resampled to the sensor's rate.
+    calibration error), before its own noise; ``sensor_lowpass`` {topic: (order, cutoff_hz[, 'bessel'])}
+    makes it read through a digital Butterworth (or Bessel) low-pass (a MEMS DLPF) running at the plant's
+    fine rate, settled on gravity or weight at the start, before its output is resampled to the sensor's
+    rate; ``clock_rates_ppm`` makes a stream's logger clock run that many ppm fast from the plant's start.
     """
     plant = as_plant(plant)
     rng = np.random.default_rng(seed)
@@ -245,7 +247,9 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
         return _coloured(rng, n, rate, std) if coloured else rng.normal(0, std, n)
 
     def stamps(ts: np.ndarray, topic: str) -> np.ndarray:
-        return T0_S + ts + offsets.get(topic, 0.0) + (rng.normal(0, jitter_s, ts.size) if jitter_s else 0.0)
+        # a logger clock of its own: started offsets[topic] late, running clock_rates_ppm[topic] fast
+        clock = ts + (clock_rates_ppm or {}).get(topic, 0.0) * 1e-6 * (ts - t[0])
+        return T0_S + clock + offsets.get(topic, 0.0) + (rng.normal(0, jitter_s, ts.size) if jitter_s else 0.0)
 
     for key, topic, std, bias in (("seat", T.IMU_SEAT, ACCEL_NOISE, g), ("head", T.IMU_HEAD, ACCEL_NOISE, g),
                                   ("force", T.SEAT_FORCE, FORCE_NOISE, weight)):

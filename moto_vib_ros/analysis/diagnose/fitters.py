@@ -32,6 +32,7 @@ from moto_vib_ros.model.effects import (
     Effect,
     EngineHarmonic,
     RiderMassScale,
+    SensorClockRate,
     SensorGain,
     SensorLowpass,
     SensorTimeOffset,
@@ -120,11 +121,14 @@ def fit_wheelbase_delay(ctx: Context) -> Fit | None:
     return Fit(eff, ctx.cost_of(ctx.model.with_effects(replace(eff, wheelbase_m=None))))
 
 
-def fit_sensor_time_offsets(ctx: Context) -> list[Fit]:
-    """One offset per stream. A shifted stamp shifts a measured output, or (time invariance) the
-    predictions of the paths the stream drives: both are time shifts of band-passed signals."""
+def fit_sensor_time_offsets(ctx: Context, clock_rates: bool = True) -> list[Fit]:
+    """One offset per stream, and one clock of offset and rate (``clock_rates``). A shifted stamp shifts a
+    measured output, or (time invariance) the predictions of the paths the stream drives: both are time
+    shifts of band-passed signals; a clock that drifts shifts them by ``offset + rate (t - t_mid)``, the
+    middle of the fit span its reference (where offset and rate do not trade)."""
     d = ctx.data
-    done = set(InputTransform(ctx.model).offsets(d.topics))
+    inputs = InputTransform(ctx.model)
+    done, drifting = set(inputs.offsets(d.topics)), set(inputs.drifts(d.topics))
     span = ctx.split.fit
     t = d.t
     tt = t[span]
@@ -137,8 +141,10 @@ def fit_sensor_time_offsets(ctx: Context) -> list[Fit]:
     spl_m = {k: interpolate.CubicSpline(t[near], v[near]) for k, v in bp_m.items()}
     spl_p = {k: interpolate.CubicSpline(t[near], v[near]) for k, v in bp_p.items()}
     fits = []
+    t_mid = float(np.round(0.5 * (tt[0] + tt[-1]), 3))
+    half = 0.5 * float(tt[-1] - tt[0])  # a rate fitted as the shift it gives at the span's ends [s]
     for topic in d.topics:
-        if topic in done or (topic == T.ROAD_FRONT and d.has_rear):
+        if (topic in done and topic in drifting) or (topic == T.ROAD_FRONT and d.has_rear):
             continue  # with a measured rear the front's share would need its own run: skipped
         moves_meas = {k for k in ctx.pred if MEASURED[k.split(".")[1]] == topic}
         moves_pred = {k for k in ctx.pred if (k.startswith("road.") and topic in (T.ROAD_FRONT, T.ROAD_REAR))
@@ -148,7 +154,8 @@ def fit_sensor_time_offsets(ctx: Context) -> list[Fit]:
         fixed = sum(float(np.mean((bp_m[k][span] - bp_p[k][span]) ** 2)) / norm[k]
                     for k in ctx.pred if k not in moves_meas | moves_pred)
 
-        def cost(delta: float, mm: set[str] = moves_meas, mp: set[str] = moves_pred, fixed: float = fixed) -> float:
+        def cost(delta: float | np.ndarray, mm: set[str] = moves_meas, mp: set[str] = moves_pred,
+                 fixed: float = fixed) -> float:
             c = fixed
             for k in mm | mp:
                 m = spl_m[k](tt + delta) if k in mm else bp_m[k][span]
@@ -158,8 +165,16 @@ def fit_sensor_time_offsets(ctx: Context) -> list[Fit]:
 
         coarse, _ = _grid_then_refine(cost, -0.25, 0.25, 0.01)
         delta, _ = _grid_then_refine(cost, coarse - 0.01, coarse + 0.01, 0.001)
-        eff = SensorTimeOffset(topic, round(delta, 5))
-        fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
+        if topic not in done:
+            eff: Effect = SensorTimeOffset(topic, round(delta, 5))
+            fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
+        if clock_rates and topic not in drifting:
+            simplex = [[delta, 0.0], [delta + 1e-3, 0.0], [delta, 1e-3]]
+            res = optimize.minimize(lambda x, c=cost: c(x[0] + x[1] * (tt - t_mid) / half), np.array([delta, 0.0]),
+                                    method="Nelder-Mead",
+                                    options={"xatol": 1e-6, "fatol": 1e-12, "initial_simplex": simplex})
+            eff = SensorClockRate(topic, round(float(res.x[0]), 6), round(float(res.x[1]) / half * 1e6, 3), t_mid)
+            fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
     return fits
 
 

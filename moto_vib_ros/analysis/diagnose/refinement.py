@@ -151,12 +151,11 @@ class SpanProblem:
     def __post_init__(self) -> None:
         self.keys = [k for k in self.ctx.pred if k.split(".")[0] in self.paths]
         self._stop = self.span.stop
-        self._meas_cache: dict[tuple[tuple[str, float], ...], dict[str, np.ndarray]] = {}
+        self._meas_cache: dict[tuple, dict[str, np.ndarray]] = {}
 
     def _meas_bp(self, model: Model) -> dict[str, np.ndarray]:
         inputs = InputTransform(model)
-        key = tuple(sorted(inputs.offsets(self.ctx.data.topics).items())) + tuple(sorted(  # only the sensor
-            (f"gain {t}", g) for t, g in inputs.gains(self.ctx.data.topics).items()))  # effects move it
+        key = inputs.clock_key(self.ctx.data.topics)  # only the sensor effects move the measurement
         if key not in self._meas_cache:
             meas = measured(model, self.ctx.data, self._stop)
             self._meas_cache[key] = {k: self.ctx.scorer.bp(meas[k.split(".")[1]])[self.span] for k in self.keys}

@@ -115,7 +115,8 @@ def road_inputs(model: Model, data: RideData, stop: int, substeps: int = 1, begi
     else:
         tau = inputs.rear_delay(data.speed) or 0.0  # the spline evaluates the delayed front exactly
         rear = (inputs.true_values(T.ROAD_FRONT, data.delayed(T.ROAD_FRONT, inputs.stamp_offset(T.ROAD_FRONT), tau,
-                                                              span, substeps)) if tau else front)
+                                                              span, substeps, inputs.drift(T.ROAD_FRONT)))
+                if tau else front)
     return np.column_stack([front, rear])
 
 

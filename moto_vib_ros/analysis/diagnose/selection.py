@@ -131,10 +131,10 @@ class Diagnosis(Judging):
 
     def measured_curves(self, inputs: InputTransform) -> dict[str, Any]:
         """The ride's measured STH/AM/DPMI on the report's grid at the true sample times ``inputs`` gives,
-        once per set of stamp offsets and sensor gains (an hour's Welch estimate costs seconds; most effects
+        once per set of sensor effects (an hour's Welch estimate costs seconds; most effects
         leave them alone)."""
         topics = list(self.ride.streams)
-        key = tuple(sorted(inputs.offsets(topics).items())) + tuple(sorted(inputs.gains(topics).items()))
+        key = (inputs.clock_key(topics), tuple(sorted(inputs.filtered(topics).items())))
         if key not in self._curves:
             try:
                 self._curves[key] = measured_curves(self.ride, log_band_grid(BAND_HZ[0], BAND_HZ[1], 30), inputs=inputs)

@@ -33,6 +33,7 @@ from moto_vib_ros.model.effects.mass_change import MassChange
 from moto_vib_ros.model.effects.missing_element import MissingElement
 from moto_vib_ros.model.effects.progressive_stiffness import ProgressiveStiffness
 from moto_vib_ros.model.effects.rider_mass_scale import RiderMassScale
+from moto_vib_ros.model.effects.sensor_clock_rate import SensorClockRate
 from moto_vib_ros.model.effects.sensor_gain import SensorGain
 from moto_vib_ros.model.effects.sensor_lowpass import SensorLowpass
 from moto_vib_ros.model.effects.sensor_time_offset import SensorTimeOffset
@@ -41,7 +42,8 @@ from moto_vib_ros.model.effects.wheelbase_delay import WheelbaseDelay
 # The registry, in the order equally good explanations are preferred (the more common physical cause first).
 # A sensor's gain, one parameter on one stream, comes before physics spread over the body; linear changes
 # of the netlist come before the nonlinear laws that could mimic them (fewer assumptions). A sensor's low-pass
-# comes after its clock offset: above the band both are a delay, and the offset has no magnitude to claim.
+# comes after its clock offset: above the band both are a delay, and the offset has no magnitude to claim; a
+# clock that drifts comes after a constant offset (one parameter fewer).
 EFFECT_TYPES: dict[str, type[Effect]] = {cls.name: cls for cls in (
     WheelbaseDelay,
     SensorGain,
@@ -56,11 +58,13 @@ EFFECT_TYPES: dict[str, type[Effect]] = {cls.name: cls for cls in (
     EngineHarmonic,
     SensorTimeOffset,
     SensorLowpass,
+    SensorClockRate,
 )}
 
 __all__ = ["EFFECT_TYPES", "AsymmetricDamping", "AttachedMass", "CoulombFriction", "Effect", "EffectConfigError",
            "ElementChange", "ElementEffect", "EngineHarmonic", "MassChange", "MissingElement", "ModelNames",
-           "Parameter", "ProgressiveStiffness", "RiderMassScale", "SensorGain", "SensorLowpass", "SensorTimeOffset",
+           "Parameter", "ProgressiveStiffness", "RiderMassScale", "SensorClockRate", "SensorGain", "SensorLowpass",
+           "SensorTimeOffset",
            "Stage",
            "WheelbaseDelay",
            "effect_from_dict", "effects_from_list"]

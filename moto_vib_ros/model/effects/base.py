@@ -8,7 +8,7 @@ Stages (:class:`Stage`), each realised once, in :mod:`moto_vib_ros.model.realisa
 
 * ``linear`` - changes the netlist (``M``, ``C``, ``K``): :meth:`Effect.apply_linear`;
 * ``input`` - transforms the measured streams (stamps, values, the rear road): :meth:`Effect.stamp_offset_s`,
-  :meth:`Effect.stream_gain`, :meth:`Effect.stream_filter`, :meth:`Effect.rear_delay_s`;
+  :meth:`Effect.stamp_drift`, :meth:`Effect.stream_gain`, :meth:`Effect.stream_filter`, :meth:`Effect.rear_delay_s`;
 * ``element`` - a state-dependent extra tension of one element: :meth:`Effect.element_law`, with
   :meth:`Effect.linearise` for frequency-domain use (a named equivalent linearisation);
 * ``source`` - an exogenous force at a node: :meth:`Effect.node_force`.
@@ -197,7 +197,8 @@ class Effect:
         z0 = np.where(logs, np.log(np.maximum(x0, 1e-300)), x0 / scale)
 
         def build(z: np.ndarray) -> Effect:
-            return self.with_vector(np.where(logs, np.exp(np.asarray(z, float)), np.asarray(z, float) * scale))
+            z = np.asarray(z, float)  # a search may step far out in log space: exp past 700 overflows
+            return self.with_vector(np.where(logs, np.exp(np.clip(z, -700.0, 700.0)), z * scale))
 
         return z0, build
 
@@ -236,6 +237,11 @@ class Effect:
     def stamp_offset_s(self, topic: str) -> float:
         """How much later than the true sample time ``topic``'s stamps are [s] (``input`` stage)."""
         return 0.0
+
+    def stamp_drift(self, topic: str) -> tuple[float, float] | None:
+        """``(rate, since_s)``: ``topic``'s stamps gain ``rate`` [s/s] on the true time from stamp ``since_s``
+        beyond :meth:`stamp_offset_s` (``input`` stage; None for a clock of the right rate)."""
+        return None
 
     def stream_gain(self, topic: str) -> float:
         """What ``topic``'s sensor reads per unit of the true value (``input`` stage; 1 for a true sensor)."""
