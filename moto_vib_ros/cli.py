@@ -250,7 +250,8 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     from moto_vib_ros.analysis.diagnose import make_diagnosis_report
 
     model = load_model(args.model)
-    res = make_diagnosis_report(args.bag, args.out, model, args.model, show_progress=not args.quiet)
+    window = None if args.start is None and args.duration is None else (args.start or 0.0, args.duration)
+    res = make_diagnosis_report(args.bag, args.out, model, args.model, show_progress=not args.quiet, window=window)
     b, a = res["error_before"], res["error_after"]
     print(f"wrote {Path(args.out) / 'diagnosis.json'}, report.md and {res['model']}")
     print(f"  verdict: {res['verdict']}")
@@ -440,6 +441,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, help="folder for diagnosis.json, report.md, figures, augmented_model.yaml")
     p.add_argument("--model", help="model YAML (default: the paper's model)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--start", type=number("a start >= 0 s", 0.0), help="diagnose from this many s after the ride's "
+                   "first sample (one part of a ride of several)")
+    p.add_argument("--duration", type=POSITIVE, help="... for this many s (default: to the end)")
     p.set_defaults(func=cmd_diagnose)
 
     p = sub.add_parser("fleet", help="diagnose every bag under a folder, one Dask task per ride (needs [fleet])")

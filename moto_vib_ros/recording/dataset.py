@@ -17,8 +17,9 @@ their last published rows.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +29,7 @@ import yaml
 from moto_vib_ros import topics as T
 from moto_vib_ros.dsp.conditioning import reject_values, time_lines, topic_limits
 from moto_vib_ros.dsp.plausibility import SensorContractError, check_streams
-from moto_vib_ros.errors import UnknownNameError
+from moto_vib_ros.errors import MotoVibError, UnknownNameError
 from moto_vib_ros.recording.bagio import BagError, read_custom_data, read_raw
 from moto_vib_ros.recording.cdr import SCALAR_INDEX, CdrError, decode_scalars, decode_vector3
 
@@ -92,6 +93,25 @@ class Ride:
                     "values within the topic contract's range")
         there = ", ".join(sorted(self.streams)) or "none with samples"
         return f"{self.path}: no topic {topic}; the bag's scalar topics are {there}"
+
+    def window(self, start_s: float, duration_s: float | None = None) -> Ride:
+        """The part of the ride from ``start_s`` [s after its first sample] for ``duration_s`` (to the end when
+        None): every stream cut there, the rest of the ride as it was (one time line only)."""
+        if len(self.segments) > 1:
+            raise MotoVibError(f"{self.path}: the ride has {len(self.segments)} time lines (stamp jumps); expected "
+                               "one to take a part of it by time")
+        t0 = min((float(s.t[0]) for s in self.streams.values() if s.t.size), default=0.0)
+        lo, hi = t0 + start_s, math.inf if duration_s is None else t0 + start_s + duration_s
+        cut = {}
+        for k, st in self.streams.items():
+            keep = (st.t >= lo) & (st.t < hi)
+            if keep.any():
+                cut[k] = replace(st, t=st.t[keep], v=st.v[keep])
+        if not cut:
+            end = max((float(st.t[-1]) for st in self.streams.values() if st.t.size), default=t0)
+            raise MotoVibError(f"{self.path}: no sample from {start_s:g} s on (the ride lasts {end - t0:.1f} s); "
+                               "expected a start inside the ride")
+        return replace(self, streams=cut, segments=[])
 
     @property
     def synthetic(self) -> bool:

@@ -14,14 +14,16 @@ from moto_vib_ros.progress import LazyBar
 
 
 def make_diagnosis_report(bag: str | Path, out: str | Path, model: Model | None = None,
-                          model_path: str | None = None, show_progress: bool = True) -> dict[str, Any]:
-    """Run :func:`diagnose` and write ``diagnosis.json``, ``augmented_model.yaml``, ``report.md``, figures."""
+                          model_path: str | None = None, show_progress: bool = True,
+                          window: tuple[float, float | None] | None = None) -> dict[str, Any]:
+    """Run :func:`diagnose` and write ``diagnosis.json``, ``augmented_model.yaml``, ``report.md``, figures;
+    ``window``: ``(start_s, duration_s or None)`` of the ride only (times in the outputs are from its start)."""
     from moto_vib_ros.analysis.diagnose.figures import diagnosis_figures
 
     out = Path(out)
     with LazyBar(show_progress, total=None, desc="diagnose", unit="step",
                  bar_format="{desc}: {n} steps [{elapsed}] {postfix}") as bar:
-        result = diagnose(bag, model, lambda msg: bar.update(1, msg))
+        result = diagnose(bag, model, lambda msg: bar.update(1, msg), window=window)
     final = result.final_model
     final = replace(final, name=f"{final.name}+diagnosed" if result.rounds else final.name,
                     source=(final.source + f" | effects fitted by moto-vib diagnose on {bag}").strip(" |"))
@@ -29,6 +31,8 @@ def make_diagnosis_report(bag: str | Path, out: str | Path, model: Model | None 
         save_model(final, stage / "augmented_model.yaml")
         doc = result.to_dict(model_in=model_path, model_out=str(out / "augmented_model.yaml"),
                              figures=diagnosis_figures(result, stage))
+        if window is not None:
+            doc["window"] = {"start_s": window[0], "duration_s": window[1]}
         (stage / "diagnosis.json").write_text(json_text(doc))
         (stage / "report.md").write_text(markdown(doc))
         write_html_report(stage / "report.md", f"Diagnosis: {Path(str(doc['bag'])).name}")
@@ -67,6 +71,7 @@ def markdown(res: dict[str, Any]) -> str:
     if res["effects"]:
         lines += ["", "Brackets: 95 % intervals (cluster-robust over 3 s blocks; linear-stage fits and the "
                   "accepted element laws corrected for input noise by SIMEX)."]
+    lines += stationarity_lines(res.get("stationarity", {}))
     if res.get("not_reported"):
         lines += ["", "## Considered and not reported", ""]
         for n in res["not_reported"]:
@@ -86,3 +91,27 @@ def markdown(res: dict[str, Any]) -> str:
     lines += ["", f"Augmented model: `{res['model']}` (load it with `--model`, or the node's `model` parameter).", ""]
     lines += [f"![{f}]({f})" for f in res.get("figures", [])]
     return "\n".join(lines) + "\n"
+
+
+def stationarity_lines(st: dict[str, Any]) -> list[str]:
+    """The report's section on whether the residual changes during the ride (before and after the effects)."""
+    after = st.get("after")
+    if not after:
+        return []
+    lines = ["", "## One ride or several", ""]
+    for when in ("before", "after"):
+        s = st.get(when)
+        if not s:
+            continue
+        what = "the model given" if when == "before" else "the augmented model"
+        if s["stationary"]:
+            lines.append(f"- With {what} the residual's cost is the same all through the ride ({s['blocks']} blocks "
+                         f"of {s['block_s']:g} s; no change of {s['min_cost_ratio']:g} x at p < {s['alpha']:g}).")
+        for c in s["changes"]:
+            lo, hi = c["interval_s"]
+            lines.append(f"- With {what} the `{c['comparison']}` residual's cost changes x {c['cost_ratio']:.3g} at "
+                         f"{c['at_s']:.1f} s [{lo:.1f}, {hi:.1f}] from the ride's start (p = {c['p_value']:.2g}).")
+    if after["changes"]:
+        lines.append("- The ride has parts the one model does not fit alike: a diagnosis of the whole ride "
+                     "straddles them; diagnose each part on its own (`moto-vib diagnose --start S --duration D`).")
+    return lines

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 from moto_vib_ros.analysis.diagnose.classify import ResidualStats
 from moto_vib_ros.analysis.diagnose.settings import BAND_HZ
+from moto_vib_ros.analysis.diagnose.stationarity import Stationarity
 from moto_vib_ros.model import Model
 from moto_vib_ros.model.effects import Effect
 
@@ -67,6 +68,7 @@ class DiagnosisResult:
     final_ctx: Context
     residual_location: list[dict[str, Any]] = field(default_factory=list)  # what is left, where (not explained)
     not_reported: list[dict[str, Any]] = field(default_factory=list)  # candidates refused, and why
+    stationarity: dict[str, Stationarity] = field(default_factory=dict)  # "before", "after": the residual's changes
 
     @property
     def effects(self) -> list[dict[str, Any]]:
@@ -85,6 +87,7 @@ class DiagnosisResult:
                                     "after": {p: s.to_dict() for p, s in self.stats_after.items()}},
             "verdict": self.verdict, "unexplained_residual": self.residual_location,
             "not_reported": self.not_reported, "model": model_out, "figures": figures or [],
+            "stationarity": {k: v.to_dict() for k, v in self.stationarity.items()},
             **({"segments": self.run.ride.segments_summary(), "stamp_jumps": self.run.ride.stamp_jumps,
                 "segments_note": self.run.ride.segments_note()} if self.run.ride.segments else {}),
         }

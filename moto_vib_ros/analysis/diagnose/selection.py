@@ -62,6 +62,7 @@ from moto_vib_ros.analysis.diagnose.settings import (
     STRUCTURAL_CANDIDATES,
     WARMUP_S,
 )
+from moto_vib_ros.analysis.diagnose.stationarity import stationarity
 from moto_vib_ros.analysis.diagnose.structural_fits import screen_attached_bodies, screen_structural_effects
 from moto_vib_ros.analysis.validate import measured_curves, model_magnitude
 from moto_vib_ros.dsp.plausibility import IMU_TOPICS, MODEL_BAND_TOP_HZ
@@ -373,6 +374,10 @@ class Diagnosis(Judging):
             verdict = "unexplained"
         location = (locate_residual(ctx, stats, dictionaries, self.structural)
                     if verdict in ("unexplained", "partially_explained") else [])
+        self.progress("stationarity")
+        warm, fs = self.split.warm, self.data.fs
+        steady = {k: stationarity(c.meas, c.pred, c.scorer, warm, fs, warm / fs) for k, c in
+                  (("before", base_ctx), ("after", ctx))}
         return DiagnosisResult(
             bag=self.data.path, synthetic=self.ride.synthetic,
             model_in=self.base_model, final_model=model, analysis_rate_hz=self.data.fs,
@@ -380,11 +385,13 @@ class Diagnosis(Judging):
                    "holdout_s": round(span_len(self.split.hold) / self.data.fs, 2)},
             rounds=rounds, error_before=before, error_after=after, stats_before=stats_before, stats_after=stats,
             verdict=verdict, run=self, base_ctx=base_ctx, final_ctx=ctx, residual_location=location,
-            not_reported=self.rejected)
+            not_reported=self.rejected, stationarity=steady)
 
 
 def diagnose(bag: str | Path, model: Model | None = None, progress: Callable[[str], None] | None = None,
-             fs: float = ANALYSIS_RATE_HZ) -> DiagnosisResult:
-    """Diagnose a bag (read once): the effects found, the errors before and after, the verdict."""
+             fs: float = ANALYSIS_RATE_HZ, window: tuple[float, float | None] | None = None) -> DiagnosisResult:
+    """Diagnose a bag (read once): the effects found, the errors before and after, the verdict; ``window``:
+    ``(start_s, duration_s or None)`` of the ride only, from its first sample (one regime of several)."""
     with one_blas_thread():  # small matrices: a BLAS thread pool only costs (dynamics/blas.py)
-        return Diagnosis(load_bag(bag), model or load_model(), fs, progress).run()
+        ride = load_bag(bag)
+        return Diagnosis(ride if window is None else ride.window(*window), model or load_model(), fs, progress).run()
