@@ -221,7 +221,7 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
                speed: float | Callable[[np.ndarray], np.ndarray] | None = None,
                stamp_offsets: dict[str, float] | None = None, warmup_s: float = 0.0, jitter_s: float = 0.0,
                coloured: bool = False, label: str = "one undeclared effect",
-               sensor_gains: dict[str, float] | None = None,
+               sensor_gains: dict[str, float | Callable[[np.ndarray], np.ndarray]] | None = None,
                sensor_lowpass: dict[str, tuple[int, float] | tuple[int, float, str]] | None = None,
                clock_rates_ppm: dict[str, float] | None = None) -> Path:
     """SYNTHETIC bag: resample the plant outputs to each sensor's rate, add noise, gravity and weight.
@@ -229,10 +229,11 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
     ``stamp_offsets`` shifts a stream's stamps (a sensor clock that runs late by that much); ``jitter_s``
     adds Gaussian jitter of that std to every stamp; ``coloured`` makes half the sensor noise's variance drift;
     ``sensor_gains`` makes a sensor read that many times what it senses, gravity or weight included (a
-    calibration error), before its own noise; ``sensor_lowpass`` {topic: (order, cutoff_hz[, 'bessel'])}
-    makes it read through a digital Butterworth (or Bessel) low-pass (a MEMS DLPF) running at the plant's
-    fine rate, settled on gravity or weight at the start, before its output is resampled to the sensor's
-    rate; ``clock_rates_ppm`` makes a stream's logger clock run that many ppm fast from the plant's start.
+    calibration error; a function of plant time: one that drifts), before its own noise; ``sensor_lowpass``
+    {topic: (order, cutoff_hz[, 'bessel'])} makes it read through a digital Butterworth (or Bessel) low-pass
+    (a MEMS DLPF) running at the plant's fine rate, settled on gravity or weight at the start, before its
+    output is resampled to the sensor's rate; ``clock_rates_ppm`` makes a stream's logger clock run that
+    many ppm fast from the plant's start.
     """
     plant = as_plant(plant)
     rng = np.random.default_rng(seed)
@@ -264,7 +265,8 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
         ts = t[keep][0] + np.arange(v.size) / rate
         inside = ts <= t[-1]
         ts, v = ts[inside], v[inside]
-        reads = (sensor_gains or {}).get(topic, 1.0) * (v + bias)
+        gain = (sensor_gains or {}).get(topic, 1.0)
+        reads = (gain(ts) if callable(gain) else gain) * (v + bias)  # a gain of plant time drifts
         streams[topic] = (stamps(ts, topic), reads + noise(v.size, rate, std))
     for topic, road in ((T.ROAD_FRONT, front), (T.ROAD_REAR, rear)):
         if road is None:

@@ -100,6 +100,30 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
     fig.savefig(out / "fitted_effect.png", dpi=110)
     plt.close(fig)
     files.append("fitted_effect.png")
+    if result.tracks:
+        files.append(tracks_figure(result, out))
     return files
+
+
+def tracks_figure(result: DiagnosisResult, out: Path) -> str:
+    """Each found parameter against ride time, per window with its 95 % interval and the whole ride's value."""
+    tracks = result.tracks
+    fig, axes = plt.subplots(len(tracks), 1, figsize=(8, 1.9 * len(tracks) + 0.6), sharex=True, squeeze=False)
+    found = {(r.effect.label, k): float(getattr(r.effect, k)) for r in result.rounds
+             for k in r.effect.fitted_form().fitted_parameters()}
+    for ax, tr in zip(axes[:, 0], tracks, strict=True):
+        t, x = np.array(tr.t_s), np.array(tr.value)
+        ax.errorbar(t, x, yerr=[x - np.array(tr.low), np.array(tr.high) - x], fmt="o", ms=4, capsize=3,
+                    label="per window, 95 %")
+        if (tr.effect, tr.parameter) in found:
+            ax.axhline(found[(tr.effect, tr.parameter)], color="0.5", lw=0.8, ls="--", label="whole ride")
+        ax.set_ylabel(tr.parameter, fontsize=8)
+        ax.set_title(f"{tr.effect}: {'drifts' if tr.drifts else 'constant'} (p = {tr.p_constant:.2g})", fontsize=8)
+        ax.legend(fontsize=7)
+    axes[-1, 0].set_xlabel("time since the ride's start [s]")
+    fig.tight_layout()
+    fig.savefig(out / "tracks.png", dpi=110)
+    plt.close(fig)
+    return "tracks.png"
 
 

@@ -72,6 +72,16 @@ def markdown(res: dict[str, Any]) -> str:
         lines += ["", "Brackets: 95 % intervals (cluster-robust over 3 s blocks; linear-stage fits and the "
                   "accepted element laws corrected for input noise by SIMEX)."]
     lines += stationarity_lines(res.get("stationarity", {}))
+    if res.get("tracks"):
+        lines += ["", "## Over the ride", "", "Each found parameter refitted on windows of the ride (95 % "
+                  "intervals); it drifts when the windows differ beyond their intervals (p < 0.01) by 5 % at least.",
+                  ""]
+        for tr in res["tracks"]:
+            lo, hi = tr["trend_interval"]
+            lines.append(f"- `{tr['effect']}` {tr['parameter']}: {fmt(min(tr['value']))} to {fmt(max(tr['value']))} "
+                         f"over {len(tr['t_s'])} windows, {'drifts' if tr['drifts'] else 'constant'} "
+                         f"(p = {tr['p_constant']:.2g}); trend {fmt(tr['trend_per_hour'])} per hour "
+                         f"[{fmt(lo)}, {fmt(hi)}]")
     if res.get("not_reported"):
         lines += ["", "## Considered and not reported", ""]
         for n in res["not_reported"]:

@@ -15,6 +15,7 @@ from moto_vib_ros.model.effects import Effect
 if TYPE_CHECKING:
     from moto_vib_ros.analysis.diagnose.fitters import Context
     from moto_vib_ros.analysis.diagnose.selection import Diagnosis
+    from moto_vib_ros.analysis.diagnose.tracks import ParameterTrack
 
 
 def effect_parameters(e: Effect) -> dict[str, Any]:
@@ -69,6 +70,7 @@ class DiagnosisResult:
     residual_location: list[dict[str, Any]] = field(default_factory=list)  # what is left, where (not explained)
     not_reported: list[dict[str, Any]] = field(default_factory=list)  # candidates refused, and why
     stationarity: dict[str, Stationarity] = field(default_factory=dict)  # "before", "after": the residual's changes
+    tracks: list[ParameterTrack] = field(default_factory=list)  # each found parameter over windows of the ride
 
     @property
     def effects(self) -> list[dict[str, Any]]:
@@ -88,6 +90,7 @@ class DiagnosisResult:
             "verdict": self.verdict, "unexplained_residual": self.residual_location,
             "not_reported": self.not_reported, "model": model_out, "figures": figures or [],
             "stationarity": {k: v.to_dict() for k, v in self.stationarity.items()},
+            "tracks": [tr.to_dict() for tr in self.tracks],
             **({"segments": self.run.ride.segments_summary(), "stamp_jumps": self.run.ride.stamp_jumps,
                 "segments_note": self.run.ride.segments_note()} if self.run.ride.segments else {}),
         }

@@ -64,6 +64,7 @@ from moto_vib_ros.analysis.diagnose.settings import (
 )
 from moto_vib_ros.analysis.diagnose.stationarity import stationarity
 from moto_vib_ros.analysis.diagnose.structural_fits import screen_attached_bodies, screen_structural_effects
+from moto_vib_ros.analysis.diagnose.tracks import parameter_tracks
 from moto_vib_ros.analysis.validate import measured_curves, model_magnitude
 from moto_vib_ros.dsp.plausibility import IMU_TOPICS, MODEL_BAND_TOP_HZ
 from moto_vib_ros.dsp.spectra import log_band_grid
@@ -378,6 +379,8 @@ class Diagnosis(Judging):
         warm, fs = self.split.warm, self.data.fs
         steady = {k: stationarity(c.meas, c.pred, c.scorer, warm, fs, warm / fs) for k, c in
                   (("before", base_ctx), ("after", ctx))}
+        self.progress("parameter tracks")
+        tracks = parameter_tracks(self.ride, self.base_model, model.effects[len(self.base_model.effects):], fs)
         return DiagnosisResult(
             bag=self.data.path, synthetic=self.ride.synthetic,
             model_in=self.base_model, final_model=model, analysis_rate_hz=self.data.fs,
@@ -385,7 +388,7 @@ class Diagnosis(Judging):
                    "holdout_s": round(span_len(self.split.hold) / self.data.fs, 2)},
             rounds=rounds, error_before=before, error_after=after, stats_before=stats_before, stats_after=stats,
             verdict=verdict, run=self, base_ctx=base_ctx, final_ctx=ctx, residual_location=location,
-            not_reported=self.rejected, stationarity=steady)
+            not_reported=self.rejected, stationarity=steady, tracks=tracks)
 
 
 def diagnose(bag: str | Path, model: Model | None = None, progress: Callable[[str], None] | None = None,

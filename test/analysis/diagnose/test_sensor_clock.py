@@ -82,6 +82,9 @@ def test_a_logger_clock_that_drifts_is_found_as_its_rate(tmp_path, topic, ppm, s
     _print(res, f"CLOCK {topic} {ppm} ppm")
     _clock_found(res, topic, ppm, start_offset_s)
     assert [e["name"] for e in res["effects"]] == ["sensor_clock_rate"], res["effects"]
+    # one clock all through the ride: its offset and rate refitted on windows are the same (tracks constant)
+    assert {tr["parameter"] for tr in res["tracks"]} == {"offset_s", "rate_ppm"}, res["tracks"]
+    assert not any(tr["drifts"] for tr in res["tracks"]), res["tracks"]
     # the augmented model read back from its file corrects the stamps live: the residual is the offline one
     save_model(run.final_model, tmp_path / "augmented_model.yaml")
     augmented = load_model(tmp_path / "augmented_model.yaml")
