@@ -2,8 +2,9 @@
 rides that have none, and how often it finds a change that is there. SYNTHETIC rides of the test plant
 (test/support/effect_plants.py, the paper's netlist in its own coordinates): half on multisine roads at a
 constant speed, half on an ISO 8608 class C road met at a speed ramping 6 -> 14 m/s (an excitation whose
-level changes all through the ride, which a test of the residual's level would take for a change); stream
-rates drawn from 200-1000 Hz. The changed rides switch the seat cushion to k x 0.6, c x 0.7 at 55 s.
+level changes all through the ride, which a test of the residual's level would take for a change; RK4 at
+2 kHz), the rear road measured; stream rates drawn from 200-1000 Hz. The changed rides (multisine) switch
+the seat cushion to k x 0.6, c x 0.7 at 55 s.
 
     python benchmarks/stationarity_false_alarms.py --rides 40 --seconds 100
 """
@@ -31,7 +32,15 @@ def main() -> None:
     ap.add_argument("--changed", action="store_true", help="rides with the seat cushion changed at 55 s")
     args = ap.parse_args()
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-    from support.effect_plants import PLANT_RATE_HZ, TravelledRoad, ramp_speed, shifted, steady_state_plant, write_ride
+    from support.effect_plants import (
+        PLANT_RATE_HZ,
+        TravelledRoad,
+        ramp_speed,
+        rk4_plant,
+        shifted,
+        steady_state_plant,
+        write_ride,
+    )
     from support.plants import MultiSine, Plant
 
     plant = Plant.paper()
@@ -44,14 +53,14 @@ def main() -> None:
                      (T.ROAD_FRONT, T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)}
             rates[T.ROAD_REAR] = rates[T.ROAD_FRONT]
             speed = None
-            if i % 2:
+            if i % 2 and not args.changed:  # RK4: the steady state is of multisines in time only
                 v, x = ramp_speed(6.0, (14.0 - 6.0) / args.seconds)
                 profile = MultiSine.iso8608(rng, "C", 1.0, f_lo=0.05, f_hi=4.0)
                 front, rear, speed = TravelledRoad(profile, x, v), TravelledRoad(profile, x, v, behind_m=1.3), v
             else:
                 front = MultiSine.random(rng, f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)
                 rear = shifted(front, 0.15)
-            out = steady_state_plant(plant, front, rear, t)
+            out = rk4_plant(plant, front, rear, t) if speed else steady_state_plant(plant, front, rear, t)
             if args.changed:
                 other = steady_state_plant(plant.element_changed("seat_cushion", 0.6, 0.7), front, rear, t)
                 w = np.clip((t - 55.0) / 0.5, 0.0, 1.0)
@@ -60,9 +69,10 @@ def main() -> None:
                              label="stationarity measurement")
             d = Diagnosis(load_bag(bag), load_model(), 400.0)
             ctx = d.context(d.base_model)
-            st = stationarity(ctx.meas, ctx.pred, ctx.scorer, d.split.warm, d.data.fs, d.split.warm / d.data.fs)
+            st = stationarity(ctx.meas, ctx.pred, ctx.scorer, d.split.warm, d.data.fs, d.split.warm / d.data.fs,
+                              d.noise_power(ctx))
             alarms += not st.stationary
-            print(f"ride {i}: {'ISO C, 6-14 m/s' if i % 2 else 'multisine'} rates {sorted(set(rates.values()))}: "
+            print(f"ride {i}: {'ISO C, 6-14 m/s, RK4' if speed else 'multisine'} rates {sorted(set(rates.values()))}: "
                   f"{[(c.comparison, c.at_s, c.interval_s, round(c.ratio, 3)) for c in st.changes]}", flush=True)
     print(f"{'changes found' if args.changed else 'false alarms'}: {alarms} of {args.rides} rides")
 

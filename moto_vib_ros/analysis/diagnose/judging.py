@@ -126,6 +126,13 @@ class Judging:
             self._noise_cost[key] = cost
         return self._noise_cost[key]
 
+    def noise_power(self, ctx: Context) -> dict[str, float]:
+        """Per comparison the band-passed residual power sensor noise alone leaves (:meth:`noise_cost` times the
+        held-out measured power)."""
+        hold = self.split.hold
+        return {k: self.noise_cost(ctx, k) * float(np.mean(self.scorer.bp(ctx.meas[k.split(".")[1]])[hold] ** 2))
+                for k in ctx.pred}
+
     @staticmethod
     def equally_good(a: np.ndarray, best: np.ndarray) -> bool:
         """Whether ``a``'s held-out block costs are as good as the best's: within the noise (paired t below 2)

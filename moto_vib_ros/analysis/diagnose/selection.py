@@ -377,7 +377,7 @@ class Diagnosis(Judging):
                     if verdict in ("unexplained", "partially_explained") else [])
         self.progress("stationarity")
         warm, fs = self.split.warm, self.data.fs
-        steady = {k: stationarity(c.meas, c.pred, c.scorer, warm, fs, warm / fs) for k, c in
+        steady = {k: stationarity(c.meas, c.pred, c.scorer, warm, fs, warm / fs, self.noise_power(c)) for k, c in
                   (("before", base_ctx), ("after", ctx))}
         self.progress("parameter tracks")
         tracks = parameter_tracks(self.ride, self.base_model, model.effects[len(self.base_model.effects):], fs)

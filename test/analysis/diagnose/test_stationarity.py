@@ -35,13 +35,16 @@ def test_no_more_false_alarms_than_the_level_on_series_without_a_change():
 
 def test_a_shift_is_found_where_it_is():
     rng = np.random.default_rng(2)
-    hits = 0
+    hits, shifts = 0, []
     for _ in range(40):
         y = np.concatenate([rng.normal(0.0, 0.3, 25), rng.normal(0.6, 0.3, 35)])
-        _, p, ratio, (lo, hi) = change_point(y, 1, rng)
-        assert p < ALPHA and ratio == pytest.approx(np.exp(0.6), rel=0.25)
+        _, p, shift, (lo, hi) = change_point(y, 1, rng)
+        assert p < ALPHA
+        shifts.append(shift)
         hits += lo <= 25 <= hi
     assert hits >= 36, hits  # a 95 % interval: 38 of 40 expected
+    # the shift's standard error is 0.3 sqrt(1/25 + 1/35) = 0.078 at the true split
+    assert np.mean(shifts) == pytest.approx(0.6, abs=0.05) and np.all(np.abs(np.array(shifts) - 0.6) < 0.3)
 
 
 def _ride(tmp_path, seed: int, change: bool, seconds: float = 100.0):
@@ -63,7 +66,8 @@ def _ride(tmp_path, seed: int, change: bool, seconds: float = 100.0):
 def test_a_clean_ride_is_stationary(tmp_path, seed):
     d = Diagnosis(load_bag(_ride(tmp_path, seed, False)), load_model(), 400.0)
     ctx = d.context(d.base_model)
-    st = stationarity(ctx.meas, ctx.pred, ctx.scorer, d.split.warm, d.data.fs, d.split.warm / d.data.fs)
+    st = stationarity(ctx.meas, ctx.pred, ctx.scorer, d.split.warm, d.data.fs, d.split.warm / d.data.fs,
+                      d.noise_power(ctx))
     assert st.stationary and len(st.tested) == 5 and st.blocks >= 30, st  # 3 s blocks of the 95 s after warm-up
 
 
