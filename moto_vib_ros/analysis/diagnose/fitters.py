@@ -179,6 +179,22 @@ def fit_sensor_time_offsets(ctx: Context, clock_rates: bool = True) -> list[Fit]
 
 
 GAIN_RANGE = (0.5, 2.0)  # sensor gains searched (SensorGain's bounds)
+SENSORS = (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)  # the measured outputs' sensors
+
+
+def sensor_comparisons(ctx: Context, topics: tuple[str, ...], done: set[str]
+                       ) -> list[tuple[str, set[str], set[str]]]:
+    """``(topic, compared, driven)`` of each sensor in ``topics`` the ride has and ``done`` leaves: the
+    comparisons measured by it, and those whose prediction it drives (the seat IMU of the rider path)."""
+    out = []
+    for topic in topics:
+        if topic in done or not ctx.data.has(topic):
+            continue
+        mm = {k for k in ctx.pred if MEASURED[k.split(".")[1]] == topic}
+        mp = {k for k in ctx.pred if k.startswith("rider.") and topic == T.IMU_SEAT}
+        if mm or mp:
+            out.append((topic, mm, mp))
+    return out
 
 
 def fit_sensor_gains(ctx: Context) -> list[Fit]:
@@ -192,13 +208,7 @@ def fit_sensor_gains(ctx: Context) -> list[Fit]:
     bp_m = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]])[span] for k in ctx.pred}
     bp_p = {k: ctx.scorer.bp(v)[span] for k, v in ctx.pred.items()}
     fits = []
-    for topic in (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE):
-        if topic in done or not d.has(topic):
-            continue
-        mm = {k for k in ctx.pred if MEASURED[k.split(".")[1]] == topic}
-        mp = {k for k in ctx.pred if k.startswith("rider.") and topic == T.IMU_SEAT}
-        if not mm and not mp:
-            continue
+    for topic, mm, mp in sensor_comparisons(ctx, SENSORS, done):
 
         def cost(log_g: float, mm: set[str] = mm, mp: set[str] = mp) -> float:
             g = math.exp(log_g)  # NRMSE^2 of each comparison, as Scorer.cost: normalised by its measurement
@@ -222,8 +232,7 @@ LOWPASS_GRID_HZ = (2.0, 1000.0, 32)  # cutoffs searched first (log grid: from, t
 LOWPASS_FORM_GAIN = 0.005  # a form later in LOWPASS_FORMS must lower the fit cost by 0.5 % to be taken
 
 
-def fit_sensor_lowpasses(ctx: Context, topics: tuple[str, ...] = (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)
-                         ) -> list[Fit]:
+def fit_sensor_lowpasses(ctx: Context, topics: tuple[str, ...] = SENSORS) -> list[Fit]:
     """One low-pass per measured sensor. A filter on a compared stream passes the predictions compared with
     it through the filter; on the seat IMU it also divides the rider path's predictions (which it drives) by
     its response. Filtering commutes with the band-pass, so each candidate is a search over the band-passed
@@ -235,13 +244,7 @@ def fit_sensor_lowpasses(ctx: Context, topics: tuple[str, ...] = (T.IMU_SEAT, T.
     bp_p = {k: ctx.scorer.bp(v[:stop]) for k, v in ctx.pred.items()}
     norm = {k: max(float(np.mean(m**2)), 1e-30) for k, m in bp_m.items()}
     fits = []
-    for topic in topics:
-        if topic in done or not d.has(topic):
-            continue
-        mm = {k for k in ctx.pred if MEASURED[k.split(".")[1]] == topic}
-        mp = {k for k in ctx.pred if k.startswith("rider.") and topic == T.IMU_SEAT}
-        if not mm and not mp:
-            continue
+    for topic, mm, mp in sensor_comparisons(ctx, topics, done):
         fixed = sum(float(np.mean((bp_m[k] - bp_p[k][span]) ** 2)) / norm[k] for k in ctx.pred
                     if k not in mm | mp)
 

@@ -12,15 +12,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy import signal
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose import diagnose
-from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
 from moto_vib_ros.model import load_model, save_model
-from moto_vib_ros.recording.dataset import load_bag
 
 from support.effect_plants import PLANT_RATE_HZ, T0_S, shifted, steady_state_plant, write_ride
+from support.live_residual import live_head_nrmse
 from support.plants import MultiSine, Plant
 
 RATES = {T.ROAD_FRONT: 500, T.ROAD_REAR: 500, T.IMU_SEAT: 400, T.IMU_HEAD: 400, T.SEAT_FORCE: 250}
@@ -54,23 +52,6 @@ def _clock_found(res, topic: str, ppm: float, start_offset_s: float) -> dict:
     return eff
 
 
-def _live_head_nrmse(bag, model) -> float:
-    """The live head residual's NRMSE in the band (0.5-20 Hz, imu_seat mode), past the model's start."""
-    ride = load_bag(bag)
-    events = sorted((float(ti), tp, float(vi)) for tp, st in ride.streams.items()
-                    for ti, vi in zip(st.t, st.v, strict=True))
-    pipe, meas, resid = LivePipeline(PipelineConfig(mode="imu_seat"), model), {}, {}
-    for ti, tp, vi in events:
-        for pub in pipe.push(tp, ti, vi):
-            if pub.topic in (T.MEAS_HEAD_ACCEL, T.RESID_HEAD_ACCEL):
-                (meas if pub.topic == T.MEAS_HEAD_ACCEL else resid)[pub.stamp] = float(pub.value)
-    stamps = sorted(set(meas) & set(resid))[len(resid) // 5:]
-    sos = signal.butter(4, (0.5, 20.0), btype="bandpass", fs=RATES[T.IMU_HEAD], output="sos")
-    r = signal.sosfiltfilt(sos, np.array([resid[s] for s in stamps]))
-    m = signal.sosfiltfilt(sos, np.array([meas[s] for s in stamps]))
-    return float(np.sqrt(np.mean(r**2) / np.mean(m**2)))
-
-
 @pytest.mark.parametrize("topic,ppm,start_offset_s,seed", [
     (T.IMU_HEAD, 300.0, 0.0, 91),  # a helmet logger gaining 30 ms over the 100 s ride
     (T.IMU_SEAT, -200.0, 0.005, 92),  # the seat IMU (the rider path's drive) started 5 ms late and losing
@@ -88,7 +69,7 @@ def test_a_logger_clock_that_drifts_is_found_as_its_rate(tmp_path, topic, ppm, s
     # the augmented model read back from its file corrects the stamps live: the residual is the offline one
     save_model(run.final_model, tmp_path / "augmented_model.yaml")
     augmented = load_model(tmp_path / "augmented_model.yaml")
-    paper, fixed = _live_head_nrmse(bag, load_model()), _live_head_nrmse(bag, augmented)
+    paper, fixed = (live_head_nrmse(bag, m, "imu_seat", RATES[T.IMU_HEAD]) for m in (load_model(), augmented))
     offline = res["error_after"]["by_comparison"]["rider.head"]
     print(f"live head NRMSE: paper {paper:.4f}, augmented {fixed:.4f}, offline after {offline:.4f}")
     assert fixed < 0.5 * paper and fixed == pytest.approx(offline, rel=0.15), (paper, fixed, offline)

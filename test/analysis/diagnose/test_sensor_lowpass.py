@@ -15,16 +15,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy import signal
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose import diagnose
 from moto_vib_ros.analysis.validate import validate
-from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
 from moto_vib_ros.model import load_model, save_model
-from moto_vib_ros.recording.dataset import load_bag
 
 from support.effect_plants import PLANT_RATE_HZ, shifted, steady_state_plant, write_ride
+from support.live_residual import live_head_nrmse
 from support.plants import MultiSine, Plant
 
 RATES = {T.ROAD_FRONT: 500, T.ROAD_REAR: 500, T.IMU_SEAT: 400, T.IMU_HEAD: 400, T.SEAT_FORCE: 250}
@@ -58,23 +56,6 @@ def _lowpass_found(res, topic: str, kind: str, order: int, cutoff: float) -> dic
     return eff
 
 
-def _live_head_nrmse(bag, model, mode: str) -> float:
-    """The live head residual's NRMSE in the band (0.5-20 Hz), past the model's start from rest."""
-    ride = load_bag(bag)
-    events = sorted((float(ti), tp, float(vi)) for tp, st in ride.streams.items()
-                    for ti, vi in zip(st.t, st.v, strict=True))
-    pipe, meas, resid = LivePipeline(PipelineConfig(mode=mode), model), {}, {}
-    for ti, tp, vi in events:
-        for pub in pipe.push(tp, ti, vi):
-            if pub.topic in (T.MEAS_HEAD_ACCEL, T.RESID_HEAD_ACCEL):
-                (meas if pub.topic == T.MEAS_HEAD_ACCEL else resid)[pub.stamp] = float(pub.value)
-    stamps = sorted(set(meas) & set(resid))[len(resid) // 5:]
-    sos = signal.butter(4, (0.5, 20.0), btype="bandpass", fs=RATES[T.IMU_HEAD], output="sos")
-    r = signal.sosfiltfilt(sos, np.array([resid[s] for s in stamps]))
-    m = signal.sosfiltfilt(sos, np.array([meas[s] for s in stamps]))
-    return float(np.sqrt(np.mean(r**2) / np.mean(m**2)))
-
-
 @pytest.mark.parametrize("topic,order,cutoff,seed,modes", [
     (T.IMU_HEAD, 2, 20.0, 81, ("road", "imu_seat")),  # a compared stream (an MPU-6050's 20 Hz DLPF)
     (T.IMU_SEAT, 2, 25.0, 82, ("imu_seat",)),  # compared on road -> seat, the drive of seat -> head and force
@@ -98,7 +79,7 @@ def test_a_sensor_lowpass_is_found_and_realised_offline_in_validate_and_live(tmp
     # live: the residual through the sensors' filters falls to what the offline diagnosis leaves
     after = res["error_after"]["by_comparison"]
     for mode in modes:
-        paper, fixed = _live_head_nrmse(bag, load_model(), mode), _live_head_nrmse(bag, augmented, mode)
+        paper, fixed = (live_head_nrmse(bag, m, mode, RATES[T.IMU_HEAD]) for m in (load_model(), augmented))
         offline = after["road.head" if mode == "road" else "rider.head"]
         print(f"live head NRMSE ({mode}): paper {paper:.4f}, augmented {fixed:.4f}, offline after {offline:.4f}")
         assert fixed < 0.5 * paper and fixed == pytest.approx(offline, rel=0.15), (mode, paper, fixed, offline)
