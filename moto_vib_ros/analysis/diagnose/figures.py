@@ -111,13 +111,14 @@ def tracks_figure(result: DiagnosisResult, out: Path) -> str:
     fig, axes = plt.subplots(len(tracks), 1, figsize=(8, 1.9 * len(tracks) + 0.6), sharex=True, squeeze=False)
     found = {(r.effect.label, k): float(getattr(r.effect, k)) for r in result.rounds
              for k in r.effect.fitted_form().fitted_parameters()}
+    units = {(r.effect.label, k): p.unit for r in result.rounds for k, p in r.effect.PARAMETERS.items()}
     for ax, tr in zip(axes[:, 0], tracks, strict=True):
         t, x = np.array(tr.t_s), np.array(tr.value)
         ax.errorbar(t, x, yerr=[x - np.array(tr.low), np.array(tr.high) - x], fmt="o", ms=4, capsize=3,
                     label="per window, 95 %")
         if (tr.effect, tr.parameter) in found:
             ax.axhline(found[(tr.effect, tr.parameter)], color="0.5", lw=0.8, ls="--", label="whole ride")
-        ax.set_ylabel(tr.parameter, fontsize=8)
+        ax.set_ylabel(f"{tr.parameter} [{units.get((tr.effect, tr.parameter), '-')}]", fontsize=8)
         ax.set_title(f"{tr.effect}: {'drifts' if tr.drifts else 'constant'} (p = {tr.p_constant:.2g})", fontsize=8)
         ax.legend(fontsize=7)
     axes[-1, 0].set_xlabel("time since the ride's start [s]")
