@@ -96,7 +96,10 @@ class Ride:
 
     def window(self, start_s: float, duration_s: float | None = None) -> Ride:
         """The part of the ride from ``start_s`` [s after its first sample] for ``duration_s`` (to the end when
-        None): every stream cut there, the rest of the ride as it was (one time line only)."""
+        None): every stream cut there, the rest of the ride as it was (one time line only); the ride itself for
+        all of it."""
+        if start_s == 0.0 and duration_s is None:
+            return self
         if len(self.segments) > 1:
             raise MotoVibError(f"{self.path}: the ride has {len(self.segments)} time lines (stamp jumps); expected "
                                "one to take a part of it by time")

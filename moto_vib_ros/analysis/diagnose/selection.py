@@ -26,6 +26,7 @@ from moto_vib_ros.analysis.diagnose.dictionary import (
     structural_dictionary,
 )
 from moto_vib_ros.analysis.diagnose.element_fits import screen_element_effects
+from moto_vib_ros.analysis.diagnose.finalise import without_worse
 from moto_vib_ros.analysis.diagnose.fitters import (
     Context,
     Fit,
@@ -356,15 +357,16 @@ class Diagnosis(Judging):
         model = reform_lowpasses(self.context, len(self.base_model.effects), model, rounds)
         if joint:
             model = self.joint_refit(model, rounds, alone_again=len(rounds) == 1)
-        laws = refinement.SIMEX_ACCEPTED_LAWS and any(r.effect.stage is Stage.ELEMENT for r in rounds)
-        if laws:
+        if laws := refinement.SIMEX_ACCEPTED_LAWS and any(r.effect.stage is Stage.ELEMENT for r in rounds):
             model = self.correct_accepted_laws(model, rounds)
         if joint or laws:
             ctx = self.context(model)
             current = self.errors(ctx)
             self.progress("residual statistics")
             stats, dictionaries = self.classify(ctx)
-        after = current
+        if rounds and self.made_worse(base_ctx, ctx):  # never an accepted set worse than the model given
+            model, ctx = without_worse(self, base_ctx, model, ctx, rounds)
+            current, (stats, dictionaries) = self.errors(ctx), self.classify(ctx)
         if all(s.residual_class == "noise" for s in stats_before.values()):
             verdict = "no_significant_residual"
         elif rounds and all(s.residual_class == "noise" for s in stats.values()):
@@ -375,7 +377,6 @@ class Diagnosis(Judging):
             verdict = "unexplained"
         location = (locate_residual(ctx, stats, dictionaries, self.structural)
                     if verdict in ("unexplained", "partially_explained") else [])
-        self.progress("stationarity")
         warm, fs = self.split.warm, self.data.fs
         steady = {k: stationarity(c.meas, c.pred, c.scorer, warm, fs, warm / fs, self.noise_power(c)) for k, c in
                   (("before", base_ctx), ("after", ctx))}
@@ -386,7 +387,7 @@ class Diagnosis(Judging):
             model_in=self.base_model, final_model=model, analysis_rate_hz=self.data.fs,
             split={"warmup_s": WARMUP_S, "train_s": round(span_len(self.split.train) / self.data.fs, 2),
                    "holdout_s": round(span_len(self.split.hold) / self.data.fs, 2)},
-            rounds=rounds, error_before=before, error_after=after, stats_before=stats_before, stats_after=stats,
+            rounds=rounds, error_before=before, error_after=current, stats_before=stats_before, stats_after=stats,
             verdict=verdict, run=self, base_ctx=base_ctx, final_ctx=ctx, residual_location=location,
             not_reported=self.rejected, stationarity=steady, tracks=tracks)
 
@@ -396,5 +397,4 @@ def diagnose(bag: str | Path, model: Model | None = None, progress: Callable[[st
     """Diagnose a bag (read once): the effects found, the errors before and after, the verdict; ``window``:
     ``(start_s, duration_s or None)`` of the ride only, from its first sample (one regime of several)."""
     with one_blas_thread():  # small matrices: a BLAS thread pool only costs (dynamics/blas.py)
-        ride = load_bag(bag)
-        return Diagnosis(ride if window is None else ride.window(*window), model or load_model(), fs, progress).run()
+        return Diagnosis(load_bag(bag).window(*(window or (0.0,))), model or load_model(), fs, progress).run()

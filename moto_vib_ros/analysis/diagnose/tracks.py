@@ -121,4 +121,3 @@ def parameter_tracks(ride: Ride, base: Model, added: tuple[Effect, ...], fs: flo
         x, lo, hi = (np.array([r[1][j][c] for r in rows]) for c in range(3))
         out.append(_track(label, k, t, x, lo, hi))
     return out
-

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from moto_vib_ros.analysis.diagnose.finalise import without_worse
+from moto_vib_ros.analysis.diagnose.result import Round
 from moto_vib_ros.analysis.diagnose.selection import Diagnosis
 from moto_vib_ros.model import load_model
 from moto_vib_ros.model.effects.rider_mass_scale import RiderMassScale
@@ -46,3 +48,19 @@ def test_a_much_heavier_rider_leaves_the_rider_path_worse(run):
 def test_a_change_within_the_blocks_noise_is_not_worse(run):
     d, base, model = run
     assert d.made_worse(base, d.context(model.with_effects(RiderMassScale(1.0005)))) == []
+
+
+def test_an_accepted_set_worse_than_the_model_given_loses_its_last_effects(run):
+    """The diagnosis's last check (finalise.without_worse): an accepted 30 % heavier rider is taken out again,
+    and said in not_reported; a set that is not worse is left as it is."""
+    d, base, model = run
+    heavy, fine = RiderMassScale(1.3), RiderMassScale(1.0005)
+    rounds = [Round(heavy, {}, {}, 0.0, 0.0, 0.0, 0.0)]
+    before = len(d.rejected)
+    kept, ctx = without_worse(d, base, model.with_effects(heavy), d.context(model.with_effects(heavy)), rounds)
+    assert kept.effects == model.effects and rounds == [] and d.made_worse(base, ctx) == []
+    (said,) = d.rejected[before:]
+    assert said["name"] == "rider_mass_scale" and "worse on the held-out part than the model given" in said["reason"]
+    rounds = [Round(fine, {}, {}, 0.0, 0.0, 0.0, 0.0)]
+    kept, _ = without_worse(d, base, model.with_effects(fine), d.context(model.with_effects(fine)), rounds)
+    assert kept.effects == (fine,) and len(rounds) == 1 and len(d.rejected) == before + 1
