@@ -149,3 +149,21 @@ def test_frequency_domain_linearisation_is_the_describing_function(effect):
         force = el.damping * v + effect.force_n * np.sign(v)
     c_eq = 2 * np.mean(force * np.cos(theta)) / REFERENCE_VELOCITY_M_S
     assert lin.model.element("buttocks").damping == pytest.approx(c_eq, rel=1e-6)
+
+
+def test_a_clock_rate_corrects_the_stamps_its_clock_gave():
+    """stamp = true + offset + rate (true - since): true_times inverts stamps_of to rounding, and a live
+    pipeline's correction (the same formula on one stamp) agrees."""
+    from moto_vib_ros.model.effects import SensorClockRate
+    from moto_vib_ros.model.realisation import InputTransform
+
+    since = 1.75e9 + 30.0
+    model = load_model().with_effects(SensorClockRate("/imu/head", 0.004, 250.0, since))
+    inputs = InputTransform(model)
+    true = 1.75e9 + np.linspace(0.0, 3600.0, 1001)
+    stamps = inputs.stamps_of("/imu/head", true)
+    # as the clock ran (a stamp of 1.75e9 s holds 0.24 us)
+    assert np.allclose(stamps - true, 0.004 + 250e-6 * (true - since), rtol=0, atol=1e-6)
+    assert np.max(np.abs(inputs.true_times("/imu/head", stamps) - true)) < 1e-6
+    assert np.array_equal(inputs.true_times("/imu/seat", stamps), stamps)  # another stream's clock is true
+    assert inputs.drifts(["/imu/head", "/imu/seat"]) == {"/imu/head": (250e-6, since)}
