@@ -72,6 +72,12 @@ class Context:
         return self.split.fit.stop
 
 
+# Searches over band-passed signals run on every 4th sample (100 Hz): they hold nothing above 25 Hz to alias
+# (a filter's analog response is exact on any grid); the candidate found is then costed on the full grid.
+SCREEN_STEP = 4
+SUB = slice(None, None, SCREEN_STEP)
+
+
 def _bandpass_gain(f: float, fs: float) -> float:
     """Gain of :func:`_bandpass` (forward-backward, so the squared magnitude) at ``f`` [Hz]."""
     sos = signal.butter(4, BAND_HZ, btype="bandpass", fs=fs, output="sos")
@@ -155,11 +161,11 @@ def fit_sensor_time_offsets(ctx: Context, clock_rates: bool = True) -> list[Fit]
                     for k in ctx.pred if k not in moves_meas | moves_pred)
 
         def cost(delta: float | np.ndarray, mm: set[str] = moves_meas, mp: set[str] = moves_pred,
-                 fixed: float = fixed) -> float:
+                 fixed: float = fixed, sel: slice = slice(None)) -> float:
             c = fixed
             for k in mm | mp:
-                m = spl_m[k](tt + delta) if k in mm else bp_m[k][span]
-                p = spl_p[k](tt + delta) if k in mp else bp_p[k][span]
+                m = spl_m[k](tt[sel] + delta) if k in mm else bp_m[k][span][sel]
+                p = spl_p[k](tt[sel] + delta) if k in mp else bp_p[k][span][sel]
                 c += float(np.mean((m - p) ** 2)) / norm[k]
             return c
 
@@ -170,7 +176,8 @@ def fit_sensor_time_offsets(ctx: Context, clock_rates: bool = True) -> list[Fit]
             fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
         if clock_rates and topic not in drifting:
             simplex = [[delta, 0.0], [delta + 1e-3, 0.0], [delta, 1e-3]]
-            res = optimize.minimize(lambda x, c=cost: c(x[0] + x[1] * (tt - t_mid) / half), np.array([delta, 0.0]),
+            res = optimize.minimize(lambda x, c=cost: c(x[0] + x[1] * (tt[SUB] - t_mid) / half, sel=SUB),
+                                    np.array([delta, 0.0]),
                                     method="Nelder-Mead",
                                     options={"xatol": 1e-6, "fatol": 1e-12, "initial_simplex": simplex})
             eff = SensorClockRate(topic, round(float(res.x[0]), 6), round(float(res.x[1]) / half * 1e6, 3), t_mid)
@@ -228,8 +235,9 @@ def fit_sensor_gains(ctx: Context) -> list[Fit]:
 
 # the forms tried, simplest first: the DLPFs of MEMS IMUs and loggers' anti-alias filters (Bessel 1 = Butterworth 1)
 LOWPASS_FORMS = (("butterworth", 1), ("butterworth", 2), ("bessel", 2), ("butterworth", 4), ("bessel", 4))
-LOWPASS_GRID_HZ = (2.0, 1000.0, 32)  # cutoffs searched first (log grid: from, to, points), then refined
+LOWPASS_GRID_HZ = (2.0, 1000.0, 20)  # cutoffs searched first (log grid: from, to, points), then refined
 LOWPASS_FORM_GAIN = 0.005  # a form later in LOWPASS_FORMS must lower the fit cost by 0.5 % to be taken
+
 
 
 def fit_sensor_lowpasses(ctx: Context, topics: tuple[str, ...] = SENSORS) -> list[Fit]:
@@ -239,10 +247,12 @@ def fit_sensor_lowpasses(ctx: Context, topics: tuple[str, ...] = SENSORS) -> lis
     predictions, no integration; the form (kind and order, :data:`LOWPASS_FORMS`) is the one that fits best."""
     d = ctx.data
     done = set(InputTransform(ctx.model).filtered(d.topics))
-    stop, span = ctx.fit_stop, ctx.split.fit
-    bp_m = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]][:stop])[span] for k in ctx.pred}
-    bp_p = {k: ctx.scorer.bp(v[:stop]) for k, v in ctx.pred.items()}
+    stop, q = ctx.fit_stop, SCREEN_STEP
+    span = slice(-(-ctx.split.fit.start // q), None)  # the fit span on the screening grid
+    bp_m = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]][:stop])[::q][span] for k in ctx.pred}
+    bp_p = {k: ctx.scorer.bp(v[:stop])[::q] for k, v in ctx.pred.items()}
     norm = {k: max(float(np.mean(m**2)), 1e-30) for k, m in bp_m.items()}
+    fs = d.fs / q
     fits = []
     for topic, mm, mp in sensor_comparisons(ctx, topics, done):
         fixed = sum(float(np.mean((bp_m[k] - bp_p[k][span]) ** 2)) / norm[k] for k in ctx.pred
@@ -254,8 +264,8 @@ def fit_sensor_lowpasses(ctx: Context, topics: tuple[str, ...] = SENSORS) -> lis
             c = fixed
             for k in mm | mp:
                 p = bp_p[k]
-                p = filt.apply(p, d.fs) if k in mm else p
-                p = filt.undo(p, d.fs) if k in mp else p
+                p = filt.apply(p, fs) if k in mm else p
+                p = filt.undo(p, fs) if k in mp else p
                 c += float(np.mean((bp_m[k] - p[span]) ** 2)) / norm[k]
             return c
 
@@ -266,7 +276,7 @@ def fit_sensor_lowpasses(ctx: Context, topics: tuple[str, ...] = SENSORS) -> lis
             i = int(np.argmin(vals))
             res = optimize.minimize_scalar(lambda z, f=(kind, order): cost(z, f), method="bounded",
                                            bounds=(grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]),
-                                           options={"xatol": 1e-4})
+                                           options={"xatol": 1e-3})  # 0.1 % of the cutoff: the fit refines it
             c, z = (float(res.fun), float(res.x)) if res.fun <= vals[i] else (vals[i], float(grid[i]))
             forms.append((c, SensorLowpass(topic, round(math.exp(z), 4), order, kind)))
         best = forms[0]
