@@ -115,11 +115,12 @@ def stationarity_lines(st: dict[str, Any]) -> list[str]:
             continue
         what = "the model given" if when == "before" else "the augmented model"
         if s["stationary"]:
-            lines.append(f"- With {what} the residual's cost is the same all through the ride ({s['blocks']} blocks "
-                         f"of {s['block_s']:g} s; no change of {s['min_cost_ratio']:g} x at p < {s['alpha']:g}).")
+            lines.append(f"- With {what} the error beyond sensor noise is the same all through the ride "
+                         f"({s['blocks']} blocks of {s['block_s']:g} s; no change of {s['min_cost_ratio']:g} x at "
+                         f"p < {s['alpha']:g}).")
         for c in s["changes"]:
             lo, hi = c["interval_s"]
-            lines.append(f"- With {what} the `{c['comparison']}` residual's cost changes x {c['cost_ratio']:.3g} at "
+            lines.append(f"- With {what} the `{c['comparison']}` error changes x {c['cost_ratio']:.3g} at "
                          f"{c['at_s']:.1f} s [{lo:.1f}, {hi:.1f}] from the ride's start (p = {c['p_value']:.2g}).")
     if after["changes"]:
         lines.append("- The ride has parts the one model does not fit alike: a diagnosis of the whole ride "

@@ -30,7 +30,7 @@ from moto_vib_ros.recording.dataset import Ride
 __all__ = ["DRIFT_ALPHA", "MIN_DRIFT", "MIN_WINDOW_S", "TRACK_WINDOWS", "ParameterTrack", "parameter_tracks"]
 
 TRACK_WINDOWS = 6
-MIN_WINDOW_S = 30.0
+MIN_WINDOW_S = 40.0  # a diagnosis needs 30 s of every stream together, past the alignment's margins
 DRIFT_ALPHA = 0.01
 MIN_DRIFT = 0.05  # a spread under 5 % of the value is no drift anyone acts on
 

@@ -34,7 +34,7 @@ def test_a_drifting_sensor_gain_is_a_track_with_its_trend(tmp_path):
     print(f"\nTRACKS: {res['tracks']}")
     assert [(e["name"], e["parameters"]["topic"]) for e in res["effects"]] == [("sensor_gain", T.IMU_HEAD)]
     (tr,) = res["tracks"]
-    assert tr["parameter"] == "gain" and tr["drifts"] and len(tr["t_s"]) >= 4
+    assert tr["parameter"] == "gain" and tr["drifts"] and len(tr["t_s"]) == 3  # 150 s: three windows of 50 s
     for ts, lo, hi in zip(tr["t_s"], tr["low"], tr["high"], strict=True):
         true = G0 + (G1 - G0) * ts / SECONDS  # the plant starts with the ride
         assert lo <= true <= hi, (ts, lo, hi, true)
