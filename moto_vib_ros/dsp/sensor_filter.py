@@ -22,9 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import fft, signal
 
-__all__ = ["FILTER_KINDS", "MAX_UNDO_GAIN", "SensorFilter", "StreamingFilter"]
+__all__ = ["FILTER_KINDS", "MAX_ORDER", "MAX_UNDO_GAIN", "SensorFilter", "StreamingFilter"]
 
 FILTER_KINDS = ("butterworth", "bessel")
+MAX_ORDER = 8
 MAX_UNDO_GAIN = 100.0  # |1 / H| is limited to this (40 dB) where a filter is undone: far outside the band
 PAD_TIME_CONSTANTS = 40.0  # zero padding of the FFT realisation, in 1 / (2 pi fc): the impulse response is gone
 
@@ -49,8 +50,9 @@ class SensorFilter:
     def __post_init__(self) -> None:
         if self.kind not in FILTER_KINDS:
             raise ValueError(f"filter kind {self.kind!r}; expected one of {', '.join(FILTER_KINDS)}")
-        if not (1 <= int(self.order) <= 8) or not (math.isfinite(self.cutoff_hz) and self.cutoff_hz > 0):
-            raise ValueError(f"filter order {self.order} and cutoff {self.cutoff_hz} Hz; expected 1-8 and > 0")
+        if not (1 <= int(self.order) <= MAX_ORDER) or not (math.isfinite(self.cutoff_hz) and self.cutoff_hz > 0):
+            raise ValueError(f"filter order {self.order} and cutoff {self.cutoff_hz} Hz; expected 1-{MAX_ORDER} "
+                             "and > 0")
 
     def _analog_zpk(self) -> tuple[np.ndarray, np.ndarray, float]:
         wc = 2 * math.pi * self.cutoff_hz

@@ -80,10 +80,6 @@ class LiveSensorChain:
                                "filter on both driving streams")
         return cls({k: inputs.filters(t) for t, k in COMPARED.items()}, driving)
 
-    @property
-    def active(self) -> bool:
-        return bool(self.predicted or self.measured)
-
     def predictions(self, t: float, values: tuple[float, float, float]) -> tuple[float, ...]:
         """``(seat, head, force)`` predicted at ``t`` as the compared sensors read them."""
         c = self.predicted

@@ -7,6 +7,7 @@ import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from scipy import interpolate, optimize, signal
@@ -46,6 +47,10 @@ class Fit:
     effect: Effect
     cost_fit: float  # on the fit span of the training part
     equivalent: tuple[Effect, ...] = ()  # other forms of the same effect that fit as well (the same in the band)
+
+    def same_in_band(self) -> list[dict[str, Any]]:
+        """:attr:`equivalent` as a round's ``alternatives`` entries."""
+        return [{"name": e.name, "parameters": effect_parameters(e), "same_in_band": True} for e in self.equivalent]
 
 
 @dataclass
@@ -127,8 +132,8 @@ def fit_wheelbase_delay(ctx: Context) -> Fit | None:
     return Fit(eff, ctx.cost_of(ctx.model.with_effects(replace(eff, wheelbase_m=None))))
 
 
-def fit_sensor_time_offsets(ctx: Context, clock_rates: bool = True) -> list[Fit]:
-    """One offset per stream, and one clock of offset and rate (``clock_rates``). A shifted stamp shifts a
+def fit_sensor_time_offsets(ctx: Context) -> list[Fit]:
+    """One offset per stream, and one clock of offset and rate. A shifted stamp shifts a
     measured output, or (time invariance) the predictions of the paths the stream drives: both are time
     shifts of band-passed signals; a clock that drifts shifts them by ``offset + rate (t - t_mid)``, the
     middle of the fit span its reference (where offset and rate do not trade)."""
@@ -174,7 +179,7 @@ def fit_sensor_time_offsets(ctx: Context, clock_rates: bool = True) -> list[Fit]
         if topic not in done:
             eff: Effect = SensorTimeOffset(topic, round(delta, 5))
             fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
-        if clock_rates and topic not in drifting:
+        if topic not in drifting:
             simplex = [[delta, 0.0], [delta + 1e-3, 0.0], [delta, 1e-3]]
             res = optimize.minimize(lambda x, c=cost: c(x[0] + x[1] * (tt[SUB] - t_mid) / half, sel=SUB),
                                     np.array([delta, 0.0]),
@@ -239,7 +244,6 @@ LOWPASS_GRID_HZ = (2.0, 1000.0, 20)  # cutoffs searched first (log grid: from, t
 LOWPASS_FORM_GAIN = 0.005  # a form later in LOWPASS_FORMS must lower the fit cost by 0.5 % to be taken
 
 
-
 def fit_sensor_lowpasses(ctx: Context, topics: tuple[str, ...] = SENSORS) -> list[Fit]:
     """One low-pass per measured sensor. A filter on a compared stream passes the predictions compared with
     it through the filter; on the seat IMU it also divides the rider path's predictions (which it drives) by
@@ -302,8 +306,7 @@ def reform_lowpasses(context: Callable[[Model], Context], n0: int, model: Model,
         for r in rounds:
             if r.effect.label == e.label:
                 r.effect = fit.effect
-                r.alternatives = [a for a in r.alternatives if not a.get("same_in_band")] + [
-                    {"name": x.name, "parameters": effect_parameters(x), "same_in_band": True} for x in fit.equivalent]
+                r.alternatives = [a for a in r.alternatives if not a.get("same_in_band")] + fit.same_in_band()
     return replace(model, effects=model.effects[:n0] + tuple(added))
 
 

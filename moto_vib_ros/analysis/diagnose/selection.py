@@ -333,8 +333,7 @@ class Diagnosis(Judging):
                                                               c[0]))
                 alternatives = [{"name": c[2].name, "parameters": effect_parameters(c[2]),
                                  "holdout_cost": round(c[0], 6)} for c in tied if c[2] is not eff]
-                alternatives += [{"name": e.name, "parameters": effect_parameters(e), "same_in_band": True}
-                                 for f in fits if f.effect.label == eff.label for e in f.equivalent]
+                alternatives += [a for f in fits if f.effect.label == eff.label for a in f.same_in_band()]
                 bic1 = self.bic(c2, n_params + len(eff.fitted_parameters()))
                 if not (self.improves(ctx, c2) and bic1 < bic0):
                     break

@@ -18,10 +18,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from moto_vib_ros.dsp.sensor_filter import FILTER_KINDS, SensorFilter
+from moto_vib_ros.dsp.sensor_filter import FILTER_KINDS, MAX_ORDER, SensorFilter
 from moto_vib_ros.model.effects.base import Effect, EffectConfigError, ModelNames, Parameter, Stage
-
-MAX_ORDER = 8
 
 
 @dataclass(frozen=True)
