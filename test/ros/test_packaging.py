@@ -3,8 +3,10 @@
 and the launch file passes its arguments to the node.
 
 colcon-core and colcon-ros come from PyPI (the [test] extra); `launch` and `launch_ros` do not, so the
-launch file is run against small recording doubles of their classes (labelled below), with the real
-ament_index_python resolving the share folder of the colcon install.
+launch file is always run against small recording doubles of their classes (labelled below), with the real
+ament_index_python resolving the share folder of the colcon install; where the real launch and launch_ros
+are importable (a Jazzy install, or both built from source), two namespaced launches are also run with
+them and checked on the ROS graph.
 """
 
 from __future__ import annotations
@@ -149,3 +151,91 @@ def test_launch_file_declares_its_arguments_and_passes_them_to_the_node(colcon_i
     for key in ("mode", "model", "record_dir", "use_sim_time"):
         assert params[1][key].args[0].args == (key,), key  # ParameterValue(LaunchConfiguration(key))
     assert params[1]["use_sim_time"].kwargs["value_type"] is bool
+
+
+LAUNCH_RUNNER = """
+import sys
+from launch import LaunchDescription, LaunchService
+from launch.actions import IncludeLaunchDescription
+from launch.launch_description_sources import AnyLaunchDescriptionSource
+# what `ros2 launch <file> name:=value ...` does (ros2launch.api.launch_a_launch_file)
+path, *pairs = sys.argv[1:]
+service = LaunchService(argv=pairs, noninteractive=True)
+service.include_launch_description(LaunchDescription([IncludeLaunchDescription(
+    AnyLaunchDescriptionSource(path), launch_arguments=[tuple(p.split(":=", 1)) for p in pairs])]))
+sys.exit(service.run())
+"""
+
+
+def _real_launch_available() -> bool:
+    try:
+        import launch  # noqa: F401
+        import launch_ros.actions  # noqa: F401
+        import rclpy  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+@pytest.mark.skipif(not _real_launch_available(), reason="the real launch / launch_ros are not installed (they "
+                    "are not on PyPI: a Jazzy install, or both built from source, has them)")
+def test_namespaced_launches_give_distinct_node_names(colcon_install, tmp_path):
+    """Two bikes launched with the real launch API (namespace:=bike1 and namespace:=bike2, one ROS domain):
+    four distinct nodes in the graph, each bike's topics under its namespace, and a clean stop on SIGINT that
+    closes each bike's recording."""
+    import signal
+    import time
+
+    import rclpy
+
+    from support.ros_helpers import ros_env
+
+    env = ros_env(11)
+    env["ROS_LOG_DIR"] = str(tmp_path / "log")
+    env["PATH"] = f"{Path(sys.executable).parent}:{env['PATH']}"
+    share_launch = colcon_install / "moto_vib_ros" / "share" / "moto_vib_ros" / "launch" / "moto_vib.launch.py"
+    launches = {}
+    for bike in ("bike1", "bike2"):
+        script = f'. "{colcon_install}/setup.sh" && exec python -c "$0" "$@"'
+        launches[bike] = subprocess.Popen(
+            ["sh", "-c", script, LAUNCH_RUNNER, str(share_launch), f"namespace:={bike}",
+             f"record_dir:={tmp_path / bike}"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True)
+    old = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+    os.environ.update({k: env[k] for k in old})
+    rclpy.init(args=None)
+    probe = rclpy.create_node("launch_probe")
+    expected = [("moto_vib", "/bike1"), ("moto_vib", "/bike2"), ("moto_vib_inputs", "/bike1"),
+                ("moto_vib_inputs", "/bike2")]
+    try:
+        deadline = time.monotonic() + 90
+        names: list = []
+        while time.monotonic() < deadline and all(p.poll() is None for p in launches.values()):
+            rclpy.spin_once(probe, timeout_sec=0.2)
+            names = sorted(n for n in probe.get_node_names_and_namespaces() if n[1] in ("/bike1", "/bike2"))
+            topics = dict(probe.get_topic_names_and_types())
+            if names == expected and all(f"/{b}/moto_vib/predicted/seat_accel" in topics for b in launches):
+                break
+        assert names == expected, names
+        assert "/moto_vib/predicted/seat_accel" not in topics and "/bike1/road/front" in topics
+    finally:
+        probe.destroy_node()
+        rclpy.shutdown()
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        outs = {}
+        for proc in launches.values():
+            proc.send_signal(signal.SIGINT)  # Ctrl-C: launch passes SIGINT on to its node
+        for bike, proc in launches.items():
+            try:
+                outs[bike], _ = proc.communicate(timeout=60)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                outs[bike], _ = proc.communicate()
+    for bike, proc in launches.items():
+        assert proc.returncode == 0 and "Traceback" not in outs[bike], outs[bike][-3000:]
+        meta = yaml.safe_load((tmp_path / bike / "metadata.yaml").read_text())
+        assert meta["rosbag2_bagfile_information"]["storage_identifier"] == "mcap", bike
