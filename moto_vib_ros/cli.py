@@ -22,6 +22,7 @@ from moto_vib_ros.dynamics.blas import one_blas_thread
 from moto_vib_ros.dynamics.frequency import default_grid, goodness_of_fit, peak, rider_responses
 from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model import load_model
+from moto_vib_ros.model.regimes import require_one_regime
 from moto_vib_ros.outputs import json_text, output_folder, write_text_atomic
 from moto_vib_ros.progress import reading_progress
 
@@ -64,7 +65,7 @@ def cmd_frf(args: argparse.Namespace) -> int:
     from moto_vib_ros.analysis.figures import plot_response
     from moto_vib_ros.analysis.standards import ISO5982_BAND_HZ, iso5982_sth
 
-    model = load_model(args.model)
+    model = require_one_regime(load_model(args.model), "frf (the frequency responses of one model)")
     f = _grid(args)
     resp = rider_responses(model, f)
     out = Path(args.out)
@@ -152,7 +153,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     """Figures and tables of a recorded session."""
     from moto_vib_ros.analysis.report import make_report
 
-    s = make_report(args.bag, args.out, load_model(args.model) if args.model else None)
+    model = require_one_regime(load_model(args.model), "report (the model's analytic spectra)") if args.model else None
+    s = make_report(args.bag, args.out, model)
     print(f"wrote {Path(args.out) / 'report.md'}")
     for k, c in s.get("running_spectra", {}).items():
         err = c["max_rel_error"]
@@ -192,7 +194,7 @@ def cmd_sensitivity(args: argparse.Namespace) -> int:
     )
     from moto_vib_ros.model import save_model
 
-    model = load_model(args.model)
+    model = require_one_regime(load_model(args.model), "sensitivity (the elasticities of one model)")
     ride = RoadExcitation(args.road_class, args.speed_kmh / 3.6, args.wheelbase_m)
     linearisation = list(rider_responses(model, [1.0]).linearisation)
     for note in linearisation:
@@ -238,10 +240,13 @@ def cmd_validate(args: argparse.Namespace) -> int:
         refs.insert(0, str(package_share() / "config" / "references" / "paper_text_experimental_points.csv"))
     res = make_validation_report(args.bag, args.out, model, refs)
     print(f"wrote {Path(args.out) / 'validation.json'} and report.md")
-    for q, e in res["quantities"].items():
-        eps = e["eps_model_vs_measured"]
-        print(f"  {q.upper():4s} eps model vs measured {'-' if eps is None else f'{eps:.4f}'} "
-              f"({e['coherent_bins']} coherent bins)")
+    for part in res.get("regimes") or [res]:
+        if "from_s" in part:
+            print(f"  from {part['from_s']:g} s: {', '.join(part['effects']) or 'the model without its timed effects'}")
+        for q, e in part["quantities"].items():
+            eps = e["eps_model_vs_measured"]
+            print(f"  {q.upper():4s} eps model vs measured {'-' if eps is None else f'{eps:.4f}'} "
+                  f"({e['coherent_bins']} coherent bins)")
     return 0
 
 

@@ -13,6 +13,7 @@ linear effects exact, element effects by their named equivalent linearisation, l
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ from moto_vib_ros.dynamics.frequency import RiderResponses, goodness_of_fit, rid
 from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model import Model, load_model
 from moto_vib_ros.model.realisation import InputTransform
+from moto_vib_ros.model.regimes import regimes
 from moto_vib_ros.outputs import json_text, output_folder
 from moto_vib_ros.recording.dataset import Ride, load_bag
 
@@ -66,21 +68,43 @@ def measured_curves(ride: Ride, centres: np.ndarray, window_s: float = 8.0,
 
 def validate(bag: str | Path, model: Model | None = None, references: list[Reference] | None = None,
              centres: np.ndarray | None = None, min_coherence: float = 0.8) -> dict[str, Any]:
-    """Measured vs model vs references for every quantity the bag allows; eps of eq. (18)."""
+    """Measured vs model vs references for every quantity the bag allows; eps of eq. (18). A model whose
+    effects change during the ride (:mod:`~moto_vib_ros.model.regimes`) is scored part by part: each
+    regime's stretch of the ride against that regime's model, under ``regimes``."""
     model = model or load_model()
     references = references or []
     centres = log_band_grid(0.5, 20.0, 30) if centres is None else centres
     ride = load_bag(bag, [T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE])
     ride.check_contract((T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE), MODEL_BAND_TOP_HZ, "the model's band")
-    meas = measured_curves(ride, centres, inputs=InputTransform(model))
-    if not meas:
-        raise MotoVibError(f"{bag}: needs /imu/seat with /imu/head (STH) and/or /seat/force (AM, DPMI)")
-    curves = rider_responses(model, centres)
-    result: dict[str, Any] = {"bag": str(bag), "model": model.name, "min_coherence": min_coherence,
-                              "linearisation": list(curves.linearisation), "quantities": {}}
+    parts = regimes(model)
+    result: dict[str, Any] = {"bag": str(bag), "model": model.name, "min_coherence": min_coherence}
     if ride.segments:  # stamp jumps: the longest time-line segment is scored, the others named
         result.update(segments=ride.segments_summary(), stamp_jumps=ride.stamp_jumps,
                       segments_note=ride.segments_note())
+    if len(parts) == 1:
+        result.update(_scored(ride, model, references, centres, min_coherence, str(bag)))
+        return result
+    result["regimes"] = []
+    for part in parts:
+        where = f"{bag}, the regime from {part.label}"
+        duration = None if math.isinf(part.end_s) else part.end_s - part.start_s
+        scored = _scored(ride.window(part.start_s, duration), part.model, references, centres, min_coherence, where)
+        result["regimes"].append({"from_s": part.start_s, "until_s": None if duration is None else part.end_s,
+                                  "effects": [e.label for e in part.model.effects], **scored})
+    return result
+
+
+def _scored(ride: Ride, model: Model, references: list[Reference], centres: np.ndarray, min_coherence: float,
+            where: str) -> dict[str, Any]:
+    """``linearisation`` and ``quantities`` of :func:`validate` for one (time-invariant) model."""
+    try:
+        meas = measured_curves(ride, centres, inputs=InputTransform(model))
+    except AlignmentError as exc:
+        raise MotoVibError(f"{where}: {exc}") from None
+    if not meas:
+        raise MotoVibError(f"{where}: needs /imu/seat with /imu/head (STH) and/or /seat/force (AM, DPMI)")
+    curves = rider_responses(model, centres)
+    result: dict[str, Any] = {"linearisation": list(curves.linearisation), "quantities": {}}
     for q, est in meas.items():
         ok = est.coherent(min_coherence)
         model_at = model_magnitude(model, q, est.freq_hz)
@@ -122,45 +146,59 @@ def model_curves(model: Model, f_min: float = 0.5, f_max: float = 20.0, n: int =
 
 def make_validation_report(bag: str | Path, out: str | Path, model: Model | None = None,
                            reference_paths: list[str] | None = None) -> dict[str, Any]:
-    from moto_vib_ros.analysis.figures import plot_response
-
     model = model or load_model()
     refs = [load_reference(p) for p in (reference_paths or [])]
     res = validate(bag, model, refs)
     out = Path(out)
     with output_folder(out) as out:  # written whole at the end, one run at a time
-        dense = model_curves(model)
         lines = [f"# Validation: `{bag}` against model `{model.name}`", ""]
         if res.get("segments_note"):
             lines += [res["segments_note"], ""]
-        if dense.linearisation:
-            lines += ["Nonlinear effects enter the model curves by their equivalent linearisation:", "",
-                      *[f"- {note}" for note in dense.linearisation], ""]
-        lines += ["| quantity | coherent bins | eps model vs measured (eq. 18) | references: eps model / measured |",
-                  "|---|---|---|---|"]
-        for q, e in res["quantities"].items():
-            f = np.array(e["freq_hz"])
-            ok = np.array(e["coherence"]) >= res["min_coherence"]
-            h = np.array(e["measured_magnitude"]) * np.exp(1j * np.radians(e["measured_phase_deg"]))
-            measured = Reference("measured", f"measured (H1, coherence >= {res['min_coherence']})")
-            measured.curves[q] = FrequencyResponse(f[ok], h[ok], name=q)
-            eps = e["eps_model_vs_measured"]
-            plot_response(q, [(f"model: {model.name}", getattr(dense, q))], [measured, *refs], out / f"{q}.png",
-                          title_suffix=" - validation" + ("" if eps is None else f", ε (eq. 18) = {eps:.3f}"))
-
-            def fmt(x: float | None) -> str:
-                return "- (< 3 points)" if x is None else f"{x:.4f}"
-
-            refs_txt = "; ".join(f"{k}: {fmt(v['eps_model_vs_reference'])} / {fmt(v['eps_measured_vs_reference'])}"
-                                 for k, v in e["references"].items()) or "-"
-            lines.append(f"| {q.upper()} | {e['coherent_bins']}/{f.size} | {'-' if eps is None else f'{eps:.4f}'} | "
-                         f"{refs_txt} |")
-        lines += ["", *[f"![{q}]({q}.png)" for q in res["quantities"]], ""]
+        if "regimes" not in res:
+            lines += _report_section(res, model, refs, res["min_coherence"], out, "")
+        else:
+            lines += ["The model's effects change during the ride: each part is scored against its own model.", ""]
+            for i, (part, entry) in enumerate(zip(regimes(model), res["regimes"], strict=True)):
+                effects = ", ".join(entry["effects"]) or "the model's own"
+                lines += [f"## From {part.label}: {effects}", ""]
+                lines += _report_section(entry, part.model, refs, res["min_coherence"], out, f"_regime{i + 1}")
         write_curves_csv(res, out / "curves.csv")
         (out / "validation.json").write_text(json_text(res))
         (out / "report.md").write_text("\n".join(lines))
         write_html_report(out / "report.md", f"Validation: {Path(bag).name}")
     return res
+
+
+def _report_section(scored: dict[str, Any], model: Model, refs: list[Reference], min_coherence: float, out: Path,
+                    suffix: str) -> list[str]:
+    """The table and figures (``<quantity><suffix>.png``) of one model's scores."""
+    from moto_vib_ros.analysis.figures import plot_response
+
+    dense = model_curves(model)
+    lines: list[str] = []
+    if dense.linearisation:
+        lines += ["Nonlinear effects enter the model curves by their equivalent linearisation:", "",
+                  *[f"- {note}" for note in dense.linearisation], ""]
+    lines += ["| quantity | coherent bins | eps model vs measured (eq. 18) | references: eps model / measured |",
+              "|---|---|---|---|"]
+
+    def fmt(x: float | None) -> str:
+        return "- (< 3 points)" if x is None else f"{x:.4f}"
+
+    for q, e in scored["quantities"].items():
+        f = np.array(e["freq_hz"])
+        ok = np.array(e["coherence"]) >= min_coherence
+        h = np.array(e["measured_magnitude"]) * np.exp(1j * np.radians(e["measured_phase_deg"]))
+        measured = Reference("measured", f"measured (H1, coherence >= {min_coherence})")
+        measured.curves[q] = FrequencyResponse(f[ok], h[ok], name=q)
+        eps = e["eps_model_vs_measured"]
+        plot_response(q, [(f"model: {model.name}", getattr(dense, q))], [measured, *refs], out / f"{q}{suffix}.png",
+                      title_suffix=" - validation" + ("" if eps is None else f", ε (eq. 18) = {eps:.3f}"))
+        refs_txt = "; ".join(f"{k}: {fmt(v['eps_model_vs_reference'])} / {fmt(v['eps_measured_vs_reference'])}"
+                             for k, v in e["references"].items()) or "-"
+        lines.append(f"| {q.upper()} | {e['coherent_bins']}/{f.size} | {'-' if eps is None else f'{eps:.4f}'} | "
+                     f"{refs_txt} |")
+    return [*lines, "", *[f"![{q}]({q}{suffix}.png)" for q in scored["quantities"]], ""]
 
 
 CURVE_COLUMNS = ("quantity", "unit", "freq_hz", "measured_magnitude", "measured_phase_deg", "coherence", "coherent",
@@ -169,12 +207,16 @@ CURVE_COLUMNS = ("quantity", "unit", "freq_hz", "measured_magnitude", "measured_
 
 def write_curves_csv(result: dict[str, Any], path: Path) -> None:
     """:func:`validate`'s curves as one long table: a row per quantity and frequency (H1 estimate, its
-    coherence and whether it counts for eps, the model's magnitude); pandas reads it as it is."""
+    coherence and whether it counts for eps, the model's magnitude); pandas reads it as it is. With regimes,
+    a first column ``from_s`` says which part of the ride a row is of."""
+    parts = result.get("regimes")
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(CURVE_COLUMNS)
-        for q, e in result["quantities"].items():
-            for f, m, ph, coh, mod in zip(e["freq_hz"], e["measured_magnitude"], e["measured_phase_deg"],
-                                          e["coherence"], e["model_magnitude"], strict=True):
-                w.writerow([q, UNITS.get(q, "N s/m"), f"{f:.10g}", f"{m:.10g}", f"{ph:.10g}", f"{coh:.6g}",
-                            int(coh >= result["min_coherence"]), f"{mod:.10g}"])
+        w.writerow((("from_s",) if parts else ()) + CURVE_COLUMNS)
+        for part in parts or [result]:
+            lead = [f"{part['from_s']:g}"] if parts else []
+            for q, e in part["quantities"].items():
+                for f, m, ph, coh, mod in zip(e["freq_hz"], e["measured_magnitude"], e["measured_phase_deg"],
+                                              e["coherence"], e["model_magnitude"], strict=True):
+                    w.writerow([*lead, q, UNITS.get(q, "N s/m"), f"{f:.10g}", f"{m:.10g}", f"{ph:.10g}",
+                                f"{coh:.6g}", int(coh >= result["min_coherence"]), f"{mod:.10g}"])

@@ -47,6 +47,7 @@ from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model.effects import Stage
 from moto_vib_ros.model.netlist import Model
 from moto_vib_ros.model.realisation import InputTransform, element_ends, element_laws, linear_part
+from moto_vib_ros.model.regimes import regime_starts, regimes
 
 DEFAULT_MAX_STEP_S = 1.0 / 400.0  # longest sub-step with element effects: 8 per period at 50 Hz
 REALISATIONS = ("road", "imu_seat")
@@ -153,7 +154,7 @@ class EffectRealisation:
 def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence[str] | None = None,
                    realisation: str = "road", max_step_s: float = DEFAULT_MAX_STEP_S,
                    x0: str | np.ndarray | None = "rest", speed_m_s: float | None = None,
-                   uniform_grid: bool = False) -> SimulationResult:
+                   uniform_grid: bool = False, ride_start_s: float | None = None) -> SimulationResult:
     """Simulate ``model`` with all its effects on a time grid ``t`` [s] (uniform when it has element or
     source effects).
 
@@ -165,7 +166,13 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
     measured streams before they are put on a grid (:class:`~moto_vib_ros.model.realisation.InputTransform`).
     Without element or source effects this is exactly :func:`~moto_vib_ros.dynamics.simulate.simulate`.
     ``uniform_grid``: ``t`` was built uniform, so uniform to its float resolution counts as uniform.
+    A model whose effects change during the ride (:mod:`~moto_vib_ros.model.regimes`) is integrated regime
+    by regime, each from the state the one before ends in; ``ride_start_s`` is the time [s] its ``from_s``
+    counts from (default ``t[0]``).
     """
+    if model.timed:
+        return _simulate_regimes(model, t, u, outputs, realisation, max_step_s, x0, speed_m_s, uniform_grid,
+                                 ride_start_s)
     real = EffectRealisation(model, realisation, outputs)
     u = np.asarray(u, float)
     if realisation == "road" and real.n_drive == 2 and (u.ndim == 1 or u.shape[1:] == (1,)):
@@ -189,6 +196,38 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
         res = simulate(real.ss, tf, U, x0=x_init, uniform_grid=True)
         return SimulationResult(t, res.y[::nsub], res.output_names, res.final_state)
     return _simulate_feedback(real, t, tf, U, nsub, x_init)
+
+
+def _simulate_regimes(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence[str] | None, realisation: str,
+                      max_step_s: float, x0: str | np.ndarray | None, speed_m_s: float | None, uniform_grid: bool,
+                      ride_start_s: float | None) -> SimulationResult:
+    """:func:`simulate_model` of each regime in turn. A change acts from the first sample at or after its
+    moment: the regime before integrates up to that sample (and gives its output there), and the next one
+    starts from the state there."""
+    parts = regimes(model)
+    t = np.asarray(t, float)
+    u = np.asarray(u, float)
+    if t.ndim != 1 or t.size < 2:
+        raise MotoVibError("t: expected at least two sample times")
+    if realisation == "road" and (u.ndim == 1 or u.shape[1:] == (1,)) and u.shape[0] == t.size:
+        # the rear from the front once, over the whole record (input effects are never timed)
+        front = u.reshape(-1)
+        u = np.column_stack([front, InputTransform(parts[0].model).rear_from_front(t, front, speed_m_s)])
+    firsts = regime_starts(t, float(t[0]) if ride_start_s is None else ride_start_s, parts)
+    spans = [(part, a, b) for part, a, b in zip(parts, firsts, [*firsts[1:], t.size], strict=True) if b > a]
+    ys: list[np.ndarray] = []
+    names: tuple[str, ...] = ()
+    state: str | np.ndarray | None = x0
+    for i, (part, a, b) in enumerate(spans):
+        stop = min(b + 1, t.size)  # through the next regime's first sample, where the change acts
+        if i and stop - a < 2:
+            break  # the last sample only: its output is the regime's before
+        res = simulate_model(part.model, t[a:stop], u[a:stop], outputs, realisation, max_step_s, state, speed_m_s,
+                             uniform_grid)
+        ys.append(res.y if i == 0 else res.y[1:])
+        names, state = res.output_names, res.final_state
+    assert isinstance(state, np.ndarray)
+    return SimulationResult(t, np.vstack(ys), names, state)
 
 
 def _simulate_feedback(real: EffectRealisation, t: np.ndarray, tf: np.ndarray, U: np.ndarray, nsub: int,
@@ -287,6 +326,7 @@ class EffectStepper:
         self._x = np.zeros(self.ss.n_states)
         self._U = np.zeros(self.ss.n_inputs)
         self._g = np.zeros(len(self.real.laws))
+        self._g_fresh = False
         self._t: float | None = None
 
     @property
@@ -327,6 +367,7 @@ class EffectStepper:
         self._t = float(t0)
         zero = np.zeros_like(U)
         self._g = self._tensions(self._x, U, zero, [law.at_step(self.max_step_s) for law in self.real.laws])
+        self._g_fresh = True  # the first step sets it again with its own sub-step's law, as offline
         return self._outputs(self._x, U, zero)
 
     def _discretize(self, h: float) -> tuple[DiscreteFOH, np.ndarray, np.ndarray]:
@@ -368,6 +409,8 @@ class EffectStepper:
         h = dt / nsub
         d = self._discrete.get(h)
         laws = [law.at_step(h) for law in self.real.laws]  # once a sample: every sub-step has length h
+        if self._g_fresh:  # a start from a state in motion (a regime's): its tension at this step's law
+            self._g, self._g_fresh = self._tensions(self._x, self._U, np.zeros_like(self._U), laws), False
         u_prev = self._U[: self.real.n_drive].copy()
         x, Ua = self._x, self._U
         for j in range(1, nsub + 1):

@@ -33,18 +33,18 @@ from moto_vib_ros.dsp.conditioning import (
 )
 from moto_vib_ros.dsp.iso2631 import EIGHT_HOURS_S, RunningExposure
 from moto_vib_ros.dsp.spectra import RunningTransferEstimator, log_band_grid
-from moto_vib_ros.dynamics.nonlinear import REALISATIONS, EffectRealisation, EffectStepper
 from moto_vib_ros.dynamics.simulate import StreamingSimulator
-from moto_vib_ros.dynamics.statespace import MODES, driving_nodes, mode_state_space
+from moto_vib_ros.dynamics.statespace import MODES, StateSpace, driving_nodes
 from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.live.parameters import default_float, default_int, default_str, pipeline_values
 from moto_vib_ros.live.publications import Publication, PublicationBlock
 from moto_vib_ros.live.running_spectra import GridResampler, PairedEstimator, band_means
 from moto_vib_ros.live.sensor_chain import LiveSensorChain
+from moto_vib_ros.live.stepping import RideStepping, Stepper
 from moto_vib_ros.model import Model, load_model
-from moto_vib_ros.model.effects import Stage
 from moto_vib_ros.model.realisation import InputTransform, linear_part
 from moto_vib_ros.model.rear_wheel import RearContact
+from moto_vib_ros.model.regimes import regimes
 
 NRMSE_RATE_HZ = 20.0  # running-NRMSE publications per second of stamp time
 HISTORY_S = 10.0  # predictions kept for residuals of measurements that arrive late
@@ -89,11 +89,9 @@ class PipelineConfig:
             raise MotoVibError(f"publish_decimation: got {self.publish_decimation}, expected >= 1")
 
 
-MATCHED_TOPICS = {  # residual topic, measured-dynamic topic, kind
-    "seat": (T.RESID_SEAT_ACCEL, T.MEAS_SEAT_ACCEL, "accel"),
-    "head": (T.RESID_HEAD_ACCEL, T.MEAS_HEAD_ACCEL, "accel"),
-    "force": (T.RESID_SEAT_FORCE, T.MEAS_SEAT_FORCE, "force"),
-}
+MATCHED_TOPICS = {"seat": (T.RESID_SEAT_ACCEL, T.MEAS_SEAT_ACCEL, "accel"),  # residual, measured-dynamic, kind
+                  "head": (T.RESID_HEAD_ACCEL, T.MEAS_HEAD_ACCEL, "accel"),
+                  "force": (T.RESID_SEAT_FORCE, T.MEAS_SEAT_FORCE, "force")}
 
 
 @dataclass
@@ -115,10 +113,10 @@ class LivePipeline:
         self.config = cfg = config or PipelineConfig()
         cfg.validate()
         self.model = model or load_model(cfg.model_path)
-        g = self.model.gravity
-        self.gravity = g
-        lin = linear_part(self.model)  # the effects' linear share (rider mass scale); the rest below
-        self.inputs = InputTransform(self.model)  # stamp offsets, wheelbase delay: the input stage
+        self.gravity = g = self.model.gravity
+        first = regimes(self.model)[0].model  # the nodes and the input stage are those of every regime
+        lin = linear_part(first)  # the effects' linear share (rider mass scale); the rest below
+        self.inputs = InputTransform(first)  # stamp offsets, wheelbase delay: the input stage
         topics = list(T.INPUT_TYPES)
         self._offsets, self._gains, self._drifts = (self.inputs.offsets(topics), self.inputs.gains(topics),
                                                     self.inputs.drifts(topics))
@@ -130,7 +128,6 @@ class LivePipeline:
         if cfg.mode == "imu_seat" and len(driven) > 1:
             raise MotoVibError(f"imu_seat mode: the model joins the rider to {', '.join(driven[1:])} across the seat, "
                                "and this mode measures the seat's motion only; expected mode road for this model")
-        self.ss = mode_state_space(lin, cfg.mode)
         primary, secondary = {"road": (T.ROAD_FRONT, T.ROAD_REAR), "imu_seat": (T.IMU_SEAT, None),
                               "imu_axles": (T.IMU_FRONT_AXLE, T.IMU_REAR_AXLE)}[cfg.mode]
         self.driver = _Driver(primary, secondary)
@@ -138,14 +135,8 @@ class LivePipeline:
         self.measured_topics = {T.IMU_SEAT: "seat", T.IMU_HEAD: "head", T.SEAT_FORCE: "force"}
         if lin.seat in driven:
             del self.measured_topics[T.IMU_SEAT]  # the seat drives the model: nothing to compare it with
-        self._outs = [f"acc.{self.model.seat}", f"acc.{self.model.head}", "seat_force"]
-        self._realisation = cfg.mode if cfg.mode in REALISATIONS else None
-        self._with_forces = self._realisation is not None and not EffectRealisation(
-            self.model, self._realisation, self._outs).is_linear
-        if self._realisation is None and any(e.stage in (Stage.ELEMENT, Stage.SOURCE) for e in self.model.effects):
-            raise MotoVibError("imu_axles mode: element effects and engine harmonics are integrated in the road and "
-                               "imu_seat modes only; expected a model without them for imu_axles")
-        self.stepper = self._new_stepper()
+        self.stepping = RideStepping(self.model, cfg.mode, [f"acc.{self.model.seat}", f"acc.{self.model.head}",
+                                                            "seat_force"])  # regime by regime
         self.gates = {t: InputGate(t, *topic_limits(t, g), gap_s=1e9 if t == T.SPEED else cfg.gap_s)
                       for t in (T.ROAD_FRONT, T.ROAD_REAR, T.SPEED, T.SEAT_FORCE, T.IMU_SEAT, T.IMU_HEAD,
                                 T.IMU_FRONT_AXLE, T.IMU_REAR_AXLE)}
@@ -333,10 +324,13 @@ class LivePipeline:
         for t, vp, vs in zip(ts, vps, vss, strict=True):
             self._step(t, vp, vs, out)
 
-    def _new_stepper(self) -> StreamingSimulator | EffectStepper:
-        if self._with_forces:
-            return EffectStepper(self.model, self._realisation or "road", self._outs)
-        return StreamingSimulator(self.ss, outputs=self._outs)
+    @property
+    def stepper(self) -> Stepper:
+        return self.stepping.stepper
+
+    @property
+    def ss(self) -> StateSpace:
+        return self.stepping.state_space
 
     def _delayed_front(self, t: float, front: float) -> float:
         """The rear road: the front's profile a wheelbase of travel behind (or ``delay_s`` earlier)."""
@@ -345,6 +339,7 @@ class LivePipeline:
     def _step(self, t: float, vp: float, vs: float, out: list[Publication]) -> None:
         u = [vp] if self.driver.secondary is None else [vp, vs]
         if self.stepper.time is None:
+            self.stepping.begin(t)
             y = self.stepper.reset(t, u)
         elif t <= self.stepper.time:
             return
@@ -355,6 +350,8 @@ class LivePipeline:
             self.counters["nan_suppressed"] += 1  # cannot happen for a stable model; never publish it
             self._restart_integration()
             return
+        if (change := self.stepping.next_change) is not None and t >= change:
+            self.stepping.switch(t, u)
         self.counters["predictions"] += 1
         self.history.append((t, *self.sensors.predictions(t, (seat, head, force))))  # as the sensors read them
         while self.history and self.history[0][0] < t - HISTORY_S:
@@ -373,10 +370,22 @@ class LivePipeline:
             self.exposure["predicted"].push(t, seat)
         self._match_pending(out)
 
-    def _step_block(self, t: np.ndarray, vp: np.ndarray, vs: np.ndarray, out: list[Publication]) -> None:
+    def _step_block(self, t: np.ndarray, vp: np.ndarray, vs: np.ndarray, out: list[Publication],
+                    to_change: bool = False) -> None:
         """:meth:`_step` for increasing stamps after the stepper's time, all at once (a linear model)."""
         assert isinstance(self.stepper, StreamingSimulator)
         u = vp[:, None] if self.driver.secondary is None else np.column_stack([vp, vs])
+        if not to_change and (change := self.stepping.next_change) is not None and t[-1] >= change:
+            k = int(np.searchsorted(t, change)) + 1  # to the change's first sample, then the rest
+            self._step_block(t[:k], vp[:k], vs[:k], out, to_change=True)
+            if self.stepper.time == t[k - 1]:  # not restarted by a non-finite output
+                self.stepping.switch(float(t[k - 1]), u[k - 1])
+            if isinstance(self.stepper, StreamingSimulator) and k < t.size:
+                self._step_block(t[k:], vp[k:], vs[k:], out)
+            else:  # the next regime has element laws: their loop steps one sample at a time
+                for i in range(k, t.size):
+                    self._step(float(t[i]), float(vp[i]), float(vs[i]), out)
+            return
         y = self.stepper.step_block(t, u)
         if not np.isfinite(y).all():
             self.counters["nan_suppressed"] += 1  # cannot happen for a stable model; never publish it
@@ -525,7 +534,7 @@ class LivePipeline:
     def _restart_integration(self) -> None:
         """After a gap: start again from rest at the next driving sample."""
         self.counters["gap_restarts"] += 1
-        self.stepper = self._new_stepper()
+        self.stepping.restart()
         self.rear_contact.clear()
         self.history.clear()
         self.sensors.reset_predicted()
@@ -539,7 +548,7 @@ class LivePipeline:
         """A confirmed time jump (a looped replay, a clock step): every stream starts over; long-run
         spectra stay."""
         self.counters["resets"] += 1
-        self.stepper = self._new_stepper()
+        self.stepping.new_ride()
         self.rear_contact.clear()
         self.history.clear()
         self.pending_meas.clear()
@@ -576,6 +585,7 @@ class LivePipeline:
             "mode": self.config.mode,
             "model": self.model.name,
             "effects": [e.name for e in self.model.effects],
+            **self.stepping.diagnostics(),
             "stepping": ("feedback" if not isinstance(st := self.stepper, StreamingSimulator)  # element laws' loop
                          else "compiled" if st.compiled else "numpy"),
             "streams": streams,

@@ -16,9 +16,10 @@ from typing import Any
 import yaml
 
 from moto_vib_ros.errors import MotoVibError
-from moto_vib_ros.model.effects import EffectConfigError, ModelNames, effects_from_list
+from moto_vib_ros.model.effects import Effect, EffectConfigError, ModelNames, check_once, effect_from_dict
 from moto_vib_ros.model.keys import YamlLimitError, did_you_mean, load_yaml_limited, short, unknown_key
-from moto_vib_ros.model.netlist import STANDARD_GRAVITY, Element, Input, Model, Node
+from moto_vib_ros.model.netlist import STANDARD_GRAVITY, Element, Input, Model, Node, TimedEffect
+from moto_vib_ros.model.regimes import RegimeError, check_timed
 
 # Physical bounds (SI): far beyond any vehicle or body, and inside what the solvers condition well.
 MASS_RANGE_KG = (1e-3, 1e5)
@@ -32,6 +33,8 @@ TOP_KEYS = ("name", "source", "gravity_m_s2", "nodes", "inputs", "elements", "se
 NODE_KEYS = ("name", "mass", "paper_index", "paper")
 INPUT_KEYS = ("name", "kind", "wheel")
 ELEMENT_KEYS = ("name", "between", "stiffness", "damping", "paper")
+TIMING_KEYS = ("from_s", "until_s")  # an effect of a part of the ride (moto_vib_ros.model.regimes)
+MAX_RIDE_S = 1e6  # about 11 days: far beyond a ride
 
 
 class ModelConfigError(MotoVibError):
@@ -191,9 +194,8 @@ def model_from_dict(data: Any, source: str = "<model>", comment: str = "") -> Mo
     gravity = _number(source, "gravity_m_s2", data.get("gravity_m_s2", STANDARD_GRAVITY), *GRAVITY_RANGE_M_S2,
                       "gravity [m/s^2]")
     try:
-        effects = effects_from_list(data.get("effects"), source,
-                                    ModelNames(names, [e.name for e in elements], input_names,
-                                               [(e.a, e.b) for e in elements]))
+        effects, timed = _effects(data.get("effects"), source, ModelNames(
+            names, [e.name for e in elements], input_names, [(e.a, e.b) for e in elements]))
     except EffectConfigError as exc:
         raise ModelConfigError(str(exc)) from None
     model = Model(
@@ -207,10 +209,40 @@ def model_from_dict(data: Any, source: str = "<model>", comment: str = "") -> Mo
         gravity=gravity,
         source=str(data.get("source", "")),
         effects=effects,
+        timed=timed,
         comment=comment,
     )
     _check_connected(model, source)
+    try:
+        check_timed(model, source)
+    except RegimeError as exc:
+        raise ModelConfigError(str(exc)) from None
     return model
+
+
+def _effects(raw: Any, source: str, names: ModelNames) -> tuple[tuple[Effect, ...], tuple[TimedEffect, ...]]:
+    """The ``effects:`` list: those of the whole ride, and those with ``from_s`` / ``until_s`` [s after the
+    ride's first sample]."""
+    if raw is None:
+        return (), ()
+    if not isinstance(raw, Sequence) or isinstance(raw, str):
+        raise ModelConfigError(f"{source}: field 'effects': got {short(raw)}, expected a list of {{effect: ...}}")
+    whole: list[Effect] = []
+    timed: list[TimedEffect] = []
+    for i, entry in enumerate(raw):
+        where = f"effects[{i}]"
+        timing = {k: entry[k] for k in TIMING_KEYS if k in entry} if isinstance(entry, Mapping) else {}
+        if not timing:
+            whole.append(effect_from_dict(entry, where, source, names))
+            continue
+        effect = effect_from_dict({k: v for k, v in entry.items() if k not in TIMING_KEYS}, where, source, names)
+        span = [_number(source, f"{where}.{k}", timing[k], 0.0, MAX_RIDE_S, f"{k} [s after the ride's first sample]")
+                if k in timing else default for k, default in zip(TIMING_KEYS, (0.0, math.inf), strict=True)]
+        if span[1] <= span[0]:
+            raise _fail(source, f"{where}.until_s", span[1], f"a time after from_s ({span[0]:g} s)")
+        timed.append(TimedEffect(effect, *span))
+    check_once(whole, source)
+    return tuple(whole), tuple(timed)
 
 
 def _check_connected(model: Model, source: str) -> None:
@@ -303,8 +335,8 @@ def model_to_dict(model: Model) -> dict[str, Any]:
         "head": model.head,
         "rider": list(model.rider),
     }
-    if model.effects:
-        data["effects"] = [e.to_dict() for e in model.effects]
+    if model.effects or model.timed:
+        data["effects"] = [e.to_dict() for e in model.effects] + [te.to_dict() for te in model.timed]
     return data
 
 

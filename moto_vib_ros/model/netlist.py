@@ -7,6 +7,7 @@ A model is a netlist: every element joins two nodes, or a node and a road input.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -51,6 +52,25 @@ class Input:
 
 
 @dataclass(frozen=True)
+class TimedEffect:
+    """An effect that acts from ``from_s`` until ``until_s`` [s after the ride's first sample] only: a rider
+    who changes posture, a passenger who gets off, a tyre changed at a stop
+    (:func:`~moto_vib_ros.model.regimes.regimes` cuts the ride into the time-invariant models between)."""
+
+    effect: Effect
+    from_s: float = 0.0
+    until_s: float = math.inf
+
+    def to_dict(self) -> dict:
+        out = self.effect.to_dict()
+        if self.from_s > 0.0:
+            out["from_s"] = self.from_s
+        if math.isfinite(self.until_s):
+            out["until_s"] = self.until_s
+        return out
+
+
+@dataclass(frozen=True)
 class Model:
     """A motorcycle-rider model: nodes, elements, inputs, and which nodes are seat, head, rider."""
 
@@ -64,6 +84,7 @@ class Model:
     gravity: float = STANDARD_GRAVITY
     source: str = ""
     effects: tuple[Effect, ...] = ()  # what the linear netlist lacks (moto_vib_ros.model.effects), in order added
+    timed: tuple[TimedEffect, ...] = ()  # effects of a part of the ride only (moto_vib_ros.model.regimes)
     comment: str = ""  # the model file's leading comment block, written back on save
 
     @property

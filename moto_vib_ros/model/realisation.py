@@ -32,7 +32,12 @@ from moto_vib_ros.model.netlist import Model
 
 
 def linear_part(model: Model) -> Model:
-    """The netlist the integrators realise exactly: the ``linear`` effects applied, no effects left."""
+    """The netlist the integrators realise exactly: the ``linear`` effects applied, no effects left (of one
+    regime: a model whose effects change mid-ride is realised part by part, :mod:`~moto_vib_ros.model.regimes`)."""
+    if model.timed:
+        from moto_vib_ros.model.regimes import require_one_regime
+
+        require_one_regime(model, "this realisation")
     lin = replace(model, effects=())
     for e in model.effects:
         if e.stage is Stage.LINEAR:

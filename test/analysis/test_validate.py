@@ -83,3 +83,63 @@ def test_example_script_runs_on_sample_bag():
     assert eps > 0.98
     nrmse = float(re.search(r"NRMSE (\d+\.\d+)", run.stdout).group(1))
     assert nrmse > 1.0  # the sample ride's undeclared wheelbase delay: the model misses the seat motion
+
+
+def test_a_model_whose_contact_changes_mid_ride_is_scored_part_by_part(tmp_path):
+    """SYNTHETIC ride: the rider's buttocks contact k x 0.6, c x 0.7 from 50 s (test/support/effect_plants.py,
+    the plant solved exactly through the change). The model that says so (from_s: 50) scores each part against
+    its own regime's curves; the model without the change scores the second part worse."""
+    from dataclasses import replace
+
+    from moto_vib_ros import topics as T
+    from moto_vib_ros.model.effects import ElementChange
+    from moto_vib_ros.model.netlist import TimedEffect
+
+    from support.effect_plants import PLANT_RATE_HZ, shifted, switched_plant, write_ride
+    from support.plants import MultiSine, Plant
+
+    plant = Plant.paper()
+    front = MultiSine.random(np.random.default_rng(41), f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)
+    rear = shifted(front, 0.15)
+    t = np.arange(0.0, 100.0, 1.0 / PLANT_RATE_HZ)
+    out = switched_plant([(0.0, plant), (50.0, plant.element_changed("buttocks", 0.6, 0.7))], front, rear, t)
+    bag = write_ride(tmp_path / "ride", plant, out, t, front, rear,
+                     {T.ROAD_FRONT: 500, T.ROAD_REAR: 500, T.IMU_SEAT: 400, T.IMU_HEAD: 400, T.SEAT_FORCE: 250}, 41,
+                     label="a mid-ride change of the seat contact")
+    timed = replace(load_model(), timed=(TimedEffect(ElementChange("buttocks", 0.6, 0.7), 50.0),))
+    res = validate(bag, timed)
+    assert [(r["from_s"], r["until_s"], r["effects"]) for r in res["regimes"]] == [
+        (0.0, 50.0, []), (50.0, None, ["element_change:buttocks"])]
+    eps = [{q: r["quantities"][q]["eps_model_vs_measured"] for q in ("sth", "am")} for r in res["regimes"]]
+    untimed = validate(bag, load_model())  # the whole ride against the model without the change
+    second = {q: validate_part(bag, 50.0, q) for q in ("sth", "am")}
+    print(f"\nREGIMES eps per part {eps}; the untimed model on the whole ride "
+          f"{ {q: untimed['quantities'][q]['eps_model_vs_measured'] for q in ('sth', 'am')} }, on the second part "
+          f"{second}")
+    for part in eps:
+        assert part["sth"] > 0.97 and part["am"] > 0.97, eps
+    for q in ("sth", "am"):
+        assert second[q] < eps[1][q] - 0.02, (q, second, eps)
+    # the command: one section and one set of figures per part, and the long table says which part a row is of
+    import pandas as pd
+
+    from moto_vib_ros.model import save_model
+
+    model = save_model(timed, tmp_path / "timed.yaml")
+    assert main(["validate", str(bag), "--model", str(model), "--out", str(tmp_path / "v")]) == 0
+    report = (tmp_path / "v" / "report.md").read_text()
+    assert "## From 0 s to 50 s" in report and "## From 50 s to the end: element_change:buttocks" in report
+    assert (tmp_path / "v" / "sth_regime2.png").stat().st_size > 10_000
+    df = pd.read_csv(tmp_path / "v" / "curves.csv")
+    assert sorted(set(df.from_s)) == [0.0, 50.0] and set(df.quantity) == {"sth", "am", "dpmi"}
+
+
+def validate_part(bag, start_s: float, quantity: str) -> float:
+    """eps of the model without the change on the ride from ``start_s`` (a ride cut there, validated as it is)."""
+    from moto_vib_ros.analysis.validate import _scored
+    from moto_vib_ros.dsp.spectra import log_band_grid
+    from moto_vib_ros.recording.dataset import load_bag
+
+    ride = load_bag(bag).window(start_s)
+    return _scored(ride, load_model(), [], log_band_grid(0.5, 20.0, 30), 0.8, str(bag))["quantities"][quantity][
+        "eps_model_vs_measured"]

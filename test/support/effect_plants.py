@@ -53,6 +53,52 @@ def steady_state_plant(plant: Plant, front: MultiSine, rear: MultiSine, t: np.nd
                        node_force: tuple[str, MultiSine] | None = None) -> dict[str, np.ndarray]:
     """SYNTHETIC exact steady state: node accelerations from ``Z(jw) z = F`` for road and force inputs."""
     plant = as_plant(plant)
+    return plant.outputs(*_steady_state(plant, front, rear, t, node_force))
+
+
+def switched_plant(stages: Sequence[tuple[float, Plant]], front: MultiSine, rear: MultiSine,
+                   t: np.ndarray) -> dict[str, np.ndarray]:
+    """SYNTHETIC exact response of a plant whose netlist changes during the ride (a rider who sits otherwise):
+    ``stages`` are ``(from_s, plant)`` in time order, the first from the start (its steady state), positions and
+    velocities continuous through each change. After a change the plant's steady state plus its free response
+    to the state it took over less that steady state (the plant's modes by eigendecomposition: no time step
+    anywhere). At the instant of a change an acceleration jumps; its value there is the limit from before."""
+    plants = [as_plant(p) for _, p in stages]
+    starts = [s for s, _ in stages]
+    n = len(plants[0].nodes)
+    cuts = [0, *(int(np.searchsorted(t, s, side="right")) for s in starts[1:]), t.size]
+    pieces: dict[str, list[np.ndarray]] = {}
+    x_free: tuple[np.ndarray, np.ndarray, float] | None = None  # (q0, modes, since) of the running plant's free part
+    for i, plant in enumerate(plants):
+        tt = t[cuts[i]:cuts[i + 1]]
+        M, C, K, _, _ = plant.matrices()
+        Minv = np.linalg.inv(M)
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ C]])
+        lam, V = np.linalg.eig(A)
+        q0 = np.zeros(2 * n, complex)
+        if i:
+            at = np.array([starts[i]])
+            _, d_prev, v_prev = _steady_state(plants[i - 1], front, rear, at)
+            x_prev = np.concatenate([d_prev[0], v_prev[0]])
+            if x_free is not None:  # the plant before's own free response at this change
+                q_prev, (lam_p, V_p), since = x_free
+                x_prev = x_prev + np.real(V_p @ (np.exp(lam_p * (starts[i] - since)) * q_prev))
+            _, d_new, v_new = _steady_state(plant, front, rear, at)
+            q0 = np.linalg.solve(V, x_prev - np.concatenate([d_new[0], v_new[0]]))
+            x_free = (q0, (lam, V), starts[i])
+        acc, disp, vel = _steady_state(plant, front, rear, tt)
+        if i:
+            e = np.exp(np.outer(lam, tt - starts[i])) * q0[:, None]
+            dx, ddx = np.real(V @ e), np.real((V * lam) @ e)
+            acc, disp, vel = acc + ddx[n:].T, disp + dx[:n].T, vel + dx[n:].T
+        for key, v in plant.outputs(acc, disp, vel).items():
+            pieces.setdefault(key, []).append(v)
+    return {key: np.concatenate(v) for key, v in pieces.items()}
+
+
+def _steady_state(plant: Plant, front: MultiSine, rear: MultiSine, t: np.ndarray,
+                  node_force: tuple[str, MultiSine] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Node accelerations, displacements and velocities of the steady state."""
     M, C, K, Bk, Bc = plant.matrices()
     n = len(plant.nodes)
     acc, disp, vel = np.zeros((t.size, n)), np.zeros((t.size, n)), np.zeros((t.size, n))
@@ -73,7 +119,7 @@ def steady_state_plant(plant: Plant, front: MultiSine, rear: MultiSine, t: np.nd
         for f, a, ph in zip(force.freqs, force.amps, force.phases, strict=True):
             w = 2 * np.pi * f
             add(np.linalg.solve(-w**2 * M + 1j * w * C + K, e + 0j), w, a, ph)
-    return plant.outputs(acc, disp, vel)
+    return acc, disp, vel
 
 
 def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | TravelledRoad, t: np.ndarray,

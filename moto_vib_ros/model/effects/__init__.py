@@ -67,7 +67,7 @@ __all__ = ["EFFECT_TYPES", "AsymmetricDamping", "AttachedMass", "CoulombFriction
            "SensorTimeOffset",
            "Stage",
            "WheelbaseDelay",
-           "effect_from_dict", "effects_from_list"]
+           "check_once", "effect_from_dict", "effects_from_list"]
 
 
 def effect_from_dict(data: Any, where: str, source: str, names: ModelNames) -> Effect:
@@ -95,7 +95,12 @@ def effects_from_list(raw: Any, source: str, names: ModelNames) -> tuple[Effect,
 
         raise EffectConfigError(f"{source}: field 'effects': got {short(raw)}, expected a list of {{effect: ...}}")
     out = tuple(effect_from_dict(r, f"effects[{i}]", source, names) for i, r in enumerate(raw))
-    for cls in EFFECT_TYPES.values():
-        if cls.ONCE and sum(type(e) is cls for e in out) > 1:
-            raise EffectConfigError(f"{source}: field 'effects': more than one {cls.name}; expected at most one")
+    check_once(out, source)
     return out
+
+
+def check_once(effects: Sequence[Effect], source: str) -> None:
+    """At most one effect of each kind that allows one (:attr:`Effect.ONCE`)."""
+    for cls in EFFECT_TYPES.values():
+        if cls.ONCE and sum(type(e) is cls for e in effects) > 1:
+            raise EffectConfigError(f"{source}: field 'effects': more than one {cls.name}; expected at most one")
