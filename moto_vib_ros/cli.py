@@ -261,7 +261,8 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     print(f"wrote {Path(args.out) / 'diagnosis.json'}, report.md and {res['model']}")
     print(f"  verdict: {res['verdict']}")
     for e in res["effects"]:
-        print(f"  + {e['name']} {e['parameters']}")
+        when = "".join(f" {k.removesuffix('_s')} {e[k]:g} s" for k in ("from_s", "until_s") if k in e)
+        print(f"  + {e['name']}{when} {e['parameters']}")
     print("  metric        before    after")
     for k in ("seat_nrmse", "head_nrmse", "force_nrmse", "sth_eps", "am_eps"):
         fb = "-" if b.get(k) is None else f"{b[k]:.4f}"

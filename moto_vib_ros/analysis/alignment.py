@@ -105,6 +105,11 @@ class AlignedRide:
             out._splines[topic] = out._spline(topic, s.v.astype(float) + rng.normal(0.0, sd, s.v.size), self._ride)
         return out
 
+    @property
+    def ride_start(self) -> float:
+        """The stamp [s] the ride's times (``from_s`` of a timed effect) count from."""
+        return self._ride.start_s
+
     def has(self, topic: str) -> bool:
         return topic in self._splines
 

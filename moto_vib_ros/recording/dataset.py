@@ -74,6 +74,14 @@ class Ride:
     stamp_jumps: list[dict[str, float | str]] = field(default_factory=list)  # topic, log time, stamps
     log_span_s: tuple[float, float] = (0.0, 0.0)  # log (recording) times of this segment's first and last sample
     emptied: dict[str, dict[str, int]] = field(default_factory=dict)  # topics with messages, every sample left out
+    origin_s: float | None = None  # the whole ride's first stamp, kept by a part of it (window): from_s's zero
+
+    @property
+    def start_s(self) -> float:
+        """The stamp [s] the ride's times count from: its first sample's, or the whole ride's for a part of it."""
+        if self.origin_s is not None:
+            return self.origin_s
+        return min((float(s.t[0]) for s in self.streams.values() if s.t.size), default=0.0)
 
     def check_contract(self, topics: Iterable[str], band_top_hz: float | None = None, purpose: str = "") -> None:
         """Raise :class:`~moto_vib_ros.dsp.plausibility.SensorContractError` for the first of ``topics`` whose
@@ -96,14 +104,14 @@ class Ride:
 
     def window(self, start_s: float, duration_s: float | None = None) -> Ride:
         """The part of the ride from ``start_s`` [s after its first sample] for ``duration_s`` (to the end when
-        None): every stream cut there, the rest of the ride as it was (one time line only); the ride itself for
-        all of it."""
+        None): every stream cut there, the rest of the ride as it was (one time line only), its times still
+        counted from the whole ride's start (:attr:`start_s`); the ride itself for all of it."""
         if start_s == 0.0 and duration_s is None:
             return self
         if len(self.segments) > 1:
             raise MotoVibError(f"{self.path}: the ride has {len(self.segments)} time lines (stamp jumps); expected "
                                "one to take a part of it by time")
-        t0 = min((float(s.t[0]) for s in self.streams.values() if s.t.size), default=0.0)
+        t0 = self.start_s
         lo, hi = t0 + start_s, math.inf if duration_s is None else t0 + start_s + duration_s
         cut = {}
         for k, st in self.streams.items():
@@ -114,7 +122,7 @@ class Ride:
             end = max((float(st.t[-1]) for st in self.streams.values() if st.t.size), default=t0)
             raise MotoVibError(f"{self.path}: no sample from {start_s:g} s on (the ride lasts {end - t0:.1f} s); "
                                "expected a start inside the ride")
-        return replace(self, streams=cut, segments=[])
+        return replace(self, streams=cut, segments=[], origin_s=t0)
 
     @property
     def synthetic(self) -> bool:

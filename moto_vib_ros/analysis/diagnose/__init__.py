@@ -30,9 +30,10 @@ SIMEX, intervals), :mod:`.judging` (what is reported), :mod:`.selection` (the lo
 :mod:`.result`, :mod:`.report`, :mod:`.figures`.
 """
 
+from moto_vib_ros.analysis.diagnose.by_regime import diagnose
 from moto_vib_ros.analysis.diagnose.report import make_diagnosis_report
 from moto_vib_ros.analysis.diagnose.result import DiagnosisResult
-from moto_vib_ros.analysis.diagnose.selection import Diagnosis, diagnose
+from moto_vib_ros.analysis.diagnose.selection import Diagnosis
 from moto_vib_ros.analysis.diagnose.settings import DiagnosisError
 
 __all__ = ["Diagnosis", "DiagnosisError", "DiagnosisResult", "diagnose", "make_diagnosis_report"]

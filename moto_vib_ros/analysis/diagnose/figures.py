@@ -16,6 +16,7 @@ from moto_vib_ros.analysis.diagnose.result import DiagnosisResult
 from moto_vib_ros.analysis.diagnose.settings import BAND_HZ
 from moto_vib_ros.analysis.validate import model_magnitude
 from moto_vib_ros.model.realisation import InputTransform
+from moto_vib_ros.model.regimes import regimes
 
 UNITS = {"seat": "m/s^2", "head": "m/s^2", "force": "N"}  # the measured outputs' units
 # "before" wide and pale under a narrow "after": both stay visible where the effect changes nothing
@@ -41,7 +42,7 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
             ax.loglog(f[1:], S[1:], label=f"residual {label}", **style)
         f, S = signal.welch(before.meas[out_k][hold], d.fs, nperseg=int(8 * d.fs))
         ax.loglog(f[1:], S[1:], "k:", label="measured")
-        floor = noise_only_residual_psd(result.final_model, d, k.split(".")[0], out_k)
+        floor = noise_only_residual_psd(regimes(result.final_model)[0].model, d, k.split(".")[0], out_k)
         if floor is not None:  # what the classification judges the residual against
             ax.loglog(f[1:], floor(f[1:]), color="0.4", lw=0.8, ls="--", label="noise floor (sensors alone)")
         ax.set_xlim(*BAND_HZ)  # the analysis band: nothing outside it is fitted or judged
@@ -70,7 +71,10 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
             ax.plot(est.freq_hz, est.magnitude, "ko", ms=3, label="measured (H1, the final model's sample times)")
             for m, label, style in ((result.model_in, "model before", BEFORE),
                                     (result.final_model, "model after", AFTER)):
-                ax.plot(ff, model_magnitude(m, q, ff), label=label, **style)
+                parts = regimes(m)
+                for part in parts:  # a model that changes during the ride: one curve per regime
+                    ax.plot(ff, model_magnitude(part.model, q, ff), **style,
+                            label=label if len(parts) == 1 else f"{label}, {part.label}")
             ax.set_xscale("log")
             ax.set_xlabel("frequency [Hz]")
             ax.set_ylabel({"sth": "|STH| [-]", "am": "|AM| [kg]"}[q])
@@ -94,7 +98,8 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
     ax.plot(d.t[sl] - d.t[0], after.pred[k][sl], label="model after", **AFTER)
     ax.set_xlabel("time since start [s]")
     ax.set_ylabel(f"{k}, dynamic [{UNITS[out_k]}]")
-    ax.set_title("Fitted effect: " + ", ".join(r.effect.name for r in result.rounds))
+    ax.set_title("Fitted effect: " + ", ".join(r.effect.name + (f" from {r.from_s:g} s" if r.from_s else "")
+                                               for r in result.rounds))
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "fitted_effect.png", dpi=110)

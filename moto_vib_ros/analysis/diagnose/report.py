@@ -6,7 +6,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from moto_vib_ros.analysis.diagnose.selection import diagnose
+from moto_vib_ros.analysis.diagnose.by_regime import diagnose
 from moto_vib_ros.analysis.html_report import write_html_report
 from moto_vib_ros.model import Model, save_model
 from moto_vib_ros.outputs import json_text, output_folder
@@ -61,7 +61,9 @@ def markdown(res: dict[str, Any]) -> str:
         params = ", ".join(f"{k}={fmt(v)}" + (f" [{fmt(e['intervals'][k][0])}, {fmt(e['intervals'][k][1])}]"
                                               if k in e.get("intervals", {}) else "")
                            for k, v in e["parameters"].items())
-        lines.append(f"- `{e['name']}` ({params}): held-out cost {e['holdout_cost_before']:.4g} -> "
+        when = "" if "from_s" not in e and "until_s" not in e else (
+            f" from {e.get('from_s', 0.0):g} s" + (f" until {e['until_s']:g} s" if "until_s" in e else ""))
+        lines.append(f"- `{e['name']}`{when} ({params}): held-out cost {e['holdout_cost_before']:.4g} -> "
                      f"{e['holdout_cost_after']:.4g}, BIC {e['bic_before']:.1f} -> {e['bic_after']:.1f}")
         for alt in e.get("alternatives", []):
             how = ("the same in the band (fits as well)" if alt.get("same_in_band") else
@@ -71,7 +73,8 @@ def markdown(res: dict[str, Any]) -> str:
     if res["effects"]:
         lines += ["", "Brackets: 95 % intervals (cluster-robust over 3 s blocks; linear-stage fits and the "
                   "accepted element laws corrected for input noise by SIMEX)."]
-    lines += stationarity_lines(res.get("stationarity", {}))
+    lines += stationarity_lines(res.get("stationarity", {}), res.get("regimes"))
+    lines += regime_lines(res.get("regimes"))
     if res.get("tracks"):
         lines += ["", "## Over the ride", "", "Each found parameter refitted on windows of the ride (95 % "
                   "intervals); it drifts when the windows differ beyond their intervals (p < 0.01) by 5 % at least.",
@@ -103,7 +106,28 @@ def markdown(res: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def stationarity_lines(st: dict[str, Any]) -> list[str]:
+def regime_lines(reg: dict[str, Any] | None) -> list[str]:
+    """The parts of a ride of several regimes, each diagnosed apart."""
+    if not reg:
+        return []
+    lines = ["", "## The parts of the ride", ""]
+    if reg.get("whole_ride"):
+        w = reg["whole_ride"]
+        lines += [f"The whole ride with one model: {w['verdict']} ({', '.join(w['effects']) or 'no effect'}); its "
+                  "error changes during the ride, so each part was diagnosed on its own (the errors above are "
+                  "those of the parts' held-out stretches).", ""]
+    lines += ["| part [s] | diagnosed [s] | verdict | effects | head NRMSE before -> after |", "|---|---|---|---|---|"]
+    for p in reg["parts"]:
+        until = "end" if p["until_s"] is None else f"{p['until_s']:g}"
+        head = " -> ".join("-" if h is None else f"{h:.4g}"
+                           for h in (p["error_before"].get("head_nrmse"), p["error_after"].get("head_nrmse")))
+        found = ", ".join(e["name"] + (f":{e['target']}" if e["target"] else "") for e in p["effects"]) or "-"
+        lines.append(f"| {p['from_s']:g}-{until} | {p['diagnosed_s'][0]:g}-{p['diagnosed_s'][1]:g} | {p['verdict']} | "
+                     f"{found} | {head} |")
+    return lines
+
+
+def stationarity_lines(st: dict[str, Any], reg: dict[str, Any] | None = None) -> list[str]:
     """The report's section on whether the residual changes during the ride (before and after the effects)."""
     after = st.get("after")
     if not after:
@@ -122,7 +146,7 @@ def stationarity_lines(st: dict[str, Any]) -> list[str]:
             lo, hi = c["interval_s"]
             lines.append(f"- With {what} the `{c['comparison']}` error changes x {c['cost_ratio']:.3g} at "
                          f"{c['at_s']:.1f} s [{lo:.1f}, {hi:.1f}] from the ride's start (p = {c['p_value']:.2g}).")
-    if after["changes"]:
+    if after["changes"] and not reg:
         lines.append("- The ride has parts the one model does not fit alike: a diagnosis of the whole ride "
                      "straddles them; diagnose each part on its own (`moto-vib diagnose --start S --duration D`).")
     return lines

@@ -32,6 +32,7 @@ from moto_vib_ros.dynamics.statespace import across_seat_ends
 from moto_vib_ros.model import Model
 from moto_vib_ros.model.effects import Stage
 from moto_vib_ros.model.realisation import InputTransform, linear_part
+from moto_vib_ros.model.regimes import regimes
 from moto_vib_ros.recording.dataset import Ride
 
 PREDICT_CHUNK = 1 << 15  # grid samples (82 s at 400 Hz) integrated at a time on the finer grid
@@ -138,7 +139,8 @@ def _integrated(model: Model, data: RideData, stop: int, realisation: str, outpu
             return seat
         return np.column_stack([seat, ends_spline(data.grid(span, n))])
 
-    chunk = stop if any(e.stage is Stage.ELEMENT for e in model.effects) else PREDICT_CHUNK
+    laws = any(e.stage is Stage.ELEMENT for e in (*model.effects, *(te.effect for te in model.timed)))
+    chunk = stop if laws else PREDICT_CHUNK
     parts: list[np.ndarray] = []
     x0: str | np.ndarray = "rest"
     a = 0
@@ -146,7 +148,7 @@ def _integrated(model: Model, data: RideData, stop: int, realisation: str, outpu
         b = min(a + chunk, stop - 1)
         span = slice(a, b + 1)  # chunks share their end samples: the next starts from this one's final state
         res = simulate_model(model, data.grid(span, n), drive(span), outputs, realisation=realisation, x0=x0,
-                             uniform_grid=True)
+                             uniform_grid=True, ride_start_s=data.ride_start)
         parts.append(res.y[::n] if a == 0 else res.y[n::n])
         if b >= stop - 1:
             break
@@ -159,7 +161,7 @@ def across_seat_names(model: Model) -> tuple[list[str], list[tuple[str, str | No
     """Road-path outputs the rider path takes for the nodes joined to the rider across the seat, and how each
     of its inputs is made of them: ``acc.<node>``, then ``vel``, ``disp`` of the node less the seat's (the
     inputs of :func:`~moto_vib_ros.dynamics.statespace.prescribed_motion_state_space` after the seat's)."""
-    lin = linear_part(model)
+    lin = linear_part(regimes(model)[0].model)  # every regime has the same nodes
     ends = across_seat_ends(lin)
     if not ends:
         return [], []
@@ -178,7 +180,7 @@ def across_seat_drive(model: Model, data: RideData, stop: int, road: dict[str, n
     if not names:
         return None
     if not data.has_road:
-        ends = ", ".join(across_seat_ends(linear_part(model)))
+        ends = ", ".join(across_seat_ends(linear_part(regimes(model)[0].model)))
         raise DiagnosisError(f"the model joins the rider to {ends} across the seat: the rider path needs that "
                              "motion, predicted from the road, and this ride has no /road/front")
     if road is None or any(k not in road for k in names):

@@ -37,10 +37,13 @@ class Round:
     candidates: list[dict[str, Any]] = field(default_factory=list)
     intervals: dict[str, list[float]] = field(default_factory=dict)  # 95 % interval per fitted parameter
     alternatives: list[dict[str, Any]] = field(default_factory=list)  # equally good on the held-out part
+    from_s: float | None = None  # the part of the ride it acts on (a regime of several; None: from the start)
+    until_s: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
+        timing = {k: round(v, 2) for k, v in (("from_s", self.from_s), ("until_s", self.until_s)) if v is not None}
         return {"name": self.effect.name, "target": self.effect.target, "parameters": effect_parameters(self.effect),
-                "intervals": self.intervals,
+                **timing, "intervals": self.intervals,
                 "error_before": self.error_before, "error_after": self.error_after,
                 "holdout_cost_before": round(self.holdout_cost_before, 6),
                 "holdout_cost_after": round(self.holdout_cost_after, 6),
@@ -71,6 +74,7 @@ class DiagnosisResult:
     not_reported: list[dict[str, Any]] = field(default_factory=list)  # candidates refused, and why
     stationarity: dict[str, Stationarity] = field(default_factory=dict)  # "before", "after": the residual's changes
     tracks: list[ParameterTrack] = field(default_factory=list)  # each found parameter over windows of the ride
+    regimes: dict[str, Any] | None = None  # the parts diagnosed apart (:mod:`.by_regime`), when the ride has several
 
     @property
     def effects(self) -> list[dict[str, Any]]:
@@ -91,6 +95,7 @@ class DiagnosisResult:
             "not_reported": self.not_reported, "model": model_out, "figures": figures or [],
             "stationarity": {k: v.to_dict() for k, v in self.stationarity.items()},
             "tracks": [tr.to_dict() for tr in self.tracks],
+            **({"regimes": self.regimes} if self.regimes is not None else {}),
             **({"segments": self.run.ride.segments_summary(), "stamp_jumps": self.run.ride.stamp_jumps,
                 "segments_note": self.run.ride.segments_note()} if self.run.ride.segments else {}),
         }

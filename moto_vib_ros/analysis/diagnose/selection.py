@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -69,12 +68,11 @@ from moto_vib_ros.analysis.diagnose.tracks import parameter_tracks
 from moto_vib_ros.analysis.validate import measured_curves, model_magnitude
 from moto_vib_ros.dsp.plausibility import IMU_TOPICS, MODEL_BAND_TOP_HZ
 from moto_vib_ros.dsp.spectra import log_band_grid
-from moto_vib_ros.dynamics.blas import one_blas_thread
 from moto_vib_ros.dynamics.frequency import goodness_of_fit
-from moto_vib_ros.model import Model, load_model
+from moto_vib_ros.model import Model
 from moto_vib_ros.model.effects import Effect, Stage
 from moto_vib_ros.model.realisation import InputTransform, linear_part
-from moto_vib_ros.recording.dataset import Ride, load_bag
+from moto_vib_ros.recording.dataset import Ride
 
 
 class Diagnosis(Judging):
@@ -377,7 +375,8 @@ class Diagnosis(Judging):
         location = (locate_residual(ctx, stats, dictionaries, self.structural)
                     if verdict in ("unexplained", "partially_explained") else [])
         warm, fs = self.split.warm, self.data.fs
-        steady = {k: stationarity(c.meas, c.pred, c.scorer, warm, fs, warm / fs, self.noise_power(c)) for k, c in
+        since = float(self.data.t[warm]) - self.ride.start_s  # the test's first block, from the ride's start
+        steady = {k: stationarity(c.meas, c.pred, c.scorer, warm, fs, since, self.noise_power(c)) for k, c in
                   (("before", base_ctx), ("after", ctx))}
         self.progress("parameter tracks")
         tracks = parameter_tracks(self.ride, self.base_model, model.effects[len(self.base_model.effects):], fs)
@@ -390,10 +389,3 @@ class Diagnosis(Judging):
             verdict=verdict, run=self, base_ctx=base_ctx, final_ctx=ctx, residual_location=location,
             not_reported=self.rejected, stationarity=steady, tracks=tracks)
 
-
-def diagnose(bag: str | Path, model: Model | None = None, progress: Callable[[str], None] | None = None,
-             fs: float = ANALYSIS_RATE_HZ, window: tuple[float, float | None] | None = None) -> DiagnosisResult:
-    """Diagnose a bag (read once): the effects found, the errors before and after, the verdict; ``window``:
-    ``(start_s, duration_s or None)`` of the ride only, from its first sample (one regime of several)."""
-    with one_blas_thread():  # small matrices: a BLAS thread pool only costs (dynamics/blas.py)
-        return Diagnosis(load_bag(bag).window(*(window or (0.0,))), model or load_model(), fs, progress).run()
