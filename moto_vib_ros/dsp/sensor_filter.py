@@ -1,8 +1,10 @@
 """A sensor's own low-pass filter: an IMU's digital low-pass (a MEMS DLPF) or a logger's anti-alias filter.
 
-The filter is described as its datasheet or configuration states it: kind (Butterworth or Bessel), order
-and -3 dB cutoff. :class:`SensorFilter` gives its analog response, and realises it on sampled signals two
-ways, each exact for what it is used for:
+The filter is described as its datasheet or configuration states it: kind (Butterworth, Bessel, or a
+moving average: an IMU's sample averaging, a logger's mean of N samples), order (for a moving average, how
+many averages are cascaded) and -3 dB cutoff (an average over ``T`` seconds has it at 0.4429 / T).
+:class:`SensorFilter` gives its analog response, and realises it on sampled signals two ways, each exact for
+what it is used for:
 
 * :meth:`SensorFilter.apply` (offline): the analog response multiplied in the frequency domain on a
   zero-padded record that starts from rest, i.e. the causal filter's linear convolution, at any grid rate
@@ -11,7 +13,8 @@ ways, each exact for what it is used for:
   stream: in the analysis band the division is exact, out of it the comparisons are band-passed away;
 * :class:`StreamingFilter` (live): second-order sections designed at the stream's own rate
   (:func:`scipy.signal.butter` / :func:`scipy.signal.bessel` with ``fs``, prewarped at the cutoff as a
-  digital DLPF is), stepped one sample at a time.
+  digital DLPF is), stepped one sample at a time; a moving average as the FIR that averages the stream's
+  samples, linear between them, over its window (:meth:`SensorFilter.fir`).
 """
 
 from __future__ import annotations
@@ -20,11 +23,11 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import fft, signal
+from scipy import fft, optimize, signal
 
 __all__ = ["FILTER_KINDS", "MAX_ORDER", "MAX_UNDO_GAIN", "SensorFilter", "StreamingFilter"]
 
-FILTER_KINDS = ("butterworth", "bessel")
+FILTER_KINDS = ("butterworth", "bessel", "moving_average")
 MAX_ORDER = 8
 MAX_UNDO_GAIN = 100.0  # |1 / H| is limited to this (40 dB) where a filter is undone: far outside the band
 PAD_TIME_CONSTANTS = 40.0  # zero padding of the FFT realisation, in 1 / (2 pi fc): the impulse response is gone
@@ -54,6 +57,12 @@ class SensorFilter:
             raise ValueError(f"filter order {self.order} and cutoff {self.cutoff_hz} Hz; expected 1-{MAX_ORDER} "
                              "and > 0")
 
+    @property
+    def window_s(self) -> float:
+        """A moving average's window [s]: its cascade of ``order`` averages is -3 dB at the cutoff."""
+        x = optimize.brentq(lambda x: np.sinc(x) ** self.order - math.sqrt(0.5), 1e-6, 1.0)
+        return float(x / self.cutoff_hz)
+
     def _analog_zpk(self) -> tuple[np.ndarray, np.ndarray, float]:
         wc = 2 * math.pi * self.cutoff_hz
         if self.kind == "butterworth":
@@ -62,12 +71,17 @@ class SensorFilter:
 
     def response(self, freq_hz: np.ndarray) -> np.ndarray:
         """Complex analog response at ``freq_hz`` [Hz]."""
+        if self.kind == "moving_average":  # (1/T) int_{t-T}^t: e^{-j pi f T} sinc(f T), ``order`` times
+            f, w = np.asarray(freq_hz, float), self.window_s
+            return (np.exp(-1j * np.pi * f * w) * np.sinc(f * w)) ** self.order
         z, p, k = self._analog_zpk()
         _, h = signal.freqs_zpk(z, p, k, worN=2 * math.pi * np.asarray(freq_hz, float))
         return h
 
     def group_delay_s(self, freq_hz: float) -> float:
         """Group delay [s] at ``freq_hz`` (at 0: the delay the filter adds to slow motion)."""
+        if self.kind == "moving_average":  # linear phase: half the window, per average
+            return 0.5 * self.order * self.window_s
         _, p, _ = self._analog_zpk()
         w = 2 * math.pi * freq_hz
         return float(np.sum(-p.real / (p.real**2 + (w - p.imag) ** 2)))
@@ -97,9 +111,32 @@ class SensorFilter:
         ext = np.concatenate([x, tail * (taper if x.ndim == 1 else taper[:, None])])
         return fft.irfft(fft.rfft(ext, m, axis=0) * (inv if x.ndim == 1 else inv[:, None]), m, axis=0)[:n]
 
+    def fir(self, fs: float) -> np.ndarray:
+        """A moving average's taps at ``fs`` [Hz]: the mean over its window of the samples joined by straight
+        lines (exact for a signal linear between samples; ``1/N`` each for a window of ``N`` samples), cascaded
+        ``order`` times."""
+        if self.kind != "moving_average":
+            raise ValueError(f"a {self.kind} filter has no FIR form; expected a moving_average")
+        n = self.window_s * fs  # the window in samples (not always whole)
+        k = np.arange(math.ceil(n) + 2)
+
+        def ramp_integral(x: np.ndarray) -> np.ndarray:  # int_0^x of the hat function at 0 (unit width)
+            x = np.clip(x, -1.0, 1.0)
+            return np.where(x < 0, 0.5 * (x + 1) ** 2, 0.5 + x - 0.5 * x**2)
+
+        one = (ramp_integral(k) - ramp_integral(k - n)) / n  # sample k's share of the mean over [t - n, t]
+        taps = one[: np.flatnonzero(one > 1e-15).max() + 1]
+        out = taps
+        for _ in range(self.order - 1):
+            out = np.convolve(out, taps)
+        return out
+
     def sos(self, fs: float) -> np.ndarray:
         """Second-order sections of the filter as a digital filter at ``fs`` [Hz] designs it (prewarped at
-        the cutoff); above 0.45 fs the analog filter by the bilinear transform without prewarping."""
+        the cutoff); above 0.45 fs the analog filter by the bilinear transform without prewarping; a moving
+        average's FIR (:meth:`fir`)."""
+        if self.kind == "moving_average":
+            return signal.tf2sos(self.fir(fs), [1.0])
         if self.cutoff_hz < 0.45 * fs:
             if self.kind == "butterworth":
                 return signal.butter(self.order, self.cutoff_hz, fs=fs, output="sos")

@@ -2,7 +2,8 @@
 
 References: the -3 dB point of a Butterworth and a magnitude-normalised Bessel at the cutoff; the DC group
 delay of a first-order (1 / wc) and a second-order Butterworth (sqrt(2) / wc); and scipy's own digital
-Butterworth run at a rate 50 x finer on the upsampled signal (a second method, with its own discretisation).
+Butterworth run at a rate 50 x finer on the upsampled signal (a second method, with its own discretisation);
+for a moving average, the mean over its window computed by integrating the signal numerically at 100 kHz.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ def _band_limited(seed: int, seconds: float = 20.0, fs: float = FS) -> np.ndarra
     return x * np.minimum(t / 2.0, 1.0)
 
 
-@pytest.mark.parametrize("kind", ["butterworth", "bessel"])
+@pytest.mark.parametrize("kind", ["butterworth", "bessel", "moving_average"])
 @pytest.mark.parametrize("order", [1, 2, 4])
 def test_the_cutoff_is_the_minus_3_db_point(kind, order):
     f = SensorFilter(kind, order, 21.0)
@@ -76,6 +77,47 @@ def test_streaming_filter_sample_by_sample_and_in_blocks_is_the_analog_filter_at
     by_block = np.concatenate([blocks.block(part) for part in np.array_split(x, 7)])
     assert np.max(np.abs(by_sample - by_block)) < 1e-12
     assert np.max(np.abs(by_sample - f.apply(x, fs))) < 2e-3 * np.std(x)  # the bilinear map, prewarped at fc
+
+
+def test_a_moving_average_is_the_mean_over_its_window():
+    """The response of an average over T = 0.4429 / fc (sinc, -3 dB at fc): magnitude and phase of the mean of
+    sin(2 pi f t) over [t - T, t], integrated numerically (cumulative trapezoid at 100 kHz)."""
+    f = SensorFilter("moving_average", 1, 27.68)
+    assert f.window_s == pytest.approx(0.44295 / 27.68, rel=1e-4)
+    assert f.group_delay_s(5.0) == pytest.approx(f.window_s / 2, rel=1e-12)
+    fine = 100_000.0
+    t = np.arange(0.0, 0.5, 1.0 / fine)
+    n = round(f.window_s * fine)
+    for freq in (3.0, 12.0, 27.68, 40.0):
+        x = np.sin(2 * np.pi * freq * t)
+        c = np.concatenate([[0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) / fine)])
+        mean = (c[n:] - c[:-n]) / (n / fine)  # at t[n:]
+        h = f.response(np.array([freq]))[0]
+        ref = np.abs(h) * np.sin(2 * np.pi * freq * t[n:] + np.angle(h))
+        assert np.max(np.abs(mean - ref)) < 1e-3, freq
+
+
+def test_a_moving_average_streams_as_the_mean_of_the_samples_joined_by_lines():
+    """Its FIR at a stream's rate is exact on a signal linear between samples (a polyline: its mean over the
+    window integrated at 200 x the rate), for whole and fractional windows; sample by sample = in blocks."""
+    fs = 400.0
+    rng = np.random.default_rng(4)
+    x = np.concatenate([np.zeros(20), rng.normal(size=380)])
+    for cutoff in (27.68, 30.0):  # 16.0 ms (6.4 samples), 14.8 ms
+        f = SensorFilter("moving_average", 1, cutoff)
+        up = 200
+        tf = np.arange((x.size - 1) * up + 1) / (fs * up)
+        xf = np.interp(tf, np.arange(x.size) / fs, x)
+        c = np.concatenate([[0.0], np.cumsum(0.5 * (xf[1:] + xf[:-1]) / (fs * up))])
+        w = f.window_s
+        k = np.arange(40, x.size)
+        ref = (np.interp(k / fs, tf, c) - np.interp(k / fs - w, tf, c)) / w
+        got = np.convolve(x, f.fir(fs))[: x.size]
+        assert np.max(np.abs(got[k] - ref)) < 1e-4 * np.std(x), cutoff
+        one, blocks = StreamingFilter(f, fs), StreamingFilter(f, fs)
+        by_sample = np.array([one(v) for v in x])
+        by_block = np.concatenate([blocks.block(part) for part in np.array_split(x, 7)])
+        assert np.max(np.abs(by_sample - got)) < 1e-10 and np.max(np.abs(by_block - got)) < 1e-10
 
 
 @pytest.mark.parametrize("bad", [("fir", 2, 20.0), ("bessel", 0, 20.0), ("butterworth", 9, 20.0),

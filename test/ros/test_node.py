@@ -27,7 +27,7 @@ from moto_vib_ros.recording.dataset import load_bag
 from moto_vib_ros.recording.recover import recover_bag
 from moto_vib_ros.recording.samples import T0_S, write_input_bag
 
-from support.ros_helpers import requires_ros, ros_env, start_node, stop_node
+from support.ros_helpers import probe_node, process_ros_env, requires_ros, ros_env, start_node, stop_node
 
 pytestmark = requires_ros
 NATIVE_BAG = package_share() / "bags" / "iso8608_class_c"  # the bundled SYNTHETIC sample ride
@@ -207,28 +207,22 @@ def test_the_input_thread_ends_whichever_closes_first(tmp_path, context_first):
 
     env = ros_env(5 + int(context_first))
     ctx_args = ["moto_vib_test", "--ros-args", "-p", f"record_dir:={tmp_path / 'bag'}"]
-    old = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
-    os.environ.update({k: env[k] for k in old})
-    try:
-        rclpy.init(args=ctx_args)
-        node = MotoVibNode()
-        time.sleep(0.3)  # the input thread is now blocked in its wait set
-        assert node._thread.is_alive()
-        if context_first:
-            rclpy.shutdown()
-        node.close()
-        assert not node._thread.is_alive()
-        node.destroy_node()
-        if not context_first:
-            rclpy.shutdown()  # the on-shutdown wake must not touch the destroyed guard condition
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-        if rclpy.ok():
-            rclpy.shutdown()
+    with process_ros_env(env):
+        try:
+            rclpy.init(args=ctx_args)
+            node = MotoVibNode()
+            time.sleep(0.3)  # the input thread is now blocked in its wait set
+            assert node._thread.is_alive()
+            if context_first:
+                rclpy.shutdown()
+            node.close()
+            assert not node._thread.is_alive()
+            node.destroy_node()
+            if not context_first:
+                rclpy.shutdown()  # the on-shutdown wake must not touch the destroyed guard condition
+        finally:
+            if rclpy.ok():
+                rclpy.shutdown()
     assert (tmp_path / "bag" / "metadata.yaml").exists() and node.recorder is not None and node.recorder.closed
 
 
@@ -249,49 +243,40 @@ def test_namespace_read_only_parameters_and_latched_spectra(tmp_path):
             "-p", f"record_dir:={rec}", "-p", "use_sim_time:=true", "-p", "spectrum_window_s:=4.0",
             "-p", "input_reliability:=reliable"]
     node = subprocess.Popen(args, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    old = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
-    os.environ.update({k: env[k] for k in old})
-    rclpy.init(args=None)
-    probe = rclpy.create_node("namespace_probe")
     try:
-        deadline = time.monotonic() + 30
-        while not (rec / "metadata.yaml").exists() and time.monotonic() < deadline and node.poll() is None:
-            time.sleep(0.1)
-        rp = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(bag), "--rate", "1",
-                             "--namespace", "/bike1"], env=env, capture_output=True, text=True, timeout=120,
-                            check=False)
-        assert rp.returncode == 0, rp.stderr
-        graph = dict(probe.get_topic_names_and_types())
-        # a renamed node and its input helper keep distinct names (the remap applies to the node, not both)
-        names = [n for n in probe.get_node_names_and_namespaces() if n[1] == "/bike1"]
-        assert sorted(names) == [("bikeA", "/bike1"), ("bikeA_inputs", "/bike1")], names
-        assert "/bike1/moto_vib/predicted/seat_accel" in graph and "/bike1/road/front" in graph
-        assert "/moto_vib/predicted/seat_accel" not in graph and "/diagnostics" in graph
-        # read-only: refused with a reason, not accepted and ignored
-        client = probe.create_client(SetParameters, "/bike1/bikeA/set_parameters")
-        assert client.wait_for_service(timeout_sec=10)
-        request = SetParameters.Request(parameters=[Parameter(name="spectrum_bins", value=ParameterValue(
-            type=ParameterType.PARAMETER_INTEGER, integer_value=30))])
-        future = client.call_async(request)
-        rclpy.spin_until_future_complete(probe, future, timeout_sec=10)
-        result = future.result().results[0]
-        assert not result.successful and "read-only" in result.reason, result.reason
-        # a late subscriber (after the ride ended) gets the latest spectrum at once
-        got = []
-        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        probe.create_subscription(Float64MultiArray, "/bike1/moto_vib/sth/model", got.append, qos)
-        deadline = time.monotonic() + 10
-        while not got and time.monotonic() < deadline:
-            rclpy.spin_once(probe, timeout_sec=0.1)
-        assert len(got) == 1 and len(got[0].data) > 0
+        with probe_node(env, "namespace_probe") as probe:
+            deadline = time.monotonic() + 30
+            while not (rec / "metadata.yaml").exists() and time.monotonic() < deadline and node.poll() is None:
+                time.sleep(0.1)
+            rp = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(bag), "--rate", "1",
+                                 "--namespace", "/bike1"], env=env, capture_output=True, text=True, timeout=120,
+                                check=False)
+            assert rp.returncode == 0, rp.stderr
+            graph = dict(probe.get_topic_names_and_types())
+            # a renamed node and its input helper keep distinct names (the remap applies to the node, not both)
+            names = [n for n in probe.get_node_names_and_namespaces() if n[1] == "/bike1"]
+            assert sorted(names) == [("bikeA", "/bike1"), ("bikeA_inputs", "/bike1")], names
+            assert "/bike1/moto_vib/predicted/seat_accel" in graph and "/bike1/road/front" in graph
+            assert "/moto_vib/predicted/seat_accel" not in graph and "/diagnostics" in graph
+            # read-only: refused with a reason, not accepted and ignored
+            client = probe.create_client(SetParameters, "/bike1/bikeA/set_parameters")
+            assert client.wait_for_service(timeout_sec=10)
+            request = SetParameters.Request(parameters=[Parameter(name="spectrum_bins", value=ParameterValue(
+                type=ParameterType.PARAMETER_INTEGER, integer_value=30))])
+            future = client.call_async(request)
+            rclpy.spin_until_future_complete(probe, future, timeout_sec=10)
+            result = future.result().results[0]
+            assert not result.successful and "read-only" in result.reason, result.reason
+            # a late subscriber (after the ride ended) gets the latest spectrum at once
+            got = []
+            qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+            probe.create_subscription(Float64MultiArray, "/bike1/moto_vib/sth/model", got.append, qos)
+            deadline = time.monotonic() + 10
+            while not got and time.monotonic() < deadline:
+                rclpy.spin_once(probe, timeout_sec=0.1)
+            assert len(got) == 1 and len(got[0].data) > 0
     finally:
-        probe.destroy_node()
-        rclpy.shutdown()
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
         out = stop_node(node)
     assert node.returncode == 0 and "Traceback" not in out, out
     ride = load_bag(rec)  # the bag keeps the contract's names, whatever the namespace

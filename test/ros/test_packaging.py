@@ -188,7 +188,7 @@ def test_namespaced_launches_give_distinct_node_names(colcon_install, tmp_path):
 
     import rclpy
 
-    from support.ros_helpers import ros_env
+    from support.ros_helpers import probe_node, ros_env
 
     env = ros_env(11)
     env["ROS_LOG_DIR"] = str(tmp_path / "log")
@@ -201,31 +201,21 @@ def test_namespaced_launches_give_distinct_node_names(colcon_install, tmp_path):
             ["sh", "-c", script, LAUNCH_RUNNER, str(share_launch), f"namespace:={bike}",
              f"record_dir:={tmp_path / bike}"], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True)
-    old = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
-    os.environ.update({k: env[k] for k in old})
-    rclpy.init(args=None)
-    probe = rclpy.create_node("launch_probe")
     expected = [("moto_vib", "/bike1"), ("moto_vib", "/bike2"), ("moto_vib_inputs", "/bike1"),
                 ("moto_vib_inputs", "/bike2")]
     try:
-        deadline = time.monotonic() + 90
-        names: list = []
-        while time.monotonic() < deadline and all(p.poll() is None for p in launches.values()):
-            rclpy.spin_once(probe, timeout_sec=0.2)
-            names = sorted(n for n in probe.get_node_names_and_namespaces() if n[1] in ("/bike1", "/bike2"))
-            topics = dict(probe.get_topic_names_and_types())
-            if names == expected and all(f"/{b}/moto_vib/predicted/seat_accel" in topics for b in launches):
-                break
-        assert names == expected, names
-        assert "/moto_vib/predicted/seat_accel" not in topics and "/bike1/road/front" in topics
+        with probe_node(env, "launch_probe") as probe:
+            deadline = time.monotonic() + 90
+            names: list = []
+            while time.monotonic() < deadline and all(p.poll() is None for p in launches.values()):
+                rclpy.spin_once(probe, timeout_sec=0.2)
+                names = sorted(n for n in probe.get_node_names_and_namespaces() if n[1] in ("/bike1", "/bike2"))
+                topics = dict(probe.get_topic_names_and_types())
+                if names == expected and all(f"/{b}/moto_vib/predicted/seat_accel" in topics for b in launches):
+                    break
+            assert names == expected, names
+            assert "/moto_vib/predicted/seat_accel" not in topics and "/bike1/road/front" in topics
     finally:
-        probe.destroy_node()
-        rclpy.shutdown()
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
         outs = {}
         for proc in launches.values():
             proc.send_signal(signal.SIGINT)  # Ctrl-C: launch passes SIGINT on to its node

@@ -277,9 +277,10 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
     ``sensor_gains`` makes a sensor read that many times what it senses, gravity or weight included (a
     calibration error; a function of plant time: one that drifts), before its own noise; ``sensor_lowpass``
     {topic: (order, cutoff_hz[, 'bessel'])} makes it read through a digital Butterworth (or Bessel) low-pass
-    (a MEMS DLPF) running at the plant's fine rate, settled on gravity or weight at the start, before its
-    output is resampled to the sensor's rate; ``clock_rates_ppm`` makes a stream's logger clock run that
-    many ppm fast from the plant's start.
+    (a MEMS DLPF) running at the plant's fine rate, or {topic: (N, R, 'average')} through the mean of its last
+    N samples at an internal rate R [Hz] (an IMU's sample averaging; R a divisor of the fine rate), settled
+    on gravity or weight at the start, before its output is resampled to the sensor's rate; ``clock_rates_ppm``
+    makes a stream's logger clock run that many ppm fast from the plant's start.
     """
     plant = as_plant(plant)
     rng = np.random.default_rng(seed)
@@ -304,9 +305,13 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
         sensed = out[key][keep]
         if topic in (sensor_lowpass or {}):
             order, fc, *kind = sensor_lowpass[topic]  # type: ignore[index]
-            sos = (signal.bessel(order, fc, norm="mag", fs=fine, output="sos") if kind == ["bessel"] else
-                   signal.butter(order, fc, fs=fine, output="sos"))
-            sensed = signal.sosfilt(sos, sensed + bias, zi=signal.sosfilt_zi(sos) * bias)[0] - bias
+            if kind == ["average"]:  # (N, R, 'average'): the mean of the last N samples of an internal rate R
+                taps = np.full(round(order * fine / fc), 1.0 / round(order * fine / fc))
+                sensed = signal.lfilter(taps, 1.0, sensed + bias, zi=signal.lfilter_zi(taps, 1.0) * bias)[0] - bias
+            else:
+                sos = (signal.bessel(order, fc, norm="mag", fs=fine, output="sos") if kind == ["bessel"] else
+                       signal.butter(order, fc, fs=fine, output="sos"))
+                sensed = signal.sosfilt(sos, sensed + bias, zi=signal.sosfilt_zi(sos) * bias)[0] - bias
         v = _decimate(sensed, fine, rate)
         ts = t[keep][0] + np.arange(v.size) / rate
         inside = ts <= t[-1]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -30,6 +31,38 @@ def ros_env(tag: int) -> dict[str, str]:
     env["ROS_DOMAIN_ID"] = str(100 + (os.getpid() * 7 + tag) % 100)
     env.pop("ROS_LOCALHOST_ONLY", None)
     return env
+
+
+@contextlib.contextmanager
+def process_ros_env(env: dict[str, str]):
+    """This test process in the ROS domain and discovery range of ``env`` (as its own ROS processes), restored
+    after."""
+    keys = ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")
+    old = {k: os.environ.get(k) for k in keys}
+    os.environ.update({k: env[k] for k in keys})
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+@contextlib.contextmanager
+def probe_node(env: dict[str, str], name: str):
+    """An rclpy node of this test process that sees the graph of the processes started with ``env``."""
+    import rclpy
+
+    with process_ros_env(env):
+        rclpy.init(args=None)
+        node = rclpy.create_node(name)
+        try:
+            yield node
+        finally:
+            node.destroy_node()
+            rclpy.shutdown()
 
 
 def start_node(record_dir: Path, env: dict[str, str], *params: str) -> subprocess.Popen:

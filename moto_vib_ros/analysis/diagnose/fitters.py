@@ -239,7 +239,8 @@ def fit_sensor_gains(ctx: Context) -> list[Fit]:
 
 
 # the forms tried, simplest first: the DLPFs of MEMS IMUs and loggers' anti-alias filters (Bessel 1 = Butterworth 1)
-LOWPASS_FORMS = (("butterworth", 1), ("butterworth", 2), ("bessel", 2), ("butterworth", 4), ("bessel", 4))
+LOWPASS_FORMS = (("butterworth", 1), ("butterworth", 2), ("bessel", 2), ("butterworth", 4), ("bessel", 4),
+                 ("moving_average", 1))
 LOWPASS_GRID_HZ = (2.0, 1000.0, 20)  # cutoffs searched first (log grid: from, to, points), then refined
 LOWPASS_FORM_GAIN = 0.005  # a form later in LOWPASS_FORMS must lower the fit cost by 0.5 % to be taken
 

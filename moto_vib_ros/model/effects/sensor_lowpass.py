@@ -1,7 +1,8 @@
 """A stream's sensor reads the true value through its own low-pass filter (``input`` stage).
 
-A MEMS IMU's digital low-pass (DLPF) or a logger's anti-alias filter, as it is configured: kind
-(Butterworth or Bessel), order, -3 dB cutoff. In the band it is a group delay (about sqrt(2) / (2 pi fc)
+A MEMS IMU's digital low-pass (DLPF), its sample averaging, or a logger's anti-alias filter, as it is
+configured: kind (Butterworth, Bessel or a moving average), order, -3 dB cutoff (a moving average over
+``T`` seconds: 0.4429 / T). In the band it is a group delay (about sqrt(2) / (2 pi fc)
 for a second-order Butterworth) and a loss of magnitude towards the cutoff, on that one stream: it is not
 a clock offset (which keeps the magnitude) and not damping (which acts through the body).
 

@@ -96,6 +96,18 @@ def test_a_bessel_lowpass_is_found_as_a_lowpass_of_its_form(tmp_path, order, cut
     assert [e["name"] for e in res["effects"]] == ["sensor_lowpass"], res["effects"]
 
 
+def test_an_imu_that_averages_its_samples_is_found_as_a_moving_average(tmp_path):
+    """The head IMU outputs the mean of its last 16 samples at 1 kHz (16 ms): in the band a sinc, whose -3 dB
+    point is 0.4429 / 16 ms = 27.7 Hz (|sin(pi x) / (pi x)| = 1 / sqrt(2) at x = 0.44295)."""
+    from scipy import optimize
+
+    x3 = optimize.brentq(lambda x: abs(np.sin(np.pi * x) / (np.pi * x)) - 0.5**0.5, 0.1, 0.9)
+    bag = _ride(tmp_path, 86, {T.IMU_HEAD: (16, 1000.0, "average")})
+    res = diagnose(bag, load_model()).to_dict()
+    _lowpass_found(res, T.IMU_HEAD, "moving_average", 1, x3 / 0.016)
+    assert [e["name"] for e in res["effects"]] == ["sensor_lowpass"], res["effects"]
+
+
 def test_a_head_dlpf_beside_luggage(tmp_path):
     """The head IMU's 20 Hz DLPF and the chassis mass x 1.3: each found as what it is."""
     bag = _ride(tmp_path, 83, {T.IMU_HEAD: (2, 20.0)}, Plant.paper().mass_changed("chassis", 1.3))
