@@ -167,8 +167,7 @@ class LivePipeline:
         self._next_exposure = -math.inf
         self.speed: float | None = None
         self.latest_stamp = -math.inf
-        self._next_spectrum = -math.inf
-        self._next_nrmse = -math.inf
+        self._next_spectrum = self._next_nrmse = -math.inf
         self._n_pred = 0
         self._emit_blocks = False  # push_block's predictions come back as PublicationBlock
 
@@ -230,6 +229,7 @@ class LivePipeline:
             self._next_nrmse = -math.inf
             self._next_exposure = -math.inf
         self.latest_stamp = max(self.latest_stamp, stamp)
+        self.stepping.saw(stamp)  # a timed effect's moments count from the ride's first sample, as offline
         if topic == T.SPEED:
             self.speed = value
             return

@@ -1,7 +1,8 @@
 """The model's integration over a live ride: one stepper per regime, switched as the ride's time passes.
 
 A model whose effects change during the ride (:mod:`moto_vib_ros.model.regimes`) counts their moments from
-the ride's first driving sample, which a confirmed time jump (a looped replay) starts again. A change acts
+the ride's first sample of any input (as offline, from the ride's first sample), which a confirmed time jump
+(a looped replay) starts again. A change acts
 as offline (:func:`~moto_vib_ros.dynamics.nonlinear.simulate_model`): the first sample at or after its moment
 is stepped and published by the regime before, whose state there starts the next regime.
 """
@@ -68,6 +69,11 @@ class RideStepping:
         self.ride_start = None
         self.index = 0
         self.stepper = self._new(0)
+
+    def saw(self, stamp: float) -> None:
+        """A sample of any input at ``stamp`` [s]: the ride's first sets its start."""
+        if self.ride_start is None:
+            self.ride_start = stamp
 
     def begin(self, t: float) -> None:
         """Before the stepper's reset at ``t`` [s]: the ride's start when none is set, and the regime of ``t``."""
