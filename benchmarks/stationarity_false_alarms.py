@@ -69,8 +69,8 @@ def main() -> None:
                              label="stationarity measurement")
             d = Diagnosis(load_bag(bag), load_model(), 400.0)
             ctx = d.context(d.base_model)
-            st = stationarity(ctx.meas, ctx.pred, ctx.scorer, d.split.warm, d.data.fs, d.split.warm / d.data.fs,
-                              d.noise_power(ctx))
+            since = float(d.data.t[d.split.warm]) - d.ride.start_s  # from the ride's first sample, as diagnose
+            st = stationarity(ctx.meas, ctx.pred, ctx.scorer, d.split.warm, d.data.fs, since, d.noise_power(ctx))
             alarms += not st.stationary
             print(f"ride {i}: {'ISO C, 6-14 m/s, RK4' if speed else 'multisine'} rates {sorted(set(rates.values()))}: "
                   f"{[(c.comparison, c.at_s, c.interval_s, round(c.ratio, 3)) for c in st.changes]}", flush=True)

@@ -1,7 +1,8 @@
 """The stationarity test of `diagnose` (moto_vib_ros/analysis/diagnose/stationarity.py): its false-alarm rate
 against its nominal level on series with no change, its location of a change it is given, and on SYNTHETIC
 rides (test/support/effect_plants.py): none on clean rides, the moment a rider's seat contact changes found
-with an interval that holds it, and each part diagnosed on its own with `--start`/`--duration`.
+with an interval that holds it, each part diagnosed on its own with `--start`/`--duration`, and the whole
+ride as one model of two regimes.
 """
 
 from __future__ import annotations
@@ -81,6 +82,15 @@ def test_a_change_of_the_seat_contact_is_located_and_each_part_diagnosed(tmp_pat
     for c in road:
         assert c["interval_s"][0] <= CHANGE_S <= c["interval_s"][1] and c["interval_s"][1] - c["interval_s"][0] <= 12
         assert c["cost_ratio"] > 1.25
+    # untuned (this ride was written before the parts of a ride were diagnosed apart): the whole ride is one
+    # model of two regimes, the new contact from the moment found
+    found = [(e["name"], e.get("from_s"), e["parameters"], e["intervals"]) for e in res["effects"]]
+    print(f"REGIMES {res['regimes']['whole_ride']}: {res['verdict']}, {found}")
+    assert res["verdict"] == "explained" and res["regimes"]["whole_ride"]["verdict"] == "unexplained"
+    (name, from_s, params, intervals), = found
+    assert name == "element_change" and params["element"] == "seat_cushion" and abs(from_s - CHANGE_S) <= 3.0
+    for key, true in (("stiffness_factor", 0.6), ("damping_factor", 0.7)):
+        assert intervals[key][0] <= true <= intervals[key][1], (key, intervals)
     # the part after the change, on its own: the new seat contact, found as what it is
     out = tmp_path / "after"
     assert main(["diagnose", str(bag), "--out", str(out), "--start", f"{CHANGE_S + 1}", "--quiet"]) == 0
