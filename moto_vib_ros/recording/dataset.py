@@ -83,6 +83,14 @@ class Ride:
             return self.origin_s
         return min((float(s.t[0]) for s in self.streams.values() if s.t.size), default=0.0)
 
+    @property
+    def span_s(self) -> tuple[float, float]:
+        """The first and the last sample's times [s after :attr:`start_s`]: ``(0, duration)`` for a whole ride,
+        later for a part of it."""
+        t0 = min((float(s.t[0]) for s in self.streams.values() if s.t.size), default=self.start_s)
+        t1 = max((float(s.t[-1]) for s in self.streams.values() if s.t.size), default=t0)
+        return t0 - self.start_s, t1 - self.start_s
+
     def check_contract(self, topics: Iterable[str], band_top_hz: float | None = None, purpose: str = "") -> None:
         """Raise :class:`~moto_vib_ros.dsp.plausibility.SensorContractError` for the first of ``topics`` whose
         every sample was left out, or whose samples depart from the topic contract (unit, rate, level)."""
@@ -119,8 +127,7 @@ class Ride:
             if keep.any():
                 cut[k] = replace(st, t=st.t[keep], v=st.v[keep])
         if not cut:
-            end = max((float(st.t[-1]) for st in self.streams.values() if st.t.size), default=t0)
-            raise MotoVibError(f"{self.path}: no sample from {start_s:g} s on (the ride lasts {end - t0:.1f} s); "
+            raise MotoVibError(f"{self.path}: no sample from {start_s:g} s on (the ride lasts {self.span_s[1]:.1f} s); "
                                "expected a start inside the ride")
         return replace(self, streams=cut, segments=[], origin_s=t0)
 

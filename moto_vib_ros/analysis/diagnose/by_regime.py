@@ -75,10 +75,11 @@ def diagnose_ride(ride: Ride, model: Model, fs: float = ANALYSIS_RATE_HZ,
                   progress: Callable[[str], None] | None = None) -> DiagnosisResult:
     """:class:`~.selection.Diagnosis` of the ride, or of its regimes when the model given has several or the
     residual after the effects found changes during the ride."""
-    end = max(float(s.t[-1]) for s in ride.streams.values() if s.t.size) - ride.start_s
+    first, end = ride.span_s  # [s after the ride's start]: a part of a ride (--start) starts later
     if model.timed:
         run = Diagnosis(ride, regimes(model)[0].model, fs, progress)  # the whole ride's data, split and scorer
-        specs = [(r.start_s, r.end_s, (r.start_s, min(r.end_s, end)), r.model) for r in regimes(model)]
+        specs = [(r.start_s, r.end_s, (max(r.start_s, first), min(r.end_s, end)), r.model) for r in regimes(model)
+                 if r.end_s > first and r.start_s < end]  # the regimes this ride (or part of one) reaches
         whole = None
     else:
         whole = Diagnosis(ride, model, fs, progress).run()
@@ -86,12 +87,12 @@ def diagnose_ride(ride: Ride, model: Model, fs: float = ANALYSIS_RATE_HZ,
         if change is None:
             return whole
         lo, hi = change.interval_s
-        if lo < MIN_PART_S or end - hi < MIN_PART_S:
-            return _noted(whole, f"parts of {lo:.0f} s and {end - hi:.0f} s either side of the change at "
+        if lo - first < MIN_PART_S or end - hi < MIN_PART_S:
+            return _noted(whole, f"parts of {lo - first:.0f} s and {end - hi:.0f} s either side of the change at "
                           f"{change.at_s:.1f} s: too short to diagnose apart (at least {MIN_PART_S:g} s each)")
         run = whole.run
         at = round(change.at_s, 2)  # as the report gives it: the moment is known to a block (3 s)
-        specs = [(0.0, at, (0.0, lo), model), (at, math.inf, (hi, end), model)]
+        specs = [(0.0, at, (first, lo), model), (at, math.inf, (hi, end), model)]
     parts = []
     for start, stop, (a, b), m in specs:
         if b - a < MIN_PART_S:

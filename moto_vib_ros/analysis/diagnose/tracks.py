@@ -91,8 +91,7 @@ def parameter_tracks(ride: Ride, base: Model, added: tuple[Effect, ...], fs: flo
     """Tracks of every fitted parameter of ``added`` (the effects found, on top of ``base``) over the ride."""
     if not added or any(e.stage is Stage.ELEMENT for e in added):
         return []
-    t0 = min(float(s.t[0]) for s in ride.streams.values() if s.t.size)
-    t1 = max(float(s.t[-1]) for s in ride.streams.values() if s.t.size)
+    t0, t1 = ride.span_s  # [s after the ride's start]: a part of a ride starts later
     n = min(TRACK_WINDOWS, int((t1 - t0) // MIN_WINDOW_S))
     if n < 2:
         return []
@@ -101,7 +100,7 @@ def parameter_tracks(ride: Ride, base: Model, added: tuple[Effect, ...], fs: flo
     current = added
     for i in range(n):
         try:
-            ctx = _window_context(ride, base, i * length, length, fs)
+            ctx = _window_context(ride, base, t0 + i * length, length, fs)
         except DiagnosisError:
             continue  # a window some stream does not cover: no point there
         span_s = (ctx.split.fit.stop - ctx.split.fit.start) / fs
@@ -110,7 +109,7 @@ def parameter_tracks(ride: Ride, base: Model, added: tuple[Effect, ...], fs: flo
         ivs = joint_parameter_intervals(ctx, fitted, span_s, extra)
         vals = [(float(v), float(a), float(b)) for iv in ivs for v, a, b in zip(iv.value, iv.low, iv.high,
                                                                                   strict=True)]
-        rows.append((i * length + WARMUP_S + 0.5 * span_s, vals))
+        rows.append((t0 + i * length + WARMUP_S + 0.5 * span_s, vals))
         current = tuple(e.with_fitted(f, ctx.data.speed) for e, f in zip(current, fitted, strict=True))
     if len(rows) < 2:
         return []

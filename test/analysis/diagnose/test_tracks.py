@@ -42,3 +42,16 @@ def test_a_drifting_sensor_gain_is_a_track_with_its_trend(tmp_path):
     assert lo <= (G1 - G0) / SECONDS * 3600 <= hi, tr
     assert "tracks.png" in res["figures"] and (tmp_path / "d" / "tracks.png").exists()
     assert "## Over the ride" in (tmp_path / "d" / "report.md").read_text()
+    # a part of the ride (diagnose --start): the windows lie inside it, their times still from the ride's start
+    from moto_vib_ros.analysis.diagnose.tracks import parameter_tracks
+    from moto_vib_ros.model import load_model
+    from moto_vib_ros.model.effects import SensorGain
+    from moto_vib_ros.recording.dataset import load_bag
+
+    gain = res["effects"][0]["parameters"]["gain"]
+    (part,) = parameter_tracks(load_bag(bag).window(60.0), load_model(), (SensorGain(T.IMU_HEAD, gain),), 400.0)
+    print(f"TRACK from 60 s: {part.t_s}, {part.value}")
+    assert len(part.t_s) == 2 and all(60.0 < ts < SECONDS for ts in part.t_s), part  # 90 s: two windows of 45 s
+    for ts, lo, hi in zip(part.t_s, part.low, part.high, strict=True):
+        true = G0 + (G1 - G0) * ts / SECONDS
+        assert lo <= true <= hi, (ts, lo, hi, true)
