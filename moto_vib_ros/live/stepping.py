@@ -65,7 +65,7 @@ class RideStepping:
         self.stepper = self._new(self.index)
 
     def new_ride(self) -> None:
-        """A ride that starts again (a confirmed time jump): its first driving sample is the new start."""
+        """A ride that starts again (a confirmed time jump): its next input sample is the new start."""
         self.ride_start = None
         self.index = 0
         self.stepper = self._new(0)

@@ -29,7 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from moto_vib_ros.errors import MotoVibError
-from moto_vib_ros.model.effects import EFFECT_TYPES, Effect, Stage
+from moto_vib_ros.model.effects import Stage, repeated_once
 from moto_vib_ros.model.netlist import Model, TimedEffect
 
 __all__ = ["TIMED_STAGES", "Regime", "RegimeError", "TimedEffect", "check_timed", "regime_starts", "regimes",
@@ -56,8 +56,10 @@ class Regime:
         return f"{self.start_s:g} s to {end}"
 
 
-def _same_effects(a: Sequence[Effect], b: Sequence[Effect]) -> bool:
-    return len(a) == len(b) and all(x == y for x, y in zip(a, b, strict=True))
+def _moments(model: Model) -> list[float]:
+    """0 and every moment a timed effect starts or ends [s after the ride's first sample], in order."""
+    return sorted({0.0, *(te.from_s for te in model.timed),
+                   *(te.until_s for te in model.timed if math.isfinite(te.until_s))})
 
 
 def regimes(model: Model) -> tuple[Regime, ...]:
@@ -65,13 +67,12 @@ def regimes(model: Model) -> tuple[Regime, ...]:
     if not model.timed:
         return (Regime(0.0, math.inf, model),)
     check_timed(model, model.name)
-    cuts = sorted({0.0, *(te.from_s for te in model.timed), *(te.until_s for te in model.timed
-                                                               if math.isfinite(te.until_s))})
+    cuts = _moments(model)
     out: list[Regime] = []
     for start, end in zip(cuts, [*cuts[1:], math.inf], strict=True):
         active = tuple(te.effect for te in model.timed if te.from_s <= start and te.until_s >= end)
         effects = model.effects + active
-        if out and _same_effects(out[-1].model.effects, effects):
+        if out and out[-1].model.effects == effects:
             out[-1] = replace(out[-1], end_s=end)
             continue
         out.append(Regime(start, end, replace(model, effects=effects, timed=())))
@@ -96,14 +97,11 @@ def check_timed(model: Model, source: str) -> None:
         if changed != nodes:
             raise RegimeError(f"{where}: adds the node(s) {', '.join(n for n in changed if n not in nodes)}; expected "
                               "a timed effect that keeps the model's nodes (their state carries over the change)")
-    starts = sorted({0.0, *(te.from_s for te in model.timed),
-                     *(te.until_s for te in model.timed if math.isfinite(te.until_s))})
-    for t in starts:
+    for t in _moments(model):
         active = [te.effect for te in model.timed if te.from_s <= t < te.until_s]
-        for cls in EFFECT_TYPES.values():
-            if cls.ONCE and sum(type(e) is cls for e in (*model.effects, *active)) > 1:
-                raise RegimeError(f"{source}: more than one {cls.name} at {t:g} s after the ride's start; expected "
-                                  "at most one at a time")
+        if (kind := repeated_once((*model.effects, *active))) is not None:  # two of a kind may follow each other
+            raise RegimeError(f"{source}: more than one {kind} at {t:g} s after the ride's start; expected "
+                              "at most one at a time")
 
 
 def require_one_regime(model: Model, what: str) -> Model:

@@ -77,8 +77,9 @@ def diagnose_ride(ride: Ride, model: Model, fs: float = ANALYSIS_RATE_HZ,
     residual after the effects found changes during the ride."""
     first, end = ride.span_s  # [s after the ride's start]: a part of a ride (--start) starts later
     if model.timed:
-        run = Diagnosis(ride, regimes(model)[0].model, fs, progress)  # the whole ride's data, split and scorer
-        specs = [(r.start_s, r.end_s, (max(r.start_s, first), min(r.end_s, end)), r.model) for r in regimes(model)
+        given = regimes(model)
+        run = Diagnosis(ride, given[0].model, fs, progress)  # the whole ride's data, split and scorer
+        specs = [(r.start_s, r.end_s, (max(r.start_s, first), min(r.end_s, end)), r.model) for r in given
                  if r.end_s > first and r.start_s < end]  # the regimes this ride (or part of one) reaches
         whole = None
     else:
@@ -102,18 +103,18 @@ def diagnose_ride(ride: Ride, model: Model, fs: float = ANALYSIS_RATE_HZ,
             progress(f"the part from {a:.0f} s")
         sub = Diagnosis(ride.window(a, b - a), m, fs, progress).run()
         parts.append(Part(start, stop, (a, b), sub))
-    if whole is not None and (why := _not_better(whole, parts)):
+    timed = _timed(model, parts)
+    if whole is not None and (why := _not_better(whole, parts, timed.notes)):
         return _noted(whole, why)
-    return _combined(run, model, parts, whole)
+    return _combined(run, model, parts, whole, timed)
 
 
-def _not_better(whole: DiagnosisResult, parts: list[Part]) -> str:
+def _not_better(whole: DiagnosisResult, parts: list[Part], notes: list[dict[str, Any]]) -> str:
     """Why the parts diagnosed apart do not replace the whole ride's result ('' when they do): they find
     nothing, find what no realisation switches mid-ride, or do no better on their own held-out stretches than
     the whole ride's model (never an output worse than the one-model result)."""
     if not any(p.new_effects for p in parts):
         return "its parts diagnosed apart find nothing either"
-    notes = _timed(whole.model_in, parts)[3]
     if notes:
         return (f"its parts find {', '.join(str(n['name']) + ':' + str(n['target']) for n in notes)} apart, which "
                 "no realisation switches mid-ride (a sensor's effect, or one that adds a node; see the tracks)")
@@ -152,10 +153,11 @@ def _same(a: Round, b: Round) -> bool:
     return True
 
 
-def _combined(run: Diagnosis, model: Model, parts: list[Part], whole: DiagnosisResult | None) -> DiagnosisResult:
+def _combined(run: Diagnosis, model: Model, parts: list[Part], whole: DiagnosisResult | None,
+              timed: _PartEffects) -> DiagnosisResult:
     """One result of the parts: their effects timed to their regimes, one model of the whole ride."""
-    rounds, timed, whole_ride, notes = _timed(model, parts)
-    final = replace(model, effects=model.effects + tuple(whole_ride), timed=tuple(timed))
+    rounds, notes = timed.rounds, timed.notes
+    final = replace(model, effects=model.effects + tuple(timed.whole_ride), timed=tuple(timed.timed))
     base_ctx = run.context(model)
     ctx = run.context(final)
     warm = run.split.warm
@@ -188,9 +190,18 @@ def _combined(run: Diagnosis, model: Model, parts: list[Part], whole: DiagnosisR
                  "parts": [p.to_dict() for p in parts]})
 
 
-def _timed(model: Model, parts: list[Part]) -> tuple[list[Round], list[TimedEffect], list[Effect],
-                                                      list[dict[str, Any]]]:
-    """The parts' rounds as effects of their regimes: ``(rounds, timed, whole-ride effects, not realised)``."""
+@dataclass(frozen=True)
+class _PartEffects:
+    """The parts' rounds as effects of the whole ride's model."""
+
+    rounds: list[Round]  # as reported, each with the part it acts on
+    timed: list[TimedEffect]  # the model's own timed effects, then the parts'
+    whole_ride: list[Effect]  # found alike in every part
+    notes: list[dict[str, Any]]  # found in one part, and no realisation switches them mid-ride
+
+
+def _timed(model: Model, parts: list[Part]) -> _PartEffects:
+    """The parts' rounds as effects of their regimes, or of the whole ride where every part found them alike."""
     rounds: list[Round] = []
     timed: list[TimedEffect] = list(model.timed)
     whole_ride: list[Effect] = []
@@ -215,7 +226,7 @@ def _timed(model: Model, parts: list[Part]) -> tuple[list[Round], list[TimedEffe
             continue
         timed.append(te)
         rounds.append(replace(r, from_s=p.start_s, until_s=None if math.isinf(p.end_s) else p.end_s))
-    return rounds, timed, whole_ride, notes
+    return _PartEffects(rounds, timed, whole_ride, notes)
 
 
 def _pooled(parts: list[Part], which: str) -> dict[str, Any]:

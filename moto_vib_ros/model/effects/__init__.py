@@ -67,7 +67,7 @@ __all__ = ["EFFECT_TYPES", "AsymmetricDamping", "AttachedMass", "CoulombFriction
            "SensorTimeOffset",
            "Stage",
            "WheelbaseDelay",
-           "check_once", "effect_from_dict", "effects_from_list"]
+           "check_once", "effect_from_dict", "repeated_once"]
 
 
 def effect_from_dict(data: Any, where: str, source: str, names: ModelNames) -> Effect:
@@ -87,20 +87,13 @@ def effect_from_dict(data: Any, where: str, source: str, names: ModelNames) -> E
     return cls.from_dict(data, where, source, names)
 
 
-def effects_from_list(raw: Any, source: str, names: ModelNames) -> tuple[Effect, ...]:
-    if raw is None:
-        return ()
-    if not isinstance(raw, Sequence) or isinstance(raw, str):
-        from moto_vib_ros.model.keys import short
-
-        raise EffectConfigError(f"{source}: field 'effects': got {short(raw)}, expected a list of {{effect: ...}}")
-    out = tuple(effect_from_dict(r, f"effects[{i}]", source, names) for i, r in enumerate(raw))
-    check_once(out, source)
-    return out
+def repeated_once(effects: Sequence[Effect]) -> str | None:
+    """The first kind that allows one effect (:attr:`Effect.ONCE`) held more than once, or None."""
+    return next((cls.name for cls in EFFECT_TYPES.values() if cls.ONCE and sum(type(e) is cls for e in effects) > 1),
+                None)
 
 
 def check_once(effects: Sequence[Effect], source: str) -> None:
     """At most one effect of each kind that allows one (:attr:`Effect.ONCE`)."""
-    for cls in EFFECT_TYPES.values():
-        if cls.ONCE and sum(type(e) is cls for e in effects) > 1:
-            raise EffectConfigError(f"{source}: field 'effects': more than one {cls.name}; expected at most one")
+    if (kind := repeated_once(effects)) is not None:
+        raise EffectConfigError(f"{source}: field 'effects': more than one {kind}; expected at most one")
