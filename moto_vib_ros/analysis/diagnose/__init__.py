@@ -23,11 +23,11 @@
 4. **Report**: ``diagnosis.json``, ``report.md``, figures, and the augmented model YAML; where the verdict
    falls short, where the residual lives (:mod:`.locate`).
 
-Modules: :mod:`.residuals` (alignment, predictions per path, NRMSE), :mod:`.classify` (residual
-statistics), :mod:`.dictionary` (element and structural dictionaries), :mod:`.fitters`,
-:mod:`.element_fits` and :mod:`.structural_fits` (candidate fits), :mod:`.refinement` (least squares,
-SIMEX, intervals), :mod:`.judging` (what is reported), :mod:`.selection` (the loop), :mod:`.locate`,
-:mod:`.result`, :mod:`.report`, :mod:`.figures`.
+Modules: :mod:`.comparisons` (what is compared), :mod:`.residuals` (alignment, predictions per path,
+NRMSE), :mod:`.classify` (residual statistics), :mod:`.dictionary` (element and structural dictionaries),
+:mod:`.fitters`, :mod:`.element_fits` and :mod:`.structural_fits` (candidate fits), :mod:`.refinement`
+(least squares, SIMEX, intervals), :mod:`.judging` (what is reported), :mod:`.selection` (the loop),
+:mod:`.locate`, :mod:`.result`, :mod:`.report`, :mod:`.figures`.
 """
 
 from moto_vib_ros.analysis.diagnose.by_regime import diagnose

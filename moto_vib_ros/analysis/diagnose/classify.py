@@ -19,6 +19,7 @@ import numpy as np
 from scipy import signal
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose.comparisons import MEASURED, Path
 from moto_vib_ros.analysis.diagnose.residuals import RideData, across_seat_names, bandpass, output_names
 from moto_vib_ros.analysis.diagnose.settings import (
     BAND_HZ,
@@ -28,7 +29,6 @@ from moto_vib_ros.analysis.diagnose.settings import (
     DRIFT_SEGMENT_S,
     EVIDENT_EXCESS_RATIO,
     HELD_OUT_STRUCTURE,
-    MEASURED,
     MIN_SHARE,
     NOISE_FLOOR_RATIO,
     NONLINEAR_MIN_SHARE,
@@ -106,7 +106,7 @@ def _holdout_r2(target: np.ndarray, regressors: np.ndarray) -> float:
     return float(1.0 - np.mean((target[n:] - pred) ** 2) / max(np.mean(target[n:] ** 2), 1e-300))
 
 
-def noise_only_residual_psd(model: Model, data: RideData, side: str, out: str
+def noise_only_residual_psd(model: Model, data: RideData, side: Path, out: str
                             ) -> Callable[[np.ndarray], np.ndarray] | None:
     """The residual PSD if the model were right and only the sensors were noisy [unit^2/Hz].
 
@@ -121,7 +121,8 @@ def noise_only_residual_psd(model: Model, data: RideData, side: str, out: str
         return None
     lin = equivalent_linear_model(model)
     name = output_names(lin)[out]
-    ss = mode_state_space(lin, "road" if side == "road" else "imu_seat").select_outputs([name])
+    side = Path(side)
+    ss = mode_state_space(lin, side.realisation).select_outputs([name])
     ends = across_seat_ends(lin) if side != "road" else ()
     road_topics = [T.ROAD_FRONT, T.ROAD_REAR] if data.has_rear else [T.ROAD_FRONT]
     tau = 0.0 if data.has_rear else (InputTransform(model).rear_delay(data.speed) or 0.0)

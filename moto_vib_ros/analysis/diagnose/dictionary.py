@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose.comparisons import Comparison
 from moto_vib_ros.analysis.diagnose.residuals import (
     RideData,
     across_seat_drive,
@@ -31,7 +32,7 @@ class ElementResponses:
 
     element: str
     path: str
-    basis: dict[str, dict[str, np.ndarray]]  # basis name -> comparison key -> (N,) response
+    basis: dict[str, dict[Comparison, np.ndarray]]  # basis name -> comparison -> (N,) response
     v_scale: float
 
 
@@ -79,12 +80,12 @@ def _pair_kinematics(lin: Model, res: Any, u: np.ndarray, t: np.ndarray, realisa
     return out
 
 
-def _with_pad_share(y: np.ndarray, keys: list[str], tension: np.ndarray, across: bool) -> np.ndarray:
+def _with_pad_share(y: np.ndarray, keys: list[Comparison], tension: np.ndarray, across: bool) -> np.ndarray:
     """Born responses ``y`` (N, keys) with an element across the seat's own tension added to the ``force``
     comparisons: the seat pad carries the rider's inertia less that element's force (statespace)."""
     if not across:
         return y
-    return y + np.array([k.endswith(".force") for k in keys], float) * tension[:, None]
+    return y + np.array([k.output == "force" for k in keys], float) * tension[:, None]
 
 
 def path_elements(model: Model, realisation: str) -> list[str]:
@@ -113,7 +114,7 @@ BASES = {
 LINEAR_BASES = ("e", "v")
 
 
-def element_dictionary(model: Model, data: RideData, stop: int, realisation: str, keys: list[str],
+def element_dictionary(model: Model, data: RideData, stop: int, realisation: str, keys: list[Comparison],
                        elements: list[str] | None = None) -> list[ElementResponses]:
     """First-order (Born) responses: the linear model driven by ``-phi(e, v)`` on each element."""
     lin = linear_part(model)
@@ -126,10 +127,10 @@ def element_dictionary(model: Model, data: RideData, stop: int, realisation: str
     for name in elements:
         e, v = kin[name]
         ss = mode_state_space(lin, realisation, [element_tension_input(lin, name)]).select_outputs(
-            [names[k.split(".")[1]] for k in keys])
+            [names[k.output] for k in keys])
         vs = max(1e-3, 0.02 * float(np.std(v)))
         across = name in crossing  # its tension is off the seat pad's force too
-        basis: dict[str, dict[str, np.ndarray]] = {}
+        basis: dict[str, dict[Comparison, np.ndarray]] = {}
         for bname, fn in BASES.items():
             phi = fn(e, v, vs)
             U = np.zeros((stop, ss.n_inputs))
@@ -156,7 +157,7 @@ class StructuralResponses:
     kind: str
     target: str | tuple[str, str]
     path: str
-    basis: dict[str, dict[str, np.ndarray]]
+    basis: dict[str, dict[Comparison, np.ndarray]]
 
 
 def unjoined_pairs(model: Model, realisation: str) -> list[tuple[str, str]]:
@@ -192,7 +193,7 @@ def path_masses(model: Model, realisation: str) -> list[str]:
     return [n for n in lin.node_names if (n in rider) == (realisation == "imu_seat")]
 
 
-def structural_dictionary(model: Model, data: RideData, stop: int, realisation: str, keys: list[str]
+def structural_dictionary(model: Model, data: RideData, stop: int, realisation: str, keys: list[Comparison]
                           ) -> list[StructuralResponses]:
     """Born responses of ``keys`` to a new element between each unjoined pair and to each path node's mass
     (on the linear part of ``model``)."""
@@ -220,7 +221,7 @@ def structural_dictionary(model: Model, data: RideData, stop: int, realisation: 
             vec[lin.node_index(str(target))] = 1.0
             phis = {"a": res[f"acc.{target}"]}
         ss = mode_state_space(lin, realisation, [("change", vec)]).select_outputs(
-            [names[k.split(".")[1]] for k in keys])
+            [names[k.output] for k in keys])
         # an element from the rider to the motorcycle off the seat takes its own force off the seat pad
         across = ends is not None and (ends[0] in rider) != (ends[1] in rider) and lin.seat not in ends
         basis = {}

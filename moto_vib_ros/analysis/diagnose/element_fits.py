@@ -8,6 +8,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from moto_vib_ros.analysis.diagnose.comparisons import Comparison
 from moto_vib_ros.analysis.diagnose.dictionary import ElementResponses
 from moto_vib_ros.analysis.diagnose.fitters import Context
 from moto_vib_ros.analysis.diagnose.residuals import span_len
@@ -28,18 +29,18 @@ class FirstOrder:
         self.ctx = ctx
         self.span = ctx.split.fit
         self.total = ctx.fit_cost
-        self._weighted: dict[str, tuple[np.ndarray, float]] = {}
+        self._weighted: dict[Comparison, tuple[np.ndarray, float]] = {}
 
-    def _residual(self, key: str) -> tuple[np.ndarray, float]:
+    def _residual(self, key: Comparison) -> tuple[np.ndarray, float]:
         """(weighted band-passed residual, weight 1 / rms of the measurement) of comparison ``key``."""
         if key not in self._weighted:
             ctx, span = self.ctx, self.span
-            m_bp = ctx.scorer.bp(ctx.meas[key.split(".")[1]])[span]
+            m_bp = ctx.scorer.bp(ctx.meas[key.output])[span]
             w = 1.0 / math.sqrt(np.mean(m_bp**2))
             self._weighted[key] = ((m_bp - ctx.scorer.bp(ctx.pred[key])[span]) * w, w)
         return self._weighted[key]
 
-    def of(self, basis: dict[str, dict[str, np.ndarray]]) -> Callable[[Sequence[str]], tuple[np.ndarray, float]]:
+    def of(self, basis: dict[str, dict[Comparison, np.ndarray]]) -> Callable[[Sequence[str]], tuple[np.ndarray, float]]:
         keys = list(next(iter(basis.values())))
         b = np.concatenate([self._residual(k)[0] for k in keys])
         n = span_len(self.span)
@@ -58,7 +59,7 @@ class FirstOrder:
 
         return lsq
 
-    def one_column(self, keys: Sequence[str]) -> Callable[[Sequence[np.ndarray]], tuple[float, float]]:
+    def one_column(self, keys: Sequence[Comparison]) -> Callable[[Sequence[np.ndarray]], tuple[float, float]]:
         """``fit(responses)`` -> ``(coefficient, predicted fit cost)`` of a single regressor, its full-length
         response per comparison of ``keys``: :meth:`of`'s regression by two dot products, for screening many
         candidate columns against one residual."""

@@ -35,14 +35,14 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
     fig, axes = plt.subplots(len(keys), 1, figsize=(8, 2.4 * len(keys)), squeeze=False)
     hold = run.split.hold
     for ax, k in zip(axes[:, 0], keys, strict=True):
-        out_k = k.split(".")[1]
+        out_k = k.output
         for ctx, label, style in ((before, "before", BEFORE), (after, "after", AFTER)):
             r = (ctx.meas[out_k] - ctx.pred[k])[hold]
             f, S = signal.welch(r, d.fs, nperseg=int(8 * d.fs))
             ax.loglog(f[1:], S[1:], label=f"residual {label}", **style)
         f, S = signal.welch(before.meas[out_k][hold], d.fs, nperseg=int(8 * d.fs))
         ax.loglog(f[1:], S[1:], "k:", label="measured")
-        floor = noise_only_residual_psd(regimes(result.final_model)[0].model, d, k.split(".")[0], out_k)
+        floor = noise_only_residual_psd(regimes(result.final_model)[0].model, d, k.path, out_k)
         if floor is not None:  # what the classification judges the residual against
             ax.loglog(f[1:], floor(f[1:]), color="0.4", lw=0.8, ls="--", label="noise floor (sensors alone)")
         ax.set_xlim(*BAND_HZ)  # the analysis band: nothing outside it is fitted or judged
@@ -89,7 +89,7 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
         return files
     # Time series of the fitted effect's contribution
     k = keys[0]
-    out_k = k.split(".")[1]
+    out_k = k.output
     n = int(5 * d.fs)
     sl = slice(hold.start, hold.start + n)
     fig, ax = plt.subplots(figsize=(8, 3))

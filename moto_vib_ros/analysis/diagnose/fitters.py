@@ -13,6 +13,7 @@ import numpy as np
 from scipy import interpolate, optimize, signal
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose.comparisons import Comparison, Path
 from moto_vib_ros.analysis.diagnose.residuals import (
     Predictions,
     RideData,
@@ -24,7 +25,7 @@ from moto_vib_ros.analysis.diagnose.residuals import (
     road_inputs,
 )
 from moto_vib_ros.analysis.diagnose.result import Round, effect_parameters
-from moto_vib_ros.analysis.diagnose.settings import BAND_HZ, MEASURED
+from moto_vib_ros.analysis.diagnose.settings import BAND_HZ
 from moto_vib_ros.dsp.sensor_filter import SensorFilter
 from moto_vib_ros.dynamics.simulate import simulate
 from moto_vib_ros.dynamics.statespace import mode_state_space, rider_chain
@@ -107,14 +108,14 @@ def fit_wheelbase_delay(ctx: Context) -> Fit | None:
         return None
     stop, span = ctx.fit_stop, ctx.split.fit
     t = d.t[:stop]
-    keys = [k for k in ctx.pred if k.startswith("road.")]
+    keys = [k for k in ctx.pred if k.path is Path.ROAD]
     lin = linear_part(ctx.model)
     names = output_names(lin)
     u = road_inputs(ctx.model, d, stop)
     rear_only = simulate(mode_state_space(lin, "road"), t, np.column_stack([np.zeros(stop), u[:, 0]]),
-                         outputs=[names[k.split(".")[1]] for k in keys])
+                         outputs=[names[k.output] for k in keys])
     base = {k: ctx.pred[k][:stop] - rear_only.y[:, i] for i, k in enumerate(keys)}
-    meas_bp = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]][:stop])[span] for k in keys}
+    meas_bp = {k: ctx.scorer.bp(ctx.meas[k.output][:stop])[span] for k in keys}
     rear_bp = [ctx.scorer.bp(rear_only.y[:, i]) for i in range(len(keys))]
     base_bp = {k: ctx.scorer.bp(base[k])[span] for k in keys}
     splines = [interpolate.CubicSpline(t, r) for r in rear_bp]
@@ -143,7 +144,7 @@ def fit_sensor_time_offsets(ctx: Context) -> list[Fit]:
     span = ctx.split.fit
     t = d.t
     tt = t[span]
-    bp_m = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]]) for k in ctx.pred}
+    bp_m = {k: ctx.scorer.bp(ctx.meas[k.output]) for k in ctx.pred}
     bp_p = {k: ctx.scorer.bp(v) for k, v in ctx.pred.items()}
     norm = {k: float(np.mean(bp_m[k][span] ** 2)) for k in ctx.pred}
     # Splines over the fit span and the search range around it only (a spline's end conditions reach a
@@ -157,15 +158,14 @@ def fit_sensor_time_offsets(ctx: Context) -> list[Fit]:
     for topic in d.topics:
         if (topic in done and topic in drifting) or (topic == T.ROAD_FRONT and d.has_rear):
             continue  # with a measured rear the front's share would need its own run: skipped
-        moves_meas = {k for k in ctx.pred if MEASURED[k.split(".")[1]] == topic}
-        moves_pred = {k for k in ctx.pred if (k.startswith("road.") and topic in (T.ROAD_FRONT, T.ROAD_REAR))
-                      or (k.startswith("rider.") and topic == T.IMU_SEAT)}
+        moves_meas = {k for k in ctx.pred if k.topic == topic}
+        moves_pred = {k for k in ctx.pred if topic in k.path.drivers}
         if not moves_meas and not moves_pred:
             continue
         fixed = sum(float(np.mean((bp_m[k][span] - bp_p[k][span]) ** 2)) / norm[k]
                     for k in ctx.pred if k not in moves_meas | moves_pred)
 
-        def cost(delta: float | np.ndarray, mm: set[str] = moves_meas, mp: set[str] = moves_pred,
+        def cost(delta: float | np.ndarray, mm: set[Comparison] = moves_meas, mp: set[Comparison] = moves_pred,
                  fixed: float = fixed, sel: slice = slice(None)) -> float:
             c = fixed
             for k in mm | mp:
@@ -195,15 +195,15 @@ SENSORS = (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)  # the measured outputs' sensor
 
 
 def sensor_comparisons(ctx: Context, topics: tuple[str, ...], done: set[str]
-                       ) -> list[tuple[str, set[str], set[str]]]:
+                       ) -> list[tuple[str, set[Comparison], set[Comparison]]]:
     """``(topic, compared, driven)`` of each sensor in ``topics`` the ride has and ``done`` leaves: the
     comparisons measured by it, and those whose prediction it drives (the seat IMU of the rider path)."""
     out = []
     for topic in topics:
         if topic in done or not ctx.data.has(topic):
             continue
-        mm = {k for k in ctx.pred if MEASURED[k.split(".")[1]] == topic}
-        mp = {k for k in ctx.pred if k.startswith("rider.") and topic == T.IMU_SEAT}
+        mm = {k for k in ctx.pred if k.topic == topic}
+        mp = {k for k in ctx.pred if k.path is Path.RIDER and topic == T.IMU_SEAT}
         if mm or mp:
             out.append((topic, mm, mp))
     return out
@@ -217,12 +217,12 @@ def fit_sensor_gains(ctx: Context) -> list[Fit]:
     d = ctx.data
     done = set(InputTransform(ctx.model).gains(d.topics))
     span = ctx.split.fit
-    bp_m = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]])[span] for k in ctx.pred}
+    bp_m = {k: ctx.scorer.bp(ctx.meas[k.output])[span] for k in ctx.pred}
     bp_p = {k: ctx.scorer.bp(v)[span] for k, v in ctx.pred.items()}
     fits = []
     for topic, mm, mp in sensor_comparisons(ctx, SENSORS, done):
 
-        def cost(log_g: float, mm: set[str] = mm, mp: set[str] = mp) -> float:
+        def cost(log_g: float, mm: set[Comparison] = mm, mp: set[Comparison] = mp) -> float:
             g = math.exp(log_g)  # NRMSE^2 of each comparison, as Scorer.cost: normalised by its measurement
             c = 0.0
             for k in ctx.pred:
@@ -254,7 +254,7 @@ def fit_sensor_lowpasses(ctx: Context, topics: tuple[str, ...] = SENSORS) -> lis
     done = set(InputTransform(ctx.model).filtered(d.topics))
     stop, q = ctx.fit_stop, SCREEN_STEP
     span = slice(-(-ctx.split.fit.start // q), None)  # the fit span on the screening grid
-    bp_m = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]][:stop])[::q][span] for k in ctx.pred}
+    bp_m = {k: ctx.scorer.bp(ctx.meas[k.output][:stop])[::q][span] for k in ctx.pred}
     bp_p = {k: ctx.scorer.bp(v[:stop])[::q] for k, v in ctx.pred.items()}
     norm = {k: max(float(np.mean(m**2)), 1e-30) for k, m in bp_m.items()}
     fs = d.fs / q
@@ -263,7 +263,7 @@ def fit_sensor_lowpasses(ctx: Context, topics: tuple[str, ...] = SENSORS) -> lis
         fixed = sum(float(np.mean((bp_m[k] - bp_p[k][span]) ** 2)) / norm[k] for k in ctx.pred
                     if k not in mm | mp)
 
-        def cost(log_fc: float, form: tuple[str, int], mm: set[str] = mm, mp: set[str] = mp,
+        def cost(log_fc: float, form: tuple[str, int], mm: set[Comparison] = mm, mp: set[Comparison] = mp,
                  fixed: float = fixed) -> float:
             filt = SensorFilter(form[0], form[1], math.exp(log_fc))
             c = fixed
@@ -332,17 +332,17 @@ def fit_engine_harmonics(ctx: Context, peaks_hz: list[float]) -> list[Fit]:
         return []
     lin = equivalent_linear_model(ctx.model)
     rider = set(rider_chain(lin)) | {lin.seat}
-    keys = [k for k in ctx.pred if k.startswith("road.")]
+    keys = [k for k in ctx.pred if k.path is Path.ROAD]
     names = output_names(lin)
     span = ctx.split.fit  # 60 s at most: a frequency to 1e-3 Hz needs no more, and the grid search scans it
     tt = d.t[span]
-    resid = {k: ctx.scorer.bp(ctx.meas[k.split(".")[1]] - ctx.pred[k])[span] for k in keys}
-    w = {k: 1.0 / math.sqrt(np.mean(ctx.scorer.bp(ctx.meas[k.split(".")[1]])[span] ** 2)) for k in keys}
+    resid = {k: ctx.scorer.bp(ctx.meas[k.output] - ctx.pred[k])[span] for k in keys}
+    w = {k: 1.0 / math.sqrt(np.mean(ctx.scorer.bp(ctx.meas[k.output])[span] ** 2)) for k in keys}
     fits: list[tuple[EngineHarmonic, Fit]] = []
     for node in (n for n in lin.node_names if n not in rider):
         vec = np.zeros(len(lin.nodes))
         vec[lin.node_index(node)] = 1.0
-        ss = mode_state_space(lin, "road", [("h", vec)]).select_outputs([names[k.split(".")[1]] for k in keys])
+        ss = mode_state_space(lin, "road", [("h", vec)]).select_outputs([names[k.output] for k in keys])
         if np.max(np.abs(ss.frequency_response(np.array([5.0]))[0, :, -1])) < 1e-9:
             continue  # no path from this node to the outputs
 

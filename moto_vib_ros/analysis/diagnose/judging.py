@@ -12,6 +12,7 @@ import numpy as np
 from scipy import linalg
 
 from moto_vib_ros.analysis.diagnose.classify import noise_only_residual_psd
+from moto_vib_ros.analysis.diagnose.comparisons import Comparison
 from moto_vib_ros.analysis.diagnose.fitters import Context
 from moto_vib_ros.analysis.diagnose.refinement import (
     BLOCK_S,
@@ -66,7 +67,7 @@ class Judging:
         per = self.holdout_block_costs_by_comparison(ctx)
         return np.sum(list(per.values()), axis=0) if per else np.zeros(1)
 
-    def holdout_block_costs_by_comparison(self, ctx: Context) -> dict[str, np.ndarray]:
+    def holdout_block_costs_by_comparison(self, ctx: Context) -> dict[Comparison, np.ndarray]:
         """Each comparison's held-out cost per BLOCK_S block (whole blocks only)."""
         hold = self.split.hold
         blk = (np.arange(span_len(hold)) / self.data.fs // BLOCK_S).astype(int)
@@ -75,7 +76,7 @@ class Judging:
         blk = np.where(inside, blk, 0)
         out = {}
         for key, p in ctx.pred.items():
-            m = self.scorer.bp(head(ctx.meas[key.split(".")[1]], p.size))[hold]
+            m = self.scorer.bp(head(ctx.meas[key.output], p.size))[hold]
             r2 = (m - self.scorer.bp(p)[hold]) ** 2 / max(float(np.mean(m**2)), 1e-30)
             out[key] = np.bincount(blk, r2 * inside, n) / np.bincount(blk, inside, n)
         return out
@@ -91,7 +92,7 @@ class Judging:
             se = float(np.std(d, ddof=1) / math.sqrt(d.size)) if d.size > 1 else 0.0
             if float(np.mean(d)) > max(WORSE_T * se, TIE * float(np.mean(b0[key]))):
                 worse.append(key)
-        return sorted(worse)
+        return sorted(str(k) for k in worse)
 
     def improves(self, before: Context, after: Context) -> bool:
         """Whether ``after`` is a real improvement on the held-out part: the comparisons it changes lose at
@@ -112,12 +113,12 @@ class Judging:
         t = float(np.mean(d) / (np.std(d, ddof=1) / math.sqrt(d.size))) if d.size > 1 and np.std(d) > 0 else 0.0
         return gain >= MIN_GAIN and t >= SIGNIFICANCE_T
 
-    def noise_cost(self, ctx: Context, key: str) -> float:
+    def noise_cost(self, ctx: Context, key: Comparison) -> float:
         """The held-out cost sensor noise alone would leave on comparison ``key`` (0 when no floor is read):
         the noise-only residual PSD (:func:`noise_only_residual_psd`) over the band, over the measured power."""
         if key not in self._noise_cost:
-            side, out = key.split(".")
-            psd = noise_only_residual_psd(ctx.model, self.data, side, out)
+            out = key.output
+            psd = noise_only_residual_psd(ctx.model, self.data, key.path, out)
             cost = 0.0
             if psd is not None:
                 f = np.linspace(BAND_HZ[0], BAND_HZ[1], 400)
@@ -126,11 +127,11 @@ class Judging:
             self._noise_cost[key] = cost
         return self._noise_cost[key]
 
-    def noise_power(self, ctx: Context) -> dict[str, float]:
+    def noise_power(self, ctx: Context) -> dict[Comparison, float]:
         """Per comparison the band-passed residual power sensor noise alone leaves (:meth:`noise_cost` times the
         held-out measured power)."""
         hold = self.split.hold
-        return {k: self.noise_cost(ctx, k) * float(np.mean(self.scorer.bp(ctx.meas[k.split(".")[1]])[hold] ** 2))
+        return {k: self.noise_cost(ctx, k) * float(np.mean(self.scorer.bp(ctx.meas[k.output])[hold] ** 2))
                 for k in ctx.pred}
 
     @staticmethod

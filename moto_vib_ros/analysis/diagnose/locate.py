@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from moto_vib_ros.analysis.diagnose.classify import ResidualStats
+from moto_vib_ros.analysis.diagnose.comparisons import Comparison
 from moto_vib_ros.analysis.diagnose.dictionary import LINEAR_BASES, ElementResponses, StructuralResponses
 from moto_vib_ros.analysis.diagnose.fitters import Context
 from moto_vib_ros.analysis.diagnose.settings import PATHS
@@ -17,7 +18,7 @@ KIND = {"linear_coherent": "linear (coherent with the inputs)", "nonlinear": "no
         "independent_excitation": "independent of the inputs (an excitation of its own)"}
 
 
-def _patterns(elements: list[ElementResponses], structural: list[StructuralResponses], key: str
+def _patterns(elements: list[ElementResponses], structural: list[StructuralResponses], key: Comparison
               ) -> list[tuple[str, list[np.ndarray]]]:
     out = []
     for er in elements:
@@ -43,8 +44,8 @@ def locate_residual(ctx: Context, stats: dict[str, ResidualStats], elements: lis
     for path, st in stats.items():
         if st.residual_class == "noise":
             continue
-        side, q = PATHS[path]
-        key = f"{side}.{q}"
+        key = PATHS[path]
+        q = key.output
         if key not in ctx.pred:
             continue
         r = (ctx.scorer.bp(ctx.meas[q]) - ctx.scorer.bp(ctx.pred[key]))[span]

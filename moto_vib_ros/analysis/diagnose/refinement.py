@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from scipy import optimize, stats
 
-from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose.comparisons import Comparison, Path
 from moto_vib_ros.analysis.diagnose.fitters import Context
 from moto_vib_ros.analysis.diagnose.residuals import Split, measured, predict
 from moto_vib_ros.analysis.diagnose.settings import FIT_SPAN_S, NONLINEAR_FIT_SPAN_S
@@ -50,7 +50,7 @@ SUB = 4  # every 4th sample of the 400 Hz grid: 100 Hz, five times the band's up
 LEVEL = 0.95
 
 
-def effect_paths(ctx: Context, effect: Effect) -> tuple[str, ...]:
+def effect_paths(ctx: Context, effect: Effect) -> tuple[Path, ...]:
     """The paths an effect changes: the rider path (driven by the measured seat) only when it acts on the
     rider's side of the seat; a model-wide or input effect changes both."""
     lin = linear_part(ctx.model)
@@ -64,11 +64,11 @@ def effect_paths(ctx: Context, effect: Effect) -> tuple[str, ...]:
     elif getattr(effect, "node", None) is not None:
         ends = (str(target),)
     else:
-        return ("road", "rider")
-    return ("road", "rider") if any(x in rider for x in ends) else ("road",)
+        return (Path.ROAD, Path.RIDER)
+    return (Path.ROAD, Path.RIDER) if any(x in rider for x in ends) else (Path.ROAD,)
 
 
-def joint_paths(ctx: Context, effects: tuple[Effect, ...]) -> tuple[str, ...]:
+def joint_paths(ctx: Context, effects: tuple[Effect, ...]) -> tuple[Path, ...]:
     """The paths any of ``effects`` changes."""
     return tuple(sorted({p for e in effects for p in effect_paths(ctx, e)}))
 
@@ -137,7 +137,7 @@ class SpanProblem:
 
     ctx: Context
     span: slice
-    paths: tuple[str, ...]
+    paths: tuple[Path, ...]
 
     @classmethod
     def of(cls, ctx: Context, effect: Effect, span_s: float) -> SpanProblem:
@@ -149,16 +149,16 @@ class SpanProblem:
         return cls(ctx, fit_subspan(ctx.split, ctx.data.fs, span_s), joint_paths(ctx, effects))
 
     def __post_init__(self) -> None:
-        self.keys = [k for k in self.ctx.pred if k.split(".")[0] in self.paths]
+        self.keys = [k for k in self.ctx.pred if k.path in self.paths]
         self._stop = self.span.stop
-        self._meas_cache: dict[tuple, dict[str, np.ndarray]] = {}
+        self._meas_cache: dict[tuple, dict[Comparison, np.ndarray]] = {}
 
-    def _meas_bp(self, model: Model) -> dict[str, np.ndarray]:
+    def _meas_bp(self, model: Model) -> dict[Comparison, np.ndarray]:
         inputs = InputTransform(model)
         key = inputs.clock_key(self.ctx.data.topics)  # only the sensor effects move the measurement
         if key not in self._meas_cache:
             meas = measured(model, self.ctx.data, self._stop)
-            self._meas_cache[key] = {k: self.ctx.scorer.bp(meas[k.split(".")[1]])[self.span] for k in self.keys}
+            self._meas_cache[key] = {k: self.ctx.scorer.bp(meas[k.output])[self.span] for k in self.keys}
         return self._meas_cache[key]
 
     @property
@@ -337,7 +337,7 @@ def simex_correct_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: flo
     if (laws and not element_laws) or not (laws or scales):
         return effects, None
     paths = joint_paths(ctx, effects)
-    topics = ([T.ROAD_FRONT, T.ROAD_REAR] if "road" in paths else []) + ([T.IMU_SEAT] if "rider" in paths else [])
+    topics = [tp for p in paths for tp in p.drivers]
     topics = [tp for tp in topics if ctx.data.has(tp) and ctx.data.noise_density(tp)]
     if not topics:
         return effects, None

@@ -14,12 +14,12 @@ from scipy import interpolate, signal
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.alignment import AlignedRide, AlignmentError
+from moto_vib_ros.analysis.diagnose.comparisons import MEASURED, Comparison, Path
 from moto_vib_ros.analysis.diagnose.settings import (
     ANALYSIS_RATE_HZ,
     BAND_HZ,
     FIT_SPAN_S,
     INTEGRATION_SUBSTEPS,
-    MEASURED,
     MODEL_OUTPUT,
     OUTPUTS,
     TRAIN_FRACTION,
@@ -96,7 +96,7 @@ class Split:
 # Predictions per path
 
 
-Predictions = dict[str, np.ndarray]  # "road.seat", "rider.head", ... -> dynamic prediction on the grid
+Predictions = dict[Comparison, np.ndarray]  # the dynamic prediction of each comparison on the grid
 
 
 def output_names(model: Model) -> dict[str, str]:
@@ -188,34 +188,32 @@ def across_seat_drive(model: Model, data: RideData, stop: int, road: dict[str, n
     return np.column_stack([road[a][:stop] - (road[b][:stop] if b else 0.0) for a, b in columns])
 
 
-def predict(model: Model, data: RideData, stop: int | None = None, paths: Sequence[str] = ("road", "rider")
+def predict(model: Model, data: RideData, stop: int | None = None, paths: Sequence[Path] = (Path.ROAD, Path.RIDER)
             ) -> Predictions:
     """Dynamic predictions of every available comparison on ``data.t[:stop]``."""
     stop = data.t.size if stop is None else stop
     out: Predictions = {}
     names = output_names(model)
-    rider = "rider" in paths and "seat" in data.measured and bool({"head", "force"} & set(data.measured))
+    rider = Path.RIDER in paths and "seat" in data.measured and bool({"head", "force"} & set(data.measured))
     ends = across_seat_names(model)[0] if rider else []
     road: dict[str, np.ndarray] | None = None
-    if "road" in paths and data.has_road:
+    if Path.ROAD in paths and data.has_road:
         road = _integrated(model, data, stop, "road", list(dict.fromkeys([names[k] for k in OUTPUTS] + ends)))
         for k in OUTPUTS:
             if k in data.measured:
-                out[f"road.{k}"] = road[names[k]]
+                out[Comparison(Path.ROAD, k)] = road[names[k]]
     if rider:
         keys = [k for k in ("head", "force") if k in data.measured]
         res = _integrated(model, data, stop, "imu_seat", [names[k] for k in keys],
                           across_seat_drive(model, data, stop, road))
         for k in keys:
-            out[f"rider.{k}"] = res[names[k]]
+            out[Comparison(Path.RIDER, k)] = res[names[k]]
     return as_compared(model, data, out)
 
 
-def driving_topics(data: RideData, path: str) -> tuple[str, ...]:
+def driving_topics(data: RideData, path: Path) -> tuple[str, ...]:
     """The measured streams that drive a path's prediction."""
-    if path == "rider":
-        return (T.IMU_SEAT,)
-    return (T.ROAD_FRONT, T.ROAD_REAR) if data.has_rear else (T.ROAD_FRONT,)
+    return tuple(tp for tp in path.drivers if tp in data.topics)
 
 
 def as_compared(model: Model, data: RideData, pred: Predictions) -> Predictions:
@@ -226,9 +224,8 @@ def as_compared(model: Model, data: RideData, pred: Predictions) -> Predictions:
         return pred
     out = {}
     for key, p in pred.items():
-        path, q = key.split(".")
         try:
-            out[key] = inputs.as_compared(p, data.fs, MEASURED[q], driving_topics(data, path))
+            out[key] = inputs.as_compared(p, data.fs, key.topic, driving_topics(data, key.path))
         except ValueError as exc:
             raise DiagnosisError(str(exc)) from None
     return out
@@ -258,10 +255,10 @@ class Scorer:
         self._bp[key] = (weakref.ref(x, lambda _ref: self._bp.pop(key, None)), y)
         return y
 
-    def nrmse(self, meas: dict[str, np.ndarray], pred: Predictions, span: slice) -> dict[str, float]:
+    def nrmse(self, meas: dict[str, np.ndarray], pred: Predictions, span: slice) -> dict[Comparison, float]:
         out = {}
         for key, p in pred.items():
-            m = self.bp(head(meas[key.split(".")[1]], p.size))[span]
+            m = self.bp(head(meas[key.output], p.size))[span]
             r = m - self.bp(p)[span]
             out[key] = float(np.sqrt(np.mean(r**2) / max(np.mean(m**2), 1e-30)))
         return out

@@ -16,6 +16,7 @@ import numpy as np
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose import refinement
 from moto_vib_ros.analysis.diagnose.classify import ResidualStats, classify_residual, noise_only_residual_psd
+from moto_vib_ros.analysis.diagnose.comparisons import Comparison, Path
 from moto_vib_ros.analysis.diagnose.dictionary import (
     BASES,
     LINEAR_BASES,
@@ -105,12 +106,12 @@ class Diagnosis(Judging):
         nr = self.scorer.nrmse(ctx.meas, ctx.pred, self.split.hold)
 
         def pick(k: str) -> float | None:
-            v = nr.get(f"road.{k}", nr.get(f"rider.{k}"))
+            v = nr.get(Comparison(Path.ROAD, k), nr.get(Comparison(Path.RIDER, k)))
             return round(v, 5) if v is not None else None
 
         out: dict[str, Any] = {"seat_nrmse": pick("seat"), "head_nrmse": pick("head"), "force_nrmse": pick("force")}
         out.update(self.curve_errors(ctx.model))
-        out["by_comparison"] = {k: round(v, 5) for k, v in nr.items()}
+        out["by_comparison"] = {str(k): round(v, 5) for k, v in nr.items()}
         return out
 
     def curve_errors(self, model: Model) -> dict[str, float | None]:
@@ -162,15 +163,15 @@ class Diagnosis(Judging):
         stats = {}
         dicts: dict[str, list[ElementResponses]] = {}
         structural: dict[str, list[StructuralResponses]] = {}
-        for path, (side, out) in PATHS.items():
-            key = f"{side}.{out}"
+        for path, key in PATHS.items():
+            side, out = key.path, key.output
             if key not in ctx.pred:
                 continue
-            if side == "road" and out != "seat" and "rider." + out in ctx.pred:
+            if side is Path.ROAD and out != "seat" and Comparison(Path.RIDER, out) in ctx.pred:
                 continue  # the rider path covers head and force when the seat is measured
-            realisation = "road" if side == "road" else "imu_seat"
+            realisation = side.realisation
             if realisation not in dicts:
-                keys = [k for k in ctx.pred if k.startswith(side + ".")]
+                keys = [k for k in ctx.pred if k.path is side]
                 # built on the linear part: the same for every model sharing it, offsets and delay
                 cache_key = (realisation, stop, tuple(keys), repr(linear_part(ctx.model)), repr(inputs_tf.effects))
                 if cache_key not in self._dictionaries:
@@ -181,7 +182,7 @@ class Diagnosis(Judging):
             # Coherence is taken with the exogenous inputs: on the rider path the seat motion is partly
             # the rider's own doing (feedback), so a rider-made residual is coherent with it but not
             # with the road; the road is the instrument whenever it was measured.
-            exo = ([T.ROAD_FRONT] + ([T.ROAD_REAR] if d.has_rear else [])) if d.has_road else [T.IMU_SEAT]
+            exo = [tp for tp in (Path.ROAD if d.has_road else Path.RIDER).drivers if d.has(tp)]
             inputs = [d.true(tp, inputs_tf, slice(0, stop))[seg] for tp in exo]
             floors = [d.noise_density(tp) for tp in exo]
             lin = [er.basis[b][key][seg] for er in dicts[realisation] for b in LINEAR_BASES]

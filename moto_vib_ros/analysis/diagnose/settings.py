@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose.comparisons import Comparison, Path
 from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model.effects import EFFECT_TYPES
 
@@ -38,13 +38,12 @@ MIN_SHARE = 0.2  # a component must carry this share of the residual power to na
 HELD_OUT_STRUCTURE = 0.05  # held-out share of the whole residual power the nonlinear dictionary adds
 NONLINEAR_MIN_SHARE = 0.1  # held-out share beyond the linear dictionary that names a residual nonlinear
 OUTPUTS = ("seat", "head", "force")
-MEASURED = {"seat": T.IMU_SEAT, "head": T.IMU_HEAD, "force": T.SEAT_FORCE}
-PATHS = {"road_to_seat": ("road", "seat"), "seat_to_head": ("rider", "head"), "seat_to_force": ("rider", "force"),
-         "road_to_head": ("road", "head"), "road_to_force": ("road", "force")}
+# the residual paths the report names, each one comparison
+PATHS = {"road_to_seat": Comparison(Path.ROAD, "seat"), "seat_to_head": Comparison(Path.RIDER, "head"),
+         "seat_to_force": Comparison(Path.RIDER, "force"), "road_to_head": Comparison(Path.ROAD, "head"),
+         "road_to_force": Comparison(Path.ROAD, "force")}
 PRIOR = tuple(EFFECT_TYPES)  # the order equally good explanations are preferred in (the registry's)
 MODEL_OUTPUT = {"seat": "acc.{seat}", "head": "acc.{head}", "force": "seat_force"}
-
-
 
 
 class DiagnosisError(MotoVibError):

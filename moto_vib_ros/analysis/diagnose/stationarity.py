@@ -28,7 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from moto_vib_ros.analysis.diagnose.residuals import Scorer, head
+from moto_vib_ros.analysis.diagnose.comparisons import Comparison
+from moto_vib_ros.analysis.diagnose.residuals import Predictions, Scorer, head
 
 __all__ = ["ALPHA", "BLOCK_S", "MIN_RATIO", "ChangePoint", "Stationarity", "change_point", "stationarity"]
 
@@ -44,14 +45,14 @@ BOOTSTRAPS = 400
 class ChangePoint:
     """One comparison's residual cost changes at ``at_s`` [s from the ride's first sample] by ``ratio``."""
 
-    comparison: str
+    comparison: Comparison
     at_s: float
     interval_s: tuple[float, float]
     ratio: float  # cost after / cost before
     p_value: float
 
     def to_dict(self) -> dict[str, object]:
-        return {"comparison": self.comparison, "at_s": round(self.at_s, 2),
+        return {"comparison": str(self.comparison), "at_s": round(self.at_s, 2),
                 "interval_s": [round(self.interval_s[0], 2), round(self.interval_s[1], 2)],
                 "cost_ratio": round(self.ratio, 4), "p_value": round(self.p_value, 5)}
 
@@ -60,7 +61,7 @@ class ChangePoint:
 class Stationarity:
     """The test's outcome for one ride and model: what was tested and the changes found."""
 
-    tested: tuple[str, ...]
+    tested: tuple[Comparison, ...]
     blocks: int
     changes: tuple[ChangePoint, ...]
 
@@ -70,7 +71,7 @@ class Stationarity:
 
     def to_dict(self) -> dict[str, object]:
         return {"block_s": BLOCK_S, "blocks": self.blocks, "alpha": ALPHA, "min_cost_ratio": MIN_RATIO,
-                "tested": list(self.tested), "stationary": self.stationary,
+                "tested": [str(k) for k in self.tested], "stationary": self.stationary,
                 "changes": [c.to_dict() for c in self.changes]}
 
 
@@ -109,16 +110,16 @@ def change_point(series: np.ndarray, n_tests: int, rng: np.random.Generator) -> 
     return k, p, shift, (math.floor(lo), math.ceil(hi))
 
 
-def stationarity(meas: dict[str, np.ndarray], pred: dict[str, np.ndarray], scorer: Scorer, start: int, fs: float,
-                 t0_offset_s: float, noise_power: dict[str, float] | None = None) -> Stationarity:
+def stationarity(meas: dict[str, np.ndarray], pred: Predictions, scorer: Scorer, start: int, fs: float,
+                 t0_offset_s: float, noise_power: dict[Comparison, float] | None = None) -> Stationarity:
     """Test every comparison's residual from sample ``start`` (past the model's start from rest) to the end;
     times are reported from the ride's first sample (``t0_offset_s`` is ``start``'s time from it).
     ``noise_power``: per comparison, the band-passed residual power sensor noise alone leaves (0 if absent)."""
     rng = np.random.default_rng(20261224)  # fixed: a diagnosis is reproducible
     per = round(BLOCK_S * fs)
-    errors: dict[str, tuple[np.ndarray, float]] = {}
+    errors: dict[Comparison, tuple[np.ndarray, float]] = {}
     for key, p in pred.items():
-        m = scorer.bp(head(meas[key.split(".")[1]], p.size))[start:]
+        m = scorer.bp(head(meas[key.output], p.size))[start:]
         r = m - scorer.bp(p)[start:]
         n = r.size // per
         if n < 2 * MIN_SIDE_BLOCKS:

@@ -13,6 +13,7 @@ import pytest
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose import residuals
+from moto_vib_ros.analysis.diagnose.comparisons import Comparison, Path
 from moto_vib_ros.analysis.diagnose.refinement import refine_effect
 from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, measured, predict
 from moto_vib_ros.analysis.diagnose.selection import Diagnosis
@@ -56,7 +57,7 @@ def test_predictions_of_a_noise_free_ride_equal_the_exact_plant(quiet_ride, monk
     assert max(nrmse.values()) < 0.002, nrmse
     monkeypatch.setattr(residuals, "INTEGRATION_SUBSTEPS", 1)
     coarse = Scorer(data).nrmse(measured(model, data), predict(model, data), span)
-    assert coarse["road.seat"] > 0.005, coarse  # the error this grid removes (not vacuous)
+    assert coarse[Comparison(Path.ROAD, "seat")] > 0.005, coarse  # the error this grid removes (not vacuous)
 
 
 def test_a_seat_clock_on_a_noise_free_ride_is_fitted_within_two_microseconds(quiet_ride):
