@@ -54,11 +54,12 @@ def main() -> None:
             bag = write_ride(Path(tmp) / f"ride{seed}", Plant.paper(), out, t, front, rear, RATES, seed,
                              warmup_s=1.0)
             run = Diagnosis(load_bag(bag), load_model())
-            ctx = run.context(run.base_model)
+            ctx = run.problem.context(run.problem.base_model)
             t0 = time.perf_counter()
             eff = refine_effect(ctx, AsymmetricDamping("rear_suspension", 3000.0, 5000.0), NONLINEAR_FIT_SPAN_S,
                                 max_nfev=8)
-            eff, iv = run.corrected_with_intervals(ctx, eff, NONLINEAR_FIT_SPAN_S, element_laws=not args.uncorrected)
+            eff, iv = run.judge.corrected_with_intervals(ctx, eff, NONLINEAR_FIT_SPAN_S,
+                                                         element_laws=not args.uncorrected)
             took = time.perf_counter() - t0
             own = parameter_intervals(ctx, eff.fitted_form(), NONLINEAR_FIT_SPAN_S)  # the sandwich alone
             hits["c_compression"] += iv.contains("c_compression", cc)

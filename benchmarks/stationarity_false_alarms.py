@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.analysis.diagnose.selection import Diagnosis
+from moto_vib_ros.analysis.diagnose.problem import Problem
 from moto_vib_ros.analysis.diagnose.stationarity import stationarity
 from moto_vib_ros.model import load_model
 from moto_vib_ros.recording.dataset import load_bag
@@ -67,7 +67,7 @@ def main() -> None:
                 out = {k: (1 - w) * out[k] + w * other[k] for k in out}
             bag = write_ride(Path(tmp) / f"ride{i}", plant, out, t, front, rear, rates, 5000 + i, speed=speed,
                              label="stationarity measurement")
-            d = Diagnosis(load_bag(bag), load_model(), 400.0)
+            d = Problem(load_bag(bag), load_model(), 400.0)
             ctx = d.context(d.base_model)
             since = float(d.data.t[d.split.warm]) - d.ride.start_s  # from the ride's first sample, as diagnose
             st = stationarity(ctx.meas, ctx.pred, ctx.scorer, d.split.warm, d.data.fs, since, d.noise_power(ctx))

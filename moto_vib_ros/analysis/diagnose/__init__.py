@@ -1,33 +1,43 @@
-"""``moto-vib diagnose``: trace the residual between model and measurement to a physical effect.
+"""``moto-vib diagnose``: trace the residual between model and measurement to the effect the model lacks.
 
-1. **Residual by path.** The model runs on the bag's measured inputs, streams aligned by
-   ``header.stamp`` on one grid (:class:`~moto_vib_ros.analysis.alignment.AlignedRide`): road -> seat,
-   head, force (the full model) and measured seat -> head, force (the rider chain, ``imu_seat``
-   realisation). Errors are NRMSE over the 0.5-20 Hz band (zero-phase band-pass of both signals) on a
-   held-out final part of the ride.
-2. **Characterise** each path's residual (:func:`classify_residual`): residual autocorrelation and
-   residual-input cross-correlation with 99 % bounds (as MATLAB ``resid``); multiple coherence with
-   the inputs (the linear-coherent share, bias corrected); a dictionary of nonlinear functions of the
-   predicted element motions (``e^3``, ``|v| v``, ``v [v > 0]``, ``sign v``) fed through the model,
-   fitted on one half and scored on the other (the nonlinear share); narrowband peaks of the
-   incoherent spectrum (independent excitation); and the level against the white floor above the
-   band (noise). Class: ``linear_coherent``, ``nonlinear``, ``independent_excitation`` or ``noise``.
-3. **Trace** it to an effect of :mod:`moto_vib_ros.model.effects`: every candidate is fitted
-   (``scipy.optimize``) on the training part; element and structural effects (an element's k, c; a new
-   element; a node's mass) are screened first by their first-order (Born) regression and the best refined
-   by least squares on the full integration. A candidate is reported only when resolved (95 % interval
-   without its null, above the streams' resolution) and significant on the held-out part (``MIN_GAIN`` of
-   the cost above noise of the comparisons it changes, paired t over 3 s blocks, BIC); equally good ones
-   go to the simpler kind. Added effects are refitted together at the end, and one that only trades off
-   is removed.
-4. **Report**: ``diagnosis.json``, ``report.md``, figures, and the augmented model YAML; where the verdict
-   falls short, where the residual lives (:mod:`.locate`).
+A diagnosis is seven stages, each a function of the values the one before made (:mod:`.stages`):
 
-Modules: :mod:`.comparisons` (what is compared), :mod:`.residuals` (alignment, predictions per path,
-NRMSE), :mod:`.classify` (residual statistics), :mod:`.dictionary` (element and structural dictionaries),
-:mod:`.fitters`, :mod:`.element_fits` and :mod:`.structural_fits` (candidate fits), :mod:`.refinement`
-(least squares, SIMEX, intervals), :mod:`.judging` (what is reported), :mod:`.selection` (the loop),
-:mod:`.locate`, :mod:`.result`, :mod:`.report`, :mod:`.figures`.
+1. **prepare** (:class:`.problem.Problem`): the ride's streams aligned by ``header.stamp`` on one 400 Hz
+   grid (:class:`~moto_vib_ros.analysis.alignment.AlignedRide`), split into warm-up, a training part
+   and a held-out final part.
+2. **evaluate** (:meth:`.problem.Problem.context` -> :class:`.fitters.Context`, :meth:`~.problem.Problem.errors`):
+   the model run on the measured inputs along two paths (:class:`.comparisons.Path`): road -> seat,
+   head, force (the full model) and measured seat -> head, force (the rider chain); each
+   :class:`.comparisons.Comparison` scored as its NRMSE over the 0.5-20 Hz band (zero-phase band-pass
+   of both signals).
+3. **characterise** (:meth:`.problem.Problem.characterise` -> :class:`.stages.Characterisation`): each
+   path's residual (:func:`.classify.classify_residual`): autocorrelation and cross-correlation with the
+   inputs (99 % bounds, as MATLAB ``resid``); multiple coherence with the inputs (the linear share, bias
+   corrected); first-order responses to nonlinear functions of the predicted element motions
+   (``e^3``, ``|v| v``, ``v [v > 0]``, ``sign v``), fitted on one half and scored on the other (the
+   nonlinear share); narrowband peaks of the incoherent spectrum; and the level against what the sensors'
+   noise alone leaves. Class: ``linear_coherent``, ``nonlinear``, ``independent_excitation`` or ``noise``.
+4. **propose** (:func:`.sources.propose`, one source per family of :mod:`moto_vib_ros.model.effects` in
+   :data:`.sources.SOURCES`) -> :class:`.fitters.Fit`: every candidate fitted on the training part;
+   element and structural effects screened first by their first-order (Born) regression and the best
+   refined by least squares on the full integration (:mod:`.refinement`).
+5. **judge** (:class:`.judging.Judge` -> :class:`.stages.Judgement`): refitted with the effects added
+   before it, significant on the held-out part (``MIN_GAIN`` of the cost above noise of the comparisons
+   it changes, paired t over 3 s blocks), resolved (a 95 % interval without its null, corrected for the
+   inputs' noise by SIMEX; above the streams' resolution; no parameter at its bound) and never leaving a
+   comparison worse than the model given.
+6. **select** (:meth:`.selection.Diagnosis.select` -> :class:`.stages.Choice`): of the candidates that
+   pass, the best on the held-out part, the simpler kind among equally good ones, if it lowers the BIC.
+   Stages 2-6 repeat while the residual is more than noise.
+7. **finalise** (:mod:`.finalise`, :meth:`.selection.Diagnosis.finalise` -> :class:`.result.DiagnosisResult`):
+   the added effects refitted together (one that only trades off removed), their joint intervals, the
+   accepted set never worse than the model given; the verdict, where the residual left lives
+   (:mod:`.locate`), whether one model holds all through the ride (:mod:`.stationarity`) and the found
+   parameters over the ride (:mod:`.tracks`).
+
+A ride whose residual changes part-way is diagnosed part by part, as one model of the whole ride
+(:mod:`.by_regime`, which :func:`diagnose` is). :mod:`.report` writes ``diagnosis.json``, ``report.md``
+and its figures (:mod:`.figures`), and the augmented model YAML. Every threshold is in :mod:`.settings`.
 """
 
 from moto_vib_ros.analysis.diagnose.by_regime import diagnose

@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from moto_vib_ros.analysis.diagnose.problem import Problem
 from moto_vib_ros.analysis.diagnose.residuals import span_len
 from moto_vib_ros.analysis.diagnose.result import DiagnosisResult, Round
 from moto_vib_ros.analysis.diagnose.selection import Diagnosis
@@ -46,6 +47,7 @@ class Part:
     end_s: float
     window: tuple[float, float]  # the stretch diagnosed (start, end) [s after the ride's start]
     result: DiagnosisResult
+    problem: Problem  # the part as diagnosed, on which the whole ride's model is judged too
 
     @property
     def new_effects(self) -> tuple[Effect, ...]:
@@ -53,7 +55,7 @@ class Part:
 
     @property
     def holdout_s(self) -> float:
-        return span_len(self.result.run.split.hold) / self.result.run.data.fs
+        return span_len(self.problem.split.hold) / self.problem.data.fs
 
     def to_dict(self) -> dict[str, Any]:
         r = self.result
@@ -78,12 +80,13 @@ def diagnose_ride(ride: Ride, model: Model, fs: float = ANALYSIS_RATE_HZ,
     first, end = ride.span_s  # [s after the ride's start]: a part of a ride (--start) starts later
     if model.timed:
         given = regimes(model)
-        run = Diagnosis(ride, given[0].model, fs, progress)  # the whole ride's data, split and scorer
+        problem = Problem(ride, given[0].model, fs, progress)  # the whole ride's data, split and scorer
         specs = [(r.start_s, r.end_s, (max(r.start_s, first), min(r.end_s, end)), r.model) for r in given
                  if r.end_s > first and r.start_s < end]  # the regimes this ride (or part of one) reaches
         whole = None
     else:
-        whole = Diagnosis(ride, model, fs, progress).run()
+        run = Diagnosis(ride, model, fs, progress)
+        problem, whole = run.problem, run.run()
         change = _change(whole)
         if change is None:
             return whole
@@ -91,7 +94,6 @@ def diagnose_ride(ride: Ride, model: Model, fs: float = ANALYSIS_RATE_HZ,
         if lo - first < MIN_PART_S or end - hi < MIN_PART_S:
             return _noted(whole, f"parts of {lo - first:.0f} s and {end - hi:.0f} s either side of the change at "
                           f"{change.at_s:.1f} s: too short to diagnose apart (at least {MIN_PART_S:g} s each)")
-        run = whole.run
         at = round(change.at_s, 2)  # as the report gives it: the moment is known to a block (3 s)
         specs = [(0.0, at, (first, lo), model), (at, math.inf, (hi, end), model)]
     parts = []
@@ -101,12 +103,12 @@ def diagnose_ride(ride: Ride, model: Model, fs: float = ANALYSIS_RATE_HZ,
                               f"least {MIN_PART_S:g} s to diagnose it")
         if progress:
             progress(f"the part from {a:.0f} s")
-        sub = Diagnosis(ride.window(a, b - a), m, fs, progress).run()
-        parts.append(Part(start, stop, (a, b), sub))
+        sub = Diagnosis(ride.window(a, b - a), m, fs, progress)
+        parts.append(Part(start, stop, (a, b), sub.run(), sub.problem))
     timed = _timed(model, parts)
     if whole is not None and (why := _not_better(whole, parts, timed.notes)):
         return _noted(whole, why)
-    return _combined(run, model, parts, whole, timed)
+    return _combined(problem, model, parts, whole, timed)
 
 
 def _not_better(whole: DiagnosisResult, parts: list[Part], notes: list[dict[str, Any]]) -> str:
@@ -120,11 +122,11 @@ def _not_better(whole: DiagnosisResult, parts: list[Part], notes: list[dict[str,
                 "no realisation switches mid-ride (a sensor's effect, or one that adds a node; see the tracks)")
     better = False
     for p in parts:
-        run = p.result.run
-        one_model = run.context(whole.final_model)
-        if run.made_worse(one_model, p.result.final_ctx):
+        problem = p.problem
+        one_model = problem.context(whole.final_model)
+        if problem.made_worse(one_model, p.result.final_ctx):
             return f"the part from {p.window[0]:.0f} s does worse on its held-out stretch than the whole ride's model"
-        better = better or run.improves(one_model, p.result.final_ctx)
+        better = better or problem.improves(one_model, p.result.final_ctx)
     return "" if better else "no part does better on its held-out stretch than the whole ride's model"
 
 
@@ -153,17 +155,17 @@ def _same(a: Round, b: Round) -> bool:
     return True
 
 
-def _combined(run: Diagnosis, model: Model, parts: list[Part], whole: DiagnosisResult | None,
+def _combined(problem: Problem, model: Model, parts: list[Part], whole: DiagnosisResult | None,
               timed: _PartEffects) -> DiagnosisResult:
     """One result of the parts: their effects timed to their regimes, one model of the whole ride."""
     rounds, notes = timed.rounds, timed.notes
     final = replace(model, effects=model.effects + tuple(timed.whole_ride), timed=tuple(timed.timed))
-    base_ctx = run.context(model)
-    ctx = run.context(final)
-    warm = run.split.warm
-    since = float(run.data.t[warm]) - run.ride.start_s
-    steady = {k: stationarity(c.meas, c.pred, c.scorer, warm, run.data.fs, since,
-                              run.noise_power(replace(c, model=regimes(c.model)[0].model)))  # the sensors' floor
+    base_ctx = problem.context(model)
+    ctx = problem.context(final)
+    warm = problem.split.warm
+    since = float(problem.data.t[warm]) - problem.ride.start_s
+    steady = {k: stationarity(c.meas, c.pred, c.scorer, warm, problem.data.fs, since,
+                              problem.noise_power(replace(c, model=regimes(c.model)[0].model)))  # the sensors' floor
               for k, c in (("before", base_ctx), ("after", ctx))}
     verdicts = [p.result.verdict for p in parts]
     if all(v == "no_significant_residual" for v in verdicts):
@@ -179,11 +181,12 @@ def _combined(run: Diagnosis, model: Model, parts: list[Part], whole: DiagnosisR
                             and p.result.stats_after[k].residual_class != "noise"), s)
                    for k, s in first.stats_after.items()}
     return DiagnosisResult(
-        bag=run.data.path, synthetic=run.ride.synthetic, model_in=model, final_model=final,
-        analysis_rate_hz=run.data.fs, split=first.split, rounds=rounds,
+        bag=problem.data.path, synthetic=problem.ride.synthetic, model_in=model, final_model=final,
+        analysis_rate_hz=problem.data.fs, split=first.split, rounds=rounds,
         error_before=_pooled(parts, "error_before"), error_after=_pooled(parts, "error_after"),
         stats_before=whole.stats_before if whole else first.stats_before, stats_after=stats_after, verdict=verdict,
-        run=run, base_ctx=base_ctx, final_ctx=ctx, residual_location=[],
+        base_ctx=base_ctx, final_ctx=ctx, measured_curves=problem.curves_of(final), segments=problem.segments(),
+        residual_location=[],
         not_reported=[*notes, *(n for p in parts for n in p.result.not_reported)], stationarity=steady, tracks=[],
         regimes={"whole_ride": None if whole is None else {
                      "verdict": whole.verdict, "effects": [r.effect.label for r in whole.rounds]},

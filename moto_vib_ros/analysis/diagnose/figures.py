@@ -15,7 +15,6 @@ from moto_vib_ros.analysis.diagnose.classify import noise_only_residual_psd
 from moto_vib_ros.analysis.diagnose.result import DiagnosisResult
 from moto_vib_ros.analysis.diagnose.settings import BAND_HZ
 from moto_vib_ros.analysis.validate import model_magnitude
-from moto_vib_ros.model.realisation import InputTransform
 from moto_vib_ros.model.regimes import regimes
 
 UNITS = {"seat": "m/s^2", "head": "m/s^2", "force": "N"}  # the measured outputs' units
@@ -27,13 +26,12 @@ AFTER = {"lw": 1.0}
 def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
     """Residual spectra, curves and the fitted effect's contribution before/after, as PNGs in ``out``."""
     files = []
-    run = result.run
-    d = run.data
     before = result.base_ctx
     after = result.final_ctx
+    d = after.data
     keys = list(before.pred)
     fig, axes = plt.subplots(len(keys), 1, figsize=(8, 2.4 * len(keys)), squeeze=False)
-    hold = run.split.hold
+    hold = after.split.hold
     for ax, k in zip(axes[:, 0], keys, strict=True):
         out_k = k.output
         for ctx, label, style in ((before, "before", BEFORE), (after, "after", AFTER)):
@@ -56,11 +54,7 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
     plt.close(fig)
     files.append("residual_spectra.png")
     # Curves before/after: STH and AM of the (equivalent linear) model vs measured
-    try:
-        # the measured curves at the final model's true sample times, as its curve errors were scored
-        curves = run.measured_curves(InputTransform(result.final_model))
-    except ValueError:
-        curves = {}
+    curves = result.measured_curves  # at the final model's true sample times, as its curve errors were scored
     if curves:
         fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
         for ax, q in zip(axes, ("sth", "am"), strict=True):

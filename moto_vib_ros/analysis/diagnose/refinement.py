@@ -33,21 +33,24 @@ from scipy import optimize, stats
 from moto_vib_ros.analysis.diagnose.comparisons import Comparison, Path
 from moto_vib_ros.analysis.diagnose.fitters import Context
 from moto_vib_ros.analysis.diagnose.residuals import Split, measured, predict
-from moto_vib_ros.analysis.diagnose.settings import FIT_SPAN_S, NONLINEAR_FIT_SPAN_S
+from moto_vib_ros.analysis.diagnose.settings import (
+    FIT_NFEV,
+    FIT_SPAN_S,
+    INTERVAL_BLOCK_S,
+    LEVEL,
+    NONLINEAR_FIT_NFEV,
+    NONLINEAR_FIT_SPAN_S,
+    SIMEX_ELEMENT_LAWS,
+    SIMEX_REPLICATES,
+    SIMEX_SCALES,
+    SUB,
+)
 from moto_vib_ros.dynamics.statespace import rider_chain
 from moto_vib_ros.model import Model
 from moto_vib_ros.model.effects import Effect, Stage
 from moto_vib_ros.model.realisation import InputTransform, element_ends, linear_part
 
-SIMEX_SCALES = (1.0, 2.0)  # added input noise variance, in units of the measured floor
-SIMEX_REPLICATES = 4
-# element-law candidates are not corrected, the accepted laws are (each replicate integrates the law:
-# benchmarks/element_law_coverage.py measures what correcting them buys and costs)
-SIMEX_ELEMENT_LAWS = False
-SIMEX_ACCEPTED_LAWS = True
-BLOCK_S = 3.0  # the residual's correlation time is ~2 s (the band's low edge): blocks a little longer
-SUB = 4  # every 4th sample of the 400 Hz grid: 100 Hz, five times the band's upper edge
-LEVEL = 0.95
+BLOCK_S = INTERVAL_BLOCK_S
 
 
 def effect_paths(ctx: Context, effect: Effect) -> tuple[Path, ...]:
@@ -188,7 +191,7 @@ class SpanProblem:
         return np.tile(b, len(self.keys))
 
 
-def refine_effect(ctx: Context, effect: Effect, span_s: float, max_nfev: int = 8) -> Effect:
+def refine_effect(ctx: Context, effect: Effect, span_s: float, max_nfev: int = NONLINEAR_FIT_NFEV) -> Effect:
     """Least squares of the effect's fitted parameters (in its fit space) on the first ``span_s`` of the fit
     span."""
     prob = SpanProblem.of(ctx, effect, span_s)
@@ -196,7 +199,7 @@ def refine_effect(ctx: Context, effect: Effect, span_s: float, max_nfev: int = 8
     return build(_solve(prob, z0, build, max_nfev, xtol=1e-4, ftol=1e-5))
 
 
-def refine_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: float, max_nfev: int = 12
+def refine_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: float, max_nfev: int = FIT_NFEV
                    ) -> tuple[Effect, ...]:
     """Least squares of several effects' fitted parameters at once, added to ``ctx.model`` in this order."""
     prob = SpanProblem.of_several(ctx, effects, span_s)
@@ -351,7 +354,7 @@ def simex_correct_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: flo
         for _ in range(SIMEX_REPLICATES):
             noisy = ctx.data.with_added_noise(topics, scale, rng)
             nctx = Context(ctx.model, noisy, ctx.split, ctx.scorer, ctx.meas, ctx.pred)  # type: ignore[arg-type]
-            zs.append(_solve(SpanProblem(nctx, span, paths), z0, build, 12 * len(effects), xtol=1e-5, ftol=1e-6,
+            zs.append(_solve(SpanProblem(nctx, span, paths), z0, build, FIT_NFEV * len(effects), xtol=1e-5, ftol=1e-6,
                               jacobian_at_start=True))
         zs_a = np.array(zs)
         means.append(zs_a.mean(axis=0))

@@ -14,7 +14,6 @@ from moto_vib_ros.model.effects import Effect
 
 if TYPE_CHECKING:
     from moto_vib_ros.analysis.diagnose.fitters import Context
-    from moto_vib_ros.analysis.diagnose.selection import Diagnosis
     from moto_vib_ros.analysis.diagnose.tracks import ParameterTrack
 
 
@@ -67,9 +66,10 @@ class DiagnosisResult:
     stats_before: dict[str, ResidualStats]
     stats_after: dict[str, ResidualStats]
     verdict: str
-    run: Diagnosis  # the run's data and contexts, for the figures
-    base_ctx: Context
-    final_ctx: Context
+    base_ctx: Context  # the model given on the ride's grid: its predictions and the measurements they meet
+    final_ctx: Context  # ... and the final model
+    measured_curves: dict[str, Any] = field(default_factory=dict)  # STH/AM/DPMI as the final model's sensors see
+    segments: dict[str, Any] = field(default_factory=dict)  # the ride's time lines, when its stamps jump
     residual_location: list[dict[str, Any]] = field(default_factory=list)  # what is left, where (not explained)
     not_reported: list[dict[str, Any]] = field(default_factory=list)  # candidates refused, and why
     stationarity: dict[str, Stationarity] = field(default_factory=dict)  # "before", "after": the residual's changes
@@ -96,6 +96,5 @@ class DiagnosisResult:
             "stationarity": {k: v.to_dict() for k, v in self.stationarity.items()},
             "tracks": [tr.to_dict() for tr in self.tracks],
             **({"regimes": self.regimes} if self.regimes is not None else {}),
-            **({"segments": self.run.ride.segments_summary(), "stamp_jumps": self.run.ride.stamp_jumps,
-                "segments_note": self.run.ride.segments_note()} if self.run.ride.segments else {}),
+            **self.segments,
         }

@@ -29,6 +29,22 @@ AT_BOUND = 0.03  # a fitted value within 3 % of its parameter's bound, or an int
 TIE = 0.02  # held-out costs within 2 % are equally good whatever the noise: the simpler explanation is taken
 WORSE_T = 2.0  # a comparison is left worse when its held-out blocks' cost rises by 2 standard errors (and TIE)
 CHECKED_CANDIDATES = 5  # best fits per round checked for significance and on the held-out part
+CHECK_WITHIN = 1.5  # ... those whose fit cost is within this factor of the best one's
+REPORTED_CANDIDATES = 8  # best fits of a round the report lists beside the one accepted
+ELEMENT_SCREEN_MARGIN = 1.2  # a first-order element fit is integrated when within 20 % of the best integrated fit
+QUICK_FIT_NFEV = 4  # least-squares evaluations of the short fits that rank element candidates
+NONLINEAR_FIT_NFEV = 8  # ... of the refinement of the element candidate ranked best
+FIT_NFEV = 12  # ... of every other refinement (structural changes, reduced and joint refits)
+# Intervals and the input-noise correction (refinement.py)
+LEVEL = 0.95  # of every interval
+INTERVAL_BLOCK_S = 3.0  # the residual's correlation time is ~2 s (the band's low edge): blocks a little longer
+SUB = 4  # least squares on every 4th sample of the 400 Hz grid: 100 Hz, five times the band's upper edge
+SIMEX_SCALES = (1.0, 2.0)  # added input noise variance, in units of the measured floor
+SIMEX_REPLICATES = 4
+# element-law candidates are not corrected, the accepted laws are (each replicate integrates the law:
+# benchmarks/element_law_coverage.py measures what correcting them buys and costs)
+SIMEX_ELEMENT_LAWS = False
+SIMEX_ACCEPTED_LAWS = True
 DRIFT_BAND_HZ = (0.1, 0.45)  # under the band: where the sensors' drift is read on the residual
 DRIFT_SEGMENT_S = 16.0  # ... with Welch segments this long (0.0625 Hz bins, six of them there)
 DRIFT_EVIDENT = 3.0  # ... and counted when the residual there is this far above the white floors (median)

@@ -28,26 +28,26 @@ BAG = Path(__file__).resolve().parents[3] / "bags" / "iso8608_class_c"
 def run():
     model = load_model()
     d = Diagnosis(load_bag(BAG), model)
-    return d, d.context(model), model
+    return d, d.problem.context(model), model
 
 
 def test_the_model_given_is_not_worse_than_itself(run):
     d, base, _ = run
-    assert d.made_worse(base, base) == []
+    assert d.problem.made_worse(base, base) == []
 
 
 def test_a_much_heavier_rider_leaves_the_rider_path_worse(run):
     d, base, model = run
-    heavy = d.context(model.with_effects(RiderMassScale(1.3)))
-    worse = d.made_worse(base, heavy)
+    heavy = d.problem.context(model.with_effects(RiderMassScale(1.3)))
+    worse = d.problem.made_worse(base, heavy)
     assert {"rider.head", "rider.force"} <= set(worse), worse
-    back = d.made_worse(heavy, base)  # the model given is the better one on the rider path
+    back = d.problem.made_worse(heavy, base)  # the model given is the better one on the rider path
     assert not {"rider.head", "rider.force"} & set(back), back
 
 
 def test_a_change_within_the_blocks_noise_is_not_worse(run):
     d, base, model = run
-    assert d.made_worse(base, d.context(model.with_effects(RiderMassScale(1.0005)))) == []
+    assert d.problem.made_worse(base, d.problem.context(model.with_effects(RiderMassScale(1.0005)))) == []
 
 
 def test_an_accepted_set_worse_than_the_model_given_loses_its_last_effects(run):
@@ -56,11 +56,13 @@ def test_an_accepted_set_worse_than_the_model_given_loses_its_last_effects(run):
     d, base, model = run
     heavy, fine = RiderMassScale(1.3), RiderMassScale(1.0005)
     rounds = [Round(heavy, {}, {}, 0.0, 0.0, 0.0, 0.0)]
-    before = len(d.rejected)
-    kept, ctx = without_worse(d, base, model.with_effects(heavy), d.context(model.with_effects(heavy)), rounds)
-    assert kept.effects == model.effects and rounds == [] and d.made_worse(base, ctx) == []
-    (said,) = d.rejected[before:]
+    before = len(d.judge.rejected)
+    with_heavy = model.with_effects(heavy)
+    kept, ctx = without_worse(d.judge, base, with_heavy, d.problem.context(with_heavy), rounds)
+    assert kept.effects == model.effects and rounds == [] and d.problem.made_worse(base, ctx) == []
+    (said,) = d.judge.rejected[before:]
     assert said["name"] == "rider_mass_scale" and "worse on the held-out part than the model given" in said["reason"]
     rounds = [Round(fine, {}, {}, 0.0, 0.0, 0.0, 0.0)]
-    kept, _ = without_worse(d, base, model.with_effects(fine), d.context(model.with_effects(fine)), rounds)
-    assert kept.effects == (fine,) and len(rounds) == 1 and len(d.rejected) == before + 1
+    with_fine = model.with_effects(fine)
+    kept, _ = without_worse(d.judge, base, with_fine, d.problem.context(with_fine), rounds)
+    assert kept.effects == (fine,) and len(rounds) == 1 and len(d.judge.rejected) == before + 1

@@ -233,11 +233,11 @@ def test_an_accepted_damper_laws_intervals_cover_over_ten_noise_seeds(tmp_path):
         bag = write_ride(tmp_path / f"ride{seed}", Plant.paper(), out, t, front, shifted(front, 0.15),
                          _rates(400, 400, 400, 400), seed, warmup_s=1.0)
         run = Diagnosis(load_bag(bag), load_model())
-        ctx = run.context(run.base_model)
+        ctx = run.problem.context(run.problem.base_model)
         eff = refine_effect(ctx, AsymmetricDamping("rear_suspension", 3000.0, 5000.0), NONLINEAR_FIT_SPAN_S,
                             max_nfev=8)
-        _, raw = run.corrected_with_intervals(ctx, eff, NONLINEAR_FIT_SPAN_S, element_laws=False)
-        _, iv = run.corrected_with_intervals(ctx, eff, NONLINEAR_FIT_SPAN_S, element_laws=True)
+        _, raw = run.judge.corrected_with_intervals(ctx, eff, NONLINEAR_FIT_SPAN_S, element_laws=False)
+        _, iv = run.judge.corrected_with_intervals(ctx, eff, NONLINEAR_FIT_SPAN_S, element_laws=True)
         for k, truth in (("c_compression", cc), ("c_rebound", cr)):
             hits[k] += iv.contains(k, truth)
             raw_hits[k] += raw.contains(k, truth)

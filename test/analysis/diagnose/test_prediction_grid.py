@@ -62,7 +62,8 @@ def test_predictions_of_a_noise_free_ride_equal_the_exact_plant(quiet_ride, monk
 
 def test_a_seat_clock_on_a_noise_free_ride_is_fitted_within_two_microseconds(quiet_ride):
     run = Diagnosis(load_bag(quiet_ride), load_model())
-    fitted = refine_effect(run.context(run.base_model), SensorTimeOffset(T.IMU_SEAT, 0.007), 60.0, max_nfev=30)
+    ctx = run.problem.context(run.problem.base_model)
+    fitted = refine_effect(ctx, SensorTimeOffset(T.IMU_SEAT, 0.007), 60.0, max_nfev=30)
     assert fitted.offset_s == pytest.approx(0.008, abs=2e-6)  # 400 Hz first-order hold: 7.944 ms
 
 

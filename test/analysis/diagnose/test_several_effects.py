@@ -88,6 +88,7 @@ def test_joint_intervals_cover_two_effects_over_ten_noise_seeds(tmp_path):
     Conditional intervals (each given the other's fitted value, the noise correction of the mass alone), on
     these ten rides, held the delay in 3 of 10 (the mass in 10): the noisy road biases the mass's gain, the
     delay trades against it, and only a correction of both together removes that."""
+    from moto_vib_ros.analysis.diagnose.finalise import joint_intervals
     from moto_vib_ros.analysis.diagnose.refinement import refine_jointly
     from moto_vib_ros.analysis.diagnose.selection import Diagnosis
     from moto_vib_ros.model.effects import MassChange, WheelbaseDelay
@@ -105,8 +106,8 @@ def test_joint_intervals_cover_two_effects_over_ten_noise_seeds(tmp_path):
                          300 + seed, speed=10.0, label="two undeclared effects")
         run = Diagnosis(load_bag(bag), load_model())
         start = (WheelbaseDelay(0.125), MassChange("chassis", 1.2))
-        effs = refine_jointly(run.context(run.base_model), start, 60.0, max_nfev=30)
-        (_, iv_d), (_, iv_m) = run.joint_intervals(run.base_model.with_effects(*effs), 0, effs)
+        effs = refine_jointly(run.problem.context(run.problem.base_model), start, 60.0, max_nfev=30)
+        (_, iv_d), (_, iv_m) = joint_intervals(run.judge, run.problem.base_model.with_effects(*effs), 0, effs)
         hits["delay_s"] += iv_d.contains("delay_s", tau)
         hits["factor"] += iv_m.contains("factor", factor)
         widths.append([(iv_d.high - iv_d.low)[0] / tau, (iv_m.high - iv_m.low)[0] / factor])
@@ -121,6 +122,7 @@ def test_joint_intervals_of_a_wheelbase_and_a_seat_clock_cover_over_ten_noise_se
     /imu/seat 12 ms late, ten noise seeds: fitted together with joint intervals (as diagnose's joint refit),
     the clock's 12 ms inside its 95 % interval in >= 8 of 10, and the wheelbase's 1.35 m. With the inputs held
     linear on the 400 Hz grid the clock came out 35-65 us early in every seed and 0 of 6 intervals held it."""
+    from moto_vib_ros.analysis.diagnose.finalise import joint_intervals
     from moto_vib_ros.analysis.diagnose.refinement import refine_jointly
     from moto_vib_ros.analysis.diagnose.selection import Diagnosis
     from moto_vib_ros.model.effects import SensorTimeOffset, WheelbaseDelay
@@ -138,9 +140,10 @@ def test_joint_intervals_of_a_wheelbase_and_a_seat_clock_cover_over_ten_noise_se
                          511 + seed, speed=v, stamp_offsets={T.IMU_SEAT: 0.012}, label="two undeclared effects")
         run = Diagnosis(load_bag(bag), load_model())
         start = (WheelbaseDelay(0.14, wheelbase_m=1.3), SensorTimeOffset(T.IMU_SEAT, 0.011))
-        fitted = refine_jointly(run.context(run.base_model), tuple(e.fitted_form() for e in start), 60.0, max_nfev=30)
-        effs = tuple(s.with_fitted(f, run.data.speed) for s, f in zip(start, fitted, strict=True))
-        (_, iv_d), (_, iv_o) = run.joint_intervals(run.base_model.with_effects(*effs), 0, effs)
+        ctx = run.problem.context(run.problem.base_model)
+        fitted = refine_jointly(ctx, tuple(e.fitted_form() for e in start), 60.0, max_nfev=30)
+        effs = tuple(s.with_fitted(f, run.problem.data.speed) for s, f in zip(start, fitted, strict=True))
+        (_, iv_d), (_, iv_o) = joint_intervals(run.judge, run.problem.base_model.with_effects(*effs), 0, effs)
         lo, hi = iv_d.derived["wheelbase_m"]
         hits["wheelbase_m"] += lo <= 1.35 <= hi
         hits["offset_s"] += iv_o.contains("offset_s", 0.012)

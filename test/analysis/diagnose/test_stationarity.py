@@ -14,7 +14,7 @@ import pytest
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose import diagnose
-from moto_vib_ros.analysis.diagnose.selection import Diagnosis
+from moto_vib_ros.analysis.diagnose.problem import Problem
 from moto_vib_ros.analysis.diagnose.stationarity import ALPHA, change_point, stationarity
 from moto_vib_ros.cli import main
 from moto_vib_ros.model import load_model
@@ -65,7 +65,7 @@ def _ride(tmp_path, seed: int, change: bool, seconds: float = 100.0):
 
 @pytest.mark.parametrize("seed", [311, 312, 313, 314])
 def test_a_clean_ride_is_stationary(tmp_path, seed):
-    d = Diagnosis(load_bag(_ride(tmp_path, seed, False)), load_model(), 400.0)
+    d = Problem(load_bag(_ride(tmp_path, seed, False)), load_model(), 400.0)
     ctx = d.context(d.base_model)
     st = stationarity(ctx.meas, ctx.pred, ctx.scorer, d.split.warm, d.data.fs, d.split.warm / d.data.fs,
                       d.noise_power(ctx))

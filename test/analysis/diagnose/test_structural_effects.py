@@ -120,9 +120,9 @@ def test_a_clean_ride_with_drifting_sensors_gets_no_effect(tmp_path):
 def test_an_offset_below_a_tenth_of_a_sample_is_not_reported(tmp_path):
     bag = _ride(tmp_path, Plant.paper(), 8, _rates(400, 400, 400, 400))
     run = Diagnosis(load_bag(bag), load_model())
-    ctx = run.context(run.base_model)
-    assert run.significant(ctx, SensorTimeOffset(T.IMU_SEAT, -40e-6)) is None  # a hundredth of 2.5 ms
-    assert "resolution" in run.rejected[-1]["reason"]
+    ctx = run.problem.context(run.problem.base_model)
+    assert run.judge.significant(ctx, SensorTimeOffset(T.IMU_SEAT, -40e-6)) is None  # a hundredth of 2.5 ms
+    assert "resolution" in run.judge.rejected[-1]["reason"]
 
 
 def test_intervals_cover_the_true_value_over_ten_noise_seeds(tmp_path):
@@ -135,9 +135,9 @@ def test_intervals_cover_the_true_value_over_ten_noise_seeds(tmp_path):
     for seed in range(10):
         bag = _ride(tmp_path, plant, 100 + seed, _rates(400, 400, 400, 400), duration_s=40.0)
         run = Diagnosis(load_bag(bag), load_model())
-        ctx = run.context(run.base_model)
+        ctx = run.problem.context(run.problem.base_model)
         eff = refine_effect(ctx, MissingElement(("front_wheel", "chassis"), 20000.0, 500.0), 60.0, max_nfev=20)
-        eff, iv = run.corrected_with_intervals(ctx, eff, 60.0)
+        eff, iv = run.judge.corrected_with_intervals(ctx, eff, 60.0)
         hits["stiffness"] += iv.contains("stiffness", k)
         hits["damping"] += iv.contains("damping", c)
         widths.append((iv.high - iv.low) / iv.value)
