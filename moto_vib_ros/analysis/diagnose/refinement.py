@@ -340,7 +340,7 @@ def simex_correct_jointly(ctx: Context, effects: tuple[Effect, ...], span_s: flo
     if (laws and not element_laws) or not (laws or scales):
         return effects, None
     paths = joint_paths(ctx, effects)
-    topics = [tp for p in paths for tp in p.drivers]
+    topics = [tp for p in (Path.ROAD, Path.RIDER) if p in paths for tp in p.drivers]  # the noise draws' order
     topics = [tp for tp in topics if ctx.data.has(tp) and ctx.data.noise_density(tp)]
     if not topics:
         return effects, None
