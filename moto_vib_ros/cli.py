@@ -378,6 +378,7 @@ def _version() -> str:
         return "(source tree)"
 
 
+# one table of every command and option, in --help's order: long, and read top to bottom
 def build_parser() -> argparse.ArgumentParser:
     ap = OneLineParser(prog="moto-vib", description="9-DOF motorcycle-rider vibration model tools")
     ap.add_argument("--version", action="version", version=f"moto-vib {_version()}")

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 STANDARD_GRAVITY = 9.80665  # m/s^2, ISO 80000-3: an IMU's specific force at rest, and the g of a "g" unit
+# The band the model is validated and diagnosed in [Hz]: the paper's measured curves (Fig. 6-8) and ISO 5982's
+# STH span it; every residual, NRMSE and running estimate of the node is taken over it.
+MODEL_BAND_HZ = (0.5, 20.0)
 
 # Inputs: SI units, z up, header.stamp is the sample time.
 ROAD_FRONT = "/road/front"  # geometry_msgs/msg/PointStamped, point.z [m]

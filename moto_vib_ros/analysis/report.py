@@ -38,6 +38,7 @@ def running_curve_check(rows: np.ndarray, analytic: np.ndarray, min_coherence: f
     }
 
 
+# the report's sections in the order it writes them: long, each section a few lines
 def make_report(bag: str | Path, out: str | Path, model: Model | None = None) -> dict[str, Any]:
     from moto_vib_ros.analysis import figures
 
@@ -47,7 +48,7 @@ def make_report(bag: str | Path, out: str | Path, model: Model | None = None) ->
                         "the model's band")  # the measured side is compared
     out = Path(out)
     with output_folder(out) as out:  # written whole at the end, one run at a time
-        grid = log_band_grid(0.5, 20.0, 30)  # the bins validate scores the model on
+        grid = log_band_grid(*T.MODEL_BAND_HZ, 30)  # the bins validate scores the model on
         analytic = rider_responses(model, grid)
         summary: dict[str, Any] = {"bag": str(bag), "model": model.name, "streams": ride.report(),
                                    "linearisation": list(analytic.linearisation),

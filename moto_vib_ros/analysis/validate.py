@@ -73,7 +73,7 @@ def validate(bag: str | Path, model: Model | None = None, references: list[Refer
     regime's stretch of the ride against that regime's model, under ``regimes``."""
     model = model or load_model()
     references = references or []
-    centres = log_band_grid(0.5, 20.0, 30) if centres is None else centres
+    centres = log_band_grid(*T.MODEL_BAND_HZ, 30) if centres is None else centres
     ride = load_bag(bag, [T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE])
     ride.check_contract((T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE), MODEL_BAND_TOP_HZ, "the model's band")
     parts = regimes(model)

@@ -14,21 +14,20 @@ from enum import Enum
 
 import numpy as np
 
+from moto_vib_ros import topics as T
 from moto_vib_ros.errors import UnknownNameError
 
 # Plausible-magnitude bounds (SI). A road height of 15 "m" is 15 mm sent as metres, 600 m/s^2 is
 # a unit or scaling error, not a ride.
 ROAD_LIMIT_M = 0.5
-ACCEL_LIMIT_M_S2 = 30.0 * 9.80665
+ACCEL_LIMIT_M_S2 = 30.0 * T.STANDARD_GRAVITY
 FORCE_LIMIT_N = 10000.0
 SPEED_LIMIT_M_S = 100.0
 
 
-def topic_limits(topic: str, gravity: float = 9.80665) -> tuple[float, float]:
+def topic_limits(topic: str, gravity: float = T.STANDARD_GRAVITY) -> tuple[float, float]:
     """``(limit, offset)`` of a contract input topic: largest plausible ``|value - offset|`` (one table for
     the live gates and the offline check)."""
-    from moto_vib_ros import topics as T
-
     kind = T.INPUT_TYPES.get(topic)
     if kind == "geometry_msgs/msg/PointStamped":
         return ROAD_LIMIT_M, 0.0
@@ -235,7 +234,7 @@ class StreamBandpass:
     restarted when time goes backwards. Returns ``None`` until the rate is known (16 steps).
     """
 
-    def __init__(self, band_hz: tuple[float, float] = (0.5, 20.0), order: int = 4, channels: int = 2) -> None:
+    def __init__(self, band_hz: tuple[float, float] = T.MODEL_BAND_HZ, order: int = 4, channels: int = 2) -> None:
         self.band = band_hz
         self.order = order
         self.channels = channels
@@ -291,7 +290,7 @@ class RunningNrmse:
     profilometer's white floor through the tyre), which is not a model error.
     """
 
-    def __init__(self, tau_s: float = 10.0, band_hz: tuple[float, float] | None = (0.5, 20.0)) -> None:
+    def __init__(self, tau_s: float = 10.0, band_hz: tuple[float, float] | None = T.MODEL_BAND_HZ) -> None:
         self._r2 = RunningMean(tau_s)
         self._m = RunningMean(tau_s)
         self._m2 = RunningMean(tau_s)

@@ -291,6 +291,7 @@ def _threads() -> int:
         return max(1, min(2, os.cpu_count() or 1))
 
 
+# the kernel's call: its checks, the choice of kernel and of threads: long, kept in one place
 def run_modal(lam: np.ndarray, V: np.ndarray, Vinv: np.ndarray, B0: np.ndarray, B1: np.ndarray, C: np.ndarray,
               D: np.ndarray, E: np.ndarray, dt: float, u: np.ndarray, x_init: np.ndarray, strict: bool = False
               ) -> tuple[np.ndarray, np.ndarray] | None:

@@ -161,6 +161,7 @@ def free_nodes_for(model: Model, driven: Sequence[str]) -> tuple[str, ...]:
     return tuple(x for x in model.node_names if x in free)
 
 
+# one derivation (the free nodes' equations with the driven ones' motion as inputs): long, kept whole
 def prescribed_motion_state_space(model: Model, driven: Sequence[str], velocity_leak_hz: float = 0.02,
                                   node_forces: Sequence[NodeForce] = ()) -> StateSpace:
     """Free nodes driven by the measured dynamic accelerations [m/s^2] of the ``driven`` nodes.

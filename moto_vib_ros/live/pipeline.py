@@ -5,6 +5,13 @@ topic contract names) and returns the :class:`Publication` list to send. The ROS
 messages to these calls and back, so all of this is testable in plain Python, and a bag replayed
 through it offline gives what the node gives live.
 
+A sample passes, in turn: its input gate (:class:`~moto_vib_ros.dsp.conditioning.InputGate`: the contract's
+limits, gaps, time jumps), the driving inputs' synchroniser (the second waits ``sync_timeout_s``), the
+integrator (:class:`~.stepping.RideStepping`, regime by regime), the compared sensors' models
+(:class:`~.sensor_chain.LiveSensorChain`), the comparator (:class:`~.comparator.Comparator`: residuals and
+running NRMSE) and the monitors (:mod:`.monitors`: running STH/AM, ISO 2631-1 exposure); :meth:`diagnostics`
+reports each.
+
 Modes (parameter ``mode``):
 
 * ``road`` - the full model driven by ``/road/front`` (and ``/road/rear``; the front value at the same
@@ -18,27 +25,20 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.dsp.conditioning import (
-    InputGate,
-    RunningMean,
-    RunningNrmse,
-    Verdict,
-    topic_limits,
-)
-from moto_vib_ros.dsp.iso2631 import EIGHT_HOURS_S, RunningExposure
-from moto_vib_ros.dsp.spectra import RunningTransferEstimator, log_band_grid
+from moto_vib_ros.dsp.conditioning import InputGate, RunningMean, Verdict, topic_limits
 from moto_vib_ros.dynamics.simulate import StreamingSimulator
 from moto_vib_ros.dynamics.statespace import MODES, StateSpace, driving_nodes
 from moto_vib_ros.errors import MotoVibError
+from moto_vib_ros.live.comparator import Comparator
+from moto_vib_ros.live.monitors import ExposureMonitor, SpectraMonitor
 from moto_vib_ros.live.parameters import default_float, default_int, default_str, pipeline_values
 from moto_vib_ros.live.publications import Publication, PublicationBlock
-from moto_vib_ros.live.running_spectra import GridResampler, PairedEstimator, band_means
 from moto_vib_ros.live.sensor_chain import LiveSensorChain
 from moto_vib_ros.live.stepping import RideStepping, Stepper
 from moto_vib_ros.model import Model, load_model
@@ -46,9 +46,6 @@ from moto_vib_ros.model.realisation import InputTransform, linear_part
 from moto_vib_ros.model.rear_wheel import RearContact
 from moto_vib_ros.model.regimes import regimes
 
-NRMSE_RATE_HZ = 20.0  # running-NRMSE publications per second of stamp time
-HISTORY_S = 10.0  # predictions kept for residuals of measurements that arrive late
-MAX_PENDING = 50_000  # measured samples waiting for a prediction (the oldest go first, counted)
 BLOCK_MIN_STEPS = 24  # fewer waiting driving samples step one by one: the block step's fixed cost is ~20 steps
 BLOCK_MIN_STEPS_COMPILED = 12  # the same with the compiled loop (measured: blocks of 12 cost as much either way)
 
@@ -87,11 +84,6 @@ class PipelineConfig:
             raise MotoVibError("spectrum band: expected 0 < f_min < f_max < spectrum_rate_hz / 2")
         if self.publish_decimation < 1:
             raise MotoVibError(f"publish_decimation: got {self.publish_decimation}, expected >= 1")
-
-
-MATCHED_TOPICS = {"seat": (T.RESID_SEAT_ACCEL, T.MEAS_SEAT_ACCEL, "accel"),  # residual, measured-dynamic, kind
-                  "head": (T.RESID_HEAD_ACCEL, T.MEAS_HEAD_ACCEL, "accel"),
-                  "force": (T.RESID_SEAT_FORCE, T.MEAS_SEAT_FORCE, "force")}
 
 
 @dataclass
@@ -141,33 +133,17 @@ class LivePipeline:
                       for t in (T.ROAD_FRONT, T.ROAD_REAR, T.SPEED, T.SEAT_FORCE, T.IMU_SEAT, T.IMU_HEAD,
                                 T.IMU_FRONT_AXLE, T.IMU_REAR_AXLE)}
         self.means = {t: RunningMean(cfg.mean_tau_s) for t in (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)}
-        self.pred_means = {k: RunningMean(cfg.mean_tau_s) for k in ("seat", "head", "force")}
-        self.nrmse = {k: RunningNrmse(cfg.nrmse_tau_s) for k in ("seat", "head", "force")}
-        self.history: deque = deque()  # (t, seat, head, force) predictions, last HISTORY_S
-        self.pending_meas: deque = deque()  # measured samples ahead of the prediction
-        centres = log_band_grid(cfg.spectrum_f_min_hz, cfg.spectrum_f_max_hz, cfg.spectrum_bins)
-        self.resamplers = {n: GridResampler(cfg.spectrum_rate_hz, max_step_s=cfg.gap_s) for n in
-                           ("pred_seat", "pred_head", "pred_force", "meas_seat", "meas_head", "meas_force")}
-
-        def est(q: str, side: str, x: str, y: str) -> PairedEstimator:
-            return PairedEstimator(q, side, x, y, RunningTransferEstimator(
-                cfg.spectrum_rate_hz, centres, cfg.spectrum_window_s, cfg.spectrum_forgetting_s))
-
-        self.estimators = [
-            est("sth", "model", "pred_seat", "pred_head"),
-            est("am", "model", "pred_seat", "pred_force"),
-            est("sth", "measured", "meas_seat", "meas_head"),
-            est("am", "measured", "meas_seat", "meas_force"),
-        ]
         self.counters: dict[str, int] = dict.fromkeys(
             ("resets", "gap_restarts", "secondary_stale", "predictions", "unmatched_measurements", "nan_suppressed"), 0)
-        daily = cfg.daily_exposure_h * 3600.0 if cfg.daily_exposure_h > 0 else EIGHT_HOURS_S
-        self.exposure = {"measured": RunningExposure(daily_exposure_s=daily),
-                         "predicted": RunningExposure(daily_exposure_s=daily)}
-        self._next_exposure = -math.inf
+        self.comparator = Comparator(cfg.mean_tau_s, cfg.nrmse_tau_s, cfg.mode != "road", self.counters)
+        self.spectra = SpectraMonitor(cfg.spectrum_rate_hz, cfg.spectrum_f_min_hz, cfg.spectrum_f_max_hz,
+                                      cfg.spectrum_bins, cfg.spectrum_window_s, cfg.spectrum_forgetting_s,
+                                      cfg.spectrum_period_s, cfg.gap_s)
+        self.exposure_monitor = ExposureMonitor(cfg.daily_exposure_h, cfg.exposure_period_s)
+        self.exposure = self.exposure_monitor.sides  # "measured", "predicted"
+        self.estimators = self.spectra.estimators
         self.speed: float | None = None
         self.latest_stamp = -math.inf
-        self._next_spectrum = self._next_nrmse = -math.inf
         self._n_pred = 0
         self._emit_blocks = False  # push_block's predictions come back as PublicationBlock
 
@@ -178,8 +154,7 @@ class LivePipeline:
             return []
         out: list[Publication] = []
         self._accept(topic, stamp, value, out)
-        self._maybe_spectra(out)
-        self._maybe_exposure(out)
+        self._publish_monitors(out)
         return out
 
     def push_block(self, topic: str, stamps: Sequence[float], values: Sequence[float]
@@ -203,9 +178,12 @@ class LivePipeline:
             self._drain_driver(out)  # type: ignore[arg-type]
         finally:
             self._emit_blocks = False
-        self._maybe_spectra(out)  # type: ignore[arg-type]
-        self._maybe_exposure(out)  # type: ignore[arg-type]
+        self._publish_monitors(out)  # type: ignore[arg-type]
         return out
+
+    def _publish_monitors(self, out: list[Publication]) -> None:
+        self.spectra.maybe_publish(self.latest_stamp, out)
+        self.exposure_monitor.maybe_publish(self.latest_stamp, out)
 
     def _accept(self, topic: str, stamp: float, value: float, out: list[Publication], drain: bool = True) -> None:
         """Gate one sample and route it; ``drain=False`` leaves driving samples queued for one block step."""
@@ -220,14 +198,11 @@ class LivePipeline:
         d = self.driver
         if not drain and verdict is not Verdict.ACCEPT:  # what came before a gap or a jump: stepped and
             self._drain_driver(out)  # published (spectra, exposure) before the restart, as sample by sample
-            self._maybe_spectra(out)
-            self._maybe_exposure(out)
+            self._publish_monitors(out)
         if verdict is Verdict.TIME_JUMP:
             self._reset_all()
             self.latest_stamp = stamp
-            self._next_spectrum = -math.inf
-            self._next_nrmse = -math.inf
-            self._next_exposure = -math.inf
+            self.spectra.next_s = self.comparator.next_nrmse_s = self.exposure_monitor.next_s = -math.inf
         self.latest_stamp = max(self.latest_stamp, stamp)
         self.stepping.saw(stamp)  # a timed effect's moments count from the ride's first sample, as offline
         if topic == T.SPEED:
@@ -353,22 +328,20 @@ class LivePipeline:
         if (change := self.stepping.next_change) is not None and t >= change:
             self.stepping.switch(t, u)
         self.counters["predictions"] += 1
-        self.history.append((t, *self.sensors.predictions(t, (seat, head, force))))  # as the sensors read them
-        while self.history and self.history[0][0] < t - HISTORY_S:
-            self.history.popleft()
+        self.comparator.predicted(t, *self.sensors.predictions(t, (seat, head, force)))  # as the sensors read them
         self._n_pred += 1
         if self._n_pred % self.config.publish_decimation == 0:
             out.append(Publication(T.PRED_SEAT_ACCEL, t, "accel", seat))
             out.append(Publication(T.PRED_HEAD_ACCEL, t, "accel", head))
             out.append(Publication(T.PRED_SEAT_FORCE, t, "force", force))
         for name, v in (("pred_seat", seat), ("pred_head", head), ("pred_force", force)):
-            self._feed_spectra(name, t, v)
+            self.spectra.feed(name, t, v)
         if self.config.mode == "imu_seat":
-            self._feed_spectra("meas_seat", t, vp)
+            self.spectra.feed("meas_seat", t, vp)
             self.exposure["measured"].push(t, vp)
         else:
             self.exposure["predicted"].push(t, seat)
-        self._match_pending(out)
+        self.comparator.match(out)
 
     def _step_block(self, t: np.ndarray, vp: np.ndarray, vs: np.ndarray, out: list[Publication],
                     to_change: bool = False) -> None:
@@ -396,9 +369,7 @@ class LivePipeline:
         self.counters["predictions"] += n
         tl, seat_l = t.tolist(), seat.tolist()
         read = self.sensors.prediction_block(t, (seat, head, force))  # as the compared sensors read them
-        self.history.extend(zip(tl, *(v.tolist() for v in read), strict=True))
-        while self.history and self.history[0][0] < tl[-1] - HISTORY_S:
-            self.history.popleft()
+        self.comparator.predicted_many(list(zip(tl, *(v.tolist() for v in read), strict=True)))
         dec = self.config.publish_decimation
         first = (-self._n_pred - 1) % dec  # the samples whose running count is a multiple of dec
         self._n_pred += n
@@ -411,13 +382,13 @@ class LivePipeline:
             for k in range(first, n, dec):
                 out.extend([Publication(tp, tl[k], kind, float(v[k])) for tp, kind, v in preds])
         for name, v in (("pred_seat", seat), ("pred_head", head), ("pred_force", force)):
-            self._feed_spectra_block(name, t, v)
+            self.spectra.feed_block(name, t, v)
         if self.config.mode == "imu_seat":
-            self._feed_spectra_block("meas_seat", t, vp)
+            self.spectra.feed_block("meas_seat", t, vp)
             self.exposure["measured"].push_many(tl, vp.tolist())
         else:
             self.exposure["predicted"].push_many(tl, seat_l)
-        self._match_pending(out)
+        self.comparator.match(out)
 
     # -- measurements and residuals ----------------------------------------------------------------
     def _measured(self, topic: str, stamp: float, value: float, verdict: Verdict, out: list[Publication]) -> None:
@@ -425,110 +396,12 @@ class LivePipeline:
         if key == "seat":
             self.exposure["measured"].push(stamp, value - self.gravity)
         if verdict is Verdict.GAP:
-            self.resamplers[f"meas_{key}"].reset()
+            self.spectra.gap(f"meas_{key}")
         mean = self.means[topic].update(stamp, value)
         dyn = value - mean
-        self._feed_spectra(f"meas_{key}", stamp, dyn)
-        if len(self.pending_meas) >= MAX_PENDING:
-            self.pending_meas.popleft()
-            self.counters["unmatched_measurements"] += 1
-        self.pending_meas.append((stamp, key, self.sensors.measurement(key, stamp, dyn)))
-        self._match_pending(out)
-
-    def _feed_spectra(self, name: str, t: float, v: float) -> None:
-        """Resample one signal onto the spectrum grid and hand it to the estimators that use it."""
-        samples = self.resamplers[name].push(t, v)
-        if samples:
-            for e in self.estimators:
-                if name in (e.x_name, e.y_name):
-                    e.add(name, samples)
-
-    def _feed_spectra_block(self, name: str, t: np.ndarray, v: np.ndarray) -> None:
-        # sample by sample: ~1 us each, cheaper than any vectorised form up to hundreds of samples
-        push = self.resamplers[name].push
-        samples = [s for ti, vi in zip(t.tolist(), v.tolist(), strict=True) for s in push(ti, vi)]
-        if samples:
-            for e in self.estimators:
-                if name in (e.x_name, e.y_name):
-                    e.add(name, samples)
-
-    def _prediction_at(self, t: float) -> tuple[float, float, float] | None:
-        h = self.history
-        if not h or t < h[0][0] or t > h[-1][0]:
-            return None
-        lo, hi = 0, len(h) - 1
-        while hi - lo > 1:  # bisection over the deque (random access is O(1) near the ends)
-            mid = (lo + hi) // 2
-            if h[mid][0] <= t:
-                lo = mid
-            else:
-                hi = mid
-        t0, *a = h[lo]
-        t1, *b = h[hi]
-        w = 0.0 if t1 == t0 else (t - t0) / (t1 - t0)
-        return tuple(x + (y - x) * w for x, y in zip(a, b, strict=True))  # type: ignore[return-value]
-
-    def _match_pending(self, out: list[Publication]) -> None:
-        pend = self.pending_meas
-        while pend:
-            stamp, key, dyn = pend[0]
-            if not self.history or stamp > self.history[-1][0]:
-                break  # the prediction has not reached this stamp yet
-            pend.popleft()
-            pred = self._prediction_at(stamp)
-            if pred is None:
-                self.counters["unmatched_measurements"] += 1
-                continue
-            p = {"seat": pred[0], "head": pred[1], "force": pred[2]}[key]
-            p_dyn = p - self.pred_means[key].update(stamp, p) if self.config.mode != "road" else p
-            r = dyn - p_dyn
-            self.nrmse[key].update(stamp, dyn, r)
-            topic, measured, kind = MATCHED_TOPICS[key]
-            out.append(Publication(topic, stamp, kind, r))
-            out.append(Publication(measured, stamp, kind, dyn))
-            if stamp >= self._next_nrmse:
-                self._next_nrmse = stamp + 1.0 / NRMSE_RATE_HZ
-                n = self.nrmse
-                out.append(Publication(T.RESID_NRMSE, stamp, "vector3",
-                                       (n["seat"].value, n["head"].value, n["force"].value)))
-
-    # -- exposure and spectra ----------------------------------------------------------------------
-    def _maybe_exposure(self, out: list[Publication]) -> None:
-        t = self.latest_stamp
-        if t < self._next_exposure:
-            return
-        self._next_exposure = t + self.config.exposure_period_s
-        for side, ex in self.exposure.items():
-            ex.flush()
-            if ex.duration > 0:
-                out.append(Publication(T.EXPOSURE_TOPICS[side], t, "vector3", (ex.current_rms, ex.a8, ex.vdv)))
-
-    def _maybe_spectra(self, out: list[Publication]) -> None:
-        t = self.latest_stamp
-        if t < self._next_spectrum:
-            return
-        first = self._next_spectrum == -math.inf
-        self._next_spectrum = t + self.config.spectrum_period_s
-        if first:
-            return
-        for e in self.estimators:
-            e.flush()
-            est = e.est.estimate()
-            if est is None:
-                continue
-            out.append(Publication(T.SPECTRUM_TOPICS[(e.quantity, e.side)], t, "spectrum",
-                                   replace(est, name=f"{e.quantity} {e.side}")))
-            mag = np.nan_to_num(est.magnitude, nan=0.0)
-            i = int(np.argmax(mag))
-            key = (e.quantity, e.side)
-            out.append(Publication(T.SUMMARY_TOPICS[key], t, "point",
-                                   (float(est.freq_hz[i]), float(mag[i]), float(est.coherence[i]))))
-            ok = np.isfinite(est.magnitude) & np.isfinite(est.coherence)
-            out.append(Publication(T.CURVE_TOPICS[key], t, "curve",
-                                   (est.freq_hz[ok], est.magnitude[ok], est.coherence[ok])))
-            bands = band_means(est.freq_hz[ok], est.magnitude[ok])
-            if bands is not None:  # only when every band has a bin with a value
-                out.append(Publication(T.BAND_TOPICS[key], t, "vector3", bands))
+        self.spectra.feed(f"meas_{key}", stamp, dyn)
+        self.comparator.measured(stamp, key, self.sensors.measurement(key, stamp, dyn))
+        self.comparator.match(out)
 
     # -- resets ------------------------------------------------------------------------------------
     def _restart_integration(self) -> None:
@@ -536,13 +409,9 @@ class LivePipeline:
         self.counters["gap_restarts"] += 1
         self.stepping.restart()
         self.rear_contact.clear()
-        self.history.clear()
+        self.comparator.restart()
         self.sensors.reset_predicted()
-        for n in ("pred_seat", "pred_head", "pred_force"):
-            self.resamplers[n].reset()
-        for e in self.estimators:
-            if e.side == "model":
-                e.restart()
+        self.spectra.restart_model()
 
     def _reset_all(self) -> None:
         """A confirmed time jump (a looped replay, a clock step): every stream starts over; long-run
@@ -550,22 +419,17 @@ class LivePipeline:
         self.counters["resets"] += 1
         self.stepping.new_ride()
         self.rear_contact.clear()
-        self.history.clear()
-        self.pending_meas.clear()
+        self.comparator.reset()
         self.sensors.reset()
         d = self.driver
         d.queue.clear()
         d.sec_hist.clear()
         for gate in self.gates.values():
             gate.restart()
-        for r in self.resamplers.values():
-            r.reset()
-        for e in self.estimators:
-            e.restart()
-        for m in (*self.means.values(), *self.pred_means.values()):
+        self.spectra.reset()
+        for m in self.means.values():
             m.reset()
-        for ex in self.exposure.values():
-            ex.restart_stream()
+        self.exposure_monitor.restart_stream()
 
     # -- diagnostics -------------------------------------------------------------------------------
     def diagnostics(self) -> dict[str, Any]:
@@ -590,11 +454,9 @@ class LivePipeline:
                          else "compiled" if st.compiled else "numpy"),
             "streams": streams,
             "counters": dict(self.counters),
-            "pending_driver_samples": len(self.driver.queue), "pending_measurements": len(self.pending_meas),
-            "spectrum_averages": {f"{e.quantity}/{e.side}": round(e.est.n_averages, 2) for e in self.estimators},
-            "nrmse": {k: v.value for k, v in self.nrmse.items()},
+            "pending_driver_samples": len(self.driver.queue), "pending_measurements": len(self.comparator.pending),
+            "spectrum_averages": self.spectra.averages(),
+            "nrmse": {k: v.value for k, v in self.comparator.nrmse.items()},
             "speed_m_s": self.speed,
-            "exposure": {side: {"level": ex.level(), "a8": ex.a8, "vdv_day": ex.vdv_day, "aw_rms": ex.aw_rms,
-                                "mtvv": ex.mtvv, "duration_s": ex.duration}
-                         for side, ex in self.exposure.items() if ex.duration > 0},
+            "exposure": self.exposure_monitor.diagnostics(),
         }

@@ -104,6 +104,7 @@ def _unique(source: str, where: str, names: Sequence[str], what: str) -> None:
         raise _fail(source, where, dup, what)
 
 
+# the model file's schema checked key by key in the file's order: long, each check one line
 def model_from_dict(data: Any, source: str = "<model>", comment: str = "") -> Model:
     """Build and validate a :class:`Model` from a parsed YAML mapping.
 

@@ -64,6 +64,7 @@ class _Lines:
             yield line
 
 
+# one pass over the file's lines (preamble, header, units row, rows): long, to name the line at fault
 def read_csv(p: Path, needed: Sequence[str], optional: Sequence[str] = (),
              progress: Callable[[int], None] | None = None, options: CsvOptions | None = None) -> Table:
     """A CSV with a header row (delimiter detected: , ; tab or space; or as ``options`` say)."""

@@ -37,7 +37,8 @@ from moto_vib_ros.live.contract_watch import ContractWatch
 from moto_vib_ros.live.foxglove_server import FoxgloveForwarder
 from moto_vib_ros.live.health import StreamHealth, model_health
 from moto_vib_ros.live.parameters import NODE_PARAMETERS
-from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig, PublicationBlock
+from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
+from moto_vib_ros.live.publications import PublicationBlock
 from moto_vib_ros.recording.cdr import CdrError, decode_scalar, header_stamp_ns
 from moto_vib_ros.recording.recorder_process import RecorderProcess
 from moto_vib_ros.ros.rosconv import (
@@ -84,6 +85,7 @@ def _declare(node: Node) -> dict[str, Any]:
 class MotoVibNode(Node):
     """Subscribes to the input contract, publishes predictions, residuals, spectra and diagnostics."""
 
+    # the node's wiring (parameters, publishers, subscriptions, timers), one of each per line: long
     def __init__(self) -> None:
         super().__init__("moto_vib")
         p = self.params = _declare(self)

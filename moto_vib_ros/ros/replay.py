@@ -95,6 +95,7 @@ def _part(bag: str, messages: list, start_s: float, duration_s: float | None) ->
     return part
 
 
+# the replay's one loop (wait, play, clock, stop): long, its order is what ros2 bag play does
 def _replay(bag: str, rate: float, loop: bool, topics: Sequence[str] | None, clock_hz: float,
             wait_for_subscribers_s: float, quiet: bool, namespace: str, stop: _StopOnSignal,
             start_s: float = 0.0, duration_s: float | None = None) -> int:

@@ -10,7 +10,9 @@ import pytest
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.dynamics.simulate import simulate
-from moto_vib_ros.live.pipeline import GridResampler, LivePipeline, PipelineConfig, Publication, PublicationBlock
+from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
+from moto_vib_ros.live.publications import Publication, PublicationBlock
+from moto_vib_ros.live.running_spectra import GridResampler
 
 
 def _expand(pubs):

@@ -12,7 +12,8 @@ from moto_vib_ros import topics as T
 from moto_vib_ros.dynamics.frequency import rider_responses
 from moto_vib_ros.dynamics.simulate import simulate
 from moto_vib_ros.dynamics.statespace import prescribed_motion_state_space
-from moto_vib_ros.live.pipeline import GridResampler, LivePipeline, PipelineConfig
+from moto_vib_ros.live.pipeline import LivePipeline, PipelineConfig
+from moto_vib_ros.live.running_spectra import GridResampler
 
 
 def _road(n: int, fs: float, seed: int) -> np.ndarray:

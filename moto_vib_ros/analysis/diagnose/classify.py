@@ -182,6 +182,53 @@ def sensor_drift_psd(resid: np.ndarray, fs: float, noise_psd: Callable[[np.ndarr
     return lambda fr: a / np.maximum(fr, DRIFT_BAND_HZ[0]) ** 2
 
 
+def _narrowband_peaks(f: np.ndarray, s_inc: np.ndarray, band: np.ndarray) -> tuple[list[float], float]:
+    """Peaks of the incoherent spectrum ``s_inc`` in the band (bins 10x above their +-1 Hz median), strongest
+    first [Hz], and their power above that median."""
+    med = np.array([np.median(s_inc[(f >= fi - 1.0) & (f <= fi + 1.0)]) for fi in f])
+    peak = band & (s_inc > 10 * med)
+    if not peak.any():
+        return [], 0.0
+    idx = np.flatnonzero(peak)
+    peaks_hz, strength, nb = [], [], 0.0
+    for grp in np.split(idx, np.flatnonzero(np.diff(idx) > 2) + 1):
+        lo, hi = max(grp[0] - 2, 0), min(grp[-1] + 3, f.size)
+        nb += float(np.sum(np.clip(s_inc[lo:hi] - med[lo:hi], 0, None)))
+        peaks_hz.append(round(float(f[grp[np.argmax(s_inc[grp])]]), 3))
+        strength.append(float(np.max(s_inc[grp])))
+    return [p for _, p in sorted(zip(strength, peaks_hz, strict=True), reverse=True)], nb
+
+
+def _excess_band(fb: np.ndarray, ex: np.ndarray) -> tuple[list[float] | None, float | None]:
+    """Where the residual's power above noise ``ex`` (per bin of ``fb``) lies: the band holding its middle
+    80 % [Hz] and its strongest bin; ``None`` when there is none."""
+    if ex.sum() <= 0:
+        return None, None
+    cum = np.cumsum(ex) / ex.sum()
+    band = [round(float(fb[np.searchsorted(cum, 0.1)]), 3),
+            round(float(fb[min(np.searchsorted(cum, 0.9), fb.size - 1)]), 3)]
+    return band, round(float(fb[int(np.argmax(ex))]), 3)
+
+
+def _residual_class(nrmse: float, floor_ratio: float | None, structured: bool, linear_share: float,
+                    nonlinear_share: float, narrowband_share: float, auto_out: float) -> str:
+    """The class the residual's shares name (see :func:`classify_residual`)."""
+    if nrmse < 0.01 or (floor_ratio is not None and floor_ratio < NOISE_FLOOR_RATIO and not structured):
+        return "noise"
+    if nonlinear_share >= NONLINEAR_MIN_SHARE:
+        # A nonlinear residual always has a linear-coherent part (its best linear approximation); a
+        # linear error has no share beyond it. So a significant increment names the class.
+        return "nonlinear"
+    shares = {"linear_coherent": linear_share, "independent_excitation": narrowband_share}
+    best = max(shares, key=lambda k: shares[k])
+    if shares[best] >= MIN_SHARE:
+        return best
+    # above the noise floor, but neither coherent with the inputs nor a function of the motion:
+    # structured (correlated over lags) or far above any floor, it is excitation the inputs lack
+    evident = floor_ratio is not None and floor_ratio >= EVIDENT_EXCESS_RATIO
+    return "independent_excitation" if auto_out > 0.1 or evident else "noise"
+
+
 def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs: float, nrmse: float,
                       noise_psd: Callable[[np.ndarray], np.ndarray] | None, input_floors: list[float | None],
                       lin_dict: np.ndarray, nl_dict: np.ndarray) -> ResidualStats:
@@ -218,31 +265,9 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
         if floor is not None:
             measured_input &= Sxx[:, i] > 10 * floor
     linear_share = min(1.0, float(np.sum((g2c * Srr)[band & measured_input]) / excess))
-    s_inc = (1 - g2c) * Srr
-    # Narrowband: bins of the incoherent spectrum 10x above their +-1 Hz median
-    med = np.array([np.median(s_inc[(f >= fi - 1.0) & (f <= fi + 1.0)]) for fi in f])
-    peak = band & (s_inc > 10 * med)
-    peaks_hz: list[float] = []
-    nb = 0.0
-    if peak.any():
-        idx = np.flatnonzero(peak)
-        groups = np.split(idx, np.flatnonzero(np.diff(idx) > 2) + 1)
-        strength = []
-        for grp in groups:
-            lo, hi = max(grp[0] - 2, 0), min(grp[-1] + 3, f.size)
-            nb += float(np.sum(np.clip(s_inc[lo:hi] - med[lo:hi], 0, None)))
-            peaks_hz.append(round(float(f[grp[np.argmax(s_inc[grp])]]), 3))
-            strength.append(float(np.max(s_inc[grp])))
-        peaks_hz = [p for _, p in sorted(zip(strength, peaks_hz, strict=True), reverse=True)]  # strongest first
+    peaks_hz, nb = _narrowband_peaks(f, (1 - g2c) * Srr, band)
     narrowband_share = min(1.0, nb / excess)
-    ex = np.clip(Srr[band] - E, 0, None)
-    excess_band = excess_peak = None
-    if ex.sum() > 0:
-        cum = np.cumsum(ex) / ex.sum()
-        fb = f[band]
-        excess_band = [round(float(fb[np.searchsorted(cum, 0.1)]), 3), round(float(fb[min(np.searchsorted(cum, 0.9),
-                                                                                            fb.size - 1)]), 3)]
-        excess_peak = round(float(fb[int(np.argmax(ex))]), 3)
+    excess_band, excess_peak = _excess_band(f[band], np.clip(Srr[band] - E, 0, None))
     rb = bandpass(resid, fs)
     lin_r2 = _holdout_r2(rb, lin_dict)
     full_r2 = _holdout_r2(rb, np.hstack([lin_dict, nl_dict])) if nl_dict.shape[1] else lin_r2
@@ -255,22 +280,7 @@ def classify_residual(path: str, resid: np.ndarray, inputs: list[np.ndarray], fs
     # Held-out explanation is evidence no noise floor estimate can argue with: a residual of which a
     # function of the motion predicts a share on unseen data is not noise, whatever its level.
     structured = max(0.0, full_r2 - max(lin_r2, 0.0)) >= HELD_OUT_STRUCTURE
-    is_noise = nrmse < 0.01 or (floor_ratio is not None and floor_ratio < NOISE_FLOOR_RATIO and not structured)
-    if is_noise:
-        cls = "noise"
-    elif nonlinear_share >= NONLINEAR_MIN_SHARE:
-        # A nonlinear residual always has a linear-coherent part (its best linear approximation); a
-        # linear error has no share beyond it. So a significant increment names the class.
-        cls = "nonlinear"
-    else:
-        shares = {"linear_coherent": linear_share, "independent_excitation": narrowband_share}
-        best = max(shares, key=lambda k: shares[k])
-        if shares[best] >= MIN_SHARE:
-            cls = best
-        else:  # above the noise floor, but neither coherent with the inputs nor a function of the motion:
-            # structured (correlated over lags) or far above any floor, it is excitation the inputs lack
-            evident = floor_ratio is not None and floor_ratio >= EVIDENT_EXCESS_RATIO
-            cls = "independent_excitation" if auto_out > 0.1 or evident else "noise"
+    cls = _residual_class(nrmse, floor_ratio, structured, linear_share, nonlinear_share, narrowband_share, auto_out)
     return ResidualStats(path, cls, nrmse, floor_ratio, linear_share, nonlinear_share, narrowband_share,
                          peaks_hz, auto_out, cross_out, excess_band, excess_peak, drift_edge)
 

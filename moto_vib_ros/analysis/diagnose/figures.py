@@ -24,10 +24,19 @@ AFTER = {"lw": 1.0}
 
 
 def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
-    """Residual spectra, curves and the fitted effect's contribution before/after, as PNGs in ``out``."""
-    files = []
-    before = result.base_ctx
-    after = result.final_ctx
+    """Residual spectra, curves, the fitted effects' contribution and the parameters' tracks before/after, as
+    PNGs in ``out``: the names of those drawn (no contribution when nothing was fitted)."""
+    files = [residual_spectra_figure(result, out), curves_figure(result, out)]
+    if result.rounds:
+        files.append(contribution_figure(result, out))
+    if result.tracks:
+        files.append(tracks_figure(result, out))
+    return [f for f in files if f is not None]
+
+
+def residual_spectra_figure(result: DiagnosisResult, out: Path) -> str:
+    """Each comparison's residual PSD on the held-out part before and after, with the noise floor it is judged by."""
+    before, after = result.base_ctx, result.final_ctx
     d = after.data
     keys = list(before.pred)
     fig, axes = plt.subplots(len(keys), 1, figsize=(8, 2.4 * len(keys)), squeeze=False)
@@ -52,36 +61,45 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
     fig.tight_layout()
     fig.savefig(out / "residual_spectra.png", dpi=110)
     plt.close(fig)
-    files.append("residual_spectra.png")
-    # Curves before/after: STH and AM of the (equivalent linear) model vs measured
-    curves = result.measured_curves  # at the final model's true sample times, as its curve errors were scored
-    if curves:
-        fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-        for ax, q in zip(axes, ("sth", "am"), strict=True):
-            est = curves.get(q)
-            if est is None:
-                continue
-            ff = np.geomspace(BAND_HZ[0], BAND_HZ[1], 200)
-            ax.plot(est.freq_hz, est.magnitude, "ko", ms=3, label="measured (H1, the final model's sample times)")
-            for m, label, style in ((result.model_in, "model before", BEFORE),
-                                    (result.final_model, "model after", AFTER)):
-                parts = regimes(m)
-                for part in parts:  # a model that changes during the ride: one curve per regime
-                    ax.plot(ff, model_magnitude(part.model, q, ff), **style,
-                            label=label if len(parts) == 1 else f"{label}, {part.label}")
-            ax.set_xscale("log")
-            ax.set_xlabel("frequency [Hz]")
-            ax.set_ylabel({"sth": "|STH| [-]", "am": "|AM| [kg]"}[q])
-            ax.grid(True, which="both", alpha=0.3)
-            ax.set_title(q.upper())
-            ax.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(out / "curves_before_after.png", dpi=110)
-        plt.close(fig)
-        files.append("curves_before_after.png")
-    if not result.rounds:  # nothing fitted: no contribution to draw
-        return files
-    # Time series of the fitted effect's contribution
+    return "residual_spectra.png"
+
+
+def curves_figure(result: DiagnosisResult, out: Path) -> str | None:
+    """STH and AM of the (equivalent linear) model before and after against the measured curves (at the final
+    model's true sample times, as its curve errors were scored); ``None`` when the ride has none."""
+    curves = result.measured_curves
+    if not curves:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for ax, q in zip(axes, ("sth", "am"), strict=True):
+        est = curves.get(q)
+        if est is None:
+            continue
+        ff = np.geomspace(BAND_HZ[0], BAND_HZ[1], 200)
+        ax.plot(est.freq_hz, est.magnitude, "ko", ms=3, label="measured (H1, the final model's sample times)")
+        for m, label, style in ((result.model_in, "model before", BEFORE),
+                                (result.final_model, "model after", AFTER)):
+            parts = regimes(m)
+            for part in parts:  # a model that changes during the ride: one curve per regime
+                ax.plot(ff, model_magnitude(part.model, q, ff), **style,
+                        label=label if len(parts) == 1 else f"{label}, {part.label}")
+        ax.set_xscale("log")
+        ax.set_xlabel("frequency [Hz]")
+        ax.set_ylabel({"sth": "|STH| [-]", "am": "|AM| [kg]"}[q])
+        ax.grid(True, which="both", alpha=0.3)
+        ax.set_title(q.upper())
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "curves_before_after.png", dpi=110)
+    plt.close(fig)
+    return "curves_before_after.png"
+
+
+def contribution_figure(result: DiagnosisResult, out: Path) -> str:
+    """Five held-out seconds of the first comparison: measured, and the model before and after the effects."""
+    before, after = result.base_ctx, result.final_ctx
+    d, hold = after.data, after.split.hold
+    keys = list(before.pred)
     k = keys[0]
     out_k = k.output
     n = int(5 * d.fs)
@@ -98,10 +116,7 @@ def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
     fig.tight_layout()
     fig.savefig(out / "fitted_effect.png", dpi=110)
     plt.close(fig)
-    files.append("fitted_effect.png")
-    if result.tracks:
-        files.append(tracks_figure(result, out))
-    return files
+    return "fitted_effect.png"
 
 
 def tracks_figure(result: DiagnosisResult, out: Path) -> str:

@@ -31,38 +31,58 @@ __all__ = ["correct_accepted_laws", "joint_intervals", "joint_refit", "without_w
 
 def joint_refit(judge: Judge, model: Model, rounds: list[Round], alone_again: bool = False) -> Model:
     """The added effects refitted all at once (one least squares over every fitted parameter), so no
-    parameter keeps the compromise it made before a later effect explained its share; then each must
-    still improve the held-out part over the model without it (:meth:`~.problem.Problem.improves`), or it is removed as
-    one that only traded off against the others. Intervals anew, marginal over every added effect's parameters
-    (:func:`~.refinement.joint_parameter_intervals`); an effect whose joint interval holds its null is removed.
-    ``alone_again``: one effect is left of several (the others dropped), fitted and judged with them: it is
-    refitted and judged alone the same way."""
+    parameter keeps the compromise it made before a later effect explained its share; then each must still
+    improve the held-out part over the model without it (:meth:`~.problem.Problem.improves`), or it is
+    removed as one that only traded off against the others. Intervals anew, marginal over every added
+    effect's parameters (:func:`~.refinement.joint_parameter_intervals`); an effect whose joint interval holds
+    its null is removed. ``alone_again``: one effect is left of several (the others dropped), fitted and
+    judged with them: it is refitted and judged alone the same way."""
     n0 = len(judge.problem.base_model.effects)
     if len(model.effects) - n0 < (1 if alone_again else 2):
         return model
-    base = replace(model, effects=model.effects[:n0])
     added = model.effects[n0:]
-    nonlinear = any(e.stage is Stage.ELEMENT for e in added)
-    span_s = fit_span_s(*added)
+    laws, span_s = any(e.stage is Stage.ELEMENT for e in added), fit_span_s(*added)  # of the set as added
     judge.problem.progress("joint refit")
-    if nonlinear:
-        # a piecewise element law makes the joint finite-difference Jacobian rough: one effect at a time,
-        # each with all the others in the model (one sweep in the order added)
-        for i, eff in enumerate(added):
-            others = judge.problem.context(replace(model, effects=model.effects[:n0] + added[:i] + added[i + 1:]))
-            new = eff.with_fitted(refine_effect(others, eff.fitted_form(), fit_span_s(eff), max_nfev=FIT_NFEV),
-                                  judge.problem.data.speed)
-            added = (*added[:i], new, *added[i + 1:])
-    else:
-        fitted = refine_jointly(judge.problem.context(base), tuple(e.fitted_form() for e in added), span_s)
-        added = tuple(e.with_fitted(f, judge.problem.data.speed) for e, f in zip(added, fitted, strict=True))
+    added = _refitted_together(judge, model, n0, added)
+    added = _without_a_trade_off(judge, model, n0, added, laws, span_s)
+    added, ivs = _resolved_jointly(judge, model, n0, added, laws, span_s)
+    kept = [r for r in rounds if any(r.effect.label == e.label for e in added)]
+    for r, (new_c, iv) in zip(kept, ivs, strict=True):
+        r.effect, r.intervals = new_c, iv.as_dict()
+    rounds[:] = kept
+    return replace(model, effects=model.effects[:n0] + tuple(r.effect for r in kept))
+
+
+def _refit_without_laws(judge: Judge, base: Model, effects: tuple[Effect, ...], span_s: float) -> tuple[Effect, ...]:
+    """``effects`` (none an element law) refitted together on ``base``: one least squares."""
+    fitted = refine_jointly(judge.problem.context(base), tuple(e.fitted_form() for e in effects), span_s)
+    return tuple(e.with_fitted(f, judge.problem.data.speed) for e, f in zip(effects, fitted, strict=True))
+
+
+def _refitted_together(judge: Judge, model: Model, n0: int, added: tuple[Effect, ...]) -> tuple[Effect, ...]:
+    """The added effects refitted together; with an element law among them one at a time, each with all the
+    others in the model (a piecewise law makes the joint finite-difference Jacobian rough), in the order added."""
+    if not any(e.stage is Stage.ELEMENT for e in added):
+        return _refit_without_laws(judge, replace(model, effects=model.effects[:n0]), added, fit_span_s(*added))
+    for i, eff in enumerate(added):
+        others = judge.problem.context(replace(model, effects=model.effects[:n0] + added[:i] + added[i + 1:]))
+        new = eff.with_fitted(refine_effect(others, eff.fitted_form(), fit_span_s(eff), max_nfev=FIT_NFEV),
+                              judge.problem.data.speed)
+        added = (*added[:i], new, *added[i + 1:])
+    return added
+
+
+def _without_a_trade_off(judge: Judge, model: Model, n0: int, added: tuple[Effect, ...], nonlinear: bool,
+                         span_s: float) -> tuple[Effect, ...]:
+    """``added`` less the first effect the held-out part is not better with once the others are refitted
+    without it (one removal per refit: the rest are judged again by the next refit)."""
+    base = replace(model, effects=model.effects[:n0])
     full = judge.problem.context(replace(model, effects=model.effects[:n0] + added))
     for eff in added:
         judge.problem.progress(f"still needed? {eff.name}")
         rest = tuple(e for e in added if e is not eff)
         if not nonlinear and len(rest) > 1:  # the others refitted without it: a trade-off shows
-            rest = tuple(e.with_fitted(f, judge.problem.data.speed) for e, f in zip(rest, refine_jointly(
-                judge.problem.context(base), tuple(e.fitted_form() for e in rest), span_s), strict=True))
+            rest = _refit_without_laws(judge, base, rest, span_s)
         elif not nonlinear:
             rest = tuple(e.with_fitted(refine_effect(judge.problem.context(base), e.fitted_form(), span_s,
                                                      max_nfev=FIT_NFEV), judge.problem.data.speed) for e in rest)
@@ -72,9 +92,15 @@ def joint_refit(judge: Judge, model: Model, rounds: list[Round], alone_again: bo
         if not judge.problem.improves(without, full):
             judge.reject(eff, "only trades off against the other effects: the held-out part is not better with "
                          "it once all are refitted together")
-            added = rest
-            full = without
-            break  # one removal per refit: the rest are judged again with the refit of the next run
+            return rest
+    return added
+
+
+def _resolved_jointly(judge: Judge, model: Model, n0: int, added: tuple[Effect, ...], nonlinear: bool,
+                      span_s: float) -> tuple[tuple[Effect, ...], list[tuple[Effect, Intervals]]]:
+    """The added effects whose joint intervals resolve them, with those intervals: one that holds its null or
+    reaches a bound is removed (the last one left too) and the rest refitted and judged again."""
+    base = replace(model, effects=model.effects[:n0])
     ivs: list[tuple[Effect, Intervals]] = []
     while added:
         ivs = joint_intervals(judge, model, n0, added)
@@ -82,7 +108,7 @@ def joint_refit(judge: Judge, model: Model, rounds: list[Round], alone_again: bo
                       if judge.nulls(e, iv) or judge.at_bound(e, iv)]
         if not unresolved:
             break
-        eff, iv = unresolved[0]  # the last one left too: an interval that holds its null is never reported
+        eff, iv = unresolved[0]
         nulls = judge.nulls(eff, iv)
         judge.reject(eff, "not resolved jointly with the other effects: " + (
             f"the interval of {', '.join(nulls)} holds its null once their uncertainty is counted" if nulls
@@ -90,13 +116,8 @@ def joint_refit(judge: Judge, model: Model, rounds: list[Round], alone_again: bo
         added = tuple(e for e in added if e is not eff)
         ivs = []
         if not nonlinear and len(added) > 1:
-            added = tuple(e.with_fitted(f, judge.problem.data.speed) for e, f in zip(added, refine_jointly(
-                judge.problem.context(base), tuple(e.fitted_form() for e in added), span_s), strict=True))
-    kept = [r for r in rounds if any(r.effect.label == e.label for e in added)]
-    for r, (new_c, iv) in zip(kept, ivs, strict=True):
-        r.effect, r.intervals = new_c, iv.as_dict()
-    rounds[:] = kept
-    return replace(model, effects=model.effects[:n0] + tuple(r.effect for r in kept))
+            added = _refit_without_laws(judge, base, added, span_s)
+    return added, ivs
 
 
 def joint_intervals(judge: Judge, model: Model, n0: int, added: tuple[Effect, ...]) -> list[tuple[Effect, Intervals]]:

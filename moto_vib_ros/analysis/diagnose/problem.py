@@ -6,6 +6,7 @@ predictions and errors (*evaluate*, :meth:`Problem.context`, :meth:`Problem.erro
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from typing import Any
@@ -150,7 +151,7 @@ class Problem:
         inputs_tf = InputTransform(ctx.model)
         stats = {}
         dicts: dict[str, list[ElementResponses]] = {}
-        structural: dict[str, list[StructuralResponses]] = {}
+        structural: list[Callable[[], list[StructuralResponses]]] = []
         for path, key in PATHS.items():
             side, out = key.path, key.output
             if key not in ctx.pred:
@@ -164,9 +165,9 @@ class Problem:
                 cache_key = (realisation, stop, tuple(keys), repr(linear_part(ctx.model)), repr(inputs_tf.effects))
                 if cache_key not in self._dictionaries:
                     self._dictionaries[cache_key] = element_dictionary(ctx.model, d, stop, realisation, keys)
-                    self._structural[cache_key] = structural_dictionary(ctx.model, d, stop, realisation, keys)
                 dicts[realisation] = self._dictionaries[cache_key]
-                structural[realisation] = self._structural[cache_key]
+                structural.append(functools.partial(self._structural_dictionary, cache_key, ctx.model, stop,
+                                                    realisation, keys))
             # Coherence is taken with the exogenous inputs: on the rider path the seat motion is partly
             # the rider's own doing (feedback), so a rider-made residual is coherent with it but not
             # with the road; the road is the instrument whenever it was measured.
@@ -180,8 +181,13 @@ class Problem:
                 path, resid, inputs, d.fs, nr[key], noise_only_residual_psd(ctx.model, d, side, out), floors,
                 np.column_stack(lin) if lin else np.zeros((resid.size, 0)),
                 np.column_stack(nl) if nl else np.zeros((resid.size, 0)))
-        return Characterisation(stats, tuple(er for ers in dicts.values() for er in ers),
-                                tuple(sr for srs in structural.values() for sr in srs))
+        return Characterisation(stats, tuple(er for ers in dicts.values() for er in ers), tuple(structural))
+
+    def _structural_dictionary(self, cache_key: tuple[Any, ...], model: Model, stop: int, realisation: str,
+                               keys: list[Comparison]) -> list[StructuralResponses]:
+        if cache_key not in self._structural:
+            self._structural[cache_key] = structural_dictionary(model, self.data, stop, realisation, keys)
+        return self._structural[cache_key]
 
     def holdout_cost(self, ctx: Context) -> float:
         return self.scorer.cost(ctx.meas, ctx.pred, self.split.hold)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose.comparisons import Comparison, Path
 from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model.effects import EFFECT_TYPES
@@ -11,7 +12,7 @@ ANALYSIS_RATE_HZ = 400.0
 # grid delays the road -> seat prediction by up to 140 us (the seat node's 2022 /s mode) and loses 0.8 % at 20 Hz
 # (measured against the exact steady state); at 1.6 kHz 0.9 us and 0.05 %
 INTEGRATION_SUBSTEPS = 4
-BAND_HZ = (0.5, 20.0)
+BAND_HZ = T.MODEL_BAND_HZ
 WARMUP_S = 4.0  # the model starts from rest; the first seconds are its transient, not a residual
 TRAIN_FRACTION = 0.6
 FIT_SPAN_S = 60.0  # training seconds used inside the fits (each evaluation integrates this long)

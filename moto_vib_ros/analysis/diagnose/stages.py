@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -24,7 +25,12 @@ class Characterisation:
 
     stats: dict[str, ResidualStats]  # path name ("road_to_seat", ...) -> its residual statistics
     elements: tuple[ElementResponses, ...]
-    structural: tuple[StructuralResponses, ...]
+    structural_parts: tuple[Callable[[], list[StructuralResponses]], ...] = ()  # per path, built when asked
+
+    @functools.cached_property
+    def structural(self) -> tuple[StructuralResponses, ...]:
+        """The structural dictionaries, built when first asked for: a residual left to noise needs none."""
+        return tuple(sr for part in self.structural_parts for sr in part())
 
     @property
     def noise_only(self) -> bool:
