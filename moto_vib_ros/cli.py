@@ -1,9 +1,11 @@
 """``moto-vib``: the command line - frf, simulate, validate, report, exposure, sensitivity, diagnose, fleet,
-recover, replay and make-samples; each command a thin wrapper over the package's functions.
+import, export, layout, recover, replay and make-samples; each command a thin wrapper over the package's
+functions.
 
 Every error a user can cause ends as one line ``moto-vib: error: ...`` and exit status 2.
 """
 
+# Over 400 lines: every command's parser entry and handler, each a screen or less.
 from __future__ import annotations
 
 import argparse

@@ -16,6 +16,7 @@ is what first-order hold assumes anyway, so the linear part stays exact).
 Each effect's extra tension is its own (:meth:`Effect.element_law <moto_vib_ros.model.effects.Effect.element_law>`).
 """
 
+# Over 400 lines: the element laws' feedback loop and its batch form must step alike.
 from __future__ import annotations
 
 import math

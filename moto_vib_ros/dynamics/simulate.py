@@ -10,6 +10,7 @@
   the same recursion compiled, on two threads (:mod:`~moto_vib_ros.dynamics.compiled`).
 """
 
+# Over 400 lines: the streaming and the batch engines share the exact FOH step and its caches.
 from __future__ import annotations
 
 from collections import OrderedDict

@@ -18,6 +18,7 @@ the tyre damper force ``c (u' - z')`` makes the road velocity appear directly. U
 ``u'`` is the slope of the current sample interval, so those outputs are the exact left limits.
 """
 
+# Over 400 lines: the three realisations share one assembly of the netlist's matrices.
 from __future__ import annotations
 
 from collections.abc import Sequence

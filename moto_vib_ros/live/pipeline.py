@@ -20,6 +20,7 @@ Modes (parameter ``mode``):
 * ``imu_axles`` - the motorcycle driven by the measured axle accelerations.
 """
 
+# Over 400 lines: the gates, the synchroniser and the stepping, which share the driving samples' queue.
 from __future__ import annotations
 
 import math

@@ -9,6 +9,7 @@
 * :func:`read_messages` / :func:`message_counts` - read any rosbag2 bag with ``rosbags``.
 """
 
+# Over 400 lines: the recorder, the reader and their one MCAP layout, which must agree byte for byte.
 from __future__ import annotations
 
 import os

@@ -5,6 +5,7 @@ Run: ``ros2 run moto_vib_ros moto_vib_node --ros-args --params-file config/moto_
 byte, then deserialized for the pipeline; every publication is recorded too.
 """
 
+# Over 400 lines: rclpy's wiring of every topic, QoS, timer and the recorder, kept in the one ROS module.
 from __future__ import annotations
 
 import faulthandler
