@@ -15,13 +15,14 @@ if [ ! -f "$STAMP" ] || [ "$ROOT/setup.py" -nt "$STAMP" ]; then
   "$VENV/bin/python" -m pip install --quiet -e "$ROOT[ros,test]"
   touch "$STAMP"
 fi
-# The compiled model kernels are specialised per shape (modes, inputs, outputs) and cached on disk; a
-# diagnosis of the bundled ride compiles those a diagnosis uses once here, not in a user's first command.
+# The compiled model kernels are cached on disk: the generic one, and one specialised per shape (modes, inputs,
+# outputs, 2x faster); a diagnosis of the bundled ride compiles those a diagnosis with the paper's model meets
+# once here (MOTO_VIB_SPECIALISE=1), not in a user's first command.
 WARM="$("$VENV/bin/python" -c 'from moto_vib_ros.dynamics.compiled import cache_dir; print(cache_dir())')/.warmed"
 if [ ! -f "$WARM" ] || [ "$ROOT/setup.py" -nt "$WARM" ] || [ "$ROOT/moto_vib_ros/dynamics/compiled.py" -nt "$WARM" ]; then
   echo "compiling the model's kernels (once, about a minute)" >&2
   SCRATCH="$(mktemp -d)"
-  if MPLBACKEND=Agg "$VENV/bin/python" -m moto_vib_ros diagnose "$ROOT/bags/iso8608_class_c" --out "$SCRATCH/warm" \
+  if MPLBACKEND=Agg MOTO_VIB_SPECIALISE=1 "$VENV/bin/python" -m moto_vib_ros diagnose "$ROOT/bags/iso8608_class_c" --out "$SCRATCH/warm" \
       --quiet > "$SCRATCH/log" 2>&1; then
     mkdir -p "$(dirname "$WARM")" && touch "$WARM" && rm -rf "$SCRATCH"
   else

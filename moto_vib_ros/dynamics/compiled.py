@@ -8,10 +8,11 @@ comes in two forms. One generic kernel loops over the modes, inputs and outputs 
 it once per machine (the set-up does), so a new model shape costs nothing. A kernel written out for one shape
 (pairs, real modes, inputs, outputs), every state and coefficient in a register, runs about twice as fast
 but costs numba 2-20 s to compile per shape: it is used from :data:`SPECIALISE_FROM` samples on (where it
-pays within a call), or once a long recording has compiled it. The modes of a long recording are split over
-two threads, each filling its own output array. Generated sources are kept in a cache directory beside
-numba's compiled cache: a process pays about 1.4 s once (numba's import and first load) and 10-15 ms per
-further kernel. :func:`available` says whether a recording is long enough to use the engine.
+pays within a call), or once a long recording, or the set-up's warm-up (``MOTO_VIB_SPECIALISE=1``: the
+shapes a diagnosis of the bundled ride with the paper's model meets), has compiled it. The modes of a long
+recording are split over two threads, each filling its own output array. Generated sources are kept in a
+cache directory beside numba's compiled cache: a process pays about 1.4 s once (numba's import and first
+load) and 10-15 ms per further kernel. :func:`available` says whether a recording is long enough to use the engine.
 """
 
 from __future__ import annotations
@@ -36,6 +37,8 @@ from moto_vib_ros.dynamics.statespace import conjugate_pairs
 MIN_SAMPLES = 10_000  # below this lfilter's per-call cost is small; from here the kernel's ~5x pays within a process
 TWO_THREADS_FROM = 200_000  # shorter recordings are not worth a second thread's hand-over
 SPECIALISE_FROM = 200_000  # from here a shape's own kernel (2x faster) pays its compile within one call
+if os.environ.get("MOTO_VIB_SPECIALISE") == "1":  # the set-up's warm-up: every shape it meets gets its own kernel
+    SPECIALISE_FROM = 0
 _VERSION = 2  # bump when the generated source changes
 _lock = threading.Lock()
 _kernels: dict[Any, Callable[..., None]] = {}  # by shape, and "generic"

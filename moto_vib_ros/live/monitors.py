@@ -44,18 +44,21 @@ class SpectraMonitor:
 
     def feed(self, name: str, t: float, v: float) -> None:
         """Resample one signal onto the spectrum grid and hand it to the estimators that use it."""
-        self._add(name, self.resamplers[name].push(t, v))
+        samples = self.resamplers[name].push(t, v)
+        if samples:  # once per grid step, not per input sample: the estimators' loop stays out of the hot path
+            self._add(name, samples)
 
     def feed_block(self, name: str, t: np.ndarray, v: np.ndarray) -> None:
         # sample by sample: ~1 us each, cheaper than any vectorised form up to hundreds of samples
         push = self.resamplers[name].push
-        self._add(name, [s for ti, vi in zip(t.tolist(), v.tolist(), strict=True) for s in push(ti, vi)])
+        samples = [s for ti, vi in zip(t.tolist(), v.tolist(), strict=True) for s in push(ti, vi)]
+        if samples:
+            self._add(name, samples)
 
     def _add(self, name: str, samples: list) -> None:
-        if samples:
-            for e in self.estimators:
-                if name in (e.x_name, e.y_name):
-                    e.add(name, samples)
+        for e in self.estimators:
+            if name in (e.x_name, e.y_name):
+                e.add(name, samples)
 
     def gap(self, name: str) -> None:
         """A gap in one signal: its resampling starts again."""
