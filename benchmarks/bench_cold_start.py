@@ -6,8 +6,9 @@ The compiled model kernels are specialised per shape (modes, inputs, outputs) an
 another's kernels except as stated:
 
 - *cold*: an empty cache, the bundled ride diagnosed (what a user meets with no warm-up);
-- *after warm-up*: a cache filled by the set-up's warm-up alone (a diagnosis of the bundled ride, as
-  ``scripts/setup_env.sh`` runs it), then a diagnosis of each bundled ride;
+- *after warm-up*: a cache filled by the set-up's warm-up alone (a diagnosis of the bundled ride that
+  compiles a kernel for every shape it meets, as ``scripts/setup_env.sh`` runs it), then a diagnosis of
+  each bundled ride;
 - *warm* (the baseline): the same diagnosis again with the cache it left.
 
     python benchmarks/bench_cold_start.py --repeats 2
@@ -27,9 +28,11 @@ ROOT = Path(__file__).resolve().parents[1]
 RIDES = {"iso8608_class_c": ROOT / "bags" / "iso8608_class_c", "rig_sine_sweep": ROOT / "bags" / "rig_sine_sweep"}
 
 
-def diagnose(bag: Path, cache: Path, out: Path) -> float:
-    """Wall time [s] of one ``moto-vib diagnose`` process with the kernel cache ``cache``."""
-    env = {**os.environ, "MOTO_VIB_KERNEL_CACHE": str(cache), "MPLBACKEND": "Agg"}
+def diagnose(bag: Path, cache: Path, out: Path, specialise: bool = False) -> float:
+    """Wall time [s] of one ``moto-vib diagnose`` process with the kernel cache ``cache``; ``specialise``: as the
+    set-up's warm-up runs it (``MOTO_VIB_SPECIALISE=1``: a kernel of its own for every shape it meets)."""
+    env = {**os.environ, "MOTO_VIB_KERNEL_CACHE": str(cache), "MPLBACKEND": "Agg",
+           "MOTO_VIB_SPECIALISE": "1" if specialise else "0"}
     t0 = time.perf_counter()
     run = subprocess.run([sys.executable, "-m", "moto_vib_ros", "diagnose", str(bag), "--out", str(out), "--quiet"],
                          env=env, capture_output=True, text=True, check=False)
@@ -48,7 +51,7 @@ def main() -> None:
             work = Path(tmp)
             cold = diagnose(RIDES["iso8608_class_c"], work / "cold_cache", work / "cold")
             warm_cache = work / "warm_cache"
-            warm_up = diagnose(RIDES["iso8608_class_c"], warm_cache, work / "warm_up")  # the set-up's step
+            warm_up = diagnose(RIDES["iso8608_class_c"], warm_cache, work / "warm_up", specialise=True)  # the set-up
             print(f"[round {r + 1}] cold (no kernels) iso8608_class_c {cold:6.1f} s; the set-up's warm-up "
                   f"{warm_up:.1f} s")
             for name, bag in RIDES.items():

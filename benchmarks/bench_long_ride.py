@@ -1,5 +1,5 @@
 """Benchmark: `moto-vib diagnose` of a one-hour 400 Hz SYNTHETIC ride (goal: <= 1.5x the rosbags reader's
-raw iteration of the same bag, peak memory <= 1.5 GB).
+raw iteration of the same bag, peak memory <= 1.0 GB).
 
 The ride is the bundled sample's recipe (moto_vib_ros.recording.samples.make_iso_road: ISO 8608 class C
 road, front profile only, the plant's rear wheel meets it a wheelbase later; seat/head IMUs at 400 Hz,
@@ -87,9 +87,9 @@ def main() -> None:
         print(f"[round {r + 1}] {int(n):,} messages")
         print(f"  rosbags raw iteration (baseline) {t_raw:7.1f} s  peak {m_raw:6.0f} MB")
         print(f"  load_bag                         {t_load:7.1f} s  peak {m_load:6.0f} MB")
-        goal = "met" if t_diag <= 1.5 * t_raw and m_diag <= 1500 else "NOT met"
+        goal = "met" if t_diag <= 1.5 * t_raw and m_diag <= 1000 else "NOT met"
         print(f"  moto-vib diagnose                {t_diag:7.1f} s  peak {m_diag:6.0f} MB"
-              f"  = {t_diag / t_raw:.2f}x the raw iteration (goal <= 1.5x and <= 1500 MB: {goal})")
+              f"  = {t_diag / t_raw:.2f}x the raw iteration (goal <= 1.5x and <= 1000 MB: {goal})")
         print(f"  verdict {doc['verdict']}; effects {[(e['name'], e['parameters']) for e in doc['effects']]}")
 
 
