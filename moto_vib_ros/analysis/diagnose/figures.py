@@ -23,6 +23,14 @@ BEFORE = {"lw": 2.6, "alpha": 0.45}
 AFTER = {"lw": 1.0}
 
 
+def _saved(fig: plt.Figure, out: Path, name: str) -> str:
+    """``fig`` laid out, written to ``out / name`` and closed; its name."""
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=110)
+    plt.close(fig)
+    return name
+
+
 def diagnosis_figures(result: DiagnosisResult, out: Path) -> list[str]:
     """Residual spectra, curves, the fitted effects' contribution and the parameters' tracks before/after, as
     PNGs in ``out``: the names of those drawn (no contribution when nothing was fitted)."""
@@ -58,10 +66,7 @@ def residual_spectra_figure(result: DiagnosisResult, out: Path) -> str:
         ax.legend(fontsize=7)
     axes[-1, 0].set_xlabel(f"frequency [Hz] (held-out part, analysis band {BAND_HZ[0]:g}–{BAND_HZ[1]:g} Hz)")
     fig.suptitle("Residual spectra before / after the fitted effects")
-    fig.tight_layout()
-    fig.savefig(out / "residual_spectra.png", dpi=110)
-    plt.close(fig)
-    return "residual_spectra.png"
+    return _saved(fig, out, "residual_spectra.png")
 
 
 def curves_figure(result: DiagnosisResult, out: Path) -> str | None:
@@ -89,10 +94,7 @@ def curves_figure(result: DiagnosisResult, out: Path) -> str | None:
         ax.grid(True, which="both", alpha=0.3)
         ax.set_title(q.upper())
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "curves_before_after.png", dpi=110)
-    plt.close(fig)
-    return "curves_before_after.png"
+    return _saved(fig, out, "curves_before_after.png")
 
 
 def contribution_figure(result: DiagnosisResult, out: Path) -> str:
@@ -113,10 +115,7 @@ def contribution_figure(result: DiagnosisResult, out: Path) -> str:
     ax.set_title("Fitted effect: " + ", ".join(r.effect.name + (f" from {r.from_s:g} s" if r.from_s else "")
                                                for r in result.rounds))
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "fitted_effect.png", dpi=110)
-    plt.close(fig)
-    return "fitted_effect.png"
+    return _saved(fig, out, "fitted_effect.png")
 
 
 def tracks_figure(result: DiagnosisResult, out: Path) -> str:
@@ -136,9 +135,6 @@ def tracks_figure(result: DiagnosisResult, out: Path) -> str:
         ax.set_title(f"{tr.effect}: {'drifts' if tr.drifts else 'constant'} (p = {tr.p_constant:.2g})", fontsize=8)
         ax.legend(fontsize=7)
     axes[-1, 0].set_xlabel("time since the ride's start [s]")
-    fig.tight_layout()
-    fig.savefig(out / "tracks.png", dpi=110)
-    plt.close(fig)
-    return "tracks.png"
+    return _saved(fig, out, "tracks.png")
 
 
