@@ -1,4 +1,4 @@
-"""No accepted effect leaves a comparison worse on the held-out part than the model given (Judging.made_worse).
+"""No accepted effect leaves a comparison worse on the held-out part than the model given (Problem.made_worse).
 
 On the bundled SYNTHETIC ride (bags/iso8608_class_c, the paper's plant behind a wheelbase delay): the model
 given against itself leaves nothing worse; a rider 30 % heavier (the STH moves by about 1/sqrt(1.3) in

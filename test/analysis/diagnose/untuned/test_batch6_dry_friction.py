@@ -40,7 +40,7 @@ def test_untuned6_strong_shock_friction_and_a_late_helmet_clock(tmp_path):
     class B at 14 m/s, 400/1000/250/500 Hz, RK4 at 2 kHz. No longer untuned: at its first run friction was
     116.5 N [112.6, 120.4] but the clock +7.24 ms [6.63, 7.84] (-9.5 %) with a proxy neck change (k x 0.876,
     c x 1.47), partially_explained, as candidates were not refitted with added effects when an element law
-    was among them; the refit of the others around the laws (Judging.refit_around_laws) was developed on
+    was among them; the refit of the others around the laws (Judge.refit_around_laws) was developed on
     this case."""
     front = MultiSine.iso8608(np.random.default_rng(671), "B", 14.0)
     rear = rear_track(front, 1.25 / 14.0, np.random.default_rng(672), 0.05)
