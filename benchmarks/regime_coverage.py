@@ -29,12 +29,8 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=120.0)
     args = ap.parse_args()
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "test"))
-    from support.effect_plants import PLANT_RATE_HZ, shifted, switched_plant, write_ride
-    from support.plants import MultiSine, Plant
+    from support.effect_plants import ride_changed_mid_ride
 
-    plant = Plant.paper()
-    after = plant.element_changed("seat_cushion", TRUE["stiffness_factor"], TRUE["damping_factor"])
-    t = np.arange(0.0, args.seconds, 1.0 / PLANT_RATE_HZ)
     named = moment = 0
     covered = dict.fromkeys(TRUE, 0)
     with tempfile.TemporaryDirectory() as tmp:
@@ -43,11 +39,9 @@ def main() -> None:
             rates = {tp: float(rng.choice([200, 250, 400, 500, 1000]))
                      for tp in (T.ROAD_FRONT, T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)}
             rates[T.ROAD_REAR] = rates[T.ROAD_FRONT]
-            front = MultiSine.random(rng, f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)
-            rear = shifted(front, 0.15)
-            out = switched_plant([(0.0, plant), (CHANGE_S, after)], front, rear, t)
-            bag = write_ride(Path(tmp) / f"ride{i}", plant, out, t, front, rear, rates, 7000 + i,
-                             label="regime coverage measurement")
+            bag = ride_changed_mid_ride(Path(tmp) / f"ride{i}", rng, "seat_cushion",
+                                        (TRUE["stiffness_factor"], TRUE["damping_factor"]), CHANGE_S, args.seconds,
+                                        rates, 7000 + i, "regime coverage measurement")
             res = diagnose(bag, load_model()).to_dict()
             found = [e for e in res["effects"] if e["name"] == "element_change"
                      and e["parameters"].get("element") == "seat_cushion" and e.get("from_s") is not None]

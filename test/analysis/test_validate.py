@@ -95,17 +95,11 @@ def test_a_model_whose_contact_changes_mid_ride_is_scored_part_by_part(tmp_path)
     from moto_vib_ros.model.effects import ElementChange
     from moto_vib_ros.model.netlist import TimedEffect
 
-    from support.effect_plants import PLANT_RATE_HZ, shifted, switched_plant, write_ride
-    from support.plants import MultiSine, Plant
+    from support.effect_plants import ride_changed_mid_ride
 
-    plant = Plant.paper()
-    front = MultiSine.random(np.random.default_rng(41), f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)
-    rear = shifted(front, 0.15)
-    t = np.arange(0.0, 100.0, 1.0 / PLANT_RATE_HZ)
-    out = switched_plant([(0.0, plant), (50.0, plant.element_changed("buttocks", 0.6, 0.7))], front, rear, t)
-    bag = write_ride(tmp_path / "ride", plant, out, t, front, rear,
-                     {T.ROAD_FRONT: 500, T.ROAD_REAR: 500, T.IMU_SEAT: 400, T.IMU_HEAD: 400, T.SEAT_FORCE: 250}, 41,
-                     label="a mid-ride change of the seat contact")
+    bag = ride_changed_mid_ride(tmp_path / "ride", np.random.default_rng(41), "buttocks", (0.6, 0.7), 50.0, 100.0,
+                                {T.ROAD_FRONT: 500, T.ROAD_REAR: 500, T.IMU_SEAT: 400, T.IMU_HEAD: 400,
+                                 T.SEAT_FORCE: 250}, 41, "a mid-ride change of the seat contact")
     timed = replace(load_model(), timed=(TimedEffect(ElementChange("buttocks", 0.6, 0.7), 50.0),))
     res = validate(bag, timed)
     assert [(r["from_s"], r["until_s"], r["effects"]) for r in res["regimes"]] == [

@@ -331,3 +331,16 @@ def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarr
         ts = np.arange(t[keep][0], t[-1], 0.1)
         streams[T.SPEED] = (T0_S + ts, np.full(ts.size, speed))
     return write_input_bag(path, streams, f"SYNTHETIC test ride from test/support/effect_plants.py ({label})")
+
+
+def ride_changed_mid_ride(path: Path, rng: np.random.Generator, element: str, factors: tuple[float, float],
+                          at_s: float, duration_s: float, rates: dict[str, float], seed: int, label: str) -> Path:
+    """SYNTHETIC bag of the paper's plant whose ``element``'s k and c change by ``factors`` at ``at_s`` (a rider
+    who sits otherwise), solved exactly through the change (:func:`switched_plant`), on a multisine road
+    from ``rng`` (0.4-22 Hz, 4 mm r.m.s.; the rear wheel meets it 0.15 s later)."""
+    plant = Plant.paper()
+    front = MultiSine.random(rng, f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)
+    rear = shifted(front, 0.15)
+    t = np.arange(0.0, duration_s, 1.0 / PLANT_RATE_HZ)
+    out = switched_plant([(0.0, plant), (at_s, plant.element_changed(element, *factors))], front, rear, t)
+    return write_ride(path, plant, out, t, front, rear, rates, seed, label=label)

@@ -16,8 +16,7 @@ from moto_vib_ros.analysis.diagnose import make_diagnosis_report
 from moto_vib_ros.analysis.diagnose.by_regime import diagnose
 from moto_vib_ros.model import load_model
 
-from support.effect_plants import PLANT_RATE_HZ, shifted, switched_plant, write_ride
-from support.plants import MultiSine, Plant
+from support.effect_plants import ride_changed_mid_ride
 
 RATES = {T.ROAD_FRONT: 500, T.ROAD_REAR: 500, T.IMU_SEAT: 400, T.IMU_HEAD: 400, T.SEAT_FORCE: 250}
 CHANGE_S, K, C = 55.0, 0.6, 0.7
@@ -25,13 +24,9 @@ CHANGE_S, K, C = 55.0, 0.6, 0.7
 
 @pytest.fixture(scope="module")
 def ride(tmp_path_factory):
-    plant = Plant.paper()
-    front = MultiSine.random(np.random.default_rng(316), f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)
-    rear = shifted(front, 0.15)
-    t = np.arange(0.0, 120.0, 1.0 / PLANT_RATE_HZ)
-    out = switched_plant([(0.0, plant), (CHANGE_S, plant.element_changed("seat_cushion", K, C))], front, rear, t)
-    return write_ride(tmp_path_factory.mktemp("regimes") / "ride", plant, out, t, front, rear, RATES, 316,
-                      label="the seat contact changes mid-ride")
+    return ride_changed_mid_ride(tmp_path_factory.mktemp("regimes") / "ride", np.random.default_rng(316),
+                                 "seat_cushion", (K, C), CHANGE_S, 120.0, RATES, 316,
+                                 "the seat contact changes mid-ride")
 
 
 @pytest.fixture(scope="module")
