@@ -14,6 +14,7 @@ import pytest
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose import diagnose
+from moto_vib_ros.analysis.diagnose.fitters import Fit
 from moto_vib_ros.analysis.diagnose.refinement import refine_effect
 from moto_vib_ros.analysis.diagnose.selection import Diagnosis
 from moto_vib_ros.model import load_model
@@ -123,6 +124,11 @@ def test_an_offset_below_a_tenth_of_a_sample_is_not_reported(tmp_path):
     ctx = run.problem.context(run.problem.base_model)
     assert run.judge.significant(ctx, SensorTimeOffset(T.IMU_SEAT, -40e-6)) is None  # a hundredth of 2.5 ms
     assert "resolution" in run.judge.rejected[-1]["reason"]
+    # judged as a round judges it: a 2 ms seat clock the ride does not have makes the held-out part worse
+    judged = run.judge(ctx, ctx, run.problem.base_model, Fit(SensorTimeOffset(T.IMU_SEAT, 2e-3), 0.0))
+    assert not judged.accepted and judged.checked is None
+    assert judged.reason.startswith("does not improve the held-out part"), judged
+    assert run.judge.rejected[-1]["reason"] == judged.reason
 
 
 def test_intervals_cover_the_true_value_over_ten_noise_seeds(tmp_path):
