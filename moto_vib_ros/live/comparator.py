@@ -99,7 +99,9 @@ class Comparator:
         self.history.clear()
 
     def reset(self) -> None:
-        """A time jump: nothing from before it is matched, and the predictions' means start again."""
+        """A time jump: nothing from before it is matched, the predictions' means start again, and the next
+        NRMSE is published at once."""
+        self.next_nrmse_s = -math.inf
         self.history.clear()
         self.pending.clear()
         for m in self.pred_means.values():

@@ -73,7 +73,9 @@ class SpectraMonitor:
                 e.restart()
 
     def reset(self) -> None:
-        """Every signal starts over (a time jump); the long-run estimates' averages restart too."""
+        """Every signal starts over (a time jump); the long-run estimates' averages restart too, and the
+        next publication comes a period after the jump."""
+        self.next_s = -math.inf
         for r in self.resamplers.values():
             r.reset()
         for e in self.estimators:
@@ -130,6 +132,8 @@ class ExposureMonitor:
                 out.append(Publication(T.EXPOSURE_TOPICS[side], t, "vector3", (ex.current_rms, ex.a8, ex.vdv)))
 
     def restart_stream(self) -> None:
+        """A time jump: the exposures carry on over it, and the next publication comes at once."""
+        self.next_s = -math.inf
         for ex in self.sides.values():
             ex.restart_stream()
 

@@ -142,7 +142,6 @@ class LivePipeline:
                                       cfg.spectrum_period_s, cfg.gap_s)
         self.exposure_monitor = ExposureMonitor(cfg.daily_exposure_h, cfg.exposure_period_s)
         self.exposure = self.exposure_monitor.sides  # "measured", "predicted"
-        self.estimators = self.spectra.estimators
         self.speed: float | None = None
         self.latest_stamp = -math.inf
         self._n_pred = 0
@@ -203,7 +202,6 @@ class LivePipeline:
         if verdict is Verdict.TIME_JUMP:
             self._reset_all()
             self.latest_stamp = stamp
-            self.spectra.next_s = self.comparator.next_nrmse_s = self.exposure_monitor.next_s = -math.inf
         self.latest_stamp = max(self.latest_stamp, stamp)
         self.stepping.saw(stamp)  # a timed effect's moments count from the ride's first sample, as offline
         if topic == T.SPEED:

@@ -97,7 +97,7 @@ def test_block_path_publishes_what_the_sample_path_does(mode, decimation):
         e2.flush()
         for q in ("duration", "energy", "dose4", "mtvv", "peak"):
             assert getattr(e2, q) == pytest.approx(getattr(e1, q), rel=1e-9, abs=1e-15), (side, q)
-    for e1, e2 in zip(p1.estimators, p2.estimators, strict=True):
+    for e1, e2 in zip(p1.spectra.estimators, p2.spectra.estimators, strict=True):
         e1.flush()
         e2.flush()
         r1, r2 = e1.est.estimate(), e2.est.estimate()
