@@ -12,8 +12,8 @@ import numpy as np
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.html_report import write_html_report
+from moto_vib_ros.analysis.validate import validation_grid
 from moto_vib_ros.dsp.plausibility import IMU_TOPICS, MODEL_BAND_TOP_HZ
-from moto_vib_ros.dsp.spectra import log_band_grid
 from moto_vib_ros.dynamics.frequency import goodness_of_fit, rider_responses
 from moto_vib_ros.model import Model, load_model
 from moto_vib_ros.outputs import json_text, output_folder
@@ -48,7 +48,7 @@ def make_report(bag: str | Path, out: str | Path, model: Model | None = None) ->
                         "the model's band")  # the measured side is compared
     out = Path(out)
     with output_folder(out) as out:  # written whole at the end, one run at a time
-        grid = log_band_grid(*T.MODEL_BAND_HZ, 30)  # the bins validate scores the model on
+        grid = validation_grid()  # the bins validate scores the model on
         analytic = rider_responses(model, grid)
         summary: dict[str, Any] = {"bag": str(bag), "model": model.name, "streams": ride.report(),
                                    "linearisation": list(analytic.linearisation),

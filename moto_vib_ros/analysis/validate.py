@@ -39,6 +39,14 @@ PAIRS = {"sth": (T.IMU_SEAT, T.IMU_HEAD), "am": (T.IMU_SEAT, T.SEAT_FORCE)}
 UNITS = {"sth": "-", "am": "kg"}
 
 
+VALIDATION_BINS = 30  # log-spaced bins of the model's band the measured curves are estimated and scored on
+
+
+def validation_grid() -> np.ndarray:
+    """The bin centres [Hz] of validate's measured curves: :data:`VALIDATION_BINS` over the model's band."""
+    return log_band_grid(*T.MODEL_BAND_HZ, VALIDATION_BINS)
+
+
 def measured_curves(ride: Ride, centres: np.ndarray, window_s: float = 8.0,
                     inputs: InputTransform | None = None) -> dict[str, FrequencyResponse]:
     """H1 estimates of STH, AM and DPMI from the measured streams (those the ride has), as the true streams
@@ -73,7 +81,7 @@ def validate(bag: str | Path, model: Model | None = None, references: list[Refer
     regime's stretch of the ride against that regime's model, under ``regimes``."""
     model = model or load_model()
     references = references or []
-    centres = log_band_grid(*T.MODEL_BAND_HZ, 30) if centres is None else centres
+    centres = validation_grid() if centres is None else centres
     ride = load_bag(bag, [T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE])
     ride.check_contract((T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE), MODEL_BAND_TOP_HZ, "the model's band")
     parts = regimes(model)

@@ -42,9 +42,8 @@ from moto_vib_ros.analysis.diagnose.settings import (
     WORSE_T,
 )
 from moto_vib_ros.analysis.diagnose.stages import Characterisation
-from moto_vib_ros.analysis.validate import measured_curves, model_magnitude
+from moto_vib_ros.analysis.validate import measured_curves, model_magnitude, validation_grid
 from moto_vib_ros.dsp.plausibility import IMU_TOPICS, MODEL_BAND_TOP_HZ
-from moto_vib_ros.dsp.spectra import log_band_grid
 from moto_vib_ros.dynamics.frequency import goodness_of_fit
 from moto_vib_ros.model import Model
 from moto_vib_ros.model.realisation import InputTransform, linear_part
@@ -90,10 +89,7 @@ class Problem:
     def curve_errors(self, model: Model) -> dict[str, float | None]:
         """eps (eq. 18) of the (equivalent linear) model's STH and AM against the measured curves."""
         out: dict[str, float | None] = {"sth_eps": None, "am_eps": None}
-        try:
-            curves = self.measured_curves(InputTransform(model))
-        except ValueError:
-            return out
+        curves = self.curves_of(model)
         for q in ("sth", "am"):
             est = curves.get(q)
             if est is None:
@@ -112,7 +108,7 @@ class Problem:
         key = (inputs.clock_key(topics), tuple(sorted(inputs.filtered(topics).items())))
         if key not in self._curves:
             try:
-                self._curves[key] = measured_curves(self.ride, log_band_grid(BAND_HZ[0], BAND_HZ[1], 30), inputs=inputs)
+                self._curves[key] = measured_curves(self.ride, validation_grid(), inputs=inputs)
             except ValueError as exc:
                 self._curves[key] = exc
         got = self._curves[key]
