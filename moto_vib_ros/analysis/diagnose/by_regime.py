@@ -26,7 +26,7 @@ from moto_vib_ros.analysis.diagnose.residuals import span_len
 from moto_vib_ros.analysis.diagnose.result import DiagnosisResult, Round
 from moto_vib_ros.analysis.diagnose.selection import Diagnosis
 from moto_vib_ros.analysis.diagnose.settings import ANALYSIS_RATE_HZ
-from moto_vib_ros.analysis.diagnose.stationarity import ChangePoint, stationarity
+from moto_vib_ros.analysis.diagnose.stationarity import ChangePoint
 from moto_vib_ros.dynamics.blas import one_blas_thread
 from moto_vib_ros.model import Model, load_model
 from moto_vib_ros.model.effects import Effect
@@ -162,11 +162,7 @@ def _combined(problem: Problem, model: Model, parts: list[Part], whole: Diagnosi
     final = replace(model, effects=model.effects + tuple(timed.whole_ride), timed=tuple(timed.timed))
     base_ctx = problem.context(model)
     ctx = problem.context(final)
-    warm = problem.split.warm
-    since = float(problem.data.t[warm]) - problem.ride.start_s
-    steady = {k: stationarity(c.meas, c.pred, c.scorer, warm, problem.data.fs, since,
-                              problem.noise_power(replace(c, model=regimes(c.model)[0].model)))  # the sensors' floor
-              for k, c in (("before", base_ctx), ("after", ctx))}
+    steady = problem.stationarity(base_ctx, ctx)
     verdicts = [p.result.verdict for p in parts]
     if all(v == "no_significant_residual" for v in verdicts):
         verdict = "no_significant_residual"

@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -42,11 +43,13 @@ from moto_vib_ros.analysis.diagnose.settings import (
     WORSE_T,
 )
 from moto_vib_ros.analysis.diagnose.stages import Characterisation
+from moto_vib_ros.analysis.diagnose.stationarity import Stationarity, stationarity
 from moto_vib_ros.analysis.validate import measured_curves, model_magnitude, validation_grid
 from moto_vib_ros.dsp.plausibility import IMU_TOPICS, MODEL_BAND_TOP_HZ
 from moto_vib_ros.dynamics.frequency import goodness_of_fit
 from moto_vib_ros.model import Model
 from moto_vib_ros.model.realisation import InputTransform, linear_part
+from moto_vib_ros.model.regimes import regimes
 from moto_vib_ros.recording.dataset import Ride
 
 
@@ -184,6 +187,16 @@ class Problem:
         if cache_key not in self._structural:
             self._structural[cache_key] = structural_dictionary(model, self.data, stop, realisation, keys)
         return self._structural[cache_key]
+
+    def stationarity(self, before: Context, after: Context) -> dict[str, Stationarity]:
+        """Whether one model holds all through the ride, before and after the effects found
+        (:func:`~.stationarity.stationarity` from the first block after the warm-up; times from the ride's
+        first sample; the sensors' floor of the first regime, where the model has several)."""
+        warm, fs = self.split.warm, self.data.fs
+        since = float(self.data.t[warm]) - self.ride.start_s
+        return {k: stationarity(c.meas, c.pred, c.scorer, warm, fs, since,
+                                self.noise_power(replace(c, model=regimes(c.model)[0].model)))
+                for k, c in (("before", before), ("after", after))}
 
     def holdout_cost(self, ctx: Context) -> float:
         return self.scorer.cost(ctx.meas, ctx.pred, self.split.hold)

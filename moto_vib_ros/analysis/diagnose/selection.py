@@ -32,7 +32,6 @@ from moto_vib_ros.analysis.diagnose.settings import (
 )
 from moto_vib_ros.analysis.diagnose.sources import propose
 from moto_vib_ros.analysis.diagnose.stages import Characterisation, Checked, Choice
-from moto_vib_ros.analysis.diagnose.stationarity import stationarity
 from moto_vib_ros.analysis.diagnose.tracks import parameter_tracks
 from moto_vib_ros.model import Model
 from moto_vib_ros.model.effects import Stage
@@ -146,12 +145,9 @@ class Diagnosis:
             verdict = "unexplained"
         location = (locate_residual(ctx, char.stats, list(char.elements), list(char.structural))
                     if verdict in ("unexplained", "partially_explained") else [])
-        warm, fs = p.split.warm, p.data.fs
-        since = float(p.data.t[warm]) - p.ride.start_s  # the test's first block, from the ride's start
-        steady = {k: stationarity(c.meas, c.pred, c.scorer, warm, fs, since, p.noise_power(c)) for k, c in
-                  (("before", base_ctx), ("after", ctx))}
+        steady = p.stationarity(base_ctx, ctx)
         p.progress("parameter tracks")
-        tracks = parameter_tracks(p.ride, p.base_model, model.effects[len(p.base_model.effects):], fs)
+        tracks = parameter_tracks(p.ride, p.base_model, model.effects[len(p.base_model.effects):], p.data.fs)
         return DiagnosisResult(
             bag=p.data.path, synthetic=p.ride.synthetic,
             model_in=p.base_model, final_model=model, analysis_rate_hz=p.data.fs,
