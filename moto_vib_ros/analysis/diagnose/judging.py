@@ -52,8 +52,7 @@ class Judge:
         span_s = fit_span_s(effect)
         self.problem.progress(f"intervals {effect.label}")
         effect, iv = self.corrected_with_intervals(ctx, effect, span_s)
-        nulls = [k for k in iv.names if effect.PARAMETERS[k].null is not None
-                 and iv.contains(k, float(effect.PARAMETERS[k].null))]  # type: ignore[arg-type]
+        nulls = self.nulls(effect, iv)
         if effect.OPTIONAL_PARTS and nulls:
             keep = [k for k in iv.names if k not in nulls]
             if not keep:
