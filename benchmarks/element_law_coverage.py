@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose import fit_space
 from moto_vib_ros.analysis.diagnose.refinement import parameter_intervals, refine_effect
 from moto_vib_ros.analysis.diagnose.selection import Diagnosis
 from moto_vib_ros.analysis.diagnose.settings import NONLINEAR_FIT_SPAN_S
@@ -61,7 +62,7 @@ def main() -> None:
             eff, iv = run.judge.corrected_with_intervals(ctx, eff, NONLINEAR_FIT_SPAN_S,
                                                          element_laws=not args.uncorrected)
             took = time.perf_counter() - t0
-            own = parameter_intervals(ctx, eff.fitted_form(), NONLINEAR_FIT_SPAN_S)  # the sandwich alone
+            own = parameter_intervals(ctx, fit_space.fitted_form(eff), NONLINEAR_FIT_SPAN_S)  # the sandwich alone
             hits["c_compression"] += iv.contains("c_compression", cc)
             hits["c_rebound"] += iv.contains("c_rebound", cr)
             d = iv.as_dict()

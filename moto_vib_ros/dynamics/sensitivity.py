@@ -83,7 +83,7 @@ def _effect_parameter(model: Model, name: str) -> tuple[int, str] | None:
 def effect_parameter_names(model: Model) -> list[str]:
     """The parameters of the model's linear and element effects (those a frequency response sees)."""
     return [f"{e.label}.{k}" for e in model.effects if e.stage in (Stage.LINEAR, Stage.ELEMENT)
-            for k in e.fitted_parameters()]
+            for k in e.free_parameters()]
 
 
 def netlist_parameter_names(model: Model) -> list[str]:
@@ -204,6 +204,7 @@ def metric_and_gradient(model: Model, metric: str, params: Sequence[str], ride: 
     return value, (g @ J[rows] if rows else np.zeros(len(params)))
 
 
+# Long: the metric and its adjoint gradient share every intermediate of one frequency sweep.
 def _realised_metric(model: Model, metric: str, params: Sequence[str], ride: RoadExcitation, tau: float,
                      f_grid: np.ndarray | None) -> tuple[float, np.ndarray]:
     """:func:`metric_and_gradient` for a linear netlist without effects and its own parameters."""

@@ -81,13 +81,6 @@ def test_an_attached_mass_is_the_independent_plants_added_node():
         np.testing.assert_allclose(dyn, m * (c * s + k) / (m * s**2 + c * s + k), rtol=1e-9)
 
 
-def test_a_body_resolved_only_with_its_resonance_in_the_band():
-    band = (0.5, 20.0)
-    assert AttachedMass("chassis", 12.0, 9.2, 0.06).outside_band(band) is None
-    assert "above" in AttachedMass("chassis", 18.7, 26.5, 0.26).outside_band(band)
-    assert "below" in AttachedMass("chassis", 12.0, 0.3, 0.1).outside_band(band)
-
-
 @pytest.mark.parametrize("effect,message", [
     ({"effect": "tyre_wear"}, "expected one of wheelbase_delay"),
     ({"effect": "coulomb_friction", "element": "swingarm", "force_n": 10}, "effects[0].element"),

@@ -5,7 +5,7 @@ A diagnosis is seven stages, each a function of the values the one before made (
 1. **prepare** (:class:`.problem.Problem`): the ride's streams aligned by ``header.stamp`` on one 400 Hz
    grid (:class:`~moto_vib_ros.analysis.alignment.AlignedRide`), split into warm-up, a training part
    and a held-out final part.
-2. **evaluate** (:meth:`.problem.Problem.context` -> :class:`.fitters.Context`, :meth:`~.problem.Problem.errors`):
+2. **evaluate** (:meth:`.problem.Problem.context` -> :class:`.context.Context`, :meth:`~.problem.Problem.errors`):
    the model run on the measured inputs along two paths (:class:`.comparisons.Path`): road -> seat,
    head, force (the full model) and measured seat -> head, force (the rider chain); each
    :class:`.comparisons.Comparison` scored as its NRMSE over the 0.5-20 Hz band (zero-phase band-pass
@@ -17,10 +17,11 @@ A diagnosis is seven stages, each a function of the values the one before made (
    (``e^3``, ``|v| v``, ``v [v > 0]``, ``sign v``), fitted on one half and scored on the other (the
    nonlinear share); narrowband peaks of the incoherent spectrum; and the level against what the sensors'
    noise alone leaves. Class: ``linear_coherent``, ``nonlinear``, ``independent_excitation`` or ``noise``.
-4. **propose** (:func:`.sources.propose`, one source per family of :mod:`moto_vib_ros.model.effects` in
-   :data:`.sources.SOURCES`) -> :class:`.fitters.Fit`: every candidate fitted on the training part;
-   element and structural effects screened first by their first-order (Born) regression and the best
-   refined by least squares on the full integration (:mod:`.refinement`).
+4. **propose** (:func:`.sources.propose`, one source per family of effects in :data:`.sources.SOURCES`,
+   asking that family's kinds, :mod:`.kinds`) -> :class:`.context.Fit`: every candidate fitted on the
+   training part; element and structural effects screened first by their first-order (Born) regression
+   (:mod:`.first_order`) and the best refined by least squares on the full integration (:mod:`.refinement`,
+   in each kind's fit space, :mod:`.fit_space`).
 5. **judge** (:class:`.judging.Judge` -> :class:`.stages.Judgement`): refitted with the effects added
    before it, significant on the held-out part (``MIN_GAIN`` of the cost above noise of the comparisons
    it changes, paired t over 3 s blocks), resolved (a 95 % interval without its null, corrected for the
@@ -38,6 +39,9 @@ A diagnosis is seven stages, each a function of the values the one before made (
 A ride whose residual changes part-way is diagnosed part by part, as one model of the whole ride
 (:mod:`.by_regime`, which :func:`diagnose` is). :mod:`.report` writes ``diagnosis.json``, ``report.md``
 and its figures (:mod:`.figures`), and the augmented model YAML. Every threshold is in :mod:`.settings`.
+
+An effect is its physics in :mod:`moto_vib_ros.model.effects` and its kind here (:mod:`.kinds`: fit scales,
+resolution, where its candidates come from); adding one is those two modules, each a line in its registry.
 """
 
 from moto_vib_ros.analysis.diagnose.by_regime import diagnose

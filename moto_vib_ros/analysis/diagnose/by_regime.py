@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
+from moto_vib_ros.analysis.diagnose import fit_space
 from moto_vib_ros.analysis.diagnose.problem import Problem
 from moto_vib_ros.analysis.diagnose.residuals import span_len
 from moto_vib_ros.analysis.diagnose.result import DiagnosisResult, Round
@@ -147,7 +148,7 @@ def _same(a: Round, b: Round) -> bool:
     """The same effect in both parts: kind and target, and each value inside the other's interval."""
     if a.effect.label != b.effect.label:
         return False
-    for k in a.effect.fitted_parameters():
+    for k in fit_space.fitted_parameters(a.effect):
         va, vb = getattr(a.effect, k), getattr(b.effect, k)
         ia, ib = a.intervals.get(k), b.intervals.get(k)
         if vb is None or not (ia and ib and ia[0] <= vb <= ia[1] and ib[0] <= va <= ib[1]):

@@ -6,7 +6,7 @@ share."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -30,6 +30,7 @@ from moto_vib_ros.model.realisation import InputTransform, element_ends, linear_
 class ElementResponses:
     """Band-passed responses of a path's compared outputs to functions of one element's motion."""
 
+    kind: ClassVar[str] = "element"  # what a kind screening it names (:attr:`~.kinds.base.Kind.screens`)
     element: str
     path: str
     basis: dict[str, dict[Comparison, np.ndarray]]  # basis name -> comparison -> (N,) response

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from scipy import signal
 
+from moto_vib_ros.analysis.diagnose import fit_space
 from moto_vib_ros.analysis.diagnose.classify import noise_only_residual_psd
 from moto_vib_ros.analysis.diagnose.result import DiagnosisResult
 from moto_vib_ros.analysis.diagnose.settings import BAND_HZ
@@ -123,7 +124,7 @@ def tracks_figure(result: DiagnosisResult, out: Path) -> str:
     tracks = result.tracks
     fig, axes = plt.subplots(len(tracks), 1, figsize=(8, 1.9 * len(tracks) + 0.6), sharex=True, squeeze=False)
     found = {(r.effect.label, k): float(getattr(r.effect, k)) for r in result.rounds
-             for k in r.effect.fitted_form().fitted_parameters()}
+             for k in fit_space.fitted_parameters(fit_space.fitted_form(r.effect))}
     units = {(r.effect.label, k): p.unit for r in result.rounds for k, p in r.effect.PARAMETERS.items()}
     for ax, tr in zip(axes[:, 0], tracks, strict=True):
         t, x = np.array(tr.t_s), np.array(tr.value)

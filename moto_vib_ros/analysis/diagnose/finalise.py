@@ -10,7 +10,8 @@ from dataclasses import replace
 import numpy as np
 from scipy import linalg
 
-from moto_vib_ros.analysis.diagnose.fitters import Context
+from moto_vib_ros.analysis.diagnose import fit_space
+from moto_vib_ros.analysis.diagnose.context import Context
 from moto_vib_ros.analysis.diagnose.judging import Judge
 from moto_vib_ros.analysis.diagnose.refinement import (
     Intervals,
@@ -55,8 +56,8 @@ def joint_refit(judge: Judge, model: Model, rounds: list[Round], alone_again: bo
 
 def _refit_without_laws(judge: Judge, base: Model, effects: tuple[Effect, ...], span_s: float) -> tuple[Effect, ...]:
     """``effects`` (none an element law) refitted together on ``base``: one least squares."""
-    fitted = refine_jointly(judge.problem.context(base), tuple(e.fitted_form() for e in effects), span_s)
-    return tuple(e.with_fitted(f, judge.problem.data.speed) for e, f in zip(effects, fitted, strict=True))
+    fitted = refine_jointly(judge.problem.context(base), tuple(fit_space.fitted_form(e) for e in effects), span_s)
+    return tuple(fit_space.with_fitted(e, f, judge.problem.data.speed) for e, f in zip(effects, fitted, strict=True))
 
 
 def _refitted_together(judge: Judge, model: Model, n0: int, added: tuple[Effect, ...]) -> tuple[Effect, ...]:
@@ -66,8 +67,8 @@ def _refitted_together(judge: Judge, model: Model, n0: int, added: tuple[Effect,
         return _refit_without_laws(judge, replace(model, effects=model.effects[:n0]), added, fit_span_s(*added))
     for i, eff in enumerate(added):
         others = judge.problem.context(replace(model, effects=model.effects[:n0] + added[:i] + added[i + 1:]))
-        new = eff.with_fitted(refine_effect(others, eff.fitted_form(), fit_span_s(eff), max_nfev=FIT_NFEV),
-                              judge.problem.data.speed)
+        refit = refine_effect(others, fit_space.fitted_form(eff), fit_span_s(eff), max_nfev=FIT_NFEV)
+        new = fit_space.with_fitted(eff, refit, judge.problem.data.speed)
         added = (*added[:i], new, *added[i + 1:])
     return added
 
@@ -84,8 +85,9 @@ def _without_a_trade_off(judge: Judge, model: Model, n0: int, added: tuple[Effec
         if not nonlinear and len(rest) > 1:  # the others refitted without it: a trade-off shows
             rest = _refit_without_laws(judge, base, rest, span_s)
         elif not nonlinear:
-            rest = tuple(e.with_fitted(refine_effect(judge.problem.context(base), e.fitted_form(), span_s,
-                                                     max_nfev=FIT_NFEV), judge.problem.data.speed) for e in rest)
+            ctx, speed = judge.problem.context(base), judge.problem.data.speed
+            rest = tuple(fit_space.with_fitted(e, refine_effect(ctx, fit_space.fitted_form(e), span_s,
+                                                                max_nfev=FIT_NFEV), speed) for e in rest)
         else:  # the others' linear and input effects refitted without it, the laws held
             rest = judge.refit_around_laws(base, rest)
         without = judge.problem.context(replace(model, effects=model.effects[:n0] + rest))
@@ -128,7 +130,7 @@ def joint_intervals(judge: Judge, model: Model, n0: int, added: tuple[Effect, ..
     span_s = fit_span_s(*added)
     if len(added) == 1:
         return [judge.corrected_with_intervals(judge.problem.context(base), added[0], span_s)]
-    fitted = tuple(e.fitted_form() for e in added)
+    fitted = tuple(fit_space.fitted_form(e) for e in added)
     corrected, extra = simex_correct_jointly(judge.problem.context(base), fitted, span_s)
     if extra is None or not all(judge.in_bounds(c) for c in corrected):
         # an element law among them: each linear-stage effect corrected with the others in the model
@@ -140,13 +142,13 @@ def joint_intervals(judge: Judge, model: Model, n0: int, added: tuple[Effect, ..
             c, ex = simex_correct(others, f, fit_span_s(new))
             ok = judge.in_bounds(c)
             corrected.append(c if ok else f)
-            blocks.append(ex if ok and ex is not None else np.zeros((f.vector().size,) * 2))
+            blocks.append(ex if ok and ex is not None else np.zeros((fit_space.vector(f).size,) * 2))
         extra = linalg.block_diag(*blocks)
     ivs = joint_parameter_intervals(judge.problem.context(base), tuple(corrected), span_s, extra)
     out = []
     for new, c, iv in zip(added, corrected, ivs, strict=True):
-        full = new.with_fitted(c, judge.problem.data.speed)
-        iv.derived = full.derived_intervals(iv.as_dict(), judge.problem.data.speed)
+        full = fit_space.with_fitted(new, c, judge.problem.data.speed)
+        iv.derived = fit_space.derived_intervals(full, iv.as_dict(), judge.problem.data.speed)
         out.append((full, iv))
     return out
 
@@ -162,19 +164,19 @@ def correct_accepted_laws(judge: Judge, model: Model, rounds: list[Round]) -> Mo
     if not laws:
         return model
     assert len(rounds) == len(added)
-    extras = [np.zeros((e.fitted_form().vector().size,) * 2) for e in added]
+    extras = [np.zeros((fit_space.vector(fit_space.fitted_form(e)).size,) * 2) for e in added]
     for i in laws:
         judge.problem.progress(f"input-noise correction {added[i].label}")
         others = judge.problem.context(replace(model, effects=model.effects[:n0] + tuple(added[:i] + added[i + 1:])))
-        c, ex = simex_correct(others, added[i].fitted_form(), fit_span_s(added[i]), element_laws=True)
+        c, ex = simex_correct(others, fit_space.fitted_form(added[i]), fit_span_s(added[i]), element_laws=True)
         if ex is not None and judge.in_bounds(c):
-            added[i], extras[i] = added[i].with_fitted(c, judge.problem.data.speed), ex
+            added[i], extras[i] = fit_space.with_fitted(added[i], c, judge.problem.data.speed), ex
     base = judge.problem.context(replace(model, effects=model.effects[:n0]))
-    ivs = joint_parameter_intervals(base, tuple(e.fitted_form() for e in added), fit_span_s(*added),
+    ivs = joint_parameter_intervals(base, tuple(fit_space.fitted_form(e) for e in added), fit_span_s(*added),
                                     linalg.block_diag(*extras))
     drop = []
     for i in laws:
-        ivs[i].derived = added[i].derived_intervals(ivs[i].as_dict(), judge.problem.data.speed)
+        ivs[i].derived = fit_space.derived_intervals(added[i], ivs[i].as_dict(), judge.problem.data.speed)
         why = judge.unresolved(added[i], ivs[i])
         if why:
             judge.reject(added[i], f"once corrected for input noise: {why}", ivs[i])

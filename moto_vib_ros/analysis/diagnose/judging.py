@@ -9,7 +9,9 @@ import math
 from dataclasses import replace
 from typing import Any
 
-from moto_vib_ros.analysis.diagnose.fitters import Context, Fit
+from moto_vib_ros.analysis.diagnose import fit_space
+from moto_vib_ros.analysis.diagnose.context import Context, Fit
+from moto_vib_ros.analysis.diagnose.kinds import kind_of
 from moto_vib_ros.analysis.diagnose.problem import Problem
 from moto_vib_ros.analysis.diagnose.refinement import (
     Intervals,
@@ -40,14 +42,15 @@ class Judge:
     def significant(self, ctx: Context, effect: Effect) -> tuple[Effect, Intervals] | None:
         """The effect as far as the data resolve it, with its 95 % intervals; None when they do not.
 
-        Not resolved: below the streams' resolution (:meth:`Effect.below_resolution`), outside what the band
-        tells apart (:meth:`Effect.outside_band`: a body whose mount resonates above it), a parameter's
+        Not resolved: below the streams' resolution (:attr:`~.kinds.base.Kind.below_resolution`), outside what the band
+        tells apart (:attr:`~.kinds.base.Kind.outside_band`: a body whose mount resonates above it), a parameter's
         interval containing its null value, or a null contrast's (equal compression and rebound). An
         effect with optional parts keeps those that are resolved, refitted without the others.
         """
-        if effect.below_resolution(self.problem.sample_period_s):
+        kind = kind_of(effect)
+        if kind.below_resolution(effect, self.problem.sample_period_s):
             return self.reject(effect, "below the resolution of the streams (a tenth of a sample period)")
-        if (why := effect.outside_band(BAND_HZ)) is not None:
+        if (why := kind.outside_band(effect, BAND_HZ)) is not None:
             return self.reject(effect, f"not resolved in the band: {why}")
         span_s = fit_span_s(effect)
         self.problem.progress(f"intervals {effect.label}")
@@ -57,7 +60,7 @@ class Judge:
             keep = [k for k in iv.names if k not in nulls]
             if not keep:
                 return self.reject(effect, f"every interval contains its null ({', '.join(nulls)})", iv)
-            effect = refine_effect(ctx, effect.reduced(keep), span_s, max_nfev=FIT_NFEV)
+            effect = refine_effect(ctx, fit_space.reduced(effect, keep), span_s, max_nfev=FIT_NFEV)
             effect, iv = self.corrected_with_intervals(ctx, effect, span_s)
         why = self.unresolved(effect, iv)
         if why:
@@ -70,13 +73,13 @@ class Judge:
         """The fit corrected for input noise (SIMEX: linear-stage effects; element laws with ``element_laws``)
         and its 95 % intervals (derived parameters, e.g. a wheelbase from a delay and the speed, get theirs
         from the fitted ones)."""
-        fitted = effect.fitted_form()
+        fitted = fit_space.fitted_form(effect)
         corrected, extra = simex_correct(ctx, fitted, span_s, element_laws)
         if not Judge.in_bounds(corrected):
             corrected, extra = fitted, None  # an extrapolation outside the bounds is no correction
         iv = parameter_intervals(ctx, corrected, span_s, extra)
-        out = effect.with_fitted(corrected, ctx.data.speed)
-        iv.derived = out.derived_intervals(iv.as_dict(), ctx.data.speed)
+        out = fit_space.with_fitted(effect, corrected, ctx.data.speed)
+        iv.derived = fit_space.derived_intervals(out, iv.as_dict(), ctx.data.speed)
         return out, iv
 
     def refit_around_laws(self, base: Model, effects: tuple[Effect, ...]) -> tuple[Effect, ...]:
@@ -88,10 +91,10 @@ class Judge:
         if not free:
             return effects
         ctx = self.problem.context(replace(base, effects=base.effects + laws))
-        fitted = refine_jointly(ctx, tuple(effects[i].fitted_form() for i in free), fit_span_s(*effects))
+        fitted = refine_jointly(ctx, tuple(fit_space.fitted_form(effects[i]) for i in free), fit_span_s(*effects))
         out = list(effects)
         for i, f in zip(free, fitted, strict=True):
-            out[i] = effects[i].with_fitted(f, self.problem.data.speed)
+            out[i] = fit_space.with_fitted(effects[i], f, self.problem.data.speed)
         return tuple(out)
 
     def refit_with(self, model: Model, candidate: Effect) -> tuple[Model, Effect]:
@@ -159,8 +162,8 @@ class Judge:
             return f"interval contains the null value of {', '.join(nulls)}"
         if bound := cls.at_bound(effect, iv):
             return bound
-        return next((f"not resolved: {meaning} within the interval" for a, null, meaning in effect.NULL_CONTRASTS
-                     if iv.contrast_contains(dict(a), null)), "")
+        return next((f"not resolved: {c.meaning} within the interval" for c in kind_of(effect).null_contrasts
+                     if iv.contrast_contains(dict(c.coefficients), c.null)), "")
 
     @staticmethod
     def nulls(effect: Effect, iv: Intervals) -> list[str]:
@@ -174,15 +177,16 @@ class Judge:
         bound of its parameter (relative, in log space for a log parameter) or its interval reaching one. A
         bound that is the null value is left to the null rule; a phase has none."""
         hits = []
+        kind = kind_of(effect)
         for k in iv.names:
-            p, x = effect.PARAMETERS[k], float(getattr(effect, k))
+            p, h, x = effect.PARAMETERS[k], kind.hint(k), float(getattr(effect, k))
             if p.circular:
                 continue
             for b in (p.low, p.high):
                 if b == p.null:
                     continue
-                near = (abs(math.log(x / b)) <= math.log1p(AT_BOUND) if p.log and x > 0 and b > 0
-                        else abs(x - b) <= AT_BOUND * max(abs(b), p.fit_scale))
+                near = (abs(math.log(x / b)) <= math.log1p(AT_BOUND) if h.log and x > 0 and b > 0
+                        else abs(x - b) <= AT_BOUND * max(abs(b), h.scale))
                 if near or iv.contains(k, b):
                     hits.append(f"{k} {x:.4g} {p.unit} [{', '.join(f'{v:.4g}' for v in iv.as_dict()[k])}] "
                                 f"at its bound {b:g}")
@@ -191,7 +195,7 @@ class Judge:
     @staticmethod
     def in_bounds(effect: Effect) -> bool:
         return all(effect.PARAMETERS[k].check(v) is not None
-                   for k, v in zip(effect.fitted_parameters(), effect.vector(), strict=True))
+                   for k, v in zip(fit_space.fitted_parameters(effect), fit_space.vector(effect), strict=True))
 
     def reject(self, effect: Effect, why: str, iv: Intervals | None = None) -> None:
         self.rejected.append({"name": effect.name, "parameters": effect_parameters(effect), "reason": why,

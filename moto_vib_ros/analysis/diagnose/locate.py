@@ -10,8 +10,8 @@ import numpy as np
 
 from moto_vib_ros.analysis.diagnose.classify import ResidualStats
 from moto_vib_ros.analysis.diagnose.comparisons import Comparison
+from moto_vib_ros.analysis.diagnose.context import Context
 from moto_vib_ros.analysis.diagnose.dictionary import LINEAR_BASES, ElementResponses, StructuralResponses
-from moto_vib_ros.analysis.diagnose.fitters import Context
 from moto_vib_ros.analysis.diagnose.settings import PATHS
 
 KIND = {"linear_coherent": "linear (coherent with the inputs)", "nonlinear": "nonlinear (a function of the motion)",

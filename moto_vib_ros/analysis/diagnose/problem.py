@@ -17,6 +17,9 @@ import numpy as np
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose.classify import classify_residual, noise_only_residual_psd
 from moto_vib_ros.analysis.diagnose.comparisons import Comparison, Path
+from moto_vib_ros.analysis.diagnose.context import (
+    Context,
+)
 from moto_vib_ros.analysis.diagnose.dictionary import (
     BASES,
     LINEAR_BASES,
@@ -24,9 +27,6 @@ from moto_vib_ros.analysis.diagnose.dictionary import (
     StructuralResponses,
     element_dictionary,
     structural_dictionary,
-)
-from moto_vib_ros.analysis.diagnose.fitters import (
-    Context,
 )
 from moto_vib_ros.analysis.diagnose.refinement import (
     BLOCK_S,

@@ -30,8 +30,10 @@ from typing import Any
 import numpy as np
 from scipy import optimize, stats
 
+from moto_vib_ros.analysis.diagnose import fit_space
 from moto_vib_ros.analysis.diagnose.comparisons import Comparison, Path
-from moto_vib_ros.analysis.diagnose.fitters import Context
+from moto_vib_ros.analysis.diagnose.context import Context
+from moto_vib_ros.analysis.diagnose.kinds import kind_of
 from moto_vib_ros.analysis.diagnose.residuals import Split, measured, predict
 from moto_vib_ros.analysis.diagnose.settings import (
     FIT_NFEV,
@@ -78,9 +80,9 @@ def joint_paths(ctx: Context, effects: tuple[Effect, ...]) -> tuple[Path, ...]:
 
 def stacked_fit_space(effects: tuple[Effect, ...], t_ref: float
                       ) -> tuple[np.ndarray, Callable[[np.ndarray], tuple[Effect, ...]], np.ndarray]:
-    """``(z0, build, cuts)``: the effects' fit spaces (:meth:`Effect.to_fit_space`) stacked into one vector,
+    """``(z0, build, cuts)``: the effects' fit spaces (:func:`~.fit_space.to_fit_space`) stacked into one vector,
     ``z[cuts[i]:cuts[i + 1]]`` the i-th effect's."""
-    spaces = [e.to_fit_space(t_ref) for e in effects]
+    spaces = [fit_space.to_fit_space(e, t_ref) for e in effects]
     cuts = np.cumsum([0] + [z.size for z, _ in spaces])
 
     def build(z: np.ndarray) -> tuple[Effect, ...]:
@@ -195,7 +197,7 @@ def refine_effect(ctx: Context, effect: Effect, span_s: float, max_nfev: int = N
     """Least squares of the effect's fitted parameters (in its fit space) on the first ``span_s`` of the fit
     span."""
     prob = SpanProblem.of(ctx, effect, span_s)
-    z0, build = effect.to_fit_space(ctx.data.t[prob.span.start])
+    z0, build = fit_space.to_fit_space(effect, ctx.data.t[prob.span.start])
     return build(_solve(prob, z0, build, max_nfev, xtol=1e-4, ftol=1e-5))
 
 
@@ -248,6 +250,7 @@ def parameter_intervals(ctx: Context, effect: Effect, span_s: float, extra_cov_z
     return joint_parameter_intervals(ctx, (effect,), span_s, extra_cov_z)[0]
 
 
+# Long: the Jacobian, the block-diagonal map to physical units and the sandwich are one computation.
 def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s: float,
                               extra_cov_z: np.ndarray | None = None) -> list[Intervals]:
     """Intervals of several effects added to ``ctx.model`` together: one Jacobian over all their fitted
@@ -268,9 +271,9 @@ def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s:
         ep, em = build(zp), build(zm)
         J[:, j] = (prob.residual(ep) - prob.residual(em)) / (2 * h[j])
         i = int(np.searchsorted(cuts, j, side="right")) - 1
-        X[cuts[i]:cuts[i + 1], j] = (ep[i].vector() - em[i].vector()) / (2 * h[j])
+        X[cuts[i]:cuts[i + 1], j] = (fit_space.vector(ep[i]) - fit_space.vector(em[i])) / (2 * h[j])
     for i, eff in enumerate(effects):  # a wrapped phase's derivatives are analytic, not differenced
-        names = eff.fitted_parameters()
+        names = fit_space.fitted_parameters(eff)
         for k, name in enumerate(names):
             if eff.PARAMETERS[name].circular:
                 row = cuts[i] + k
@@ -278,7 +281,7 @@ def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s:
                 X[row, row] = 1.0
                 if "freq_hz" in names:
                     jf = cuts[i] + names.index("freq_hz")
-                    X[row, jf] = eff.phase_per_freq(t_ref) * X[jf, jf]  # type: ignore[attr-defined]
+                    X[row, jf] = kind_of(eff).phase_per_freq(eff, t_ref) * X[jf, jf]  # type: ignore[misc]
     blocks = prob.blocks()
     g = int(blocks.max()) + 1
     bread = np.linalg.pinv(J.T @ J)
@@ -293,17 +296,17 @@ def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s:
         cov_z = cov_z + extra_cov_z
     q = stats.t.ppf(0.5 + LEVEL / 2, max(g - 1, 1))
     sd_z = np.sqrt(np.maximum(np.diag(cov_z), 0.0))
-    x0 = np.concatenate([e.vector() for e in build(z0)])
+    x0 = np.concatenate([fit_space.vector(e) for e in build(z0)])
     low, high = np.empty(z0.size), np.empty(z0.size)
     for j in range(z0.size):
         i = int(np.searchsorted(cuts, j, side="right")) - 1
         own = np.abs(X[j]) > 1e-12 * max(np.abs(X[j]).max(), 1e-300)
-        circular = effects[i].PARAMETERS[effects[i].fitted_parameters()[j - cuts[i]]].circular
+        circular = effects[i].PARAMETERS[fit_space.fitted_parameters(effects[i])[j - cuts[i]]].circular
         if own.sum() == 1 and own[j]:  # a coordinate of its own (log or scaled): map the z interval
             zp, zm = z0.copy(), z0.copy()
             zp[j] += q * sd_z[j]
             zm[j] -= q * sd_z[j]
-            a, b = float(build(zm)[i].vector()[j - cuts[i]]), float(build(zp)[i].vector()[j - cuts[i]])
+            a, b = (float(fit_space.vector(build(z)[i])[j - cuts[i]]) for z in (zm, zp))
             low[j], high[j] = min(a, b), max(a, b)
         else:  # e.g. a phase referred to stamp 0 of a fitted frequency: delta method
             sd = math.sqrt(max(float(X[j] @ cov_z @ X[j]), 0.0))
@@ -311,7 +314,7 @@ def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s:
             if circular and q * sd >= math.pi:
                 low[j], high[j] = x0[j] - math.pi, x0[j] + math.pi  # undetermined: any phase
     cov_x = X @ cov_z @ X.T
-    return [Intervals(e.fitted_parameters(), x0[a:b], low[a:b], high[a:b], cov_x[a:b, a:b], max(g - 1, 1))
+    return [Intervals(fit_space.fitted_parameters(e), x0[a:b], low[a:b], high[a:b], cov_x[a:b, a:b], max(g - 1, 1))
             for e, a, b in zip(effects, cuts[:-1], cuts[1:], strict=True)]
 
 

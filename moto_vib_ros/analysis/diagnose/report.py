@@ -41,6 +41,7 @@ def make_diagnosis_report(bag: str | Path, out: str | Path, model: Model | None 
 
 
 
+# Long: the report's sections in the order they are read, one block each.
 def markdown(res: dict[str, Any]) -> str:
     def fmt(x: Any) -> str:
         return "-" if x is None else f"{x:.4g}" if isinstance(x, float) else str(x)

@@ -13,7 +13,7 @@ from moto_vib_ros.model import Model
 from moto_vib_ros.model.effects import Effect
 
 if TYPE_CHECKING:
-    from moto_vib_ros.analysis.diagnose.fitters import Context
+    from moto_vib_ros.analysis.diagnose.context import Context
     from moto_vib_ros.analysis.diagnose.tracks import ParameterTrack
 
 

@@ -9,12 +9,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from moto_vib_ros.analysis.diagnose import fit_space
+from moto_vib_ros.analysis.diagnose.context import Context
 from moto_vib_ros.analysis.diagnose.finalise import correct_accepted_laws, joint_refit, without_worse
-from moto_vib_ros.analysis.diagnose.fitters import (
-    Context,
-    reform_lowpasses,
-)
 from moto_vib_ros.analysis.diagnose.judging import Judge
+from moto_vib_ros.analysis.diagnose.kinds.sensor_lowpass import reform_lowpasses
 from moto_vib_ros.analysis.diagnose.locate import locate_residual
 from moto_vib_ros.analysis.diagnose.problem import Problem
 from moto_vib_ros.analysis.diagnose.residuals import span_len
@@ -57,7 +56,7 @@ class Diagnosis:
         if not fits:
             return None
         fits.sort(key=lambda f: f.cost_fit)
-        n_params = sum(len(e.fitted_parameters()) for e in model.effects)
+        n_params = sum(len(fit_space.fitted_parameters(e)) for e in model.effects)
         bic0 = p.bic(ctx, n_params)
         checked: list[Checked] = []
         for fit in fits[:CHECKED_CANDIDATES]:
@@ -71,13 +70,13 @@ class Diagnosis:
         # changed element before a new one, linear before nonlinear), then fewer parameters.
         best = min(checked, key=lambda c: c.holdout_cost)
         tied = [c for c in checked if p.equally_good(c.block_costs, best.block_costs)]
-        chosen = min(tied, key=lambda c: (PRIOR.index(c.effect.name), len(c.effect.fitted_parameters()),
+        chosen = min(tied, key=lambda c: (PRIOR.index(c.effect.name), len(fit_space.fitted_parameters(c.effect)),
                                           c.holdout_cost))
         eff = chosen.effect
         alternatives = [{"name": c.effect.name, "parameters": effect_parameters(c.effect),
                          "holdout_cost": round(c.holdout_cost, 6)} for c in tied if c is not chosen]
         alternatives += [a for f in fits if f.effect.label == eff.label for a in f.same_in_band()]
-        bic1 = p.bic(chosen.ctx, n_params + len(eff.fitted_parameters()))
+        bic1 = p.bic(chosen.ctx, n_params + len(fit_space.fitted_parameters(eff)))
         if not (p.improves(ctx, chosen.ctx) and bic1 < bic0):
             return None
         candidates = [{"name": f.effect.name, "parameters": effect_parameters(f.effect),

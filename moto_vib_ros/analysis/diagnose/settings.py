@@ -36,6 +36,7 @@ ELEMENT_SCREEN_MARGIN = 1.2  # a first-order element fit is integrated when with
 QUICK_FIT_NFEV = 4  # least-squares evaluations of the short fits that rank element candidates
 NONLINEAR_FIT_NFEV = 8  # ... of the refinement of the element candidate ranked best
 FIT_NFEV = 12  # ... of every other refinement (structural changes, reduced and joint refits)
+MIN_FACTOR = 0.05  # a first-order change of a mass or an element below -95 % is outside what it can rank
 # Intervals and the input-noise correction (refinement.py)
 LEVEL = 0.95  # of every interval
 INTERVAL_BLOCK_S = 3.0  # the residual's correlation time is ~2 s (the band's low edge): blocks a little longer

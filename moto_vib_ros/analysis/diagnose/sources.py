@@ -1,6 +1,8 @@
 """Candidate sources: one per family of effects, each turning a :class:`~.stages.Proposal` into fitted
-candidates (:class:`~.fitters.Fit`). :data:`SOURCES` is the registry, in the order they are asked; a new
-family of effects is its effect modules plus one source here.
+candidates (:class:`~.context.Fit`) through the family's kinds (:mod:`.kinds`). :data:`SOURCES` is the
+registry, in the order they are asked. A family of directly fitted kinds asks each in turn; the element
+laws and the structural changes are screened to first order and the best refined. A new kind in a family
+is its effect module and its kind module; a new family is one source here.
 
 Families: the ride's input stage (a wheelbase delay), the sensors (stamp offsets and clocks, gains,
 low-pass filters), the rider's body (a mass scale), sources of excitation (engine harmonics at the
@@ -14,17 +16,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from moto_vib_ros.analysis.diagnose.element_fits import screen_element_effects
-from moto_vib_ros.analysis.diagnose.fitters import (
-    Context,
-    Fit,
-    fit_engine_harmonics,
-    fit_rider_mass_scale,
-    fit_sensor_gains,
-    fit_sensor_lowpasses,
-    fit_sensor_time_offsets,
-    fit_wheelbase_delay,
-)
+from moto_vib_ros.analysis.diagnose.context import Context, Fit
+from moto_vib_ros.analysis.diagnose.first_order import FirstOrder
+from moto_vib_ros.analysis.diagnose.kinds import Kind, kinds_in
 from moto_vib_ros.analysis.diagnose.refinement import fit_subspan, refine_effect
 from moto_vib_ros.analysis.diagnose.settings import (
     ELEMENT_SCREEN_MARGIN,
@@ -39,7 +33,8 @@ from moto_vib_ros.analysis.diagnose.settings import (
     STRUCTURAL_CANDIDATES,
 )
 from moto_vib_ros.analysis.diagnose.stages import Characterisation, Proposal
-from moto_vib_ros.analysis.diagnose.structural_fits import screen_attached_bodies, screen_structural_effects
+from moto_vib_ros.model.effects import Effect
+from moto_vib_ros.model.realisation import linear_part
 
 __all__ = ["SOURCES", "Source", "propose"]
 
@@ -52,33 +47,28 @@ class Source:
     propose: Callable[[Proposal], list[Fit]]
 
 
-def _input_stage(p: Proposal) -> list[Fit]:
-    p.progress("wheelbase delay")
-    f = fit_wheelbase_delay(p.ctx)
-    return [f] if f else []
+def _fitted(family: str) -> Callable[[Proposal], list[Fit]]:
+    """A family of directly fitted kinds: each kind's fits in turn."""
+    def propose(p: Proposal) -> list[Fit]:
+        return [f for kind in kinds_in(family) if kind.propose is not None for f in kind.propose(p)]
+
+    return propose
 
 
-def _sensors(p: Proposal) -> list[Fit]:
-    p.progress("sensor time offsets")
-    fits = fit_sensor_time_offsets(p.ctx)
-    p.progress("sensor gains")
-    fits += fit_sensor_gains(p.ctx)
-    p.progress("sensor low-pass filters")
-    return fits + fit_sensor_lowpasses(p.ctx)
-
-
-def _body(p: Proposal) -> list[Fit]:
-    p.progress("rider mass")
-    f = fit_rider_mass_scale(p.ctx)
-    return [f] if f else []
-
-
-def _excitation(p: Proposal) -> list[Fit]:
-    road = p.characterisation.stats.get("road_to_seat")
-    if road is None or not road.peaks_hz:
-        return []
-    p.progress("engine harmonics")
-    return fit_engine_harmonics(p.ctx, road.peaks_hz)
+def _screened(p: Proposal, kinds: list[Kind]) -> list[tuple[float, Effect, str]]:
+    """First-order candidates of ``kinds`` from every dictionary entry they screen: ``(predicted fit cost,
+    effect, path)``, best first (the cost over all comparisons, less the reduction the first-order fit
+    achieves on the entry's path: comparable across entries and with integrated fits)."""
+    ctx, char = p.ctx, p.characterisation
+    regress, lin = FirstOrder(ctx), linear_part(ctx.model)
+    out = []
+    entries = list(char.elements) + (list(char.structural) if any(k.screens != "element" for k in kinds) else [])
+    for entry in entries:
+        for kind in kinds:
+            if kind.screens == entry.kind and kind.screen is not None:
+                out += [(c, e, entry.path) for c, e in kind.screen(ctx, lin, regress, entry)]
+    out.sort(key=lambda x: x[0])
+    return out
 
 
 def _element_laws(p: Proposal) -> list[Fit]:
@@ -87,11 +77,11 @@ def _element_laws(p: Proposal) -> list[Fit]:
     nonlinearity: it ranks, it does not measure), and the best is refined in full."""
     ctx = p.ctx
     p.progress("element effects")
-    screened = screen_element_effects(ctx, list(p.characterisation.elements))
+    screened = _screened(p, kinds_in("element laws"))
     best_other = min((f.cost_fit for f in p.found), default=math.inf)
     seen: set[tuple[str, str]] = set()
     promising = []
-    for screened_cost, eff in screened:  # best first; an element screened on both paths counts once
+    for screened_cost, eff, _ in screened:  # best first; an element screened on both paths counts once
         key = (eff.name, str(eff.target))
         if (key in seen or screened_cost > (1 - PROMISE) * ctx.fit_cost
                 or screened_cost > ELEMENT_SCREEN_MARGIN * best_other):
@@ -116,12 +106,13 @@ def _structural(p: Proposal) -> list[Fit]:
     """Structural changes ranked by their first-order fits (after the element screening, which compares its
     first-order costs with integrated ones only), the best few per path refined; then a body on a mount, the
     best per path beside those (its three parameters would crowd the ranking)."""
-    ctx, char = p.ctx, p.characterisation
+    ctx = p.ctx
+    kinds = kinds_in("structure")
     p.progress("structural changes")
     fits = []
     seen: set[tuple[str, str]] = set()
     per_path: dict[str, int] = {}
-    for _, first_order, path in screen_structural_effects(ctx, list(char.elements), list(char.structural)):
+    for _, first_order, path in _screened(p, [k for k in kinds if not k.ranked_apart]):
         key = (first_order.name, str(first_order.target))
         if key in seen or per_path.get(path, 0) == STRUCTURAL_CANDIDATES:
             continue
@@ -130,7 +121,11 @@ def _structural(p: Proposal) -> list[Fit]:
         p.progress(f"refine {first_order.label}")
         eff = refine_effect(ctx, first_order, FIT_SPAN_S, max_nfev=FIT_NFEV)
         fits.append(Fit(eff, ctx.cost_of(ctx.model.with_effects(eff))))
-    for screened_cost, first_order, _ in screen_attached_bodies(ctx, list(char.structural)):
+    best: dict[str, tuple[float, Effect]] = {}
+    for cost, first_order, path in _screened(p, [k for k in kinds if k.ranked_apart]):
+        if cost < best.get(path, (math.inf,))[0]:
+            best[path] = (cost, first_order)
+    for screened_cost, first_order in sorted(best.values(), key=lambda x: x[0]):
         if screened_cost > (1 - PROMISE) * ctx.fit_cost:
             continue
         p.progress(f"refine {first_order.label}")
@@ -140,10 +135,10 @@ def _structural(p: Proposal) -> list[Fit]:
 
 
 SOURCES = (
-    Source("input stage", _input_stage),
-    Source("sensors", _sensors),
-    Source("rider's body", _body),
-    Source("excitation", _excitation),
+    Source("input stage", _fitted("input stage")),
+    Source("sensors", _fitted("sensors")),
+    Source("rider's body", _fitted("rider's body")),
+    Source("excitation", _fitted("excitation")),
     Source("element laws", _element_laws),
     Source("structure", _structural),
 )

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from moto_vib_ros.analysis.diagnose.classify import ResidualStats
+from moto_vib_ros.analysis.diagnose.context import Context, Fit
 from moto_vib_ros.analysis.diagnose.dictionary import ElementResponses, StructuralResponses
-from moto_vib_ros.analysis.diagnose.fitters import Context, Fit
 from moto_vib_ros.analysis.diagnose.refinement import Intervals
 from moto_vib_ros.analysis.diagnose.result import Round
 from moto_vib_ros.model.effects import Effect

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from moto_vib_ros.analysis.diagnose.fitters import Context
+from moto_vib_ros.analysis.diagnose import fit_space
+from moto_vib_ros.analysis.diagnose.context import Context
 from moto_vib_ros.analysis.diagnose.refinement import joint_parameter_intervals, refine_jointly, simex_correct_jointly
 from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, measured, predict
 from moto_vib_ros.analysis.diagnose.settings import FIT_SPAN_S, WARMUP_S, DiagnosisError
@@ -104,16 +105,16 @@ def parameter_tracks(ride: Ride, base: Model, added: tuple[Effect, ...], fs: flo
         except DiagnosisError:
             continue  # a window some stream does not cover: no point there
         span_s = (ctx.split.fit.stop - ctx.split.fit.start) / fs
-        fitted = refine_jointly(ctx, tuple(e.fitted_form() for e in current), span_s)
+        fitted = refine_jointly(ctx, tuple(fit_space.fitted_form(e) for e in current), span_s)
         fitted, extra = simex_correct_jointly(ctx, fitted, span_s)  # as the whole ride's: input noise corrected
         ivs = joint_parameter_intervals(ctx, fitted, span_s, extra)
         vals = [(float(v), float(a), float(b)) for iv in ivs for v, a, b in zip(iv.value, iv.low, iv.high,
                                                                                   strict=True)]
         rows.append((t0 + i * length + WARMUP_S + 0.5 * span_s, vals))
-        current = tuple(e.with_fitted(f, ctx.data.speed) for e, f in zip(current, fitted, strict=True))
+        current = tuple(fit_space.with_fitted(e, f, ctx.data.speed) for e, f in zip(current, fitted, strict=True))
     if len(rows) < 2:
         return []
-    names = [(e.label, k) for e in added for k in e.fitted_form().fitted_parameters()]
+    names = [(e.label, k) for e in added for k in fit_space.fitted_parameters(fit_space.fitted_form(e))]
     t = np.array([r[0] for r in rows])
     out = []
     for j, (label, k) in enumerate(names):

@@ -1,6 +1,7 @@
 """Physical effects the paper's linear model lacks, as model data (the ``effects:`` list of a model YAML).
 
-One class per module; adding an effect is its module and one line of :data:`EFFECT_TYPES`. Every
+One class per module; adding an effect is its module and one line of :data:`EFFECT_TYPES`, and its kind in
+the diagnosis (:mod:`moto_vib_ros.analysis.diagnose.kinds`: how it is fitted and judged). Every
 effect says which stage of the realisation it acts in (:class:`~.base.Stage`) and overrides that
 stage's hook (:mod:`moto_vib_ros.model.realisation` applies them).
 

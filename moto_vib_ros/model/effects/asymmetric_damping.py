@@ -23,11 +23,9 @@ class AsymmetricDamping(ElementEffect):
 
     name: ClassVar[str] = "asymmetric_damping"
     PARAMETERS: ClassVar[dict[str, Parameter]] = {
-        "c_compression": Parameter("N s/m", 0.0, C_MAX, "a damping >= 0 N s/m", fit_scale=50.0),
-        "c_rebound": Parameter("N s/m", 0.0, C_MAX, "a damping >= 0 N s/m", fit_scale=50.0),
+        "c_compression": Parameter("N s/m", 0.0, C_MAX, "a damping >= 0 N s/m"),
+        "c_rebound": Parameter("N s/m", 0.0, C_MAX, "a damping >= 0 N s/m"),
     }
-    NULL_CONTRASTS: ClassVar[tuple] = (({"c_rebound": 1.0, "c_compression": -1.0}, 0.0,
-                                        "rebound equals compression: a linear damping change"),)
     c_compression: float
     c_rebound: float
 

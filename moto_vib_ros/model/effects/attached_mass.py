@@ -24,9 +24,9 @@ class AttachedMass(Effect):
     name: ClassVar[str] = "attached_mass"
     stage: ClassVar[Stage] = Stage.LINEAR
     PARAMETERS: ClassVar[dict[str, Parameter]] = {
-        "mass_kg": Parameter("kg", 0.0, 1000.0, "a mass >= 0 kg", null=0.0, fit_scale=1.0),
-        "frequency_hz": Parameter("Hz", 0.1, 200.0, "a mount frequency > 0 Hz", log=True),
-        "damping_ratio": Parameter("-", 1e-3, 5.0, "a damping ratio > 0", log=True),
+        "mass_kg": Parameter("kg", 0.0, 1000.0, "a mass >= 0 kg", null=0.0),
+        "frequency_hz": Parameter("Hz", 0.1, 200.0, "a mount frequency > 0 Hz"),
+        "damping_ratio": Parameter("-", 1e-3, 5.0, "a damping ratio > 0"),
     }
     node: str
     mass_kg: float
@@ -49,17 +49,6 @@ class AttachedMass(Effect):
     @property
     def damping(self) -> float:
         return 2 * self.damping_ratio * self.mass_kg * 2 * math.pi * self.frequency_hz
-
-    def outside_band(self, band_hz: tuple[float, float]) -> str | None:
-        # a body is told from a mass change by its resonance peak; with the peak above the band only the rise of
-        # m / (1 - (f / f_n)^2) shows, which the input noise's frequency-dependent bias mimics (the luggage test:
-        # a rigid 1.3 x chassis fitted as 18.7 kg at 26.5 Hz); below the band the body is decoupled in it
-        if self.frequency_hz > band_hz[1]:
-            return (f"its mount resonates at {self.frequency_hz:.3g} Hz, above the {band_hz[1]:g} Hz band: its peak "
-                    "is not seen, and the rise below it is what a mass change of the host and input noise give")
-        if self.frequency_hz < band_hz[0]:
-            return f"its mount resonates at {self.frequency_hz:.3g} Hz, below the band: in it the body is decoupled"
-        return None
 
     def apply_linear(self, model: Model) -> Model:
         from moto_vib_ros.model.netlist import Element, Node

@@ -1,5 +1,6 @@
-"""What every effect is: physical parameters with units and bounds, YAML (de)serialisation, the stage of
-the realisation it acts in, and what a fitter needs (parameter vector, bounds, start, scale).
+"""What every effect is: physical parameters with units, bounds and null values, YAML (de)serialisation,
+and the stage of the realisation it acts in. How the diagnosis fits and judges an effect is its own
+(:mod:`moto_vib_ros.analysis.diagnose.kinds`): this layer knows the physics only.
 
 An effect subclass declares its parameters in ``PARAMETERS`` and overrides the hook of its stage; the
 other hooks keep their neutral defaults, so no code outside an effect's module asks which effect it is.
@@ -18,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import MISSING, asdict, dataclass, fields, replace
+from dataclasses import MISSING, asdict, dataclass, fields
 from enum import Enum
 from typing import TYPE_CHECKING, Any, ClassVar
 
@@ -49,10 +50,9 @@ class Parameter:
     """A numeric effect parameter: unit, physical bounds, the value at which the effect vanishes.
 
     ``description`` says what is expected in words (e.g. ``a delay >= 0 s``); ``low``/``high`` bound what a
-    model file may hold (they keep the model well-conditioned) and what a
-    fitter searches; ``open_low`` excludes ``low`` itself. ``log``: fitted in log space (a positive
-    scale or length). ``fit_scale``: the smallest magnitude a fitter scales the variable by.
-    ``fitted``: False for parameters a fitter leaves alone (a wheelbase derived from the fitted delay).
+    model file may hold (they keep the model well-conditioned) and what a fitter searches; ``open_low``
+    excludes ``low`` itself. ``free``: False for a parameter set by others (a wheelbase derived from the
+    delay and the speed, the stamp a clock's offset refers to).
     """
 
     unit: str
@@ -61,9 +61,7 @@ class Parameter:
     description: str
     null: float | None = None
     open_low: bool = False
-    log: bool = False
-    fit_scale: float = 1.0
-    fitted: bool = True
+    free: bool = True
     circular: bool = False  # a phase [rad] of a sinusoid in stamp time (2 pi periodic)
 
     def check(self, value: Any) -> float | None:
@@ -101,10 +99,7 @@ class Effect:
     PARAMETERS: ClassVar[Mapping[str, Parameter]] = {}
     ONCE: ClassVar[bool] = False  # at most one per model (a second would be the same thing twice)
     OWN_FIELDS: ClassVar[tuple[str, ...]] = ()  # fields the subclass's from_dict validates itself
-    # Linear combinations of the fitted parameters whose null value means "no such effect", beyond each
-    # parameter's own null: ({parameter: coefficient}, null value, what the null means).
-    NULL_CONTRASTS: ClassVar[tuple[tuple[Mapping[str, float], float, str], ...]] = ()
-    OPTIONAL_PARTS: ClassVar[bool] = False  # parameters may be left out (None); see :meth:`reduced`
+    OPTIONAL_PARTS: ClassVar[bool] = False  # parameters may be left out (None), at least one set
 
     # -- data ------------------------------------------------------------------------------------
     def parameters(self) -> dict[str, Any]:
@@ -167,67 +162,10 @@ class Effect:
                                     f"{' nor '.join(cls.PARAMETERS)}; expected at least one")
         return cls(**values)
 
-    # -- what a fitter needs --------------------------------------------------------------------
-    def fitted_parameters(self) -> tuple[str, ...]:
-        """The parameters a fitter varies: declared fitted, and set (an optional part left out is not)."""
-        return tuple(k for k, p in self.PARAMETERS.items() if p.fitted and getattr(self, k, None) is not None)
-
-    def vector(self) -> np.ndarray:
-        """The fitted parameters' values (the start of a fit)."""
-        return np.array([float(getattr(self, k)) for k in self.fitted_parameters()])
-
-    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        ps = [self.PARAMETERS[k] for k in self.fitted_parameters()]
-        return np.array([p.low for p in ps]), np.array([p.high for p in ps])
-
-    def with_vector(self, x: Sequence[float] | np.ndarray) -> Effect:
-        """A copy with the fitted parameters set to ``x``, clipped into their bounds."""
-        lo, hi = self.bounds()
-        xs = np.clip(np.asarray(x, float), lo, hi)
-        return replace(self, **{k: float(v) for k, v in zip(self.fitted_parameters(), xs, strict=True)})
-
-    def to_fit_space(self, t_ref: float = 0.0) -> tuple[np.ndarray, Callable[[np.ndarray], Effect]]:
-        """``(z0, build)``: scaled (log where declared) variables of order 1 and their effect; ``t_ref`` [s]
-        is the stamp time a fit starts at (an effect with a phase in stamp time refers it there)."""
-        names = self.fitted_parameters()
-        ps = [self.PARAMETERS[k] for k in names]
-        x0 = self.vector()
-        scale = np.array([1.0 if p.log else max(abs(v), p.fit_scale) for p, v in zip(ps, x0, strict=True)])
-        logs = np.array([p.log for p in ps])
-        z0 = np.where(logs, np.log(np.maximum(x0, 1e-300)), x0 / scale)
-
-        def build(z: np.ndarray) -> Effect:
-            z = np.asarray(z, float)  # a search may step far out in log space: exp past 700 overflows
-            return self.with_vector(np.where(logs, np.exp(np.clip(z, -700.0, 700.0)), z * scale))
-
-        return z0, build
-
-    def reduced(self, keep: Sequence[str]) -> Effect:
-        """The same effect with only the parameters in ``keep`` (effects with :attr:`OPTIONAL_PARTS`)."""
-        if not self.OPTIONAL_PARTS:
-            raise TypeError(f"{self.name} has no optional parameters")
-        return replace(self, **{k: None for k in self.PARAMETERS if k not in keep})
-
-    def fitted_form(self) -> Effect:
-        """The effect as a fitter varies it (parameters derived from fitted ones left out)."""
-        return self
-
-    def with_fitted(self, fitted: Effect, speed_m_s: float | None) -> Effect:
-        """This effect with the fitted values of ``fitted`` (a :meth:`fitted_form`), derived ones re-derived."""
-        return fitted
-
-    def derived_intervals(self, intervals: Mapping[str, Sequence[float]], speed_m_s: float | None
-                          ) -> dict[str, list[float]]:
-        """Intervals of the derived parameters, from those of the fitted ones."""
-        return {}
-
-    def below_resolution(self, sample_period_s: Mapping[str, float]) -> bool:
-        """Whether the data cannot resolve this effect, given each topic's sample period [s]."""
-        return False
-
-    def outside_band(self, band_hz: tuple[float, float]) -> str | None:
-        """Why an analysis band of ``band_hz`` cannot tell this effect from a simpler one, or None."""
-        return None
+    def free_parameters(self) -> tuple[str, ...]:
+        """The parameters that are the effect's own (:attr:`Parameter.free`) and set (an optional part left
+        out is not)."""
+        return tuple(k for k, p in self.PARAMETERS.items() if p.free and getattr(self, k, None) is not None)
 
     # -- stage hooks (neutral defaults) ----------------------------------------------------------
     def apply_linear(self, model: Model) -> Model:

@@ -14,7 +14,6 @@ if TYPE_CHECKING:
 
 COULOMB_V_MIN = 1e-3  # m/s, the transition velocity of a model file that sets none
 FRICTION_MIN_STEP_S = 1.0 / 8000.0  # the finest sub-step friction asks of the integrator
-TRANSITION_FIT_START_M_S = 3e-3  # where a fit starts the transition: seals and bushings slide within 1-10 mm/s
 
 
 @dataclass(frozen=True)
@@ -27,8 +26,8 @@ class CoulombFriction(ElementEffect):
 
     name: ClassVar[str] = "coulomb_friction"
     PARAMETERS: ClassVar[dict[str, Parameter]] = {
-        "force_n": Parameter("N", 0.0, 1e5, "a force amplitude >= 0 N", null=0.0, fit_scale=5.0),
-        "transition_m_s": Parameter("m/s", 1e-4, 0.1, "a transition velocity > 0 m/s", log=True),
+        "force_n": Parameter("N", 0.0, 1e5, "a force amplitude >= 0 N", null=0.0),
+        "transition_m_s": Parameter("m/s", 1e-4, 0.1, "a transition velocity > 0 m/s"),
     }
     force_n: float
     transition_m_s: float = COULOMB_V_MIN

@@ -24,8 +24,8 @@ class ElementChange(Effect):
     stage: ClassVar[Stage] = Stage.LINEAR
     OPTIONAL_PARTS: ClassVar[bool] = True
     PARAMETERS: ClassVar[dict[str, Parameter]] = {
-        "stiffness_factor": Parameter("-", 0.01, 100.0, "a stiffness factor > 0", null=1.0, log=True),
-        "damping_factor": Parameter("-", 0.01, 100.0, "a damping factor > 0", null=1.0, log=True),
+        "stiffness_factor": Parameter("-", 0.01, 100.0, "a stiffness factor > 0", null=1.0),
+        "damping_factor": Parameter("-", 0.01, 100.0, "a damping factor > 0", null=1.0),
     }
     element: str
     stiffness_factor: float | None = None

@@ -19,7 +19,7 @@ class MassChange(Effect):
     name: ClassVar[str] = "mass_change"
     stage: ClassVar[Stage] = Stage.LINEAR
     PARAMETERS: ClassVar[dict[str, Parameter]] = {
-        "factor": Parameter("-", 0.1, 10.0, "a mass factor > 0", null=1.0, log=True),
+        "factor": Parameter("-", 0.1, 10.0, "a mass factor > 0", null=1.0),
     }
     node: str
     factor: float

@@ -25,8 +25,8 @@ class MissingElement(Effect):
     OWN_FIELDS: ClassVar[tuple[str, ...]] = ("between",)
     OPTIONAL_PARTS: ClassVar[bool] = True
     PARAMETERS: ClassVar[dict[str, Parameter]] = {
-        "stiffness": Parameter("N/m", 0.0, K_MAX, "a stiffness >= 0 N/m", null=0.0, fit_scale=1000.0),
-        "damping": Parameter("N s/m", 0.0, C_MAX, "a damping >= 0 N s/m", null=0.0, fit_scale=50.0),
+        "stiffness": Parameter("N/m", 0.0, K_MAX, "a stiffness >= 0 N/m", null=0.0),
+        "damping": Parameter("N s/m", 0.0, C_MAX, "a damping >= 0 N s/m", null=0.0),
     }
     between: tuple[str, str]
     stiffness: float | None = None

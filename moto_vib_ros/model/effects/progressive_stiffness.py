@@ -19,7 +19,7 @@ class ProgressiveStiffness(ElementEffect):
 
     name: ClassVar[str] = "progressive_stiffness"
     PARAMETERS: ClassVar[dict[str, Parameter]] = {
-        "d0_m": Parameter("m", 1e-5, 10.0, "a reference deflection > 0 m", log=True),
+        "d0_m": Parameter("m", 1e-5, 10.0, "a reference deflection > 0 m"),
     }
     d0_m: float
 

@@ -19,7 +19,7 @@ class RiderMassScale(Effect):
     stage: ClassVar[Stage] = Stage.LINEAR
     ONCE: ClassVar[bool] = True
     PARAMETERS: ClassVar[dict[str, Parameter]] = {
-        "scale": Parameter("-", 0.1, 10.0, "a mass scale > 0", null=1.0, log=True),
+        "scale": Parameter("-", 0.1, 10.0, "a mass scale > 0", null=1.0),
     }
     scale: float
 

@@ -21,9 +21,9 @@ class SensorClockRate(Effect):
     name: ClassVar[str] = "sensor_clock_rate"
     stage: ClassVar[Stage] = Stage.INPUT
     PARAMETERS: ClassVar[dict[str, Parameter]] = {
-        "offset_s": Parameter("s", -60.0, 60.0, "an offset in s", fit_scale=0.01),
-        "rate_ppm": Parameter("ppm", -10_000.0, 10_000.0, "a clock rate error in ppm", null=0.0, fit_scale=10.0),
-        "since_s": Parameter("s", -1e12, 1e12, "the stamp [s] at which the offset is offset_s", fitted=False),
+        "offset_s": Parameter("s", -60.0, 60.0, "an offset in s"),
+        "rate_ppm": Parameter("ppm", -10_000.0, 10_000.0, "a clock rate error in ppm", null=0.0),
+        "since_s": Parameter("s", -1e12, 1e12, "the stamp [s] at which the offset is offset_s", free=False),
     }
     topic: str
     offset_s: float

@@ -22,7 +22,7 @@ class SensorGain(Effect):
     name: ClassVar[str] = "sensor_gain"
     stage: ClassVar[Stage] = Stage.INPUT
     PARAMETERS: ClassVar[dict[str, Parameter]] = {
-        "gain": Parameter("-", 0.5, 2.0, "a sensor gain > 0 (reading / true value)", null=1.0, log=True),
+        "gain": Parameter("-", 0.5, 2.0, "a sensor gain > 0 (reading / true value)", null=1.0),
     }
     topic: str
     gain: float

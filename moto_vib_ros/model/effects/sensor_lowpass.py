@@ -30,7 +30,7 @@ class SensorLowpass(Effect):
     name: ClassVar[str] = "sensor_lowpass"
     stage: ClassVar[Stage] = Stage.INPUT
     PARAMETERS: ClassVar[dict[str, Parameter]] = {
-        "cutoff_hz": Parameter("Hz", 1.0, 2000.0, "a -3 dB cutoff > 0", log=True),
+        "cutoff_hz": Parameter("Hz", 1.0, 2000.0, "a -3 dB cutoff > 0"),
     }
     OWN_FIELDS: ClassVar[tuple[str, ...]] = ("order", "kind")
     topic: str
@@ -59,7 +59,3 @@ class SensorLowpass(Effect):
 
     def stream_filter(self, topic: str) -> SensorFilter | None:
         return self.filter if topic == self.topic else None
-
-    def below_resolution(self, sample_period_s: Mapping[str, float]) -> bool:
-        # its delay under a tenth of the stream's sample period: the stamps' own quantisation rules there
-        return self.filter.group_delay_s(0.0) < 0.1 * sample_period_s.get(self.topic, 0.0)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -16,7 +15,7 @@ class SensorTimeOffset(Effect):
     name: ClassVar[str] = "sensor_time_offset"
     stage: ClassVar[Stage] = Stage.INPUT
     PARAMETERS: ClassVar[dict[str, Parameter]] = {
-        "offset_s": Parameter("s", -60.0, 60.0, "an offset in s", null=0.0, fit_scale=0.01),
+        "offset_s": Parameter("s", -60.0, 60.0, "an offset in s", null=0.0),
     }
     topic: str
     offset_s: float
@@ -24,10 +23,6 @@ class SensorTimeOffset(Effect):
     @property
     def target(self) -> str:
         return self.topic
-
-    def below_resolution(self, sample_period_s: Mapping[str, float]) -> bool:
-        # a tenth of the stream's sample period: below it the stamps' own quantisation and jitter rule
-        return abs(self.offset_s) < 0.1 * sample_period_s.get(self.topic, 0.0)
 
     def stamp_offset_s(self, topic: str) -> float:
         return self.offset_s if topic == self.topic else 0.0

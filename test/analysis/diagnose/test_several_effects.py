@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.analysis.diagnose import diagnose
+from moto_vib_ros.analysis.diagnose import diagnose, fit_space
 from moto_vib_ros.model import load_model
 
 from support.effect_plants import (
@@ -141,8 +141,8 @@ def test_joint_intervals_of_a_wheelbase_and_a_seat_clock_cover_over_ten_noise_se
         run = Diagnosis(load_bag(bag), load_model())
         start = (WheelbaseDelay(0.14, wheelbase_m=1.3), SensorTimeOffset(T.IMU_SEAT, 0.011))
         ctx = run.problem.context(run.problem.base_model)
-        fitted = refine_jointly(ctx, tuple(e.fitted_form() for e in start), 60.0, max_nfev=30)
-        effs = tuple(s.with_fitted(f, run.problem.data.speed) for s, f in zip(start, fitted, strict=True))
+        fitted = refine_jointly(ctx, tuple(fit_space.fitted_form(e) for e in start), 60.0, max_nfev=30)
+        effs = tuple(fit_space.with_fitted(s, f, run.problem.data.speed) for s, f in zip(start, fitted, strict=True))
         (_, iv_d), (_, iv_o) = joint_intervals(run.judge, run.problem.base_model.with_effects(*effs), 0, effs)
         lo, hi = iv_d.derived["wheelbase_m"]
         hits["wheelbase_m"] += lo <= 1.35 <= hi

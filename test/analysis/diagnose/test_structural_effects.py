@@ -14,7 +14,7 @@ import pytest
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose import diagnose
-from moto_vib_ros.analysis.diagnose.fitters import Fit
+from moto_vib_ros.analysis.diagnose.context import Fit
 from moto_vib_ros.analysis.diagnose.refinement import refine_effect
 from moto_vib_ros.analysis.diagnose.selection import Diagnosis
 from moto_vib_ros.model import load_model

@@ -1,5 +1,6 @@
-"""Element effects (asymmetric damping, progressive stiffness, Coulomb friction): screened by first-order
-fits of the element dictionary (the best are refined by :func:`.refinement.refine_effect`)."""
+"""First-order (Born) regressions of the residual on a dictionary's responses: how element laws and
+structural changes are screened (:mod:`.kinds`) before the best are refined by
+:func:`.refinement.refine_effect`."""
 
 from __future__ import annotations
 
@@ -9,12 +10,10 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from moto_vib_ros.analysis.diagnose.comparisons import Comparison
-from moto_vib_ros.analysis.diagnose.dictionary import ElementResponses
-from moto_vib_ros.analysis.diagnose.fitters import Context
+from moto_vib_ros.analysis.diagnose.context import Context
 from moto_vib_ros.analysis.diagnose.residuals import span_len
-from moto_vib_ros.model.effects import AsymmetricDamping, CoulombFriction, Effect, ProgressiveStiffness
-from moto_vib_ros.model.effects.coulomb_friction import TRANSITION_FIT_START_M_S
-from moto_vib_ros.model.realisation import linear_part
+
+__all__ = ["FirstOrder"]
 
 
 class FirstOrder:
@@ -30,6 +29,7 @@ class FirstOrder:
         self.span = ctx.split.fit
         self.total = ctx.fit_cost
         self._weighted: dict[Comparison, tuple[np.ndarray, float]] = {}
+        self._of: dict[int, Callable[[Sequence[str]], tuple[np.ndarray, float]]] = {}  # by id of a live basis
 
     def _residual(self, key: Comparison) -> tuple[np.ndarray, float]:
         """(weighted band-passed residual, weight 1 / rms of the measurement) of comparison ``key``."""
@@ -41,6 +41,13 @@ class FirstOrder:
         return self._weighted[key]
 
     def of(self, basis: dict[str, dict[Comparison, np.ndarray]]) -> Callable[[Sequence[str]], tuple[np.ndarray, float]]:
+        """The regression on ``basis`` (made once per basis: every kind screening an element shares it)."""
+        if id(basis) not in self._of:
+            self._of[id(basis)] = self._regression(basis)
+        return self._of[id(basis)]
+
+    def _regression(self, basis: dict[str, dict[Comparison, np.ndarray]]
+                    ) -> Callable[[Sequence[str]], tuple[np.ndarray, float]]:
         keys = list(next(iter(basis.values())))
         b = np.concatenate([self._residual(k)[0] for k in keys])
         n = span_len(self.span)
@@ -76,29 +83,3 @@ class FirstOrder:
             return cb / cc, self.total - bb / n + (bb - cb * cb / cc) / n
 
         return fit
-
-
-def screen_element_effects(ctx: Context, dictionaries: list[ElementResponses]) -> list[tuple[float, Effect]]:
-    """First-order fits of every element effect: (predicted fit cost, effect), best first.
-
-    The cost is the current model's cost over all comparisons on the fit span, less the reduction the
-    first-order fit achieves on the comparisons of the element's path (comparable with other fits).
-    """
-    regress = FirstOrder(ctx)
-    out = []
-    for er in dictionaries:
-        lsq = regress.of(er.basis)  # the basis is the response to +phi of the element's tension input
-        el = linear_part(ctx.model).element(er.element)
-        coef, c = lsq(["v", "vpos"])
-        cc, cr = el.damping + coef[0], el.damping + coef[0] + coef[1]
-        if cc >= 0 and cr >= 0:
-            out.append((c, AsymmetricDamping(er.element, float(cc), float(cr))))
-        coef, c = lsq(["e3"])
-        if coef[0] > 0 and el.stiffness > 0:
-            out.append((c, ProgressiveStiffness(er.element, float(math.sqrt(el.stiffness / coef[0])))))
-        coef, c = lsq(["sign"])
-        if coef[0] > 0:
-            # the transition starts at the basis's own width, or where seals slide if that is narrower
-            out.append((c, CoulombFriction(er.element, float(coef[0]), max(er.v_scale, TRANSITION_FIT_START_M_S))))
-    out.sort(key=lambda x: x[0])
-    return out
