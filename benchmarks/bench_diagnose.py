@@ -3,7 +3,7 @@
 Two rides, each written once and kept in ``--cache`` (default ``benchmarks/.cache``); writing them is
 not part of the measured figures:
 
-* ``wheelbase``: the bundled sample's recipe (moto_vib_ros.recording.samples): ISO 8608 class C road at
+* ``wheelbase``: the bundled sample's recipe (moto_vib_ros.synthetic.sample_bags): ISO 8608 class C road at
   23.56 km/h, front profile only (the plant's rear wheel meets it a wheelbase later), seat/head IMUs
   at 400 Hz, force at 250 Hz, realistic noise. A linear effect: no nonlinear integration.
 * ``cushion``: a structural change outside the paper's model (the seat cushion 0.7 x as stiff and 1.5 x as
@@ -33,7 +33,7 @@ from moto_vib_ros.analysis.diagnose import make_diagnosis_report
 from moto_vib_ros.analysis.validate import validate
 from moto_vib_ros.model import load_model
 from moto_vib_ros.recording.dataset import load_bag
-from moto_vib_ros.recording.samples import make_iso_road
+from moto_vib_ros.synthetic.sample_bags import make_iso_road
 
 
 def _wheelbase_ride(cache: Path, minutes: float) -> Path:

@@ -1,7 +1,7 @@
 """Benchmark: `moto-vib diagnose` of a one-hour 400 Hz SYNTHETIC ride (goal: <= 1.5x the rosbags reader's
 raw iteration of the same bag, peak memory <= 1.0 GB).
 
-The ride is the bundled sample's recipe (moto_vib_ros.recording.samples.make_iso_road: ISO 8608 class C
+The ride is the bundled sample's recipe (moto_vib_ros.synthetic.sample_bags.make_iso_road: ISO 8608 class C
 road, front profile only, the plant's rear wheel meets it a wheelbase later; seat/head IMUs at 400 Hz,
 force at 250 Hz), written once into ``--cache`` (default ``benchmarks/.cache``); writing it is not part
 of the figures. Measured in the same run, each in its own process so that its peak resident memory is
@@ -48,7 +48,7 @@ def _ride(cache: Path, minutes: float) -> Path:
     if bags:
         return bags[0]
     from moto_vib_ros.model import load_model
-    from moto_vib_ros.recording.samples import make_iso_road
+    from moto_vib_ros.synthetic.sample_bags import make_iso_road
 
     t0 = time.perf_counter()
     folder.mkdir(parents=True, exist_ok=True)

@@ -1,6 +1,6 @@
 """Benchmark: reading a bag into per-topic arrays against rosbags' raw message iteration (goal: >= 5x).
 
-The ride is the bundled sample's recipe (``moto_vib_ros.recording.samples.make_iso_road``: ISO 8608
+The ride is the bundled sample's recipe (``moto_vib_ros.synthetic.sample_bags.make_iso_road``: ISO 8608
 class C road, seat/head IMUs at 400 Hz, force at 250 Hz, road at 200 Hz; SYNTHETIC), ``--minutes``
 long, written once into ``--cache`` and re-encoded there with zstd, lz4 and uncompressed chunks (the
 message index on, as rosbag2 and the mcap library write it). Measured in the same run, per encoding,
@@ -25,7 +25,7 @@ from moto_vib_ros.model import load_model
 from moto_vib_ros.recording.bagio import BagRecorder, bag_files, read_raw
 from moto_vib_ros.recording.dataset import load_bag
 from moto_vib_ros.recording.fast_reader import read_arrays
-from moto_vib_ros.recording.samples import make_iso_road
+from moto_vib_ros.synthetic.sample_bags import make_iso_road
 
 
 def _rides(cache: Path, minutes: float) -> dict[str, Path]:

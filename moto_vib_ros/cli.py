@@ -509,7 +509,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if argv[0] == "replay":
             from moto_vib_ros.ros.replay import main as delegate
         else:
-            from moto_vib_ros.recording.samples import main as delegate
+            from moto_vib_ros.synthetic.sample_bags import main as delegate
         return int(delegate(argv[1:]))
     args = ap.parse_args(argv)
     try:

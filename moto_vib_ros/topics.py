@@ -1,6 +1,13 @@
-"""The topic contract: input topics the node reads, output topics it publishes (README documents it)."""
+"""The topic contract: input topics the node reads, output topics it publishes (README documents it), the
+message types they carry (:func:`typestore`), the model's band and gravity."""
 
 from __future__ import annotations
+
+import functools
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from rosbags.typesys.store import Typestore
 
 STANDARD_GRAVITY = 9.80665  # m/s^2, ISO 80000-3: an IMU's specific force at rest, and the g of a "g" unit
 # The band the model is validated and diagnosed in [Hz]: the paper's measured curves (Fig. 6-8) and ISO 5982's
@@ -101,3 +108,10 @@ def ros_name(topic: str) -> str:
     ``/bike1/road/front``; ``/diagnostics`` and ``/clock`` stay global. Bags keep the contract names."""
     return topic if topic in GLOBAL_TOPICS else topic.lstrip("/")
 
+
+@functools.cache
+def typestore() -> Typestore:
+    """The message definitions of every topic, as ROS 2 Jazzy has them (rosbags' store: no ROS needed)."""
+    from rosbags.typesys import Stores, get_typestore  # made when first asked for (~0.2 s)
+
+    return get_typestore(Stores.ROS2_JAZZY)

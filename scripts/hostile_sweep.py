@@ -45,7 +45,7 @@ from moto_vib_ros.model import package_share
 from moto_vib_ros.outputs import LOCK_NAME
 from moto_vib_ros.recording.bagio import TYPESTORE, BagRecorder
 from moto_vib_ros.recording.dataset import load_bag
-from moto_vib_ros.recording.samples import message_for, write_input_bag
+from moto_vib_ros.synthetic.sample_bags import message_for, write_input_bag
 
 G = 9.80665
 BAD = ("data loss", "silent wrong answer", "traceback", "hang")

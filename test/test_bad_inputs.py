@@ -12,7 +12,7 @@ import pytest
 from moto_vib_ros import topics as T
 from moto_vib_ros.model import package_share
 from moto_vib_ros.recording.bagio import BagRecorder
-from moto_vib_ros.recording.samples import message_for
+from moto_vib_ros.synthetic.sample_bags import message_for
 
 from support.messages import serialize
 

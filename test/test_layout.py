@@ -44,11 +44,46 @@ print('LOADED', loaded)
     assert "LOADED []" in run.stdout, run.stdout
 
 
+# The floors, lowest first: a package imports only from its own floor and those below (the contract modules
+# at the package's root are the ground floor, the CLI the roof).
+FLOORS = ("dsp", "model", "dynamics", "recording", "live", "synthetic", "analysis", "ros")
+GROUND = ("topics", "errors", "outputs", "progress", "cli_args")
+
+
+def _imported_packages(path: Path) -> set[str]:
+    import ast
+
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        names = ([node.module] if isinstance(node, ast.ImportFrom) and node.module else
+                 [a.name for a in node.names] if isinstance(node, ast.Import) else [])
+        for name in names:
+            parts = name.split(".")
+            if parts[0] != "moto_vib_ros":
+                continue
+            if len(parts) == 1:  # from moto_vib_ros import topics
+                parts += [a.name for a in node.names][:1]
+            out.add(parts[1])
+    return out
+
+
+def test_no_import_runs_back_up_a_floor():
+    root = Path(moto_vib_ros.__file__).parent
+    assert set(FLOORS) == {p.name for p in root.iterdir() if (p / "__init__.py").exists()}
+    for floor, package in enumerate(FLOORS):
+        for path in (root / package).rglob("*.py"):
+            for imported in _imported_packages(path) - {package}:
+                assert imported in GROUND or (imported in FLOORS and FLOORS.index(imported) < floor), (
+                    f"{path.relative_to(root)} imports {imported}, a floor above {package}")
+    for name in GROUND:
+        assert _imported_packages(root / f"{name}.py") <= set(GROUND), name
+
+
 def test_the_tree_shows_the_architecture():
     """A newcomer finds the physics, the live path and the analysis by folder name."""
     root = Path(moto_vib_ros.__file__).parent
-    for folder in ("model", "model/effects", "dynamics", "dsp", "live", "ros", "recording", "analysis",
-                   "analysis/diagnose"):
+    for folder in ("model", "model/effects", "dynamics", "dsp", "live", "ros", "recording", "synthetic", "analysis",
+                   "analysis/diagnose", "analysis/diagnose/kinds"):
         assert (root / folder / "__init__.py").exists(), folder
     for path in root.rglob("*.py"):
         assert len(path.read_text().splitlines()) <= 600, path  # small modules (diagnose's are <= 400)

@@ -88,7 +88,7 @@ def test_a_pipe_given_as_a_bag_a_model_or_an_mcap_is_refused_at_once(tmp_path):
 def _rewritten(tmp_path, name, edit):
     """The bundled ride rewritten with ``edit(streams)`` applied (SYNTHETIC, like the ride itself)."""
     from moto_vib_ros.recording.dataset import load_bag
-    from moto_vib_ros.recording.samples import write_input_bag
+    from moto_vib_ros.synthetic.sample_bags import write_input_bag
 
     streams = {k: (s.t.copy(), s.v.copy()) for k, s in load_bag(NATIVE).streams.items()}
     edit(streams)
@@ -108,7 +108,7 @@ def test_a_negative_forward_speed_is_refused_not_read_as_a_negative_wheelbase(tm
 def test_stamps_running_backwards_in_log_order_are_refused_not_analysed_reversed(tmp_path):
     from moto_vib_ros.recording.bagio import BagRecorder
     from moto_vib_ros.recording.dataset import load_bag
-    from moto_vib_ros.recording.samples import message_for
+    from moto_vib_ros.synthetic.sample_bags import message_for
 
     from support.messages import serialize
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from moto_vib_ros.recording.bagio import TYPESTORE
+from moto_vib_ros import topics as T
 
 LOCALHOST = "127.0.0.1"
 
@@ -23,7 +23,7 @@ class FoxgloveServerError(RuntimeError):
 
 def ros2msg_schema(msgtype: str) -> bytes:
     """The ros2msg text of ``msgtype`` with its dependencies, as MCAP and Foxglove expect it."""
-    text, _ = TYPESTORE.generate_msgdef(msgtype)
+    text, _ = T.typestore().generate_msgdef(msgtype)
     return text.encode()
 
 

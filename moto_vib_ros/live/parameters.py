@@ -4,6 +4,7 @@ is built from it, and ``config/moto_vib_node.yaml`` is tested against it."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -98,13 +99,13 @@ def pipeline_values(values: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def default_float(name: str) -> float:
-    return float(BY_NAME[name].default)
-
-
-def default_int(name: str) -> int:
-    return int(BY_NAME[name].default)
-
-
-def default_str(name: str) -> str:
-    return str(BY_NAME[name].default)
+def pipeline_fields() -> list[tuple[str, Any, Any]]:
+    """``(field, type, dataclasses.field)`` of every parameter the live pipeline takes, in the table's order:
+    the fields :class:`~.pipeline.PipelineConfig` is made of (the model's path None for the paper's model)."""
+    out: list[tuple[str, Any, Any]] = []
+    for p in NODE_PARAMETERS:
+        if p.pipeline == "model_path":
+            out.append((p.pipeline, "str | None", dataclasses.field(default=None)))
+        elif p.pipeline is not None:
+            out.append((p.pipeline, type(p.default).__name__, dataclasses.field(default=p.default)))
+    return out

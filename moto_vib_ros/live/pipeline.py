@@ -23,6 +23,7 @@ Modes (parameter ``mode``):
 # Over 400 lines: the gates, the synchroniser and the stepping, which share the driving samples' queue.
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from collections.abc import Mapping, Sequence
@@ -38,7 +39,7 @@ from moto_vib_ros.dynamics.statespace import MODES, StateSpace, driving_nodes
 from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.live.comparator import Comparator
 from moto_vib_ros.live.monitors import ExposureMonitor, SpectraMonitor
-from moto_vib_ros.live.parameters import default_float, default_int, default_str, pipeline_values
+from moto_vib_ros.live.parameters import pipeline_fields, pipeline_values
 from moto_vib_ros.live.publications import Publication, PublicationBlock
 from moto_vib_ros.live.sensor_chain import LiveSensorChain
 from moto_vib_ros.live.stepping import RideStepping, Stepper
@@ -51,40 +52,28 @@ BLOCK_MIN_STEPS = 24  # fewer waiting driving samples step one by one: the block
 BLOCK_MIN_STEPS_COMPILED = 12  # the same with the compiled loop (measured: blocks of 12 cost as much either way)
 
 
-@dataclass
-class PipelineConfig:
-    """Parameters of the live pipeline: the ``pipeline`` ones of
-    :data:`~moto_vib_ros.live.parameters.NODE_PARAMETERS` (defaults, ranges and descriptions there)."""
+def _from_parameters(cls: type, values: Mapping[str, Any]) -> Any:
+    """From node parameter values (by their ROS names), each checked against its declaration."""
+    return cls(**pipeline_values(values))
 
-    mode: str = default_str("mode")
-    model_path: str | None = None
-    spectrum_rate_hz: float = default_float("spectrum_rate_hz")
-    spectrum_f_min_hz: float = default_float("spectrum_f_min_hz")
-    spectrum_f_max_hz: float = default_float("spectrum_f_max_hz")
-    spectrum_bins: int = default_int("spectrum_bins")
-    spectrum_window_s: float = default_float("spectrum_window_s")
-    spectrum_forgetting_s: float = default_float("spectrum_forgetting_s")
-    spectrum_period_s: float = default_float("spectrum_period_s")
-    nrmse_tau_s: float = default_float("nrmse_tau_s")
-    mean_tau_s: float = default_float("mean_tau_s")
-    gap_s: float = default_float("gap_s")
-    sync_timeout_s: float = default_float("sync_timeout_s")
-    publish_decimation: int = default_int("publish_decimation")
-    exposure_period_s: float = default_float("exposure_period_s")
-    daily_exposure_h: float = default_float("daily_exposure_h")
 
-    @classmethod
-    def from_parameters(cls, values: Mapping[str, Any]) -> PipelineConfig:
-        """From node parameter values (by their ROS names), each checked against its declaration."""
-        return cls(**pipeline_values(values))
+def _validate(self: Any) -> None:
+    """What the parameters' own ranges do not say: the mode's name and a spectrum band under Nyquist."""
+    if self.mode not in MODES:
+        raise MotoVibError(f"mode: got {self.mode!r}, expected one of {MODES}")
+    if not (0 < self.spectrum_f_min_hz < self.spectrum_f_max_hz < self.spectrum_rate_hz / 2):
+        raise MotoVibError("spectrum band: expected 0 < f_min < f_max < spectrum_rate_hz / 2")
+    if self.publish_decimation < 1:
+        raise MotoVibError(f"publish_decimation: got {self.publish_decimation}, expected >= 1")
 
-    def validate(self) -> None:
-        if self.mode not in MODES:
-            raise MotoVibError(f"mode: got {self.mode!r}, expected one of {MODES}")
-        if not (0 < self.spectrum_f_min_hz < self.spectrum_f_max_hz < self.spectrum_rate_hz / 2):
-            raise MotoVibError("spectrum band: expected 0 < f_min < f_max < spectrum_rate_hz / 2")
-        if self.publish_decimation < 1:
-            raise MotoVibError(f"publish_decimation: got {self.publish_decimation}, expected >= 1")
+
+# The live pipeline's parameters: its share of the node's table (defaults, ranges and descriptions there),
+# one field per parameter the table marks ``pipeline``, made from it so that the two cannot disagree.
+PipelineConfig = dataclasses.make_dataclass(
+    "PipelineConfig", pipeline_fields(),
+    namespace={"__module__": __name__, "__doc__": "Parameters of the live pipeline: the ``pipeline`` ones of "
+                          ":data:`~moto_vib_ros.live.parameters.NODE_PARAMETERS` (made from that table).",
+               "from_parameters": classmethod(_from_parameters), "validate": _validate})
 
 
 @dataclass

@@ -23,15 +23,15 @@ from typing import Any
 import numpy as np
 import yaml
 from mcap.writer import CompressionType, Writer
-from rosbags.typesys import Stores, get_typestore
 
+from moto_vib_ros import topics as T
 from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.outputs import LockHeld, hold_lock
 from moto_vib_ros.progress import READ_STEP, reading_bar
 from moto_vib_ros.recording.mcap_append import add_messages
 from moto_vib_ros.recording.mcap_blocks import BlockPart, block_path_works, write_chunk
 
-TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+TYPESTORE = T.typestore()
 BAG_VERSION = 9
 WRITER_LOCK = ".writer.lock"  # flock held by the bag's writer (a recorder, recover) while it writes
 

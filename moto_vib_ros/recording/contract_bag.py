@@ -1,6 +1,7 @@
 """Bags of contract input messages: each scalar where the topic contract puts it, CDR-encoded directly.
 
-Shared by the SYNTHETIC sample bags (:mod:`.samples`) and the lab-data import (:mod:`.lab_import`).
+Shared by the SYNTHETIC sample bags (:mod:`moto_vib_ros.synthetic.sample_bags`) and the lab-data import
+(:mod:`.lab_import`).
 """
 
 from __future__ import annotations

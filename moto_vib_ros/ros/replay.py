@@ -19,7 +19,7 @@ from collections.abc import Sequence
 from moto_vib_ros import topics as T
 from moto_vib_ros.cli_args import OneLineParser, error_line, number
 from moto_vib_ros.errors import MotoVibError
-from moto_vib_ros.recording.bagio import TYPESTORE, BagError, read_raw
+from moto_vib_ros.recording.bagio import BagError, read_raw
 
 RATE = number("a playback speed factor", 0.0, 1000.0, open_low=True)
 CLOCK_HZ = number("a /clock rate [Hz]", 0.0, 10000.0)
@@ -118,7 +118,7 @@ def _replay(bag: str, rate: float, loop: bool, topics: Sequence[str] | None, clo
     pubs = {}
     for topic, msgtype, _, _ in messages:
         if topic not in pubs:
-            if msgtype not in TYPESTORE.types:
+            if msgtype not in T.typestore().types:
                 continue
             pubs[topic] = node.create_publisher(_ros_class(msgtype), T.namespaced(namespace, topic), qos)
     clock_pub = node.create_publisher(Clock, T.CLOCK, 10)

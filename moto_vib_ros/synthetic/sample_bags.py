@@ -31,7 +31,6 @@ from moto_vib_ros.dynamics.statespace import road_state_space
 from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.model import Model, ModelConfigError, load_model
 from moto_vib_ros.progress import LazyBar
-from moto_vib_ros.recording.bagio import TYPESTORE
 from moto_vib_ros.recording.contract_bag import frame_id, write_contract_bag
 
 PLANT_RATE_HZ = 4000.0
@@ -98,7 +97,7 @@ def _decimate(x: np.ndarray, fine_rate: float, rate: float) -> np.ndarray:
 
 
 def _header(t: float, frame: str):
-    ty = TYPESTORE.types
+    ty = T.typestore().types
     ns = round(t * 1e9)
     return ty["std_msgs/msg/Header"](stamp=ty["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
                                      frame_id=frame)
@@ -106,7 +105,7 @@ def _header(t: float, frame: str):
 
 def message_for(topic: str, t: float, value: float):
     """A rosbags message carrying ``value`` where the topic contract puts it."""
-    ty = TYPESTORE.types
+    ty = T.typestore().types
     msgtype = T.INPUT_TYPES[topic]
     frame = _frame(topic)
     vec = ty["geometry_msgs/msg/Vector3"]

@@ -12,7 +12,7 @@ from moto_vib_ros import topics as T
 from moto_vib_ros.cli import main
 from moto_vib_ros.model import package_share
 from moto_vib_ros.recording.dataset import load_bag
-from moto_vib_ros.recording.samples import write_input_bag
+from moto_vib_ros.synthetic.sample_bags import write_input_bag
 
 NATIVE = package_share() / "bags" / "iso8608_class_c"
 

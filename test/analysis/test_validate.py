@@ -11,7 +11,7 @@ from moto_vib_ros.analysis.validate import validate
 from moto_vib_ros.cli import main
 from moto_vib_ros.dynamics.frequency import rider_responses
 from moto_vib_ros.model import load_model, package_share
-from moto_vib_ros.recording.samples import make_rig_sweep
+from moto_vib_ros.synthetic.sample_bags import make_rig_sweep
 
 
 def test_rig_bag_measured_curves_match_model(tmp_path):
@@ -62,7 +62,7 @@ def test_heavier_rider_is_seen_in_measured_apparent_mass(tmp_path):
 
 def test_validate_needs_the_measured_topics(tmp_path, capsys):
     from moto_vib_ros import topics as T
-    from moto_vib_ros.recording.samples import T0_S, write_input_bag
+    from moto_vib_ros.synthetic.sample_bags import T0_S, write_input_bag
 
     t = T0_S + np.arange(0, 20, 0.01)
     bag = write_input_bag(tmp_path / "road_only", {T.ROAD_FRONT: (t, np.zeros(t.size))}, "SYNTHETIC")

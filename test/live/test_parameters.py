@@ -21,15 +21,17 @@ def test_config_file_holds_every_parameter_at_its_default():
         assert values[p.name] == p.default and type(values[p.name]) is type(p.default), p.name
 
 
-def test_pipeline_config_is_the_pipeline_share_of_the_table():
-    fields = {f.name: f.default for f in dataclasses.fields(PipelineConfig)}
-    by_field = {p.pipeline: p for p in NODE_PARAMETERS if p.pipeline}
-    assert set(fields) == set(by_field)
-    for name, default in fields.items():
-        expected = None if name == "model_path" else by_field[name].default
-        assert default == expected, name
+def test_pipeline_config_defaults_are_the_config_files_and_take_node_values():
+    values = yaml.safe_load((package_share() / "config" / "moto_vib_node.yaml").read_text())["/**"]["ros__parameters"]
+    cfg = PipelineConfig()
+    fields = {f.name for f in dataclasses.fields(PipelineConfig)}
+    assert {"mode", "model_path", "gap_s", "spectrum_bins", "daily_exposure_h"} <= fields
+    assert not fields & {"record", "record_dir", "foxglove_port", "diagnostics_period_s"}  # the node's own
+    for name in fields - {"model_path"}:
+        assert getattr(cfg, name) == values[name] and type(getattr(cfg, name)) is type(values[name]), name
+    assert cfg.model_path is None and values["model"] == ""  # '' in ROS: the paper's model
     cfg = PipelineConfig.from_parameters({"model": "", "spectrum_bins": 30, "gap_s": 2})
-    assert cfg.model_path is None and cfg.spectrum_bins == 30 and cfg.gap_s == 2.0
+    assert cfg.model_path is None and cfg.spectrum_bins == 30 and cfg.gap_s == 2.0 and type(cfg.gap_s) is float
 
 
 @pytest.mark.parametrize(("values", "message"), [

@@ -16,7 +16,7 @@ import yaml
 from moto_vib_ros import topics as T
 from moto_vib_ros.recording.bagio import BagError, BagRecorder, message_counts, read_messages
 from moto_vib_ros.recording.recover import recover_bag
-from moto_vib_ros.recording.samples import message_for
+from moto_vib_ros.synthetic.sample_bags import message_for
 
 from support.messages import serialize
 
@@ -209,7 +209,7 @@ WRITER = textwrap.dedent("""
     import sys, time
     from moto_vib_ros.recording.bagio import BagRecorder
     from moto_vib_ros.recording.bagio import TYPESTORE
-    from moto_vib_ros.recording.samples import message_for
+    from moto_vib_ros.synthetic.sample_bags import message_for
     def serialize(msg, msgtype):  # rosbags' serializer, as support.messages
         return bytes(TYPESTORE.serialize_cdr(msg, msgtype))
     rec = BagRecorder(sys.argv[1], split_duration_s=2.0, flush_period_s=0.5)

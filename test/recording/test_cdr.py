@@ -8,7 +8,7 @@ import pytest
 from moto_vib_ros import topics as T
 from moto_vib_ros.recording.bagio import TYPESTORE
 from moto_vib_ros.recording.cdr import DOUBLES, CdrError, decode_scalar, decode_vector3, encode, encode_block
-from moto_vib_ros.recording.samples import message_for
+from moto_vib_ros.synthetic.sample_bags import message_for
 
 from support.messages import encode_input, serialize
 

@@ -22,7 +22,7 @@ from moto_vib_ros.outputs import OutputError, new_folder, output_folder
 from moto_vib_ros.recording import bagio, recover
 from moto_vib_ros.recording.bagio import BagError, BagRecorder, read_raw
 from moto_vib_ros.recording.recover import recover_bag
-from moto_vib_ros.recording.samples import message_for
+from moto_vib_ros.synthetic.sample_bags import message_for
 
 from support.messages import serialize
 
@@ -30,7 +30,7 @@ LIVE_WRITER = textwrap.dedent("""
     import sys, time
     from moto_vib_ros.recording.bagio import BagRecorder
     from moto_vib_ros.recording.bagio import TYPESTORE
-    from moto_vib_ros.recording.samples import message_for
+    from moto_vib_ros.synthetic.sample_bags import message_for
     def serialize(msg, msgtype):  # rosbags' serializer, as support.messages
         return bytes(TYPESTORE.serialize_cdr(msg, msgtype))
     rec = BagRecorder(sys.argv[1], split_duration_s=0, flush_period_s=0.2)

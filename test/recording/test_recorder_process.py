@@ -15,7 +15,7 @@ from moto_vib_ros import topics as T
 from moto_vib_ros.recording.bagio import BagError, message_counts, read_messages
 from moto_vib_ros.recording.recorder_process import RecorderProcess
 from moto_vib_ros.recording.recover import recover_bag
-from moto_vib_ros.recording.samples import message_for
+from moto_vib_ros.synthetic.sample_bags import message_for
 
 from support.messages import serialize
 
@@ -102,7 +102,7 @@ WRITER = textwrap.dedent("""
     import sys, time
     from moto_vib_ros.recording.recorder_process import RecorderProcess
     from moto_vib_ros.recording.bagio import TYPESTORE
-    from moto_vib_ros.recording.samples import message_for
+    from moto_vib_ros.synthetic.sample_bags import message_for
     def serialize(msg, msgtype):  # rosbags' serializer, as support.messages
         return bytes(TYPESTORE.serialize_cdr(msg, msgtype))
     rec = RecorderProcess(sys.argv[1], {"/road/front": "geometry_msgs/msg/PointStamped"},
@@ -207,7 +207,7 @@ FULL_DISK = textwrap.dedent("""
     from moto_vib_ros.recording.recorder_process import RecorderProcess
     from moto_vib_ros.recording.bagio import BagError
     from moto_vib_ros.recording.bagio import TYPESTORE
-    from moto_vib_ros.recording.samples import message_for
+    from moto_vib_ros.synthetic.sample_bags import message_for
     def serialize(msg, msgtype):  # rosbags' serializer, as support.messages
         return bytes(TYPESTORE.serialize_cdr(msg, msgtype))
     # a file-size limit the child inherits: its writes fail with EFBIG, as on a device that is full

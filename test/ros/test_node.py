@@ -25,7 +25,7 @@ from moto_vib_ros.model import load_model, package_share
 from moto_vib_ros.recording.bagio import read_messages
 from moto_vib_ros.recording.dataset import load_bag
 from moto_vib_ros.recording.recover import recover_bag
-from moto_vib_ros.recording.samples import T0_S, write_input_bag
+from moto_vib_ros.synthetic.sample_bags import T0_S, write_input_bag
 
 from support.ros_helpers import probe_node, process_ros_env, requires_ros, ros_env, start_node, stop_node
 
@@ -565,8 +565,9 @@ def test_a_head_imu_in_g_is_a_warn_in_diagnostics_while_the_ride_runs(tmp_path):
     rec = tmp_path / "recorded"
     node = start_node(rec, env, "use_sim_time:=true", "diagnostics_period_s:=0.5")
     try:
-        rp = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(bag), "--rate", "2"],
-                            env=env, capture_output=True, text=True, timeout=120, check=False)
+        # the first 20 s: four of the contract watch's 5 s windows of the head IMU
+        rp = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(bag), "--rate", "2",
+                             "--duration", "20"], env=env, capture_output=True, text=True, timeout=120, check=False)
         assert rp.returncode == 0, rp.stderr
         time.sleep(1.0)
     finally:

@@ -21,7 +21,7 @@ import numpy as np
 from scipy import signal
 
 from moto_vib_ros import topics as T
-from moto_vib_ros.recording.samples import T0_S, write_input_bag
+from moto_vib_ros.synthetic.sample_bags import T0_S, write_input_bag
 
 from support.plants import MultiSine, Plant, as_plant
 from support.rk4_loop import compiled_rk4

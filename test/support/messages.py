@@ -6,7 +6,7 @@ from typing import Any
 
 from moto_vib_ros.recording.bagio import TYPESTORE
 from moto_vib_ros.recording.contract_bag import encode_contract
-from moto_vib_ros.recording.samples import ACCEL_NOISE
+from moto_vib_ros.synthetic.sample_bags import ACCEL_NOISE
 
 
 def serialize(msg: Any, msgtype: str) -> bytes:

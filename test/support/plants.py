@@ -141,7 +141,7 @@ class MultiSine:
 
         ``Gd(n) = Gd(n0) (n / n0)^-2`` with ``n0`` = 0.1 cycle/m and the class's geometric mean
         ``Gd(n0)`` (A 16e-6 ... E 4096e-6 m^3); one line per log-spaced band ``df``, amplitude
-        ``sqrt(2 G(f) df)``. Written here again, independently of ``moto_vib_ros.recording.samples``.
+        ``sqrt(2 G(f) df)``. Written here again, independently of ``moto_vib_ros.synthetic.sample_bags``.
         """
         gd0 = {"A": 16e-6, "B": 64e-6, "C": 256e-6, "D": 1024e-6, "E": 4096e-6}[road_class]
         edges = np.geomspace(f_lo, f_hi, n + 1)
