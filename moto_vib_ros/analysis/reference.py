@@ -47,6 +47,7 @@ def _float(path: str, line: int, col: str, text: str) -> float:
     return x
 
 
+# Long: every check of a lab's reference file, each with its own one-line message.
 def load_reference(path: str | Path, label: str | None = None) -> Reference:
     """Read a reference CSV (see module doc). Raises :class:`ReferenceFileError` on bad content."""
     p = Path(path)

@@ -76,6 +76,7 @@ def cache_dir() -> Path:
     return Path(base) / "moto_vib_ros" / "kernels"
 
 
+# Long: the kernel's source is one template, read top to bottom as numba compiles it.
 def kernel_source(nc: int, nr: int, m: int, p: int) -> str:
     """Source of the kernel for ``nc`` conjugate pairs, ``nr`` real modes, ``m`` inputs, ``p`` outputs.
 

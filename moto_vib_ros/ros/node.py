@@ -184,6 +184,7 @@ class MotoVibNode(Node):
             self.get_logger().warning(f"realtime_priority {prio}: not permitted ({exc}); expected CAP_SYS_NICE or an "
                                       "rtprio limit (ulimit -r); running with normal scheduling")
 
+    # Long: the wait set, the round-robin take and the diagnostics share one loop's state.
     def _input_loop(self) -> None:
         """The one thread that touches the pipeline: inputs round-robin, then diagnostics when due.
 
