@@ -24,7 +24,7 @@ def _run(tmp_path, plant, seed, rates, road_class="B", speed=12.0, rear_measured
     t = np.arange(0.0, 50.0, 1.0 / PLANT_RATE_HZ)
     out = steady_state_plant(plant, front, rear if rear_measured else shifted(front, 1.3 / speed), t)
     bag = write_ride(tmp_path / "ride", plant, out, t, front, rear if rear_measured else None, rates, seed,
-                     label="untuned case", **kw)
+                     label="development case", **kw)
     return diagnosed(bag, f"UNTUNED {seed}")
 
 

@@ -26,7 +26,7 @@ def test_tuned_braking_with_a_late_seat_clock(tmp_path):
     v, front, rear = travelled(501, "C", ramp_speed(12.0, -0.12), 1.35)
     out = rk4_plant(plant, front, rear, T_S)
     bag = write_ride(tmp_path / "ride", plant, out, T_S, front, None, rates(300, 600, 300, 200), 501, speed=v,
-                     stamp_offsets={T.IMU_SEAT: 0.012}, label="untuned case")
+                     stamp_offsets={T.IMU_SEAT: 0.012}, label="development case")
     res = diagnosed(bag, "UNTUNED3 501")
     found = {e["name"]: e for e in res["effects"]}
     assert set(found) == {"wheelbase_delay", "sensor_time_offset"}
