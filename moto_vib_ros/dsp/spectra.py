@@ -47,6 +47,30 @@ def _h1_from_spectra(centres: np.ndarray, sxx: np.ndarray, syy: np.ndarray, sxy:
     return FrequencyResponse(centres, h, coherence=np.clip(coh, 0.0, 1.0), n_averages=n_avg)
 
 
+SEGMENTS_PER_PIECE = 128  # Welch segments transformed at once: an hour's spectra in pieces of ~7 MB
+
+
+def welch_spectra(x: np.ndarray, y: np.ndarray, fs: float, nper: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(f, S_xx, S_yy, S_xy)``: scipy's Welch averages (Hann, 50 % overlap, mean removed per segment)
+    over the same segments, taken :data:`SEGMENTS_PER_PIECE` at a time so that an hour's ride never
+    holds all its transformed segments at once."""
+    step = nper - nper // 2  # scipy's hop for its default overlap of nper // 2
+    n_seg = (x.size - nper) // step + 1
+    sums: list[np.ndarray] = []
+    f = np.zeros(0)
+    for first in range(0, n_seg, SEGMENTS_PER_PIECE):
+        k = min(SEGMENTS_PER_PIECE, n_seg - first)
+        piece = slice(first * step, first * step + (k - 1) * step + nper)  # exactly those k segments
+        f, pxy = signal.csd(x[piece], y[piece], fs=fs, nperseg=nper, detrend="constant")
+        _, pxx = signal.welch(x[piece], fs=fs, nperseg=nper, detrend="constant")
+        _, pyy = signal.welch(y[piece], fs=fs, nperseg=nper, detrend="constant")
+        parts = (pxx * k, pyy * k, pxy * k)  # each piece's mean, weighted back to its sum
+        sums = list(parts) if not sums else [a + b for a, b in zip(sums, parts, strict=True)]
+    sxx, syy, sxy = (v / n_seg for v in sums)
+    return f, sxx, syy, sxy
+
+
 def h1_estimate(x: np.ndarray, y: np.ndarray, fs: float, centres: np.ndarray | None = None,
                 window_s: float = 8.0) -> FrequencyResponse:
     """Offline H1 of ``y`` over ``x`` (same sample times, rate ``fs`` [Hz]) on log bands."""
@@ -58,9 +82,7 @@ def h1_estimate(x: np.ndarray, y: np.ndarray, fs: float, centres: np.ndarray | N
     nper = int(min(x.size, round(window_s * fs)))
     if nper < 16:
         raise MotoVibError(f"h1_estimate: {x.size} samples at {fs} Hz are too few for a spectrum")
-    f, sxy = signal.csd(x, y, fs=fs, nperseg=nper, detrend="constant")
-    _, sxx = signal.welch(x, fs=fs, nperseg=nper, detrend="constant")
-    _, syy = signal.welch(y, fs=fs, nperseg=nper, detrend="constant")
+    f, sxx, syy, sxy = welch_spectra(x, y, fs, nper)
     W = band_matrix(f, centres)
     n_avg = max(1.0, (x.size - nper) / (nper // 2) + 1)
     return _h1_from_spectra(centres, W @ sxx, W @ syy, W @ sxy, n_avg)

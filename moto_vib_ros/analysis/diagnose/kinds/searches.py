@@ -29,16 +29,20 @@ def bandpass_gain(f: float, fs: float) -> float:
     return float(np.abs(h[0]) ** 2)
 
 
-def grid_then_refine(cost: Callable[[float], float], lo: float, hi: float, step: float) -> tuple[float, float]:
-    """``(x, cost)`` at the best of a grid from ``lo`` to ``hi``, refined between its neighbours."""
+def grid_then_refine(cost: Callable[[float], float], lo: float, hi: float, step: float,
+                     screen: Callable[[float], float] | None = None) -> tuple[float, float]:
+    """``(x, cost)`` at the best of a grid from ``lo`` to ``hi``, refined between its neighbours. ``screen``,
+    when given, ranks the grid in ``cost``'s place (the same cost on the screening grid, :data:`SUB`); the
+    refinement and the value returned are ``cost``'s."""
     grid = np.arange(lo, hi + 0.5 * step, step)
-    vals = np.array([cost(x) for x in grid])
+    vals = np.array([(screen or cost)(x) for x in grid])
     i = int(np.argmin(vals))
+    best = float(vals[i]) if screen is None else cost(float(grid[i]))
     a, b = grid[max(i - 1, 0)], grid[min(i + 1, grid.size - 1)]
     if b <= a:
-        return float(grid[i]), float(vals[i])
+        return float(grid[i]), best
     res = optimize.minimize_scalar(cost, bounds=(a, b), method="bounded", options={"xatol": step * 1e-2})
-    return (float(res.x), float(res.fun)) if res.fun <= vals[i] else (float(grid[i]), float(vals[i]))
+    return (float(res.x), float(res.fun)) if res.fun <= best else (float(grid[i]), best)
 
 
 def sensor_comparisons(ctx: Context, topics: tuple[str, ...], done: set[str]

@@ -64,7 +64,8 @@ def fit_sensor_time_offsets(ctx: Context) -> list[Fit]:
                 c += float(np.mean((m - p) ** 2)) / norm[k]
             return c
 
-        coarse, _ = grid_then_refine(cost, -0.25, 0.25, 0.01)
+        # the coarse search only places the fine one: ranked and refined on the screening grid
+        coarse, _ = grid_then_refine(lambda x, c=cost: c(x, sel=SUB), -0.25, 0.25, 0.01)
         delta, _ = grid_then_refine(cost, coarse - 0.01, coarse + 0.01, 0.001)
         if topic not in done:
             eff: Effect = SensorTimeOffset(topic, round(delta, 5))

@@ -14,7 +14,7 @@ from scipy import interpolate
 from moto_vib_ros.analysis.diagnose.comparisons import Path
 from moto_vib_ros.analysis.diagnose.context import Context, Fit
 from moto_vib_ros.analysis.diagnose.kinds.base import Hint, Kind
-from moto_vib_ros.analysis.diagnose.kinds.searches import grid_then_refine
+from moto_vib_ros.analysis.diagnose.kinds.searches import SUB, grid_then_refine
 from moto_vib_ros.analysis.diagnose.residuals import output_names, road_inputs
 from moto_vib_ros.dynamics.simulate import simulate
 from moto_vib_ros.dynamics.statespace import mode_state_space
@@ -43,14 +43,15 @@ def fit_wheelbase_delay(ctx: Context) -> Fit | None:
     base_bp = {k: ctx.scorer.bp(base[k])[span] for k in keys}
     splines = [interpolate.CubicSpline(t, r) for r in rear_bp]
 
-    def cost(tau: float) -> float:
+    def cost(tau: float, sel: slice = slice(None)) -> float:
         c = 0.0
         for i, k in enumerate(keys):
-            p = base_bp[k] + splines[i](np.clip(d.rear_times(tau, span), t[0], None))
-            c += float(np.mean((meas_bp[k] - p) ** 2) / np.mean(meas_bp[k] ** 2))
+            p = base_bp[k][sel] + splines[i](np.clip(d.rear_times(tau, span)[sel], t[0], None))
+            c += float(np.mean((meas_bp[k][sel] - p) ** 2) / np.mean(meas_bp[k][sel] ** 2))
         return c
 
-    tau, _ = grid_then_refine(cost, 0.02, 1.5, 0.004)
+    # the 371 delays of the grid ranked on the screening grid, the best refined on every sample
+    tau, _ = grid_then_refine(cost, 0.02, 1.5, 0.004, screen=lambda x: cost(x, SUB))
     wb = round(tau * d.speed, 4) if d.speed else None
     eff = WheelbaseDelay(delay_s=round(tau, 5), wheelbase_m=wb)
     return Fit(eff, ctx.cost_of(ctx.model.with_effects(replace(eff, wheelbase_m=None))))
