@@ -30,6 +30,34 @@ FLOOR_BAND_LO_HZ = 25.0  # a stream's white noise floor is read above this
 JITTER_TOLERANCE = 1e-3  # sample intervals this uniform (of their median) are a uniform clock
 ROAD_TOPICS = (T.ROAD_FRONT, T.ROAD_REAR)
 CACHE_BYTES = 256 << 20  # evaluated streams kept (an hour at 400 Hz is 11.5 MB a stream): the rest is re-evaluated
+# A stream's spline is built over the samples a query needs and this many beyond each end: the not-a-knot end
+# conditions' influence falls by 2 - sqrt(3) = 0.27 a knot, to 1e-36 there (the global spline's values)
+SPLINE_MARGIN_KNOTS = 64
+SPLINE_KEPT_KNOTS = 1 << 18  # a piece up to this long (11 min at 400 Hz, 10 MB) is kept for the next query
+
+
+class LocalSpline:
+    """The cubic spline (not-a-knot, extrapolating) through ``(t, v)``, evaluated as
+    :class:`scipy.interpolate.CubicSpline` over all of them would be, but built over the samples each query
+    reaches (and :data:`SPLINE_MARGIN_KNOTS` around them): an hour's stream holds its samples, not the four
+    coefficients per sample of a whole-ride spline."""
+
+    def __init__(self, t: np.ndarray, v: np.ndarray) -> None:
+        self.t, self.v = t, v
+        self._piece: tuple[int, int, interpolate.CubicSpline] | None = None
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, float)
+        if x.size == 0:
+            return np.zeros(x.shape)
+        lo = max(int(np.searchsorted(self.t, np.min(x))) - SPLINE_MARGIN_KNOTS, 0)
+        hi = min(int(np.searchsorted(self.t, np.max(x), side="right")) + SPLINE_MARGIN_KNOTS, self.t.size)
+        piece = self._piece
+        if piece is None or lo < piece[0] or hi > piece[1]:
+            piece = (lo, hi, interpolate.CubicSpline(self.t[lo:hi], self.v[lo:hi], extrapolate=True))
+            if hi - lo <= SPLINE_KEPT_KNOTS:
+                self._piece = piece
+        return piece[2](x)
 
 
 class AlignmentError(MotoVibError):
@@ -64,7 +92,7 @@ class AlignedRide:
         self.t = np.arange(t0, t1, 1.0 / fs)
         self.rates = {t: ride.streams[t].rate_hz for t in used}
         self.means: dict[str, float] = {}
-        self._splines: dict[str, interpolate.CubicSpline] = {}
+        self._splines: dict[str, LocalSpline] = {}
         for topic in used:
             self._splines[topic] = self._spline(topic, ride.streams[topic].v.astype(float), ride)
         sp = ride.streams.get(T.SPEED)
@@ -78,7 +106,7 @@ class AlignedRide:
         self._ride = ride
         self._floors: dict[str, float | None] = {}
 
-    def _spline(self, topic: str, v: np.ndarray, ride: Ride) -> interpolate.CubicSpline:
+    def _spline(self, topic: str, v: np.ndarray, ride: Ride) -> LocalSpline:
         """The stream's samples ``v`` conditioned for the grid (road low-pass, anti-alias), mean removed."""
         s = ride.streams[topic]
         if topic in ROAD_TOPICS and s.rate_hz > 2.2 * ROAD_LOWPASS_HZ:
@@ -86,7 +114,7 @@ class AlignedRide:
         elif s.rate_hz > 2.5 * self.fs:  # anti-alias before the coarser grid
             v = signal.sosfiltfilt(signal.butter(4, 0.4 * self.fs, fs=s.rate_hz, output="sos"), v)
         self.means[topic] = float(np.mean(v))
-        return interpolate.CubicSpline(s.t, v - self.means[topic], extrapolate=True)
+        return LocalSpline(s.t, v - self.means[topic])
 
     def with_added_noise(self, topics: Sequence[str], scale: float, rng: np.random.Generator) -> AlignedRide:
         """A copy whose ``topics`` carry extra white noise of ``scale`` times their own floor
