@@ -76,13 +76,14 @@ class Diagnosis:
         alternatives = [{"name": c.effect.name, "parameters": effect_parameters(c.effect),
                          "holdout_cost": round(c.holdout_cost, 6)} for c in tied if c is not chosen]
         alternatives += [a for f in fits if f.effect.label == eff.label for a in f.same_in_band()]
-        bic1 = p.bic(chosen.ctx, n_params + len(fit_space.fitted_parameters(eff)))
-        if not (p.improves(ctx, chosen.ctx) and bic1 < bic0):
+        chosen_ctx = p.context(chosen.model)
+        bic1 = p.bic(chosen_ctx, n_params + len(fit_space.fitted_parameters(eff)))
+        if not (p.improves(ctx, chosen_ctx) and bic1 < bic0):
             return None
         candidates = [{"name": f.effect.name, "parameters": effect_parameters(f.effect),
                        "fit_cost": round(f.cost_fit, 6)} for f in fits[:REPORTED_CANDIDATES]]
-        return Choice(Round(eff, current, p.errors(chosen.ctx), p.holdout_cost(ctx), chosen.holdout_cost, bic0,
-                            bic1, candidates, chosen.intervals.as_dict(), alternatives), chosen.ctx)
+        return Choice(Round(eff, current, p.errors(chosen_ctx), p.holdout_cost(ctx), chosen.holdout_cost, bic0,
+                            bic1, candidates, chosen.intervals.as_dict(), alternatives), chosen_ctx)
 
     def run(self, max_effects: int = MAX_EFFECTS) -> DiagnosisResult:
         """evaluate the model given, characterise its residual, then rounds of :meth:`select` (propose, judge,
@@ -109,6 +110,7 @@ class Diagnosis:
                 model, ctx, current = self.judge.drop_traded_off(model, ctx, current, rounds)
                 p.progress("residual statistics")
                 char = p.characterise(ctx)
+                char_before = char_before.statistics_only()  # its dictionaries served round 1
                 if char.noise_only:
                     break
         return self.finalise(base_ctx, char_before, before, model, ctx, char, current, rounds, accepted)

@@ -13,6 +13,7 @@ from moto_vib_ros.analysis.diagnose.context import Context, Fit
 from moto_vib_ros.analysis.diagnose.dictionary import ElementResponses, StructuralResponses
 from moto_vib_ros.analysis.diagnose.refinement import Intervals
 from moto_vib_ros.analysis.diagnose.result import Round
+from moto_vib_ros.model import Model
 from moto_vib_ros.model.effects import Effect
 
 __all__ = ["Characterisation", "Checked", "Choice", "Judgement", "Proposal"]
@@ -26,6 +27,10 @@ class Characterisation:
     stats: dict[str, ResidualStats]  # path name ("road_to_seat", ...) -> its residual statistics
     elements: tuple[ElementResponses, ...]
     structural_parts: tuple[Callable[[], list[StructuralResponses]], ...] = ()  # per path, built when asked
+
+    def statistics_only(self) -> Characterisation:
+        """The statistics without the dictionaries (what the report keeps: an hour's responses are 100s of MB)."""
+        return Characterisation(self.stats, ())
 
     @functools.cached_property
     def structural(self) -> tuple[StructuralResponses, ...]:
@@ -56,7 +61,9 @@ class Checked:
 
     effect: Effect  # as corrected for input noise
     intervals: Intervals
-    ctx: Context  # the model with it (and the earlier effects as refitted with it)
+    # the model with it (and the earlier effects as refitted with it); not its context, whose predictions
+    # of an hour's ride are hundreds of MB per candidate: the round's choice evaluates its own again
+    model: Model
     holdout_cost: float
     block_costs: np.ndarray  # its held-out cost per 3 s block: for paired comparisons
 
