@@ -195,15 +195,20 @@ def load_bag(path: str | Path, topics: list[str] | None = None) -> Ride:
     if decoded is None:
         decoded = _read_per_message(path, topics, ride)
     samples: dict[str, tuple[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, int]]] = {}
-    for topic, (msgtype, t_all, v_all, ok, log_ns) in decoded.items():
-        t, v, t_log = t_all[ok], v_all[ok], log_ns[ok] * 1e-9  # a damaged message is skipped, not fatal
+    for topic in list(decoded):  # each topic's raw arrays freed once its samples are taken (an hour's are 100s of MB)
+        msgtype, t_all, v_all, ok, log_ns = decoded.pop(topic)
+        # a damaged message is skipped, not fatal (no copy when none is)
+        t, v, t_log = (t_all, v_all, log_ns * 1e-9) if ok.all() else (t_all[ok], v_all[ok], log_ns[ok] * 1e-9)
+        del t_all, v_all, ok, log_ns
         rejected: dict[str, int] = {}
         if topic in T.INPUT_TYPES:  # the node's value check: NaN, Inf and absurd samples left out, counted
             keep_v, rejected = reject_values(v, *topic_limits(topic))
             stamp_ok = np.isfinite(t) & (t > 0)
             if np.count_nonzero(~stamp_ok & keep_v):
                 rejected["bad_stamp"] = int(np.count_nonzero(~stamp_ok & keep_v))
-            t, v, t_log = t[keep_v & stamp_ok], v[keep_v & stamp_ok], t_log[keep_v & stamp_ok]
+            keep = keep_v & stamp_ok
+            if not keep.all():
+                t, v, t_log = t[keep], v[keep], t_log[keep]
         steps = np.diff(t)
         if steps.size >= 10 and np.count_nonzero(steps < 0) > 0.5 * steps.size:  # jitter reorders a few, not most
             raise BagError(f"{path}: {topic}'s stamps fall in {np.count_nonzero(steps < 0) / steps.size:.0%} of "
@@ -337,12 +342,18 @@ def _segmented(ride: Ride, samples: dict) -> Ride:
             counts = dict(rejected) if s == 0 else {}  # whole-stream reasons are counted once, in segment 0
             if np.count_nonzero(here & ~keep):
                 counts["other_time_line"] = int(np.count_nonzero(here & ~keep))
-            tk, vk = t[keep], v[keep]
-            order = np.argsort(tk, kind="stable")
-            tk, vk = tk[order], vk[order]
-            uniq = np.concatenate([[True], np.diff(tk) > 0])
-            seg.streams[topic] = Stream(topic, msgtype, tk[uniq], vk[uniq], int(np.count_nonzero(~uniq)), counts)
-            logs.append(t_log[keep])
+            whole = bool(keep.all())
+            tk, vk = (t, v) if whole else (t[keep], v[keep])
+            rising = np.diff(tk) > 0
+            if rising.all():  # in order and no stamp twice, as a logger writes: no copy of an hour's arrays
+                seg.streams[topic] = Stream(topic, msgtype, tk, vk, 0, counts)
+            else:
+                order = np.argsort(tk, kind="stable")
+                tk, vk = tk[order], vk[order]
+                uniq = np.concatenate([[True], np.diff(tk) > 0])
+                seg.streams[topic] = Stream(topic, msgtype, tk[uniq], vk[uniq], int(np.count_nonzero(~uniq)),
+                                            counts)
+            logs.append(t_log if whole else t_log[keep])
         if logs:
             all_logs = np.concatenate(logs)
             seg.log_span_s = (float(all_logs.min()), float(all_logs.max()))
