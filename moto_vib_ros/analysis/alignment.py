@@ -38,22 +38,29 @@ SPLINE_KEPT_KNOTS = 1 << 18  # a piece up to this long (11 min at 400 Hz, 10 MB)
 
 class LocalSpline:
     """The cubic spline (not-a-knot, extrapolating) through ``(t, v)``, evaluated as
-    :class:`scipy.interpolate.CubicSpline` over all of them would be, but built over the samples each query
-    reaches (and :data:`SPLINE_MARGIN_KNOTS` around them): an hour's stream holds its samples, not the four
-    coefficients per sample of a whole-ride spline."""
+    :class:`scipy.interpolate.CubicSpline` over all of them would be. A stream of up to
+    :data:`SPLINE_KEPT_KNOTS` samples is that spline; a longer one (an hour's) is built over the samples each
+    query reaches (and :data:`SPLINE_MARGIN_KNOTS` around them), the piece kept while it stays that short,
+    so the stream holds its samples and not the four coefficients per sample of a whole-ride spline."""
 
     def __init__(self, t: np.ndarray, v: np.ndarray) -> None:
         self.t, self.v = t, v
         self._piece: tuple[int, int, interpolate.CubicSpline] | None = None
+        if t.size <= SPLINE_KEPT_KNOTS:
+            self._piece = (0, t.size, interpolate.CubicSpline(t, v, extrapolate=True))
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         x = np.asarray(x, float)
+        piece = self._piece
+        if piece is not None and piece[0] == 0 and piece[1] == self.t.size:
+            return piece[2](x)
         if x.size == 0:
             return np.zeros(x.shape)
         lo = max(int(np.searchsorted(self.t, np.min(x))) - SPLINE_MARGIN_KNOTS, 0)
         hi = min(int(np.searchsorted(self.t, np.max(x), side="right")) + SPLINE_MARGIN_KNOTS, self.t.size)
-        piece = self._piece
         if piece is None or lo < piece[0] or hi > piece[1]:
+            if piece is not None and max(hi, piece[1]) - min(lo, piece[0]) <= SPLINE_KEPT_KNOTS:
+                lo, hi = min(lo, piece[0]), max(hi, piece[1])  # grown to the queries so far: no rebuild to and fro
             piece = (lo, hi, interpolate.CubicSpline(self.t[lo:hi], self.v[lo:hi], extrapolate=True))
             if hi - lo <= SPLINE_KEPT_KNOTS:
                 self._piece = piece
