@@ -40,7 +40,7 @@ class LocalSpline:
     """The cubic spline (not-a-knot, extrapolating) through ``(t, v)``, evaluated as
     :class:`scipy.interpolate.CubicSpline` over all of them would be. A stream of up to
     :data:`SPLINE_KEPT_KNOTS` samples is that spline; a longer one (an hour's) is built over the samples each
-    query reaches (and :data:`SPLINE_MARGIN_KNOTS` around them), the piece kept while it stays that short,
+    query reaches (and :data:`SPLINE_MARGIN_KNOTS` around them), the last piece kept when it is that short,
     so the stream holds its samples and not the four coefficients per sample of a whole-ride spline."""
 
     def __init__(self, t: np.ndarray, v: np.ndarray) -> None:
@@ -59,8 +59,6 @@ class LocalSpline:
         lo = max(int(np.searchsorted(self.t, np.min(x))) - SPLINE_MARGIN_KNOTS, 0)
         hi = min(int(np.searchsorted(self.t, np.max(x), side="right")) + SPLINE_MARGIN_KNOTS, self.t.size)
         if piece is None or lo < piece[0] or hi > piece[1]:
-            if piece is not None and max(hi, piece[1]) - min(lo, piece[0]) <= SPLINE_KEPT_KNOTS:
-                lo, hi = min(lo, piece[0]), max(hi, piece[1])  # grown to the queries so far: no rebuild to and fro
             piece = (lo, hi, interpolate.CubicSpline(self.t[lo:hi], self.v[lo:hi], extrapolate=True))
             if hi - lo <= SPLINE_KEPT_KNOTS:
                 self._piece = piece
