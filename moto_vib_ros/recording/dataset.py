@@ -344,15 +344,13 @@ def _segmented(ride: Ride, samples: dict) -> Ride:
                 counts["other_time_line"] = int(np.count_nonzero(here & ~keep))
             whole = bool(keep.all())
             tk, vk = (t, v) if whole else (t[keep], v[keep])
-            rising = np.diff(tk) > 0
-            if rising.all():  # in order and no stamp twice, as a logger writes: no copy of an hour's arrays
-                seg.streams[topic] = Stream(topic, msgtype, tk, vk, 0, counts)
-            else:
+            duplicates = 0
+            if not np.all(np.diff(tk) > 0):  # a logger writes in order, no stamp twice: then no copy is made
                 order = np.argsort(tk, kind="stable")
                 tk, vk = tk[order], vk[order]
                 uniq = np.concatenate([[True], np.diff(tk) > 0])
-                seg.streams[topic] = Stream(topic, msgtype, tk[uniq], vk[uniq], int(np.count_nonzero(~uniq)),
-                                            counts)
+                tk, vk, duplicates = tk[uniq], vk[uniq], int(np.count_nonzero(~uniq))
+            seg.streams[topic] = Stream(topic, msgtype, tk, vk, duplicates, counts)
             logs.append(t_log if whole else t_log[keep])
         if logs:
             all_logs = np.concatenate(logs)
