@@ -23,7 +23,7 @@ from scipy import signal
 from moto_vib_ros import topics as T
 from moto_vib_ros.synthetic.sample_bags import T0_S, write_input_bag
 
-from support.plants import MultiSine, Plant, as_plant
+from support.plants import MultiSine, Plant, as_plant, sum_of_lines
 from support.rk4_loop import compiled_rk4
 
 PLANT_RATE_HZ = 2000.0
@@ -101,24 +101,24 @@ def _steady_state(plant: Plant, front: MultiSine, rear: MultiSine, t: np.ndarray
     """Node accelerations, displacements and velocities of the steady state."""
     M, C, K, Bk, Bc = plant.matrices()
     n = len(plant.nodes)
-    acc, disp, vel = np.zeros((t.size, n)), np.zeros((t.size, n)), np.zeros((t.size, n))
-
-    def add(z: np.ndarray, w: float, a: float, ph: float) -> None:
-        phasor = np.exp(1j * (w * t + ph - np.pi / 2))
-        for into, factor in ((disp, 1.0), (vel, 1j * w), (acc, -(w**2))):
-            np.add(into, np.real(np.outer(phasor, factor * z * a)), out=into)
-
+    lines: list[tuple[float, complex, np.ndarray]] = []  # (w, a e^{j(phi - pi/2)}, displacement per unit)
     for road, j in _sources(plant, front, rear):
         for f, a, ph in zip(road.freqs, road.amps, road.phases, strict=True):
             w = 2 * np.pi * f
-            add(np.linalg.solve(-w**2 * M + 1j * w * C + K, Bk[:, j] + 1j * w * Bc[:, j]), w, a, ph)
+            z = np.linalg.solve(-w**2 * M + 1j * w * C + K, Bk[:, j] + 1j * w * Bc[:, j])
+            lines.append((w, a * np.exp(1j * (ph - np.pi / 2)), z))
     if node_force is not None:
         node, force = node_force
         e = np.zeros(n)
         e[plant.idx(node)] = 1.0
         for f, a, ph in zip(force.freqs, force.amps, force.phases, strict=True):
             w = 2 * np.pi * f
-            add(np.linalg.solve(-w**2 * M + 1j * w * C + K, e + 0j), w, a, ph)
+            lines.append((w, a * np.exp(1j * (ph - np.pi / 2)), np.linalg.solve(-w**2 * M + 1j * w * C + K, e + 0j)))
+    if not lines:
+        return np.zeros((t.size, n)), np.zeros((t.size, n)), np.zeros((t.size, n))
+    w = np.array([x[0] for x in lines])
+    z = np.array([x[1] * x[2] for x in lines])  # (lines, n)
+    disp, vel, acc = (np.real(sum_of_lines(t, w, factor[:, None] * z)) for factor in (np.ones(w.size), 1j * w, -(w**2)))
     return acc, disp, vel
 
 
@@ -200,7 +200,7 @@ def _derivative(road: MultiSine | TravelledRoad, t: np.ndarray) -> np.ndarray:
     if isinstance(road, TravelledRoad):
         return road.derivative(t)
     w = 2 * np.pi * road.freqs
-    return np.cos(np.multiply.outer(t, w) + road.phases) @ (road.amps * w)
+    return np.real(sum_of_lines(t, w, road.amps * w * np.exp(1j * road.phases)))
 
 
 @dataclass(frozen=True)

@@ -114,6 +114,47 @@ class Plant:
         return {"seat": acc[:, self.idx(self.seat)], "head": acc[:, self.idx(self.head)], "force": force}
 
 
+CHUNK = 1024  # samples of a uniform grid evaluated from one phasor per line
+
+
+def uniform_step(t: np.ndarray) -> float | None:
+    """The step [s] of ``t`` when it is a long uniform grid (every time within round-off of ``t0 + i h``)."""
+    flat = t.reshape(-1)
+    n = flat.size
+    if n < 4 * CHUNK:
+        return None
+    h = (flat[-1] - flat[0]) / (n - 1)
+    grid = flat[0] + np.arange(n) * h
+    ok = h > 0 and np.max(np.abs(flat - grid)) <= 1e-12 * max(1.0, float(np.max(np.abs(flat))))
+    return float(h) if ok else None
+
+
+def sum_of_lines(t: np.ndarray | float, w: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """``sum_k coef[k] exp(j w[k] t)`` at times ``t`` [s] (``coef`` of shape ``(K,)`` or ``(K, m)``: a result of
+    ``t.shape`` or ``t.shape + (m,)``), every term to round-off of its own exponential.
+
+    On a uniform grid the exponentials of one chunk of CHUNK samples are ``exp(j w T_c) exp(j w i h)``: one
+    table of ``exp(j w i h)`` and one complex matrix product, not ``N x K`` exponentials; elsewhere chunk by
+    chunk."""
+    t = np.asarray(t, dtype=float)
+    coef = np.asarray(coef, dtype=complex)
+    flat = t.reshape(-1)
+    n = flat.size
+    c2 = coef.reshape(w.size, -1)  # (K, m)
+    m = c2.shape[1]
+    h = uniform_step(flat)
+    if h is not None:
+        starts = flat[0] + np.arange(0, n, CHUNK) * h
+        per_chunk = np.exp(1j * np.multiply.outer(starts, w))  # (chunks, K)
+        table = np.exp(1j * np.multiply.outer(np.arange(CHUNK) * h, w))  # (CHUNK, K)
+        lines = (per_chunk.T[:, :, None] * c2[:, None, :]).reshape(w.size, -1)  # (K, chunks m)
+        out = (table @ lines).reshape(CHUNK, -1, m).transpose(1, 0, 2).reshape(-1, m)[:n]
+    else:
+        parts = [np.exp(1j * np.multiply.outer(flat[i:i + CHUNK], w)) @ c2 for i in range(0, n, CHUNK)]
+        out = np.concatenate(parts) if parts else np.zeros((0, m), complex)
+    return out.reshape(t.shape + coef.shape[1:])
+
+
 def as_plant(model_or_plant) -> Plant:
     return model_or_plant if isinstance(model_or_plant, Plant) else Plant.from_model(model_or_plant)
 
@@ -151,7 +192,12 @@ class MultiSine:
 
     def __call__(self, t: np.ndarray | float) -> np.ndarray:
         t = np.asarray(t, dtype=float)
-        return np.sin(2 * np.pi * np.multiply.outer(t, self.freqs) + self.phases) @ self.amps
+        if uniform_step(t) is not None:
+            return np.imag(sum_of_lines(t, 2 * np.pi * self.freqs, self.amps * np.exp(1j * self.phases)))
+        flat = t.reshape(-1)  # e.g. a distance met at varying speed: the sines themselves, chunk by chunk
+        parts = [np.sin(2 * np.pi * np.multiply.outer(flat[i:i + CHUNK], self.freqs) + self.phases) @ self.amps
+                 for i in range(0, flat.size, CHUNK)]
+        return (np.concatenate(parts) if parts else np.zeros(0)).reshape(t.shape)
 
     def plus(self, other: MultiSine) -> MultiSine:
         return MultiSine(np.concatenate([self.freqs, other.freqs]), np.concatenate([self.amps, other.amps]),
@@ -167,9 +213,9 @@ def steady_state_road_plant(model, roads: list[MultiSine], t: np.ndarray) -> dic
         w = 2 * np.pi * road.freqs
         # Z(jw) z = (Bk + jw Bc) u: one solve per line, displacement per metre of road j
         Z = np.array([np.linalg.solve(-wk**2 * M + 1j * wk * C + K, Bk[:, j] + 1j * wk * Bc[:, j]) for wk in w])
-        phasor = np.exp(1j * (np.multiply.outer(t, w) + road.phases - np.pi / 2))  # (N, K)
+        line = road.amps * np.exp(1j * (road.phases - np.pi / 2))
         for q, factor in (("disp", 1.0), ("vel", 1j * w), ("acc", -(w**2))):
-            resp = np.real((phasor * (road.amps * factor)) @ Z)  # (N, n)
+            resp = np.real(sum_of_lines(t, w, (line * factor)[:, None] * Z))  # (N, n)
             for i, name in enumerate(plant.nodes):
                 out[f"{q}.{name}"] += resp[:, i]
     return out
