@@ -10,11 +10,12 @@ if [ "$#" -gt 0 ]; then
   exec python -m pytest -q --durations=15 "$@"
 fi
 # Every test but the ROS nodes' is independent and needs one core: two workers share them. The ROS
-# nodes and the README's quick start (the node in the background, replay at the recorded rate, SIGKILL
-# during a replay) run alone, as their timing assumes. Each part prints its slowest 15 tests.
+# nodes' tests and the README's quick start (the node in the background, replay at the recorded rate,
+# SIGKILL during a replay) run after them, away from that load, on two workers again: each test has a DDS
+# domain of its own, and the quick start, the longest, goes first. Each part prints its slowest 15 tests.
 QUICK_START=test/test_readme.py::test_quick_start_runs_as_a_script
 status=0
 python -m pytest -q --durations=15 -n 2 --dist worksteal test --ignore=test/ros --deselect "$QUICK_START" \
   || status=$?
-python -m pytest -q --durations=15 test/ros "$QUICK_START" || status=$?
+python -m pytest -q --durations=15 -n 2 --dist worksteal "$QUICK_START" test/ros || status=$?
 exit "$status"

@@ -25,10 +25,13 @@ requires_ros = pytest.mark.skipif(not ros_available(), reason="rclpy (ros-jazzy 
 
 
 def ros_env(tag: int) -> dict[str, str]:
-    """Environment for ROS processes: loopback discovery, a domain of this test's own."""
+    """Environment for ROS processes: loopback discovery, a domain of this test's own (``tag`` < 50; each of two
+    pytest-xdist workers draws from its own half of domains 100-199, so tests running side by side never meet)."""
     env = dict(os.environ)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env["ROS_DOMAIN_ID"] = str(100 + (os.getpid() * 7 + tag) % 100)
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    half = int(worker[2:]) % 2 if worker[2:].isdigit() else 0
+    env["ROS_DOMAIN_ID"] = str(100 + 50 * half + (os.getpid() * 7 + tag) % 50)
     env.pop("ROS_LOCALHOST_ONLY", None)
     return env
 
