@@ -109,3 +109,27 @@ def test_a_stamp_offset_under_a_tenth_of_a_sample_is_below_resolution():
     below = kind_of(SensorTimeOffset(T.IMU_HEAD, 0.0)).below_resolution
     assert below(SensorTimeOffset(T.IMU_HEAD, 0.0004), {T.IMU_HEAD: 0.005})
     assert not below(SensorTimeOffset(T.IMU_HEAD, 0.0006), {T.IMU_HEAD: 0.005})
+
+
+def test_an_engine_harmonics_normal_equations_equal_the_least_squares_of_its_columns():
+    """The harmonic search's 2 x 2 normal equations against ``lstsq`` of the stacked matrix of 2 columns per
+    sample (the second method), on three comparisons of a noisy sinusoid with a non-uniform stamp grid."""
+    from moto_vib_ros.analysis.diagnose.kinds.engine_harmonic import _sinusoid_fit
+
+    rng = np.random.default_rng(5)
+    tau = np.cumsum(rng.uniform(0.0024, 0.0026, 9000))
+    H = rng.normal(size=3) + 1j * rng.normal(size=3)
+    a_true, f = 0.7 - 0.4j, 13.37
+    resid = np.real(H[:, None] * a_true * np.exp(2j * np.pi * f * tau)) + 0.3 * rng.normal(size=(3, tau.size))
+    w2 = rng.uniform(0.5, 2.0, 3)
+    bb = float(w2 @ np.sum(resid**2, axis=1))
+    for freq in (f, f + 0.013, 4.2):
+        ph = np.exp(2j * np.pi * freq * tau)
+        A = np.concatenate([np.column_stack([np.real(H[i] * ph), -np.imag(H[i] * ph)]) * np.sqrt(w2[i])
+                            for i in range(3)])
+        b = np.concatenate([resid[i] * np.sqrt(w2[i]) for i in range(3)])
+        coef, *_ = np.linalg.lstsq(A, b, rcond=None)
+        cost, a = _sinusoid_fit(H, freq, tau, resid, w2, bb)
+        assert cost == pytest.approx(float(np.sum((b - A @ coef) ** 2)), rel=1e-10)
+        assert a == pytest.approx(complex(coef[0], coef[1]), rel=1e-9, abs=1e-12)
+    assert _sinusoid_fit(H, f, tau, resid, w2, bb)[1] == pytest.approx(a_true, abs=0.02)

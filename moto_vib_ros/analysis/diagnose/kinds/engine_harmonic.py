@@ -38,8 +38,10 @@ def fit_engine_harmonics(ctx: Context, peaks_hz: list[float]) -> list[Fit]:
     names = output_names(lin)
     span = ctx.split.fit  # 60 s at most: a frequency to 1e-3 Hz needs no more, and the grid search scans it
     tt = d.t[span]
-    resid = {k: ctx.scorer.bp(ctx.meas[k.output] - ctx.pred[k])[span] for k in keys}
-    w = {k: 1.0 / math.sqrt(np.mean(ctx.scorer.bp(ctx.meas[k.output])[span] ** 2)) for k in keys}
+    resid = np.array([ctx.scorer.bp(ctx.meas[k.output] - ctx.pred[k])[span] for k in keys])
+    w2 = np.array([1.0 / np.mean(ctx.scorer.bp(ctx.meas[k.output])[span] ** 2) for k in keys])
+    tau = tt - tt[0]
+    bb = float(w2 @ np.sum(resid**2, axis=1))
     fits: list[tuple[EngineHarmonic, Fit]] = []
     for node in (n for n in lin.node_names if n not in rider):
         vec = np.zeros(len(lin.nodes))
@@ -51,12 +53,7 @@ def fit_engine_harmonics(ctx: Context, peaks_hz: list[float]) -> list[Fit]:
         def solve(f: float, ss=ss) -> tuple[float, complex]:
             # outputs per newton, times the zero-phase band-pass gain the residual went through
             H = ss.frequency_response(np.array([f]))[0, :, -1] * bandpass_gain(f, d.fs)
-            ph = np.exp(2j * np.pi * f * (tt - tt[0]))
-            A = np.concatenate([np.column_stack([np.real(H[i] * ph), -np.imag(H[i] * ph)]) * w[k]
-                                for i, k in enumerate(keys)])
-            b = np.concatenate([resid[k] * w[k] for k in keys])
-            coef, *_ = np.linalg.lstsq(A, b, rcond=None)
-            return float(np.sum((b - A @ coef) ** 2)), complex(coef[0], coef[1])
+            return _sinusoid_fit(H, f, tau, resid, w2, bb)
 
         for f0 in peaks_hz[:MAX_HARMONIC_PEAKS]:
             fine = np.arange(f0 - 0.25, f0 + 0.25, 0.1 / (tt[-1] - tt[0]))
@@ -82,6 +79,24 @@ def fit_engine_harmonics(ctx: Context, peaks_hz: list[float]) -> list[Fit]:
                 eff.node == "chassis" and fit.cost_fit < cur[1].cost_fit * 1.02):
             best[key] = (eff, fit)
     return [fit for _, fit in best.values()]
+
+
+def _sinusoid_fit(H: np.ndarray, f: float, tau: np.ndarray, resid: np.ndarray, w2: np.ndarray, bb: float
+                  ) -> tuple[float, complex]:
+    """``(cost, a)`` of the weighted least squares ``resid_k(tau) ~ Re(H_k a e^{j 2 pi f tau})`` over comparisons k
+    (weights ``w2`` on the squares, ``bb`` the weighted ``sum resid^2``), from its 2 x 2 normal equations: the
+    sums of ``resid_k e^{j w tau}`` and of ``e^{2 j w tau}`` instead of a matrix of 2 columns per sample."""
+    e = np.exp(2j * np.pi * f * tau)
+    z = resid @ e  # sum r_k cos + j sum r_k sin
+    e2 = e @ e
+    cc, sn, cs = (tau.size + e2.real) / 2, (tau.size - e2.real) / 2, e2.imag / 2
+    hr, hi, c, s = H.real, H.imag, z.real, z.imag
+    ab = np.array([w2 @ (hr * c - hi * s), -(w2 @ (hr * s + hi * c))])
+    a11 = w2 @ (hr**2 * cc - 2 * hr * hi * cs + hi**2 * sn)
+    a22 = w2 @ (hr**2 * sn + 2 * hr * hi * cs + hi**2 * cc)
+    a12 = -(w2 @ ((hr**2 - hi**2) * cs + hr * hi * (cc - sn)))
+    coef, *_ = np.linalg.lstsq(np.array([[a11, a12], [a12, a22]]), ab, rcond=None)
+    return max(bb - float(coef @ ab), 0.0), complex(coef[0], coef[1])
 
 
 def _propose(p: Proposal) -> list[Fit]:

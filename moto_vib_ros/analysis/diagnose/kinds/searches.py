@@ -3,6 +3,7 @@ grid's step, the band-pass's gain, and which comparisons a sensor's stream enter
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -22,10 +23,14 @@ SUB = slice(None, None, SCREEN_STEP)
 SENSORS = (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)  # the measured outputs' sensors
 
 
+@functools.lru_cache(maxsize=16)
+def _band_sos(fs: float) -> np.ndarray:
+    return signal.butter(4, BAND_HZ, btype="bandpass", fs=fs, output="sos")
+
+
 def bandpass_gain(f: float, fs: float) -> float:
     """Gain of the scorer's band-pass (forward-backward, so the squared magnitude) at ``f`` [Hz]."""
-    sos = signal.butter(4, BAND_HZ, btype="bandpass", fs=fs, output="sos")
-    _, h = signal.sosfreqz(sos, worN=[f], fs=fs)
+    _, h = signal.sosfreqz(_band_sos(float(fs)), worN=[f], fs=fs)
     return float(np.abs(h[0]) ** 2)
 
 
