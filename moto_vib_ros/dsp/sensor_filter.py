@@ -19,6 +19,7 @@ what it is used for:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -31,6 +32,15 @@ FILTER_KINDS = ("butterworth", "bessel", "moving_average")
 MAX_ORDER = 8
 MAX_UNDO_GAIN = 100.0  # |1 / H| is limited to this (40 dB) where a filter is undone: far outside the band
 PAD_TIME_CONSTANTS = 40.0  # zero padding of the FFT realisation, in 1 / (2 pi fc): the impulse response is gone
+
+
+@functools.lru_cache(maxsize=2 * MAX_ORDER)
+def _prototype(kind: str, order: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """The analog low-pass prototype (-3 dB at 1 rad/s) :func:`scipy.signal.butter` / ``bessel`` start from."""
+    z, p, k = signal.buttap(order) if kind == "butterworth" else signal.besselap(order, norm="mag")
+    for a in (z, p):
+        a.setflags(write=False)
+    return z, p, k
 
 
 @dataclass(frozen=True)
@@ -64,10 +74,8 @@ class SensorFilter:
         return float(x / self.cutoff_hz)
 
     def _analog_zpk(self) -> tuple[np.ndarray, np.ndarray, float]:
-        wc = 2 * math.pi * self.cutoff_hz
-        if self.kind == "butterworth":
-            return signal.butter(self.order, wc, analog=True, output="zpk")
-        return signal.bessel(self.order, wc, analog=True, norm="mag", output="zpk")
+        # scipy's own design, prototype then lp2lp, with the prototype (a Bessel's roots: slow) found once
+        return signal.lp2lp_zpk(*_prototype(self.kind, int(self.order)), wo=2 * math.pi * self.cutoff_hz)
 
     def response(self, freq_hz: np.ndarray) -> np.ndarray:
         """Complex analog response at ``freq_hz`` [Hz]."""

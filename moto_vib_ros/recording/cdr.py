@@ -175,6 +175,39 @@ def decode_scalars(msgtype: str, datas: list[bytes]) -> tuple[np.ndarray, np.nda
     return stamps, values, ok
 
 
+def decode_doubles(msgtype: str, datas: list[bytes]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every float64 field of many header + float64 messages of one type, in field order: ``(stamps [s],
+    doubles (n, DOUBLES[msgtype]), ok)``. As :func:`decode_scalars`: messages of one length and frame read
+    as one array, any other one by one, ``ok`` False where the bytes are not the layout."""
+    n, width = len(datas), DOUBLES[msgtype]
+    stamps, doubles, ok = np.zeros(n), np.zeros((n, width)), np.zeros(n, bool)
+    by_len: dict[int, list[int]] = {}
+    for i, d in enumerate(datas):
+        by_len.setdefault(len(d), []).append(i)
+    for length, idx_list in by_len.items():
+        idx = np.asarray(idx_list)
+        buf = np.frombuffer(b"".join(datas[i] for i in idx_list), np.uint8)
+        starts = np.arange(idx.size) * length
+        if length >= 16:
+            n_str = field_at(buf, "<u4", starts + 12)
+            common = int(np.bincount(n_str).argmax()) if n_str.max() < 1 << 16 else int(n_str[0])
+            first = _doubles_offset(common)
+            if first + 8 * width <= length:
+                fast = (field_at(buf, "<u4", starts) == _ENCAPSULATION_U32) & (n_str == common)
+                s = starts[fast]
+                stamps[idx[fast]] = field_at(buf, "<i4", s + 4) + field_at(buf, "<u4", s + 8) * 1e-9
+                doubles[idx[fast]] = field_at(buf, "<f8", s[:, None] + first + 8 * np.arange(width))
+                ok[idx[fast]] = True
+        for i in idx[~ok[idx]]:
+            try:
+                stamps[i], start = _doubles_start(msgtype, datas[i])
+            except CdrError:
+                continue
+            doubles[i] = struct.unpack_from(f"<{width}d", datas[i], start)
+            ok[i] = True
+    return stamps, doubles, ok
+
+
 def decode_vector3(msgtype: str, data: bytes) -> tuple[float, tuple[float, float, float]]:
     """(stamp [s], first three float64) of a PointStamped / Vector3Stamped."""
     stamp, start = _doubles_start(msgtype, data)

@@ -26,6 +26,7 @@ from moto_vib_ros import topics as T
 from moto_vib_ros.errors import MotoVibError
 from moto_vib_ros.outputs import json_text, new_folder
 from moto_vib_ros.recording.bagio import BagError, deserialize, read_raw
+from moto_vib_ros.recording.cdr import DOUBLES, decode_doubles
 
 # The contract's units by message type and field path (the first prefix that matches).
 FIELD_UNITS: dict[str, tuple[tuple[str, str], ...]] = {
@@ -133,8 +134,17 @@ def topic_tables(bag: str | Path) -> tuple[dict[str, tuple[str, list[str], np.nd
     rows: dict[str, list[list[float]]] = {}
     types: dict[str, str] = {}
     skipped: dict[str, str] = {}
+    fixed: dict[str, tuple[list[bytes], list[int]]] = {}  # header + float64 topics: decoded together at the end
+    seen: dict[str, None] = {}  # every topic in the order it first appears
     for topic, msgtype, log_ns, data in read_raw(bag):  # read_raw shows the bag-reading bar
+        seen.setdefault(topic, None)
         if topic in skipped:
+            continue
+        if msgtype in DOUBLES:
+            datas, logs = fixed.setdefault(topic, ([], []))
+            datas.append(data)
+            logs.append(log_ns)
+            types[topic] = msgtype
             continue
         try:
             msg = deserialize(data, msgtype)
@@ -164,7 +174,33 @@ def topic_tables(bag: str | Path) -> tuple[dict[str, tuple[str, list[str], np.nd
             continue
         rows[topic].append([_stamp(msg, log_ns), *(v for _, v in flat)])
     tables = {t: (types[t], columns[t], np.array(rows[t])) for t in columns if t not in skipped}
-    return tables, skipped
+    for topic, (datas, logs) in fixed.items():
+        table = _fixed_table(types[topic], datas, logs)
+        if isinstance(table, str):
+            skipped[topic] = table
+        else:
+            tables[topic] = (types[topic], *table)
+    return {t: tables[t] for t in seen if t in tables}, skipped
+
+
+def _fixed_table(msgtype: str, datas: list[bytes], logs: list[int]) -> tuple[list[str], np.ndarray] | str:
+    """``(columns, rows)`` of a header + float64 topic, as :func:`_flatten` of each message gives them (its
+    fields read as arrays, :func:`~moto_vib_ros.recording.cdr.decode_doubles`), or why it is left out."""
+    stamps, values, ok = decode_doubles(msgtype, datas)
+    names: list[str] | None = None
+    for i in [*np.flatnonzero(~ok)[:1], *np.flatnonzero(ok)[:1], *np.flatnonzero(~ok)[1:]]:
+        try:
+            flat = _flatten(deserialize(datas[i], msgtype))
+        except Exception:  # noqa: BLE001 - as a message decoded one by one: the topic is left out, and said so
+            return "a message could not be decoded"
+        if names is None:
+            names = [k for k, _ in flat]
+            if len(names) != values.shape[1]:
+                return f"{msgtype} is not {values.shape[1]} float64 fields after its header"
+        if not ok[i]:
+            stamps[i], values[i] = _stamp(deserialize(datas[i], msgtype), logs[i]), [v for _, v in flat]
+    assert names is not None
+    return ["stamp_s", *names], np.column_stack([stamps, values])
 
 
 def file_name(topic: str) -> str:

@@ -103,3 +103,28 @@ def test_decode_scalars_equals_one_by_one_and_flags_bad_bytes():
         assert ok.tolist() == [True] * 51 + [False, False]
         for i in range(51):
             assert (stamps[i], values[i]) == decode_scalar(msgtype, datas[i])
+
+
+def test_decode_doubles_equals_rosbags_field_by_field_and_flags_bad_bytes():
+    """Every float64 field of an Imu / WrenchStamped, decoded as arrays, against rosbags' deserializer (a second
+    implementation) read field by field; messages of another frame length are read one by one, bad ones flagged."""
+    from moto_vib_ros.recording.cdr import decode_doubles
+
+    rng = np.random.default_rng(7)
+    for msgtype in ("sensor_msgs/msg/Imu", "geometry_msgs/msg/WrenchStamped", "geometry_msgs/msg/PointStamped"):
+        width = DOUBLES[msgtype]
+        rows = rng.normal(size=(40, width))
+        stamps_ns = 1_750_000_000_000_000_000 + np.sort(rng.integers(0, 10**11, 40))
+        datas = [encode(msgtype, "imu_seat" if i % 7 else "another_frame", int(ns), tuple(r))
+                 for i, (ns, r) in enumerate(zip(stamps_ns, rows, strict=True))]
+        datas += [datas[0][:20], b"\x00\x00\x00\x00" + datas[1][4:]]  # truncated; big-endian flag
+        stamps, doubles, ok = decode_doubles(msgtype, datas)
+        assert ok.tolist() == [True] * 40 + [False, False]
+        for i in range(40):
+            msg = TYPESTORE.deserialize_cdr(datas[i], msgtype)
+            assert stamps[i] == msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+            assert np.array_equal(doubles[i], rows[i])
+        if msgtype == "sensor_msgs/msg/Imu":
+            last = TYPESTORE.deserialize_cdr(datas[39], msgtype)
+            assert doubles[39, 4 + 9 + 3 + 9 + 2] == last.linear_acceleration.z
+            assert np.array_equal(doubles[39, 4:13], last.orientation_covariance)

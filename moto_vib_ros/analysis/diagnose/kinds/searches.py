@@ -7,6 +7,7 @@ import functools
 from collections.abc import Callable
 
 import numpy as np
+from numpy.polynomial.polynomial import polyval
 from scipy import optimize, signal
 
 from moto_vib_ros import topics as T
@@ -29,8 +30,12 @@ def _band_sos(fs: float) -> np.ndarray:
 
 
 def bandpass_gain(f: float, fs: float) -> float:
-    """Gain of the scorer's band-pass (forward-backward, so the squared magnitude) at ``f`` [Hz]."""
-    _, h = signal.sosfreqz(_band_sos(float(fs)), worN=[f], fs=fs)
+    """Gain of the scorer's band-pass (forward-backward, so the squared magnitude) at ``f`` [Hz]: the product of
+    its sections' ``B(z^-1) / A(z^-1)``, as :func:`scipy.signal.sosfreqz` evaluates it (bit for bit)."""
+    zm1 = np.exp(-1j * (2 * np.pi * np.asarray([f], float) / fs))
+    h = np.ones(1, complex)
+    for row in _band_sos(float(fs)):
+        h *= polyval(zm1, row[:3], tensor=False) / polyval(zm1, row[3:], tensor=False)
     return float(np.abs(h[0]) ** 2)
 
 
