@@ -20,7 +20,7 @@ from moto_vib_ros.cli import main  # noqa: E402
 from moto_vib_ros.dsp.conditioning import InputGate, Verdict, reject_values, time_lines, topic_limits  # noqa: E402
 from moto_vib_ros.model.files import ModelConfigError, model_from_dict  # noqa: E402
 from moto_vib_ros.model.keys import load_yaml_limited  # noqa: E402
-from moto_vib_ros.recording.cdr import SCALAR_INDEX, decode_scalars  # noqa: E402
+from moto_vib_ros.recording.cdr import DOUBLES, SCALAR_INDEX, decode_doubles, decode_scalars  # noqa: E402
 
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -62,6 +62,8 @@ def test_time_lines_and_the_live_gate_find_the_same_outliers_and_jumps(increment
 def test_cdr_decoding_never_raises_on_garbage(msgtype, datas):
     t, v, ok = decode_scalars(msgtype, datas)
     assert t.shape == v.shape == ok.shape == (len(datas),)
+    t, values, ok2 = decode_doubles(msgtype, datas)  # every field (export): the same messages read
+    assert values.shape == (len(datas), DOUBLES[msgtype]) and np.array_equal(ok, ok2)
 
 
 @functools.cache

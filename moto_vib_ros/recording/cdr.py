@@ -13,6 +13,7 @@ of the encapsulation header.
 from __future__ import annotations
 
 import struct
+from collections.abc import Iterator
 from functools import cache
 
 import numpy as np
@@ -129,24 +130,46 @@ def field_at(buf: np.ndarray, dtype: str, positions: np.ndarray) -> np.ndarray:
 _ENCAPSULATION_U32 = int(np.frombuffer(ENCAPSULATION, "<u4")[0])
 
 
+def _plain(buf: np.ndarray, starts: np.ndarray, length: int, width: int) -> tuple[np.ndarray, int]:
+    """``(plain, first)``: which messages of one ``length`` at byte ``starts`` of ``buf`` are the plain layout
+    (little-endian, the commonest frame, ``width`` float64 fitting), and the byte offset of their first
+    float64."""
+    n = starts.size
+    if length < 16 or n == 0:
+        return np.zeros(n, bool), 0
+    n_str = field_at(buf, "<u4", starts + 12)
+    common = int(np.bincount(n_str).argmax()) if n_str.max() < 1 << 16 else int(n_str[0])
+    first = _doubles_offset(common)
+    if first + 8 * width > length:
+        return np.zeros(n, bool), 0
+    return (field_at(buf, "<u4", starts) == _ENCAPSULATION_U32) & (n_str == common), first
+
+
+def _stamps_at(buf: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    return field_at(buf, "<i4", starts + 4) + field_at(buf, "<u4", starts + 8) * 1e-9
+
+
+def _by_length(datas: list[bytes]) -> Iterator[tuple[np.ndarray, np.ndarray, int]]:
+    """``(indices, bytes joined, length)`` of each group of ``datas`` of one length."""
+    by_len: dict[int, list[int]] = {}
+    for i, d in enumerate(datas):
+        by_len.setdefault(len(d), []).append(i)
+    for length, idx_list in by_len.items():
+        yield np.asarray(idx_list), np.frombuffer(b"".join(datas[i] for i in idx_list), np.uint8), length
+
+
 def decode_at(msgtype: str, buf: np.ndarray, starts: np.ndarray, length: int
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(stamps [s], values, ok) of the messages of one ``length`` that start at byte offsets ``starts`` of
     the uint8 array ``buf``, read in place (only their header and value fields); ``ok`` is False where a
     message is not the plain layout (those are left to :func:`decode_scalar`)."""
     n = starts.size
-    stamps, values, fast = np.zeros(n), np.zeros(n), np.zeros(n, bool)
-    if length < 16 or n == 0:
-        return stamps, values, fast
-    n_str = field_at(buf, "<u4", starts + 12)
-    common = int(np.bincount(n_str).argmax()) if n_str.max() < 1 << 16 else int(n_str[0])
-    start = _doubles_offset(common)
-    if start + 8 * DOUBLES[msgtype] > length:
-        return stamps, values, fast
-    fast = (field_at(buf, "<u4", starts) == _ENCAPSULATION_U32) & (n_str == common)
-    s = starts[fast]
-    stamps[fast] = field_at(buf, "<i4", s + 4) + field_at(buf, "<u4", s + 8) * 1e-9
-    values[fast] = field_at(buf, "<f8", s + start + 8 * SCALAR_INDEX[msgtype])
+    stamps, values = np.zeros(n), np.zeros(n)
+    fast, first = _plain(buf, starts, length, DOUBLES[msgtype])
+    if fast.any():  # (a buffer shorter than a field has no view to read it through)
+        s = starts[fast]
+        stamps[fast] = _stamps_at(buf, s)
+        values[fast] = field_at(buf, "<f8", s + first + 8 * SCALAR_INDEX[msgtype])
     return stamps, values, fast
 
 
@@ -158,12 +181,7 @@ def decode_scalars(msgtype: str, datas: list[bytes]) -> tuple[np.ndarray, np.nda
     """
     n = len(datas)
     stamps, values, ok = np.zeros(n), np.zeros(n), np.zeros(n, bool)
-    by_len: dict[int, list[int]] = {}
-    for i, d in enumerate(datas):
-        by_len.setdefault(len(d), []).append(i)
-    for length, idx_list in by_len.items():
-        idx = np.asarray(idx_list)
-        flat = np.frombuffer(b"".join(datas[i] for i in idx_list), np.uint8)
+    for idx, flat, length in _by_length(datas):
         t, v, fast = decode_at(msgtype, flat, np.arange(idx.size) * length, length)
         stamps[idx[fast]], values[idx[fast]], ok[idx[fast]] = t[fast], v[fast], True
         for i in idx[~fast]:
@@ -181,24 +199,15 @@ def decode_doubles(msgtype: str, datas: list[bytes]) -> tuple[np.ndarray, np.nda
     as one array, any other one by one, ``ok`` False where the bytes are not the layout."""
     n, width = len(datas), DOUBLES[msgtype]
     stamps, doubles, ok = np.zeros(n), np.zeros((n, width)), np.zeros(n, bool)
-    by_len: dict[int, list[int]] = {}
-    for i, d in enumerate(datas):
-        by_len.setdefault(len(d), []).append(i)
-    for length, idx_list in by_len.items():
-        idx = np.asarray(idx_list)
-        buf = np.frombuffer(b"".join(datas[i] for i in idx_list), np.uint8)
+    for idx, buf, length in _by_length(datas):
         starts = np.arange(idx.size) * length
-        if length >= 16:
-            n_str = field_at(buf, "<u4", starts + 12)
-            common = int(np.bincount(n_str).argmax()) if n_str.max() < 1 << 16 else int(n_str[0])
-            first = _doubles_offset(common)
-            if first + 8 * width <= length:
-                fast = (field_at(buf, "<u4", starts) == _ENCAPSULATION_U32) & (n_str == common)
-                s = starts[fast]
-                stamps[idx[fast]] = field_at(buf, "<i4", s + 4) + field_at(buf, "<u4", s + 8) * 1e-9
-                doubles[idx[fast]] = field_at(buf, "<f8", s[:, None] + first + 8 * np.arange(width))
-                ok[idx[fast]] = True
-        for i in idx[~ok[idx]]:
+        fast, first = _plain(buf, starts, length, width)
+        if fast.any():
+            s = starts[fast]
+            stamps[idx[fast]] = _stamps_at(buf, s)
+            doubles[idx[fast]] = field_at(buf, "<f8", s[:, None] + first + 8 * np.arange(width))
+            ok[idx[fast]] = True
+        for i in idx[~fast]:
             try:
                 stamps[i], start = _doubles_start(msgtype, datas[i])
             except CdrError:
