@@ -40,13 +40,14 @@ INPUT_TOPICS = (T.ROAD_FRONT, T.ROAD_REAR, T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)
 
 
 @functools.lru_cache(maxsize=8)
-def _band(fs: float) -> ZeroPhaseFilter:
+def band_filter(fs: float) -> ZeroPhaseFilter:
+    """The scorer's zero-phase 0.5-20 Hz band-pass at ``fs`` [Hz] (Butterworth order 4), designed once per rate."""
     return ZeroPhaseFilter(signal.butter(4, BAND_HZ, btype="bandpass", fs=fs, output="sos"))
 
 
 def bandpass(x: np.ndarray, fs: float) -> np.ndarray:
     """Zero-phase 0.5-20 Hz band-pass (Butterworth order 4, forward and back: ``sosfiltfilt``)."""
-    return _band(fs)(x)
+    return band_filter(fs)(x)
 
 
 class RideData(AlignedRide):
