@@ -190,15 +190,16 @@ def _fixed_table(msgtype: str, datas: list[bytes], logs: list[int]) -> tuple[lis
     names: list[str] | None = None
     for i in [*np.flatnonzero(~ok)[:1], *np.flatnonzero(ok)[:1], *np.flatnonzero(~ok)[1:]]:
         try:
-            flat = _flatten(deserialize(datas[i], msgtype))
+            msg = deserialize(datas[i], msgtype)
         except Exception:  # noqa: BLE001 - as a message decoded one by one: the topic is left out, and said so
             return "a message could not be decoded"
+        flat = _flatten(msg)
         if names is None:
             names = [k for k, _ in flat]
             if len(names) != values.shape[1]:
                 return f"{msgtype} is not {values.shape[1]} float64 fields after its header"
         if not ok[i]:
-            stamps[i], values[i] = _stamp(deserialize(datas[i], msgtype), logs[i]), [v for _, v in flat]
+            stamps[i], values[i] = _stamp(msg, logs[i]), [v for _, v in flat]
     assert names is not None
     return ["stamp_s", *names], np.column_stack([stamps, values])
 
