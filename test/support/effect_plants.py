@@ -23,7 +23,7 @@ from scipy import signal
 from moto_vib_ros import topics as T
 from moto_vib_ros.synthetic.sample_bags import T0_S, write_input_bag
 
-from support.plants import MultiSine, Plant, as_plant, sum_of_lines
+from support.plants import MultiSine, Plant, as_plant, motion_of_lines, sum_of_lines
 from support.rk4_loop import compiled_rk4
 
 PLANT_RATE_HZ = 2000.0
@@ -117,8 +117,7 @@ def _steady_state(plant: Plant, front: MultiSine, rear: MultiSine, t: np.ndarray
     if not lines:
         return np.zeros((t.size, n)), np.zeros((t.size, n)), np.zeros((t.size, n))
     w = np.array([x[0] for x in lines])
-    z = np.array([x[1] * x[2] for x in lines])  # (lines, n)
-    disp, vel, acc = (np.real(sum_of_lines(t, w, factor[:, None] * z)) for factor in (np.ones(w.size), 1j * w, -(w**2)))
+    disp, vel, acc = motion_of_lines(t, w, np.array([x[1] * x[2] for x in lines]))
     return acc, disp, vel
 
 

@@ -155,6 +155,14 @@ def sum_of_lines(t: np.ndarray | float, w: np.ndarray, coef: np.ndarray) -> np.n
     return out.reshape(t.shape + coef.shape[1:])
 
 
+def motion_of_lines(t: np.ndarray, w: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(disp, vel, acc)``, each ``(N, n)``: the real parts of ``sum_k z[k] e^{j w_k t}`` and of its first two
+    time derivatives (``z``: ``(K, n)`` complex displacement phasors), from one :func:`sum_of_lines`."""
+    n = z.shape[1]
+    both = sum_of_lines(t, w, np.concatenate([z, 1j * w[:, None] * z, -(w**2)[:, None] * z], axis=1))
+    return np.real(both[:, :n]), np.real(both[:, n:2 * n]), np.real(both[:, 2 * n:])
+
+
 def as_plant(model_or_plant) -> Plant:
     return model_or_plant if isinstance(model_or_plant, Plant) else Plant.from_model(model_or_plant)
 
@@ -214,8 +222,7 @@ def steady_state_road_plant(model, roads: list[MultiSine], t: np.ndarray) -> dic
         # Z(jw) z = (Bk + jw Bc) u: one solve per line, displacement per metre of road j
         Z = np.array([np.linalg.solve(-wk**2 * M + 1j * wk * C + K, Bk[:, j] + 1j * wk * Bc[:, j]) for wk in w])
         line = road.amps * np.exp(1j * (road.phases - np.pi / 2))
-        for q, factor in (("disp", 1.0), ("vel", 1j * w), ("acc", -(w**2))):
-            resp = np.real(sum_of_lines(t, w, (line * factor)[:, None] * Z))  # (N, n)
+        for q, resp in zip(("disp", "vel", "acc"), motion_of_lines(t, w, line[:, None] * Z), strict=True):
             for i, name in enumerate(plant.nodes):
                 out[f"{q}.{name}"] += resp[:, i]
     return out
