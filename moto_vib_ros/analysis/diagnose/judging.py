@@ -132,7 +132,8 @@ class Judge:
                              "beyond the noise of its 3 s blocks", iv)
             else:
                 return Judgement(fit.effect, Checked(eff, iv, c2.model, self.problem.holdout_cost(c2),
-                                                     self.problem.holdout_block_costs(c2)))
+                                                     self.problem.holdout_block_costs(c2),
+                                                     self.problem.excess_block_costs(c2)))
         reason = self.rejected[-1]["reason"] if len(self.rejected) > n_rejected else "not reported"
         return Judgement(fit.effect, None, reason)
 
@@ -143,11 +144,12 @@ class Judge:
         n0 = len(self.problem.base_model.effects)
         if len(model.effects) - n0 < 2:
             return model, ctx, current
-        with_all = self.problem.holdout_block_costs(ctx)
+        with_all = self.problem.excess_block_costs(ctx)  # each model's error above its own noise-only cost
+        cost = self.problem.holdout_cost(ctx)
         for eff in model.effects[n0:-1]:
             self.problem.progress(f"still needed? {eff.name}")
             c2 = self.problem.context(replace(model, effects=tuple(e for e in model.effects if e is not eff)))
-            if self.problem.equally_good(self.problem.holdout_block_costs(c2), with_all):
+            if self.problem.equally_good(self.problem.excess_block_costs(c2), with_all, cost):
                 self.reject(eff, f"trades off against {model.effects[-1].label}: the held-out part is as good "
                              "without it")
                 rounds[:] = [r for r in rounds if r.effect is not eff]

@@ -31,12 +31,22 @@ from moto_vib_ros.analysis.diagnose.dictionary import (
 from moto_vib_ros.analysis.diagnose.refinement import (
     BLOCK_S,
 )
-from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, head, measured, predict, span_len
+from moto_vib_ros.analysis.diagnose.residuals import (
+    RideData,
+    Scorer,
+    Split,
+    band_power_gain,
+    head,
+    measured,
+    predict,
+    span_len,
+)
 from moto_vib_ros.analysis.diagnose.settings import (
     ANALYSIS_RATE_HZ,
     BAND_HZ,
     CLASSIFY_SPAN_S,
     MIN_GAIN,
+    NOISE_COST_POINTS,
     PATHS,
     SIGNIFICANCE_T,
     TIE,
@@ -68,7 +78,7 @@ class Problem:
         self.progress = progress or (lambda s: None)
         self._dictionaries: dict[tuple[Any, ...], list[ElementResponses]] = {}
         self._structural: dict[tuple[Any, ...], list[StructuralResponses]] = {}
-        self._noise_cost: dict[Comparison, float] = {}
+        self._noise_cost: dict[tuple[Comparison, str], float] = {}  # per comparison and model
         self._curves: dict[tuple, Any] = {}  # measured curves (or the ValueError) per stamp-offset key
         self.sample_period_s = {tp: float(np.median(np.diff(s.t))) for tp, s in ride.streams.items() if s.t.size > 1}
 
@@ -253,18 +263,27 @@ class Problem:
         return gain >= MIN_GAIN and t >= SIGNIFICANCE_T
 
     def noise_cost(self, ctx: Context, key: Comparison) -> float:
-        """The held-out cost sensor noise alone would leave on comparison ``key`` (0 when no floor is read):
-        the noise-only residual PSD (:func:`noise_only_residual_psd`) over the band, over the measured power."""
-        if key not in self._noise_cost:
+        """The held-out cost sensor noise alone would leave on comparison ``key`` under ``ctx``'s model (0 when
+        no floor is read): the noise-only residual PSD (:func:`noise_only_residual_psd`) through the band-pass's
+        own power gain (:func:`band_power_gain`), over the measured power."""
+        cache_key = (key, repr(ctx.model))
+        if cache_key not in self._noise_cost:
             out = key.output
             psd = noise_only_residual_psd(ctx.model, self.data, key.path, out)
             cost = 0.0
             if psd is not None:
-                f = np.linspace(BAND_HZ[0], BAND_HZ[1], 400)
+                f = np.geomspace(BAND_HZ[0] / 10, min(self.data.fs / 2, 5 * BAND_HZ[1]), NOISE_COST_POINTS)
                 m = self.scorer.bp(ctx.meas[out])[self.split.hold]
-                cost = float(np.trapezoid(psd(f), f) / max(np.mean(m**2), 1e-300))
-            self._noise_cost[key] = cost
-        return self._noise_cost[key]
+                cost = float(np.trapezoid(psd(f) * band_power_gain(f, self.data.fs), f) / max(np.mean(m**2), 1e-300))
+            self._noise_cost[cache_key] = cost
+        return self._noise_cost[cache_key]
+
+    def excess_block_costs(self, ctx: Context) -> np.ndarray:
+        """The held-out block costs above what sensor noise alone leaves under ``ctx``'s model: an estimate of
+        the model's own error. With noisy inputs a model G leaves ``|H - G|^2 S_u + N_y + |G|^2 N_u`` (errors in
+        variables); the last two are its noise-only cost, so the excess is ``|H - G|^2 S_u``, least for the
+        true H, while the raw cost favours a G shrunk towards zero by the input noise."""
+        return self.holdout_block_costs(ctx) - sum(self.noise_cost(ctx, k) for k in ctx.pred)
 
     def noise_power(self, ctx: Context) -> dict[Comparison, float]:
         """Per comparison the band-passed residual power sensor noise alone leaves (:meth:`noise_cost` times the
@@ -274,9 +293,10 @@ class Problem:
                 for k in ctx.pred}
 
     @staticmethod
-    def equally_good(a: np.ndarray, best: np.ndarray) -> bool:
-        """Whether ``a``'s held-out block costs are as good as the best's: within the noise (paired t below 2)
-        or within TIE of it (a difference no one would act on, however consistent)."""
+    def equally_good(a: np.ndarray, best: np.ndarray, cost: float | None = None) -> bool:
+        """Whether ``a``'s held-out block costs (or excess costs) are as good as the best's: within the noise
+        (paired t below 2) or within TIE of the best's cost (``cost``, default the mean of ``best``: a
+        difference no one would act on, however consistent)."""
         d = a - best
         se = float(np.std(d, ddof=1) / math.sqrt(d.size)) if d.size > 1 else 0.0
-        return bool(np.mean(d) <= max(2.0 * se, TIE * float(np.mean(best))))
+        return bool(np.mean(d) <= max(2.0 * se, TIE * (float(np.mean(best)) if cost is None else cost)))

@@ -45,6 +45,13 @@ def band_filter(fs: float) -> ZeroPhaseFilter:
     return ZeroPhaseFilter(signal.butter(4, BAND_HZ, btype="bandpass", fs=fs, output="sos"))
 
 
+def band_power_gain(f: np.ndarray, fs: float) -> np.ndarray:
+    """The power gain of the scorer's band-pass at ``f`` [Hz]: ``|H|^4``, the filter run forward and back
+    (what a white PSD of one unit keeps in a band-passed residual's power, per Hz)."""
+    _, h = signal.sosfreqz(band_filter(float(fs)).sos, np.asarray(f, float), fs=fs)
+    return np.abs(h) ** 4
+
+
 def bandpass(x: np.ndarray, fs: float) -> np.ndarray:
     """Zero-phase 0.5-20 Hz band-pass (Butterworth order 4, forward and back: ``sosfiltfilt``)."""
     return band_filter(fs)(x)

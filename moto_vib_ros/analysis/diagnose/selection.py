@@ -9,6 +9,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from moto_vib_ros.analysis.diagnose import fit_space
 from moto_vib_ros.analysis.diagnose.context import Context
 from moto_vib_ros.analysis.diagnose.finalise import correct_accepted_laws, joint_refit, without_worse
@@ -66,12 +68,14 @@ class Diagnosis:
                 checked.append(j.checked)
         if not checked:
             return None
-        # Equally good explanations (within the noise of the held-out blocks): the simpler kind (PRIOR: a
-        # changed element before a new one, linear before nonlinear), then fewer parameters.
-        best = min(checked, key=lambda c: c.holdout_cost)
-        tied = [c for c in checked if p.equally_good(c.block_costs, best.block_costs)]
+        # Compared by the held-out cost above each one's own noise-only cost (the model's error, which input
+        # noise does not shrink: Problem.excess_block_costs). Equally good explanations (within the noise of
+        # the held-out blocks): the simpler kind (PRIOR: a changed element before a new one, linear before
+        # nonlinear), then fewer parameters.
+        best = min(checked, key=lambda c: float(np.mean(c.excess_blocks)))
+        tied = [c for c in checked if p.equally_good(c.excess_blocks, best.excess_blocks, best.holdout_cost)]
         chosen = min(tied, key=lambda c: (PRIOR.index(c.effect.name), len(fit_space.fitted_parameters(c.effect)),
-                                          c.holdout_cost))
+                                          float(np.mean(c.excess_blocks))))
         eff = chosen.effect
         alternatives = [{"name": c.effect.name, "parameters": effect_parameters(c.effect),
                          "holdout_cost": round(c.holdout_cost, 6)} for c in tied if c is not chosen]

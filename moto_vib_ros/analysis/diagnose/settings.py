@@ -27,6 +27,7 @@ MAX_EFFECTS = 3
 REFINE_CANDIDATES = 3  # distinct screened element effects integrated and refined per round
 STRUCTURAL_CANDIDATES = 3  # distinct screened structural changes refined per round and path (linear: cheap)
 AT_BOUND = 0.03  # a fitted value within 3 % of its parameter's bound, or an interval reaching it, is not found
+NOISE_COST_POINTS = 2000  # log-spaced frequencies a noise-only cost is integrated over (0.05-100 Hz)
 TIE = 0.02  # held-out costs within 2 % are equally good whatever the noise: the simpler explanation is taken
 WORSE_T = 2.0  # a comparison is left worse when its held-out blocks' cost rises by 2 standard errors (and TIE)
 CHECKED_CANDIDATES = 5  # best fits per round checked for significance and on the held-out part

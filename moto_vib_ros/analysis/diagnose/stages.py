@@ -66,6 +66,7 @@ class Checked:
     model: Model
     holdout_cost: float
     block_costs: np.ndarray  # its held-out cost per 3 s block: for paired comparisons
+    excess_blocks: np.ndarray  # the same above its own noise-only cost: what the choice between candidates compares
 
 
 @dataclass(frozen=True)

@@ -63,6 +63,25 @@ def test_a_softer_more_damped_seat_cushion_is_an_element_change(tmp_path, k_fact
     assert res["error_after"]["seat_nrmse"] < res["error_before"]["seat_nrmse"]
 
 
+@pytest.mark.parametrize("rates,seed", [(_rates(400, 400, 400, 400), 11), (_rates(200, 400, 200, 400), 12)])
+def test_a_softer_less_damped_seat_cushion_is_the_cushion_not_a_body_on_the_seat(tmp_path, rates, seed):
+    """The cushion k x 0.6, c x 0.7: a body on a soft mount on the seat predicts the noisy held-out part as
+    well (its three parameters shrink towards what input noise favours), so the choice compares each
+    candidate's held-out cost above its own noise-only cost; the cushion is named, at 400 Hz and with the
+    road and head at 200 Hz (development case: the same change on seed 7001 was named a body on the seat)."""
+    plant = Plant.paper().element_changed("seat_cushion", 0.6, 0.7)
+    res = _diagnose(_ride(tmp_path, plant, seed, rates))
+    assert [e["name"] for e in res["effects"]] == ["element_change"], res["effects"]
+    e = res["effects"][0]
+    assert e["parameters"]["element"] == "seat_cushion"
+    for k, true in (("stiffness_factor", 0.6), ("damping_factor", 0.7)):
+        lo, hi = e["intervals"][k]
+        assert lo <= true <= hi, (k, lo, hi)
+    assert res["verdict"] == "explained"
+    for out in ("seat_nrmse", "head_nrmse", "force_nrmse"):
+        assert res["error_after"][out] <= res["error_before"][out]
+
+
 def test_a_spring_damper_between_front_wheel_and_chassis_is_a_missing_element(tmp_path):
     plant = Plant.paper().element_added("front_wheel", "chassis", 30000.0, 800.0)
     res = _diagnose(_ride(tmp_path, plant, 3, _rates(500, 400, 400, 250)))
