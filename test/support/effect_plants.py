@@ -124,6 +124,7 @@ def _steady_state(plant: Plant, front: MultiSine, rear: MultiSine, t: np.ndarray
 def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | TravelledRoad, t: np.ndarray,
               element: str | None = None,
               tension: Tension | None = None, *, tensions: Mapping[str, Tension] | None = None,
+              timed_tensions: Mapping[str, Callable[[float, float, float], float]] | None = None,
               node_forces: Sequence[tuple[str, Callable[[float], float]]] = (),
               rate_hz: float = PLANT_RATE_HZ, compiled: bool = True) -> dict[str, np.ndarray]:
     """SYNTHETIC: RK4 at ``rate_hz`` of ``M z'' + C z' + K z = Bk u + Bc u' + extra tensions + forces``.
@@ -134,13 +135,16 @@ def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | 
 
     ``tensions[element](e, v)`` is an element's extra tension beyond its linear spring-damper (elongation
     ``e`` = second end minus first, ``v`` its rate; a road end is the lower one); it pulls the second end
-    down and the first up. ``node_forces``: ``(node, f(t))`` exogenous forces [N] (``t`` from 0).
+    down and the first up. ``timed_tensions[element](e, v, t)``: the same, of plant time too (a damper that
+    heats during the ride; the Python loop). ``node_forces``: ``(node, f(t))`` exogenous forces [N] (``t`` from 0).
     ``compiled``: the loop compiled by numba where the laws compile (:mod:`support.rk4_loop`), else in Python.
     """
     plant = as_plant(plant)
-    laws = dict(tensions or {})
+    laws: dict[str, Callable[..., float]] = dict(tensions or {})
     if element is not None:
-        laws[element] = tension
+        laws[element] = tension  # type: ignore[assignment]
+    timed = set(timed_tensions or {})
+    laws.update(timed_tensions or {})
     M, C, K, Bk, Bc = plant.matrices()
     n = len(plant.nodes)
     Minv = 1.0 / np.diag(M)
@@ -171,15 +175,17 @@ def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | 
         w[n + up] = -Minv[up]  # the tension pulls the upper end down
         ce[up] = 1.0
         terms.append((w, ce, np.roll(ce, n), e_in, v_in, law))
+    of_time = [name in timed for name in laws]
 
     def rhs(x: np.ndarray, k: int) -> np.ndarray:
         out = A @ x + b[k]
-        for w, ce, cv, e_in, v_in, law in terms:
-            out += w * law(float(ce @ x + e_in[k]), float(cv @ x + v_in[k]))
+        for (w, ce, cv, e_in, v_in, law), at in zip(terms, of_time, strict=True):
+            e, v = float(ce @ x + e_in[k]), float(cv @ x + v_in[k])
+            out += w * (law(e, v, float(th[k] - t[0])) if at else law(e, v))
         return out
 
     x = np.concatenate([np.linalg.solve(K, (u[0] @ Bk.T)), np.zeros(n)])
-    if compiled and (done := compiled_rk4(A, b, terms, x, h, t.size)) is not None:
+    if compiled and not timed and (done := compiled_rk4(A, b, terms, x, h, t.size)) is not None:
         return plant.outputs(*done)
     acc, disp, vel = np.empty((t.size, n)), np.empty((t.size, n)), np.empty((t.size, n))
     for i in range(t.size):

@@ -8,22 +8,32 @@ with its 95 % intervals. A parameter *drifts* when its values
 differ from their weighted mean by more than their intervals allow (chi-squared, p < ``DRIFT_ALPHA``) and by
 ``MIN_DRIFT`` of it at least; its trend per hour is given with an interval. This is also how a long ride's
 diagnosis uses all of it: the selection fits 60 s and judges the held-out rest, the tracks span every window.
-Element laws are not tracked (each window would integrate them sample by sample).
+With an element law among the effects (a damper that heats), each window fits them as the whole ride's are
+finalised: one at a time with the others in the model (a piecewise law makes a joint finite-difference
+Jacobian rough), the laws corrected for input noise too; on the window's whole fit span, not the 30 s the
+whole ride's law is fitted on for speed (a damper's intervals on 30 s were about +-17 %).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy import stats
+from scipy import linalg, stats
 
 from moto_vib_ros.analysis.diagnose import fit_space
 from moto_vib_ros.analysis.diagnose.context import Context
-from moto_vib_ros.analysis.diagnose.refinement import joint_parameter_intervals, refine_jointly, simex_correct_jointly
+from moto_vib_ros.analysis.diagnose.judging import Judge
+from moto_vib_ros.analysis.diagnose.refinement import (
+    joint_parameter_intervals,
+    refine_effect,
+    refine_jointly,
+    simex_correct,
+    simex_correct_jointly,
+)
 from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, Split, measured, predict
-from moto_vib_ros.analysis.diagnose.settings import FIT_SPAN_S, WARMUP_S, DiagnosisError
+from moto_vib_ros.analysis.diagnose.settings import FIT_NFEV, FIT_SPAN_S, SIMEX_ACCEPTED_LAWS, WARMUP_S, DiagnosisError
 from moto_vib_ros.model import Model
 from moto_vib_ros.model.effects import Effect, Stage
 from moto_vib_ros.recording.dataset import Ride
@@ -88,9 +98,35 @@ def _track(label: str, name: str, t: np.ndarray, x: np.ndarray, lo: np.ndarray, 
                           ((slope - 1.96 * s_sd) * hour, (slope + 1.96 * s_sd) * hour))
 
 
+def _fitted_on_window(ctx: Context, current: tuple[Effect, ...]) -> tuple[tuple[Effect, ...], np.ndarray | None, float]:
+    """``(fitted forms, covariance of their input-noise correction, span [s])`` of the effects on one window:
+    refitted together and corrected jointly; with an element law among them, each with the others in the
+    model (as :mod:`.finalise` does for the whole ride)."""
+    forms = tuple(fit_space.fitted_form(e) for e in current)
+    span_s = (ctx.split.fit.stop - ctx.split.fit.start) / ctx.data.fs  # the window's whole fit span
+    if not any(e.stage is Stage.ELEMENT for e in forms):
+        fitted = refine_jointly(ctx, forms, span_s)
+        fitted, extra = simex_correct_jointly(ctx, fitted, span_s)  # as the whole ride's: input noise corrected
+        return fitted, extra, span_s
+    fitted = list(forms)
+
+    def others(i: int) -> Context:
+        return replace(ctx, model=ctx.model.with_effects(*fitted[:i], *fitted[i + 1:]))
+
+    for i, eff in enumerate(fitted):
+        fitted[i] = refine_effect(others(i), eff, span_s, max_nfev=FIT_NFEV)
+    extras = []
+    for i, eff in enumerate(fitted):
+        c, ex = simex_correct(others(i), eff, span_s, element_laws=SIMEX_ACCEPTED_LAWS)
+        ok = ex is not None and Judge.in_bounds(c)
+        fitted[i] = c if ok else eff
+        extras.append(ex if ok else np.zeros((fit_space.vector(eff).size,) * 2))
+    return tuple(fitted), linalg.block_diag(*extras), span_s
+
+
 def parameter_tracks(ride: Ride, base: Model, added: tuple[Effect, ...], fs: float) -> list[ParameterTrack]:
     """Tracks of every fitted parameter of ``added`` (the effects found, on top of ``base``) over the ride."""
-    if not added or any(e.stage is Stage.ELEMENT for e in added):
+    if not added:
         return []
     t0, t1 = ride.span_s  # [s after the ride's start]: a part of a ride starts later
     n = min(TRACK_WINDOWS, int((t1 - t0) // MIN_WINDOW_S))
@@ -104,9 +140,7 @@ def parameter_tracks(ride: Ride, base: Model, added: tuple[Effect, ...], fs: flo
             ctx = _window_context(ride, base, t0 + i * length, length, fs)
         except DiagnosisError:
             continue  # a window some stream does not cover: no point there
-        span_s = (ctx.split.fit.stop - ctx.split.fit.start) / fs
-        fitted = refine_jointly(ctx, tuple(fit_space.fitted_form(e) for e in current), span_s)
-        fitted, extra = simex_correct_jointly(ctx, fitted, span_s)  # as the whole ride's: input noise corrected
+        fitted, extra, span_s = _fitted_on_window(ctx, current)
         ivs = joint_parameter_intervals(ctx, fitted, span_s, extra)
         vals = [(float(v), float(a), float(b)) for iv in ivs for v, a, b in zip(iv.value, iv.low, iv.high,
                                                                                   strict=True)]
