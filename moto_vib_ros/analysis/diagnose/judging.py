@@ -132,7 +132,6 @@ class Judge:
                              "beyond the noise of its 3 s blocks", iv)
             else:
                 return Judgement(fit.effect, Checked(eff, iv, c2.model, self.problem.holdout_cost(c2),
-                                                     self.problem.holdout_block_costs(c2),
                                                      self.problem.excess_block_costs(c2)))
         reason = self.rejected[-1]["reason"] if len(self.rejected) > n_rejected else "not reported"
         return Judgement(fit.effect, None, reason)

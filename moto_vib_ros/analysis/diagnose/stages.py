@@ -65,8 +65,8 @@ class Checked:
     # of an hour's ride are hundreds of MB per candidate: the round's choice evaluates its own again
     model: Model
     holdout_cost: float
-    block_costs: np.ndarray  # its held-out cost per 3 s block: for paired comparisons
-    excess_blocks: np.ndarray  # the same above its own noise-only cost: what the choice between candidates compares
+    # its held-out cost per 3 s block above its own noise-only cost: what the choice between candidates compares
+    excess_blocks: np.ndarray
 
 
 @dataclass(frozen=True)
