@@ -258,7 +258,8 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
 
     model = load_model(args.model)
     window = None if args.start is None and args.duration is None else (args.start or 0.0, args.duration)
-    res = make_diagnosis_report(args.bag, args.out, model, args.model, show_progress=not args.quiet, window=window)
+    res = make_diagnosis_report(args.bag, args.out, model, args.model, show_progress=not args.quiet, window=window,
+                                figures=not args.no_figures)
     b, a = res["error_before"], res["error_after"]
     print(f"wrote {Path(args.out) / 'diagnosis.json'}, report.md and {res['model']}")
     print(f"  verdict: {res['verdict']}")
@@ -291,7 +292,7 @@ def cmd_fleet(args: argparse.Namespace) -> int:
         with LazyBar(not args.quiet, total=total, desc="fleet", unit="ride") as bar:
             bar.update(0)
             doc = fleet(args.bag_dir, args.out, args.workers, args.scheduler, args.model, progress=arrived,
-                        timeout_s=args.timeout)
+                        timeout_s=args.timeout, figures=not args.no_figures)
     except KeyboardInterrupt:  # each ride's results are whole once written: a rerun goes on from there
         print(error_line("moto-vib", f"fleet stopped by Ctrl-C: {len(done)} of {total} rides finished, their "
                          f"results under {Path(args.out) / 'rides'}; run the same command again to go on"),
@@ -453,6 +454,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start", type=number("a start >= 0 s", 0.0), help="diagnose from this many s after the ride's "
                    "first sample (one part of a ride of several)")
     p.add_argument("--duration", type=POSITIVE, help="... for this many s (default: to the end)")
+    p.add_argument("--no-figures", action="store_true", help="write no PNGs (the numbers and reports are the same)")
     p.set_defaults(func=cmd_diagnose)
 
     p = sub.add_parser("fleet", help="diagnose every bag under a folder, one Dask task per ride (needs [fleet])")
@@ -464,6 +466,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="seconds for the scheduler's connect and handshake (default 20)")
     p.add_argument("--model", help="model YAML (default: the paper's model)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true", help="no PNGs per ride (fleet_parameters.png is drawn)")
     p.set_defaults(func=cmd_fleet)
 
     p = sub.add_parser("import", help="a lab's logger files (CSV, TDMS, MDF) into a bag on the topic contract")

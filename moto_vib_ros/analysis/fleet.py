@@ -101,7 +101,7 @@ def ride_keys(root: Path, rides: list[Path]) -> dict[str, Path]:
     return keys
 
 
-def diagnose_ride(bag: str, model_path: str | None) -> dict[str, Any]:
+def diagnose_ride(bag: str, model_path: str | None, figures: bool = True) -> dict[str, Any]:
     """One task (runs on a worker): ``{"files": {name: bytes}}`` of the diagnosis, or ``{"error": line}``."""
     from moto_vib_ros.analysis.diagnose import make_diagnosis_report
     from moto_vib_ros.model import load_model
@@ -109,7 +109,7 @@ def diagnose_ride(bag: str, model_path: str | None) -> dict[str, Any]:
     try:
         model = load_model(model_path)
         with tempfile.TemporaryDirectory() as tmp:
-            make_diagnosis_report(bag, tmp, model, model_path, show_progress=False)
+            make_diagnosis_report(bag, tmp, model, model_path, show_progress=False, figures=figures)
             return {"files": {p.name: p.read_bytes() for p in Path(tmp).iterdir() if p.is_file()}}
     except Exception as exc:  # noqa: BLE001 - one ride's failure is reported, the fleet goes on
         text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
@@ -190,8 +190,9 @@ def probe_scheduler(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
 
 def fleet(root: str | Path, out: str | Path, workers: int = 2, scheduler: str | None = None,
           model_path: str | None = None, progress: Callable[[str], None] | None = None,
-          timeout_s: float = CONNECT_TIMEOUT_S) -> dict[str, Any]:
-    """Diagnose every ride under ``root`` on Dask; write and return the fleet summary (``fleet.json``)."""
+          timeout_s: float = CONNECT_TIMEOUT_S, figures: bool = True) -> dict[str, Any]:
+    """Diagnose every ride under ``root`` on Dask; write and return the fleet summary (``fleet.json``);
+    ``figures``: each ride's figures too."""
     root, out = Path(root), Path(out)
     rides = find_rides(root)
     if out.exists() and not out.is_dir():
@@ -204,7 +205,7 @@ def fleet(root: str | Path, out: str | Path, workers: int = 2, scheduler: str | 
         try:
             from distributed import as_completed
 
-            futures = {client.submit(diagnose_ride, str(b), model_path, key=f"diagnose-{k}", pure=False): k
+            futures = {client.submit(diagnose_ride, str(b), model_path, figures, key=f"diagnose-{k}", pure=False): k
                        for k, b in todo.items()}
             for fut in as_completed(futures):
                 k = futures[fut]

@@ -68,6 +68,17 @@ def test_every_figure_has_labelled_axes_with_units(tmp_path, saved, argv):
     if argv[0] == "validate":  # eps of eq. 18 on each validation plot
         titles = [fig._suptitle.get_text() for _, fig in saved if fig._suptitle is not None]
         assert any("ε (eq. 18) = 0." in t for t in titles), titles
+    if argv[0] == "diagnose":  # --no-figures: the same diagnosis and reports, no PNG drawn
+        import json
+
+        n = len(saved)
+        assert main(["diagnose", str(BAG), "--out", str(tmp_path / "plain"), "--quiet", "--no-figures"]) == 0
+        assert len(saved) == n and not list((tmp_path / "plain").glob("*.png"))
+        drawn, plain = (json.loads((d / "diagnosis.json").read_text()) for d in (out, tmp_path / "plain"))
+        assert plain.pop("figures") == [] and drawn.pop("figures")
+        assert plain == {**drawn, "model": plain["model"]}  # the model's path names its folder
+        assert "![" not in (tmp_path / "plain" / "report.md").read_text()
+        assert (tmp_path / "plain" / "report.html").exists()
 
 
 def test_a_reference_keeps_its_marker_and_colour_in_both_panels(tmp_path):

@@ -227,5 +227,8 @@ def test_ctrl_c_stops_a_fleet_in_one_line_and_a_rerun_goes_on(rides, tmp_path):
     done = int(re.search(r"fleet stopped by Ctrl-C: (\d) of 4 rides finished, their results under", err).group(1))
     diagnosed = len(list(out.glob("rides/*/diagnosis.json")))
     assert done == diagnosed + len(list(out.glob("rides/*/error.txt"))) and diagnosed >= 1
-    rerun = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=900)
+    before = {p.parent.name for p in out.glob("rides/*/diagnosis.json")}
+    rerun = subprocess.run([*cmd, "--no-figures"], capture_output=True, text=True, check=False, timeout=900)
     assert rerun.returncode == 0 and f"{diagnosed} already done" in rerun.stdout, rerun.stderr
+    for ride in out.glob("rides/*/diagnosis.json"):  # the rides of the rerun without their PNGs
+        assert bool(list(ride.parent.glob("*.png"))) == (ride.parent.name in before), ride

@@ -15,9 +15,10 @@ from moto_vib_ros.progress import LazyBar
 
 def make_diagnosis_report(bag: str | Path, out: str | Path, model: Model | None = None,
                           model_path: str | None = None, show_progress: bool = True,
-                          window: tuple[float, float | None] | None = None) -> dict[str, Any]:
+                          window: tuple[float, float | None] | None = None, figures: bool = True) -> dict[str, Any]:
     """Run :func:`diagnose` and write ``diagnosis.json``, ``augmented_model.yaml``, ``report.md``, figures;
-    ``window``: ``(start_s, duration_s or None)`` of the ride only (times in the outputs are from its start)."""
+    ``window``: ``(start_s, duration_s or None)`` of the ride only (times in the outputs are from its start);
+    ``figures``: draw them (a fifth of the bundled ride's command; a fleet may leave them out)."""
     from moto_vib_ros.analysis.diagnose.figures import diagnosis_figures
 
     out = Path(out)
@@ -30,7 +31,7 @@ def make_diagnosis_report(bag: str | Path, out: str | Path, model: Model | None 
     with output_folder(out) as stage:
         save_model(final, stage / "augmented_model.yaml")
         doc = result.to_dict(model_in=model_path, model_out=str(out / "augmented_model.yaml"),
-                             figures=diagnosis_figures(result, stage))
+                             figures=diagnosis_figures(result, stage) if figures else [])
         if window is not None:
             doc["window"] = {"start_s": window[0], "duration_s": window[1]}
         (stage / "diagnosis.json").write_text(json_text(doc))
