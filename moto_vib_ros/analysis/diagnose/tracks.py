@@ -11,7 +11,7 @@ diagnosis uses all of it: the selection fits 60 s and judges the held-out rest, 
 With an element law among the effects (a damper that heats), each window fits them as the whole ride's are
 finalised: one at a time with the others in the model (a piecewise law makes a joint finite-difference
 Jacobian rough), the laws corrected for input noise too; on the window's whole fit span, not the 30 s the
-whole ride's law is fitted on for speed (a damper's intervals on 30 s were about +-17 %).
+whole ride's law is fitted on for speed (on 30 s a damper's intervals are about +-17 %).
 """
 
 from __future__ import annotations

@@ -68,7 +68,7 @@ def test_a_softer_less_damped_seat_cushion_is_the_cushion_not_a_body_on_the_seat
     """The cushion k x 0.6, c x 0.7: a body on a soft mount on the seat predicts the noisy held-out part as
     well (its three parameters shrink towards what input noise favours), so the choice compares each
     candidate's held-out cost above its own noise-only cost; the cushion is named, at 400 Hz and with the
-    road and head at 200 Hz (development case: the same change on seed 7001 was named a body on the seat)."""
+    road and head at 200 Hz (development cases of that choice; the raw held-out cost names a body on the seat)."""
     plant = Plant.paper().element_changed("seat_cushion", 0.6, 0.7)
     res = _diagnose(_ride(tmp_path, plant, seed, rates))
     assert [e["name"] for e in res["effects"]] == ["element_change"], res["effects"]
