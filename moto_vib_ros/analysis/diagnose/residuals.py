@@ -10,6 +10,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.polynomial.polynomial import polyval
 from scipy import interpolate, signal
 
 from moto_vib_ros import topics as T
@@ -45,11 +46,21 @@ def band_filter(fs: float) -> ZeroPhaseFilter:
     return ZeroPhaseFilter(signal.butter(4, BAND_HZ, btype="bandpass", fs=fs, output="sos"))
 
 
+def band_response(f: np.ndarray, fs: float) -> np.ndarray:
+    """The complex response ``H`` of one pass of the scorer's band-pass at ``f`` [Hz]: the product of its
+    sections' ``B(z^-1) / A(z^-1)``, as :func:`scipy.signal.sosfreqz` evaluates it (bit for bit), without its
+    per-call overhead."""
+    zm1 = np.exp(-1j * (2 * np.pi * np.asarray(f, float) / fs))
+    h = np.ones(zm1.shape, complex)
+    for row in band_filter(float(fs)).sos:
+        h *= polyval(zm1, row[:3], tensor=False) / polyval(zm1, row[3:], tensor=False)
+    return h
+
+
 def band_power_gain(f: np.ndarray, fs: float) -> np.ndarray:
     """The power gain of the scorer's band-pass at ``f`` [Hz]: ``|H|^4``, the filter run forward and back
     (what a white PSD of one unit keeps in a band-passed residual's power, per Hz)."""
-    _, h = signal.sosfreqz(band_filter(float(fs)).sos, np.asarray(f, float), fs=fs)
-    return np.abs(h) ** 4
+    return np.abs(band_response(f, fs)) ** 4
 
 
 def bandpass(x: np.ndarray, fs: float) -> np.ndarray:

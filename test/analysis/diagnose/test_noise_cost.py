@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy import signal
 
 from moto_vib_ros import topics as T
+from moto_vib_ros.analysis.diagnose.kinds.searches import bandpass_gain
 from moto_vib_ros.analysis.diagnose.problem import Problem
-from moto_vib_ros.analysis.diagnose.residuals import band_power_gain, bandpass
+from moto_vib_ros.analysis.diagnose.residuals import band_filter, band_power_gain, band_response, bandpass
 from moto_vib_ros.analysis.diagnose.settings import BAND_HZ
 from moto_vib_ros.model import load_model
 from moto_vib_ros.recording.dataset import load_bag
@@ -31,6 +33,10 @@ def test_band_passed_white_noise_keeps_the_integral_of_the_power_gain(fs):
     x = rng.normal(0.0, sigma, int(2000 * fs))
     density = 2 * sigma**2 / fs  # one-sided [unit^2/Hz]
     f = np.linspace(0.0, fs / 2, 200_001)
+    _, h = signal.sosfreqz(band_filter(fs).sos, f, fs=fs)  # scipy's evaluation of the same sections
+    assert np.array_equal(band_response(f, fs), h)
+    for fx in f[::20_000]:  # one frequency at a time, as the engine-harmonic search asks
+        assert bandpass_gain(fx, fs) == float(np.abs(signal.sosfreqz(band_filter(fs).sos, [fx], fs=fs)[1][0]) ** 2)
     expected = density * np.trapezoid(band_power_gain(f, fs), f)
     assert float(np.mean(bandpass(x, fs) ** 2)) == pytest.approx(expected, rel=0.02)
     # its noise bandwidth: a Butterworth band-pass of a wide band from a prototype of order n = 4 keeps

@@ -6,13 +6,12 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from numpy.polynomial.polynomial import polyval
 from scipy import optimize
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose.comparisons import Comparison, Path
 from moto_vib_ros.analysis.diagnose.context import Context
-from moto_vib_ros.analysis.diagnose.residuals import band_filter
+from moto_vib_ros.analysis.diagnose.residuals import band_response
 
 __all__ = ["SCREEN_STEP", "SENSORS", "SUB", "bandpass_gain", "grid_then_refine", "sensor_comparisons"]
 
@@ -24,13 +23,8 @@ SENSORS = (T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)  # the measured outputs' sensor
 
 
 def bandpass_gain(f: float, fs: float) -> float:
-    """Gain of the scorer's band-pass (forward-backward, so the squared magnitude) at ``f`` [Hz]: the product of
-    its sections' ``B(z^-1) / A(z^-1)``, as :func:`scipy.signal.sosfreqz` evaluates it (bit for bit)."""
-    zm1 = np.exp(-1j * (2 * np.pi * np.asarray([f], float) / fs))
-    h = np.ones(1, complex)
-    for row in band_filter(float(fs)).sos:
-        h *= polyval(zm1, row[:3], tensor=False) / polyval(zm1, row[3:], tensor=False)
-    return float(np.abs(h[0]) ** 2)
+    """Gain of the scorer's band-pass (forward-backward, so the squared magnitude) at ``f`` [Hz]."""
+    return float(np.abs(band_response(np.array([f]), fs)[0]) ** 2)
 
 
 def grid_then_refine(cost: Callable[[float], float], lo: float, hi: float, step: float,
