@@ -132,7 +132,7 @@ def test_compiled_feedback_loop_equals_the_python_loop(monkeypatch, effects, mod
                                atol=1e-10 * np.max(np.abs(slow.final_state)))
 
 
-@pytest.mark.parametrize("laws", ["none", "one law and a node force", "two laws"])
+@pytest.mark.parametrize("laws", ["none", "one law and a node force", "two laws", "a law of time beside one"])
 def test_the_test_plants_compiled_rk4_loop_is_its_python_loop(laws, monkeypatch):
     """SYNTHETIC: the test plant's RK4 compiled (support/rk4_loop.py) and in Python give the same motion."""
     import importlib.util
@@ -157,7 +157,10 @@ def test_the_test_plants_compiled_rk4_loop_is_its_python_loop(laws, monkeypatch)
         "tensions": {"rear_suspension": lambda e, v: ((2000.0 if v < 0 else 7000.0) - 4000.0) * v},
         "node_forces": [("chassis", lambda x: 50.0 * np.sin(2 * np.pi * 9.1 * x))]}, "two laws": {
         "tensions": {"rear_suspension": lambda e, v: 80.0 * np.tanh(v / 0.002),
-                     "buttocks": lambda e, v: 49340.0 * e**3 / 0.0003**2}}}[laws]
+                     "buttocks": lambda e, v: 49340.0 * e**3 / 0.0003**2}}, "a law of time beside one": {
+        "tensions": {"buttocks": lambda e, v: 49340.0 * e**3 / 0.0003**2},
+        "timed_tensions": {"rear_suspension": lambda e, v, tt: ((2000.0 if v < 0 else 7000.0) * (1 - 0.3 * tt)
+                                                                - 4000.0) * v}}}[laws]
     fast = rk4_plant(model, front, rear, t, **kw)
     slow = rk4_plant(model, front, rear, t, compiled=False, **kw)
     assert ran == [True]  # the compiled loop ran once (the Python loop never calls it)

@@ -136,7 +136,7 @@ def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | 
     ``tensions[element](e, v)`` is an element's extra tension beyond its linear spring-damper (elongation
     ``e`` = second end minus first, ``v`` its rate; a road end is the lower one); it pulls the second end
     down and the first up. ``timed_tensions[element](e, v, t)``: the same, of plant time too (a damper that
-    heats during the ride; the Python loop). ``node_forces``: ``(node, f(t))`` exogenous forces [N] (``t`` from 0).
+    heats during the ride). ``node_forces``: ``(node, f(t))`` exogenous forces [N] (``t`` from 0).
     ``compiled``: the loop compiled by numba where the laws compile (:mod:`support.rk4_loop`), else in Python.
     """
     plant = as_plant(plant)
@@ -185,7 +185,7 @@ def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | 
         return out
 
     x = np.concatenate([np.linalg.solve(K, (u[0] @ Bk.T)), np.zeros(n)])
-    if compiled and not timed and (done := compiled_rk4(A, b, terms, x, h, t.size)) is not None:
+    if compiled and (done := compiled_rk4(A, b, terms, x, h, t.size, th - t[0], of_time)) is not None:
         return plant.outputs(*done)
     acc, disp, vel = np.empty((t.size, n)), np.empty((t.size, n)), np.empty((t.size, n))
     for i in range(t.size):

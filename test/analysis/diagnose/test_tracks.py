@@ -74,8 +74,8 @@ def test_a_damper_that_heats_is_an_element_law_with_its_trend(tmp_path):
 
     front = MultiSine.random(np.random.default_rng(302), f_lo=0.4, f_hi=22.0, n=90, rms_m=4e-3)
     t = np.arange(0.0, seconds, 1.0 / PLANT_RATE_HZ)
-    heating = {"rear_suspension": lambda e, v, tt: ((at("c_compression", tt) if v < 0 else at("c_rebound", tt))
-                                                    - c_lin) * v}
+    cc, cr = law["c_compression"], law["c_rebound"]
+    heating = {"rear_suspension": lambda e, v, tt: ((cc if v < 0 else cr) * (1 - drop * tt / seconds) - c_lin) * v}
     out = rk4_plant(Plant.paper(), front, shifted(front, 0.15), t, timed_tensions=heating)
     rates = {T.ROAD_FRONT: 400, T.ROAD_REAR: 400, T.IMU_SEAT: 400, T.IMU_HEAD: 400, T.SEAT_FORCE: 400}
     bag = write_ride(tmp_path / "ride", Plant.paper(), out, t, front, shifted(front, 0.15), rates, 302,
