@@ -155,7 +155,8 @@ class EffectRealisation:
 def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence[str] | None = None,
                    realisation: str = "road", max_step_s: float = DEFAULT_MAX_STEP_S,
                    x0: str | np.ndarray | None = "rest", speed_m_s: float | None = None,
-                   uniform_grid: bool = False, ride_start_s: float | None = None) -> SimulationResult:
+                   uniform_grid: bool = False, ride_start_s: float | None = None,
+                   u_before: np.ndarray | None = None) -> SimulationResult:
     """Simulate ``model`` with all its effects on a time grid ``t`` [s] (uniform when it has element or
     source effects).
 
@@ -169,11 +170,13 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
     ``uniform_grid``: ``t`` was built uniform, so uniform to its float resolution counts as uniform.
     A model whose effects change during the ride (:mod:`~moto_vib_ros.model.regimes`) is integrated regime
     by regime, each from the state the one before ends in; ``ride_start_s`` is the time [s] its ``from_s``
-    counts from (default ``t[0]``).
+    counts from (default ``t[0]``). ``u_before``: the driving inputs one step before ``t[0]`` (an integration
+    continued from ``x0``: the element laws see the inputs' slope of the step ending at ``t[0]``, as they
+    would have uninterrupted); without it the inputs start at rest.
     """
     if model.timed:
         return _simulate_regimes(model, t, u, outputs, realisation, max_step_s, x0, speed_m_s, uniform_grid,
-                                 ride_start_s)
+                                 ride_start_s, u_before)
     real = EffectRealisation(model, realisation, outputs)
     u = np.asarray(u, float)
     if realisation == "road" and real.n_drive == 2 and (u.ndim == 1 or u.shape[1:] == (1,)):
@@ -196,15 +199,19 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
     if not real.has_feedback:
         res = simulate(real.ss, tf, U, x0=x_init, uniform_grid=True)
         return SimulationResult(t, res.y[::nsub], res.output_names, res.final_state)
-    return _simulate_feedback(real, t, tf, U, nsub, x_init)
+    U_before = None
+    if u_before is not None:  # on the last sub-step before t[0] (FOH: the inputs linear over the step)
+        u0, ub = uf[0], np.asarray(u_before, float).reshape(uf.shape[1])
+        U_before = real.full_inputs(tf[:1] - dt / nsub, (u0 - (u0 - ub) / nsub)[None, :])[0]
+    return _simulate_feedback(real, t, tf, U, nsub, x_init, U_before)
 
 
 def _simulate_regimes(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence[str] | None, realisation: str,
                       max_step_s: float, x0: str | np.ndarray | None, speed_m_s: float | None, uniform_grid: bool,
-                      ride_start_s: float | None) -> SimulationResult:
+                      ride_start_s: float | None, u_before: np.ndarray | None) -> SimulationResult:
     """:func:`simulate_model` of each regime in turn. A change acts from the first sample at or after its
     moment: the regime before integrates up to that sample (and gives its output there), and the next one
-    starts from the state there."""
+    starts from the state there, the inputs' slope into it as uninterrupted."""
     parts = regimes(model)
     t = np.asarray(t, float)
     u = np.asarray(u, float)
@@ -224,7 +231,7 @@ def _simulate_regimes(model: Model, t: np.ndarray, u: np.ndarray, outputs: Seque
         if i and stop - a < 2:
             break  # the last sample only: its output is the regime's before
         res = simulate_model(part.model, t[a:stop], u[a:stop], outputs, realisation, max_step_s, state, speed_m_s,
-                             uniform_grid)
+                             uniform_grid, u_before=u[a - 1] if i else u_before)
         ys.append(res.y if i == 0 else res.y[1:])
         names, state = res.output_names, res.final_state
     assert isinstance(state, np.ndarray)
@@ -232,14 +239,15 @@ def _simulate_regimes(model: Model, t: np.ndarray, u: np.ndarray, outputs: Seque
 
 
 def _simulate_feedback(real: EffectRealisation, t: np.ndarray, tf: np.ndarray, U: np.ndarray, nsub: int,
-                       x_init: np.ndarray) -> SimulationResult:
+                       x_init: np.ndarray, U_before: np.ndarray | None = None) -> SimulationResult:
     ss = real.ss
     h = float((tf[-1] - tf[0]) / (tf.size - 1))  # not tf[1] - tf[0]: epoch stamps round a step by 2.4e-7 s
     modal = ModalForm.of(ss)
     d: DiscreteFOH = discretize_foh_by(ss, h, modal)
     cols = real.law_columns
     Bg = d.B0[:, cols] + d.B1[:, cols]  # the held tension acts over the whole step
-    dU = np.vstack([np.zeros((1, U.shape[1])), np.diff(U, axis=0) / h])
+    first = np.zeros((1, U.shape[1])) if U_before is None else (U[:1] - U_before) / h
+    dU = np.vstack([first, np.diff(U, axis=0) / h])
     kin_u = U @ real.Kd.T + dU @ real.Ke.T  # (Nf, 2L): the inputs' part of e and de/dt
     Kc = real.Kc
     # One product per sub-step gives the next state and its element kinematics together:

@@ -31,7 +31,6 @@ from moto_vib_ros.dsp.zero_phase import ZeroPhaseFilter
 from moto_vib_ros.dynamics.nonlinear import simulate_model
 from moto_vib_ros.dynamics.statespace import across_seat_ends
 from moto_vib_ros.model import Model
-from moto_vib_ros.model.effects import Stage
 from moto_vib_ros.model.realisation import InputTransform, linear_part
 from moto_vib_ros.model.regimes import regimes
 from moto_vib_ros.recording.dataset import Ride
@@ -143,8 +142,9 @@ def road_inputs(model: Model, data: RideData, stop: int, substeps: int = 1, begi
 def _integrated(model: Model, data: RideData, stop: int, realisation: str, outputs: list[str],
                 ends: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """The model's ``outputs`` on ``t[:stop]``, integrated at INTEGRATION_SUBSTEPS x the grid's rate on the
-    inputs' own splines; a model without element laws in chunks of PREDICT_CHUNK grid samples, each started
-    from the last one's final state (the fine grid of an hour's ride is never held whole). ``ends``: on the
+    inputs' own splines, in chunks of PREDICT_CHUNK grid samples, each started from the last one's final state
+    (an element law seeing the inputs' slope there as uninterrupted): the fine grid of an hour's ride is never
+    held whole. ``ends``: on the
     rider path, the motion of the nodes joined to the rider across the seat on the grid (:func:`across_seat_drive`)."""
     n = INTEGRATION_SUBSTEPS
     inputs = InputTransform(model)
@@ -158,20 +158,20 @@ def _integrated(model: Model, data: RideData, stop: int, realisation: str, outpu
             return seat
         return np.column_stack([seat, ends_spline(data.grid(span, n))])
 
-    laws = any(e.stage is Stage.ELEMENT for e in (*model.effects, *(te.effect for te in model.timed)))
-    chunk = stop if laws else PREDICT_CHUNK
     parts: list[np.ndarray] = []
     x0: str | np.ndarray = "rest"
+    before: np.ndarray | None = None
     a = 0
     while True:
-        b = min(a + chunk, stop - 1)
+        b = min(a + PREDICT_CHUNK, stop - 1)
         span = slice(a, b + 1)  # chunks share their end samples: the next starts from this one's final state
-        res = simulate_model(model, data.grid(span, n), drive(span), outputs, realisation=realisation, x0=x0,
-                             uniform_grid=True, ride_start_s=data.ride_start)
+        u = drive(span)
+        res = simulate_model(model, data.grid(span, n), u, outputs, realisation=realisation, x0=x0,
+                             uniform_grid=True, ride_start_s=data.ride_start, u_before=before)
         parts.append(res.y[::n] if a == 0 else res.y[n::n])
         if b >= stop - 1:
             break
-        x0, a = res.final_state, b
+        x0, a, before = res.final_state, b, u[-2]
     y = np.vstack(parts)
     return {name: y[:, i] for i, name in enumerate(res.output_names)}
 

@@ -8,6 +8,8 @@ seeds. Integrated at INTEGRATION_SUBSTEPS x the rate on the inputs' splines, bot
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -19,7 +21,8 @@ from moto_vib_ros.analysis.diagnose.residuals import RideData, Scorer, measured,
 from moto_vib_ros.analysis.diagnose.selection import Diagnosis
 from moto_vib_ros.dynamics.simulate import uniform_step
 from moto_vib_ros.model import load_model
-from moto_vib_ros.model.effects import EngineHarmonic, SensorTimeOffset
+from moto_vib_ros.model.effects import AsymmetricDamping, EngineHarmonic, ProgressiveStiffness, SensorTimeOffset
+from moto_vib_ros.model.netlist import TimedEffect
 from moto_vib_ros.recording.dataset import load_bag
 
 from support.effect_plants import PLANT_RATE_HZ, shifted, steady_state_plant, write_ride
@@ -67,16 +70,26 @@ def test_a_seat_clock_on_a_noise_free_ride_is_fitted_within_two_microseconds(qui
     assert fitted.offset_s == pytest.approx(0.008, abs=2e-6)  # 400 Hz first-order hold: 7.944 ms
 
 
-def test_predictions_in_chunks_equal_one_integration(quiet_ride, monkeypatch):
+@pytest.mark.parametrize("effects", [
+    (EngineHarmonic("chassis", 11.3, 40.0, 0.4),),
+    # element laws: the tyre's rate holds the road's, so a chunk's laws must see the road's slope into it
+    (AsymmetricDamping("tyre_rear", 3000.0, 5200.0), ProgressiveStiffness("rear_suspension", 0.004)),
+    (TimedEffect(AsymmetricDamping("tyre_rear", 3000.0, 5200.0), from_s=13.0),),
+], ids=["node force", "element laws", "a law from a moment"])
+def test_predictions_in_chunks_equal_one_integration(quiet_ride, monkeypatch, effects):
     """An hour's fine grid is integrated in chunks, each from the last one's final state: equal to one run
-    within 1e-9 of range, with a node force (a source effect, evaluated at the stamps) in the model."""
+    within 1e-9 of range, with a node force (a source effect, evaluated at the stamps), or element laws,
+    in the model. With a change at a moment, within 1e-6: each regime steps by its own span's mean step,
+    and on stamps since the epoch (2.4e-7 s apart) spans of other lengths differ in it by ~1e-7."""
     data = RideData(load_bag(quiet_ride))
-    model = load_model().with_effects(EngineHarmonic("chassis", 11.3, 40.0, 0.4))
+    timed = tuple(e for e in effects if isinstance(e, TimedEffect))
+    model = replace(load_model().with_effects(*(e for e in effects if e not in timed)), timed=timed)
     whole = predict(model, data)
     monkeypatch.setattr(residuals, "PREDICT_CHUNK", 1777)
     chunked = predict(model, data)
+    tol = 1e-6 if timed else 1e-9
     for key, y in whole.items():
-        assert np.max(np.abs(chunked[key] - y)) <= 1e-9 * np.ptp(y), key
+        assert np.max(np.abs(chunked[key] - y)) <= tol * np.ptp(y), key
 
 
 def test_a_grid_at_epoch_stamps_is_uniform_and_its_finer_grid_meets_it(quiet_ride):
