@@ -123,8 +123,8 @@ class Ride:
         lo, hi = t0 + start_s, math.inf if duration_s is None else t0 + start_s + duration_s
         cut = {}
         for k, st in self.streams.items():
-            keep = (st.t >= lo) & (st.t < hi)
-            if keep.any():
+            keep = slice(*np.searchsorted(st.t, (lo, hi)))  # stamps sorted: views, not copies of an hour
+            if keep.stop > keep.start:
                 cut[k] = replace(st, t=st.t[keep], v=st.v[keep])
         if not cut:
             raise MotoVibError(f"{self.path}: no sample from {start_s:g} s on (the ride lasts {self.span_s[1]:.1f} s); "
