@@ -80,7 +80,8 @@ def _window_context(ride: Ride, model: Model, start_s: float, length_s: float, f
     fit = slice(warm, min(n, warm + int(FIT_SPAN_S * fs)))
     split = Split(warm, fit, slice(fit.stop, n), fit)
     scorer = Scorer(data)
-    return Context(model, data, split, scorer, measured(model, data), predict(model, data))
+    # the fits integrate and score their own span: the context's measures need reach no further
+    return Context(model, data, split, scorer, measured(model, data, fit.stop), predict(model, data, fit.stop))
 
 
 def _track(label: str, name: str, t: np.ndarray, x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> ParameterTrack:
