@@ -170,9 +170,10 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
     ``uniform_grid``: ``t`` was built uniform, so uniform to its float resolution counts as uniform.
     A model whose effects change during the ride (:mod:`~moto_vib_ros.model.regimes`) is integrated regime
     by regime, each from the state the one before ends in; ``ride_start_s`` is the time [s] its ``from_s``
-    counts from (default ``t[0]``). ``u_before``: the driving inputs one step before ``t[0]`` (an integration
-    continued from ``x0``: the element laws see the inputs' slope of the step ending at ``t[0]``, as they
-    would have uninterrupted); without it the inputs start at rest.
+    counts from (default ``t[0]``). ``u_before``: the driving inputs one step before ``t[0]``, every column
+    of the drive (a rear road too), for an integration continued from ``x0``: the element laws see the
+    inputs' slope of the step ending at ``t[0]``, as they would have uninterrupted; without it the inputs
+    start at rest.
     """
     if model.timed:
         return _simulate_regimes(model, t, u, outputs, realisation, max_step_s, x0, speed_m_s, uniform_grid,
