@@ -186,6 +186,8 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
         if front.shape == t_arr.shape:
             u = np.column_stack([front, InputTransform(model).rear_from_front(t_arr, front, speed_m_s)])
     t, u = check_inputs(t, u, real.n_drive)
+    if u_before is not None and np.size(u_before) != u.shape[1]:
+        raise MotoVibError(f"u_before: {np.size(u_before)} values; expected {u.shape[1]}, one per drive column")
     if real.is_linear:
         return simulate(real.ss, t, real.full_inputs(t, u), x0=x0, uniform_grid=uniform_grid)
     dt = uniform_step(t, float_resolution=uniform_grid, rel_tol=1e-6)
@@ -202,7 +204,7 @@ def simulate_model(model: Model, t: np.ndarray, u: np.ndarray, outputs: Sequence
         return SimulationResult(t, res.y[::nsub], res.output_names, res.final_state)
     U_before = None
     if u_before is not None:  # on the last sub-step before t[0] (FOH: the inputs linear over the step)
-        u0, ub = uf[0], np.asarray(u_before, float).reshape(uf.shape[1])
+        u0, ub = uf[0], np.asarray(u_before, float).reshape(-1)
         U_before = real.full_inputs(tf[:1] - dt / nsub, (u0 - (u0 - ub) / nsub)[None, :])[0]
     return _simulate_feedback(real, t, tf, U, nsub, x_init, U_before)
 

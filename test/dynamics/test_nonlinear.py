@@ -167,3 +167,18 @@ def test_the_test_plants_compiled_rk4_loop_is_its_python_loop(laws, monkeypatch)
     for key in ("seat", "head", "force"):
         scale = np.max(np.abs(slow[key]))
         assert scale > 0 and np.max(np.abs(fast[key] - slow[key])) <= 1e-10 * scale, key
+
+
+def test_a_continued_integration_takes_the_inputs_before_it_one_per_drive_column():
+    """``u_before`` (the drive one step before ``t[0]``) must hold every drive column: a front road alone with
+    a rear from the model's input stage is refused in one line, naming the argument and what was expected."""
+    from moto_vib_ros.errors import MotoVibError
+
+    model = load_model().with_effects(AsymmetricDamping("rear_suspension", 2000.0, 7000.0))
+    t = np.arange(0.0, 2.0, 1.0 / 1600.0)
+    u = 0.01 * np.sin(2 * np.pi * 3.0 * t)
+    with pytest.raises(MotoVibError, match=r"u_before: 1 values; expected 2, one per drive column"):
+        simulate_model(model, t, u, u_before=np.array([0.0]))
+    # at rest before t[0], the slope into it zero: the same as no u_before
+    both = np.column_stack([u, u])
+    np.testing.assert_array_equal(simulate_model(model, t, both, u_before=both[0]).y, simulate_model(model, t, both).y)
