@@ -569,14 +569,17 @@ def test_a_head_imu_in_g_is_a_warn_in_diagnostics_while_the_ride_runs(tmp_path):
         rp = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(bag), "--rate", "2",
                              "--duration", "20"], env=env, capture_output=True, text=True, timeout=120, check=False)
         assert rp.returncode == 0, rp.stderr
-        time.sleep(1.0)
+        time.sleep(3.5)
     finally:
         out = stop_node(node)
     assert node.returncode == 0 and "Traceback" not in out, out
-    last = {st.name: st for st in [m for _, _, _, m in read_messages(rec, [T.DIAGNOSTICS])][-1].status}
-    head, seat = last[f"moto_vib: input {T.IMU_HEAD}"], last[f"moto_vib: input {T.IMU_SEAT}"]
-    assert head.level == 1 and "as an IMU in g" in head.message, head
-    assert "expected" not in seat.message, seat
+    # each input's statuses while it streamed (after the replay ends its inputs go stale, as they should)
+    msgs = [{st.name: st for st in m.status} for _, _, _, m in read_messages(rec, [T.DIAGNOSTICS])]
+    heads = [d[f"moto_vib: input {T.IMU_HEAD}"] for d in msgs if f"moto_vib: input {T.IMU_HEAD}" in d]
+    seats = [d[f"moto_vib: input {T.IMU_SEAT}"] for d in msgs if f"moto_vib: input {T.IMU_SEAT}" in d]
+    live = [st for st in heads if not st.message.startswith("stale")]
+    assert live and live[-1].level == 1 and "as an IMU in g" in live[-1].message, live[-1:] or heads[-1:]
+    assert seats and not any("expected" in st.message for st in seats), [st.message for st in seats]
 
 
 LISTENER = textwrap.dedent("""
