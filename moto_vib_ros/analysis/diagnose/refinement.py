@@ -4,10 +4,14 @@ its parameters' 95 % intervals.
 The residual is the band-passed, per-comparison normalised difference of measurement and prediction on
 a span of the training part (every 4th sample: the band ends at 20 Hz). Intervals come from a
 cluster-robust ("sandwich") covariance over 3 s blocks of the ride,
-``(J'J)^-1 (sum_b J_b' r_b r_b' J_b) (J'J)^-1``: the linearised form of a block bootstrap over ride
-segments. It needs one Jacobian (no refits), and unlike ``s^2 (J'J)^-1`` it does not assume the residual
+``(J'J)^-1 (sum_b J_b' r~_b r~_b' J_b) (J'J)^-1``, with each block's residual ``r~_b = (I - H_bb)^-1 r_b`` as
+if the block were left out of the fit (CR3, the linearised jackknife over ride segments: Bell & McCaffrey
+2002). It needs one Jacobian (no refits), and unlike ``s^2 (J'J)^-1`` it does not assume the residual
 white - the band-passed residual is correlated over ~1/0.5 Hz = 2 s, and any effect not yet in the model
-is left in it. The quantile is Student's t with (blocks - 1) degrees of freedom.
+is left in it. The plain sandwich (``r_b``) under-covers where a few blocks carry a parameter (a clock rate's
+information sits in the fit span's end blocks: 77-85 % of intervals held the truth over 50 noise seeds; 92 %
+with CR3). The quantile is Student's t with each parameter's Satterthwaite degrees of freedom
+(:func:`block_dof`), at most blocks - 1.
 
 The model is driven by *measured* inputs (the road profile, the seat IMU), whose sensor noise biases a
 least-squares fit (errors in variables: a profilometer's 0.2 mm floor made a 30 kN/m element 1.7 % softer
@@ -53,6 +57,7 @@ from moto_vib_ros.model.effects import Effect, Stage
 from moto_vib_ros.model.realisation import InputTransform, element_ends, linear_part
 
 BLOCK_S = INTERVAL_BLOCK_S
+CR3_MAX_LEVERAGE = 0.95
 
 
 def effect_paths(ctx: Context, effect: Effect) -> tuple[Path, ...]:
@@ -219,7 +224,7 @@ class Intervals:
     low: np.ndarray
     high: np.ndarray
     cov: np.ndarray  # of the physical parameters (delta method)
-    dof: int
+    block_gram: np.ndarray  # (blocks, p, p): each block's weights' Gram, for a contrast's degrees of freedom
     derived: dict[str, list[float]] = field(default_factory=dict)  # of parameters derived from fitted ones
 
     def as_dict(self) -> dict[str, list[float]]:
@@ -234,7 +239,8 @@ class Intervals:
         """Whether the interval of ``sum a_i p_i`` contains ``x``."""
         v = np.array([a.get(k, 0.0) for k in self.names])
         est = float(v @ self.value)
-        half = stats.t.ppf(0.5 + LEVEL / 2, self.dof) * math.sqrt(max(float(v @ self.cov @ v), 0.0))
+        dof = block_dof(self.block_gram, v[:, None])[0]
+        half = stats.t.ppf(0.5 + LEVEL / 2, dof) * math.sqrt(max(float(v @ self.cov @ v), 0.0))
         return est - half <= x <= est + half
 
 
@@ -248,6 +254,29 @@ def parameter_intervals(ctx: Context, effect: Effect, span_s: float, extra_cov_z
     ``ctx.model`` held fixed; ``extra_cov_z`` (e.g. the SIMEX correction's) is added in the effect's fit
     space (its scaling moves by the correction, a few per cent: neglected)."""
     return joint_parameter_intervals(ctx, (effect,), span_s, extra_cov_z)[0]
+
+
+def block_dof(gram: np.ndarray, contrasts: np.ndarray) -> np.ndarray:
+    """Satterthwaite degrees of freedom of the block sandwich's variance of each contrast (a column of
+    ``contrasts``): ``(sum_b w_b)^2 / sum_b w_b^2`` with ``w_b = c' gram_b c`` the block's share of the variance
+    under equal noise (Bell & McCaffrey 2002; Imbens & Kolesar 2016). Blocks - 1 when the blocks share a
+    parameter's information equally; fewer when a few blocks carry it (a clock rate, by its end blocks)."""
+    w = np.einsum("ip,bpq,iq->bi", contrasts.T, gram, contrasts.T)
+    dof = np.sum(w, axis=0) ** 2 / np.maximum(np.sum(w**2, axis=0), 1e-300)
+    return np.clip(dof, 1.0, max(gram.shape[0] - 1, 1))
+
+
+def left_out_score(A: np.ndarray, bread: np.ndarray, J_b: np.ndarray, r_b: np.ndarray) -> np.ndarray:
+    """Block ``b``'s score ``J_b' (I - H_bb)^-1 r_b`` with its residual as if the block were left out of the fit
+    (CR3, the jackknife's linear form: Bell & McCaffrey 2002), by Woodbury ``A (A - J_b' J_b)^-1 J_b' r_b``
+    (``A = J' J``). A block that carries nearly all of some parameter's information (leverage above
+    CR3_MAX_LEVERAGE) keeps its plain score ``J_b' r_b``: left out, that parameter is not determined."""
+    A_b = J_b.T @ J_b
+    s_b = J_b.T @ r_b
+    leverage = float(np.max(np.linalg.eigvals(bread @ A_b).real, initial=0.0))
+    if leverage >= CR3_MAX_LEVERAGE:
+        return s_b
+    return A @ np.linalg.lstsq(A - A_b, s_b, rcond=None)[0]  # least squares: a parameter no residual sees
 
 
 # Long: the Jacobian, the block-diagonal map to physical units and the sandwich are one computation.
@@ -284,21 +313,24 @@ def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s:
                     X[row, jf] = kind_of(eff).phase_per_freq(eff, t_ref) * X[jf, jf]  # type: ignore[misc]
     blocks = prob.blocks()
     g = int(blocks.max()) + 1
-    bread = np.linalg.pinv(J.T @ J)
-    scores = np.zeros((g, z0.size))
-    np.add.at(scores, blocks, J * r0[:, None])
+    A = J.T @ J
+    bread = np.linalg.pinv(A)
+    scores = np.array([left_out_score(A, bread, J[blocks == b], r0[blocks == b]) for b in range(g)])
     # not centred: at a noise-corrected point the scores' shared mean adds about d d' / blocks to the covariance
     # (d the correction), an allowance for the extrapolation's error that grows with the correction (centred,
     # untuned batch 2's neck came out k x 1.014 [1.002, 1.025] beside its damping, true k x 1)
-    meat = scores.T @ scores * g / max(g - 1, 1)
+    meat = scores.T @ scores
     cov_z = bread @ meat @ bread
     if extra_cov_z is not None:  # of the stacked fit space (e.g. a SIMEX correction's)
         cov_z = cov_z + extra_cov_z
-    q = stats.t.ppf(0.5 + LEVEL / 2, max(g - 1, 1))
+    G = [J[blocks == b] @ bread @ X.T for b in range(g)]  # each block's sample weights on the physical values
+    gram = np.array([Gb.T @ Gb for Gb in G])
+    qs = stats.t.ppf(0.5 + LEVEL / 2, block_dof(gram, np.eye(z0.size)))
     sd_z = np.sqrt(np.maximum(np.diag(cov_z), 0.0))
     x0 = np.concatenate([fit_space.vector(e) for e in build(z0)])
     low, high = np.empty(z0.size), np.empty(z0.size)
     for j in range(z0.size):
+        q = qs[j]
         i = int(np.searchsorted(cuts, j, side="right")) - 1
         own = np.abs(X[j]) > 1e-12 * max(np.abs(X[j]).max(), 1e-300)
         circular = effects[i].PARAMETERS[fit_space.fitted_parameters(effects[i])[j - cuts[i]]].circular
@@ -314,8 +346,8 @@ def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s:
             if circular and q * sd >= math.pi:
                 low[j], high[j] = x0[j] - math.pi, x0[j] + math.pi  # undetermined: any phase
     cov_x = X @ cov_z @ X.T
-    return [Intervals(fit_space.fitted_parameters(e), x0[a:b], low[a:b], high[a:b], cov_x[a:b, a:b], max(g - 1, 1))
-            for e, a, b in zip(effects, cuts[:-1], cuts[1:], strict=True)]
+    return [Intervals(fit_space.fitted_parameters(e), x0[a:b], low[a:b], high[a:b], cov_x[a:b, a:b],
+                      gram[:, a:b, a:b]) for e, a, b in zip(effects, cuts[:-1], cuts[1:], strict=True)]
 
 
 def simex_correct(ctx: Context, effect: Effect, span_s: float, element_laws: bool | None = None

@@ -19,7 +19,8 @@ from moto_vib_ros.model.effects.element_change import ElementChange
 def _iv(values: dict[str, tuple[float, float, float]]) -> Intervals:
     names = tuple(values)
     v, lo, hi = (np.array([values[k][i] for k in names]) for i in range(3))
-    return Intervals(names, v, lo, hi, np.diag(((hi - lo) / 3.92) ** 2), dof=20)
+    equal_blocks = np.ones((21, len(names), len(names)))  # 20 degrees of freedom
+    return Intervals(names, v, lo, hi, np.diag(((hi - lo) / 3.92) ** 2), block_gram=equal_blocks)
 
 
 def test_a_stiffness_factor_at_its_upper_bound_is_refused():
