@@ -40,6 +40,7 @@ from moto_vib_ros.analysis.diagnose.context import Context
 from moto_vib_ros.analysis.diagnose.kinds import kind_of
 from moto_vib_ros.analysis.diagnose.residuals import Split, measured, predict
 from moto_vib_ros.analysis.diagnose.settings import (
+    CR3_MAX_LEVERAGE,
     FIT_NFEV,
     FIT_SPAN_S,
     INTERVAL_BLOCK_S,
@@ -57,7 +58,6 @@ from moto_vib_ros.model.effects import Effect, Stage
 from moto_vib_ros.model.realisation import InputTransform, element_ends, linear_part
 
 BLOCK_S = INTERVAL_BLOCK_S
-CR3_MAX_LEVERAGE = 0.95
 
 
 def effect_paths(ctx: Context, effect: Effect) -> tuple[Path, ...]:

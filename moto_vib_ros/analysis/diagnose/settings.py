@@ -41,6 +41,7 @@ MIN_FACTOR = 0.05  # a first-order change of a mass or an element below -95 % is
 # Intervals and the input-noise correction (refinement.py)
 LEVEL = 0.95  # of every interval
 INTERVAL_BLOCK_S = 3.0  # the residual's correlation time is ~2 s (the band's low edge): blocks a little longer
+CR3_MAX_LEVERAGE = 0.95  # a block holding more of a parameter's information keeps its plain sandwich score
 SUB = 4  # least squares on every 4th sample of the 400 Hz grid: 100 Hz, five times the band's upper edge
 SIMEX_SCALES = (1.0, 2.0)  # added input noise variance, in units of the measured floor
 SIMEX_REPLICATES = 4
