@@ -6,7 +6,9 @@ child process of its own (wall time best of ``--repeats``, peak resident memory 
 
 * baseline: ``pandas.read_csv(file)`` (the C parser; a table of floats and nothing else);
 * ``read_table``: the import's parse of the wanted columns (pyarrow's CSV reader when installed);
-* ``import_files``: the whole import, a rosbag2 MCAP bag of 18 M contract messages (zstd chunks).
+* ``import_files``: the whole import, a rosbag2 MCAP bag of 18 M contract messages (zstd chunks);
+* the floor under it: zstd at the import's level and threads of that bag's chunks alone (each chunk read and
+  decompressed first, untimed): what writing these messages compressed costs whatever lays them out.
 
     python benchmarks/bench_import.py [--minutes 60] [--repeats 2] [--cache DIR]
 """
@@ -37,6 +39,7 @@ RATE_HZ = 1000.0
 CHILD = """
 import json, resource, shutil, sys, time
 what, path, mapping, out = sys.argv[1:5]
+extra = {{}}
 t0 = time.perf_counter()
 if what == "pandas":
     import pandas as pd
@@ -44,12 +47,30 @@ if what == "pandas":
 elif what == "read_table":
     from moto_vib_ros.recording.lab_formats import read_table
     read_table(path, {columns!r})
+elif what == "floor":
+    from pathlib import Path
+    import zstandard
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+    from moto_vib_ros.recording.mcap_blocks import _zstd
+    wall, raw = 0.0, 0
+    for f in sorted(Path(out).glob("*.mcap")):
+        with open(f, "rb") as fh:
+            for rec in StreamReader(fh, emit_chunks=True).records:
+                if isinstance(rec, Chunk) and rec.compression == "zstd":
+                    data = zstandard.ZstdDecompressor().decompress(rec.data, max_output_size=rec.uncompressed_size)
+                    raw += len(data)
+                    t0 = time.perf_counter()
+                    _zstd().compress(data)
+                    wall += time.perf_counter() - t0
+    t0 = time.perf_counter() - wall
+    extra["raw_gb"] = raw / 1e9
 else:
     from moto_vib_ros.recording.lab_import import import_files, load_mapping
     shutil.rmtree(out, ignore_errors=True)
     import_files([path], [load_mapping(mapping)], out)
 wall = time.perf_counter() - t0
-print(json.dumps({{"wall_s": wall, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}}))
+print(json.dumps({{"wall_s": wall, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, **extra}}))
 """
 
 
@@ -74,7 +95,7 @@ def measure(what: str, path: Path, mapping: Path, out: Path, repeats: int) -> di
         done = subprocess.run([sys.executable, "-c", CHILD.format(columns=COLUMNS), what, str(path), str(mapping),
                                str(out)], capture_output=True, text=True, check=True)
         runs.append(json.loads(done.stdout.strip().splitlines()[-1]))
-    return {"wall_s": min(r["wall_s"] for r in runs), "peak_mb": max(r["peak_mb"] for r in runs)}
+    return {**runs[0], "wall_s": min(r["wall_s"] for r in runs), "peak_mb": max(r["peak_mb"] for r in runs)}
 
 
 def main() -> None:
@@ -99,6 +120,10 @@ def main() -> None:
               f"{r['wall_s'] / base['wall_s']:5.2f}x pandas.read_csv")
     size = sum(f.stat().st_size for f in out.iterdir())
     print(f"  bag: {size / 1e6:.0f} MB")
+    floor = measure("floor", path, mapping, out, 1)
+    print(f"  zstd of its chunks {floor['wall_s']:6.2f} s  = {floor['wall_s'] / base['wall_s']:5.2f}x pandas.read_csv "
+          f"({floor['raw_gb']:.2f} GB of records: the floor of writing them compressed; the import "
+          f"{r['wall_s'] / floor['wall_s']:.2f}x that floor)")
 
 
 if __name__ == "__main__":
