@@ -240,7 +240,7 @@ def test_single_outlier_stamps_are_rejected_not_obeyed(outlier):
 @pytest.mark.parametrize("mode", ["road", "imu_seat", "imu_axles"])
 def test_a_sample_a_day_later_costs_no_memory_in_any_mode(mode):
     """A stamp a day later - alone, then continued - never makes work or memory grow with the stamp
-    difference (the spectrum resamplers used to fill the whole gap): bounded by configuration."""
+    difference (a spectrum resampler filling the whole gap would): bounded by configuration."""
     import tracemalloc
 
     drivers = {"road": [T.ROAD_FRONT, T.ROAD_REAR], "imu_seat": [T.IMU_SEAT],

@@ -155,7 +155,7 @@ def _chunk_spans(data: bytes) -> list[tuple[int, int]]:
 
 def test_a_ten_percent_truncation_keeps_the_cut_chunk(tmp_path):
     """A file of one large chunk (a 4 MB writer chunk, zstd) cut 10 % before its end: the whole messages
-    of the cut chunk are kept (the chunk used to be dropped whole, leaving 0 messages)."""
+    of the cut chunk are kept, not the chunk dropped whole (which would leave 0 messages)."""
     from mcap.writer import CompressionType, Writer
 
     from moto_vib_ros.recording.bagio import TYPESTORE
