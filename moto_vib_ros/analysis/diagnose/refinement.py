@@ -231,6 +231,11 @@ class Intervals:
         out = {k: [_round(lo), _round(hi)] for k, lo, hi in zip(self.names, self.low, self.high, strict=True)}
         return {**out, **self.derived}
 
+    def sd(self) -> np.ndarray:
+        """Each parameter's standard error as its interval states it: the half-width over its own t quantile."""
+        q = stats.t.ppf(0.5 + LEVEL / 2, block_dof(self.block_gram, np.eye(len(self.names))))
+        return (self.high - self.low) / (2 * q)
+
     def contains(self, name: str, x: float) -> bool:
         i = self.names.index(name)
         return bool(self.low[i] <= x <= self.high[i])

@@ -84,8 +84,9 @@ def _window_context(ride: Ride, model: Model, start_s: float, length_s: float, f
     return Context(model, data, split, scorer, measured(model, data, fit.stop), predict(model, data, fit.stop))
 
 
-def _track(label: str, name: str, t: np.ndarray, x: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> ParameterTrack:
-    sd = np.maximum((hi - lo) / (2 * 1.959964), 1e-12 * np.maximum(np.abs(x), 1e-300))
+def _track(label: str, name: str, t: np.ndarray, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, sd: np.ndarray
+           ) -> ParameterTrack:
+    sd = np.maximum(sd, 1e-12 * np.maximum(np.abs(x), 1e-300))
     w = 1 / sd**2
     mean = float(np.sum(w * x) / np.sum(w))
     chi2 = float(np.sum(((x - mean) / sd) ** 2))
@@ -134,7 +135,7 @@ def parameter_tracks(ride: Ride, base: Model, added: tuple[Effect, ...], fs: flo
     if n < 2:
         return []
     length = (t1 - t0) / n
-    rows: list[tuple[float, list[tuple[float, float, float]]]] = []
+    rows: list[tuple[float, list[tuple[float, float, float, float]]]] = []
     current = added
     for i in range(n):
         try:
@@ -143,8 +144,8 @@ def parameter_tracks(ride: Ride, base: Model, added: tuple[Effect, ...], fs: flo
             continue  # a window some stream does not cover: no point there
         fitted, extra, span_s = _fitted_on_window(ctx, current)
         ivs = joint_parameter_intervals(ctx, fitted, span_s, extra)
-        vals = [(float(v), float(a), float(b)) for iv in ivs for v, a, b in zip(iv.value, iv.low, iv.high,
-                                                                                  strict=True)]
+        vals = [(float(v), float(a), float(b), float(e)) for iv in ivs
+                for v, a, b, e in zip(iv.value, iv.low, iv.high, iv.sd(), strict=True)]
         rows.append((t0 + i * length + WARMUP_S + 0.5 * span_s, vals))
         current = tuple(fit_space.with_fitted(e, f, ctx.data.speed) for e, f in zip(current, fitted, strict=True))
     if len(rows) < 2:
@@ -153,6 +154,6 @@ def parameter_tracks(ride: Ride, base: Model, added: tuple[Effect, ...], fs: flo
     t = np.array([r[0] for r in rows])
     out = []
     for j, (label, k) in enumerate(names):
-        x, lo, hi = (np.array([r[1][j][c] for r in rows]) for c in range(3))
-        out.append(_track(label, k, t, x, lo, hi))
+        x, lo, hi, sd = (np.array([r[1][j][c] for r in rows]) for c in range(4))
+        out.append(_track(label, k, t, x, lo, hi, sd))
     return out

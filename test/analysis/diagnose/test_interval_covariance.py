@@ -99,3 +99,16 @@ def test_a_slopes_interval_covers_over_block_correlated_noise():
     print(f"\nSLOPE COVERAGE of {n}: {hits}")
     assert hits["cr3"] / n >= 0.93, hits
     assert hits["plain"] / n < 0.93, hits
+
+
+def test_an_intervals_standard_error_is_its_half_width_over_its_own_quantile():
+    from moto_vib_ros.analysis.diagnose.refinement import Intervals
+
+    gram = np.ones((8, 2, 2))
+    gram[0, 1, 1] = 20.0  # the second parameter's information sits mostly in one block: few degrees of freedom
+    dof = block_dof(gram, np.eye(2))
+    assert dof[0] == 7.0 and dof[1] < 3.0
+    value, se = np.array([1.0, 300.0]), np.array([0.01, 5.0])
+    half = stats.t.ppf(0.975, dof) * se
+    iv = Intervals(("a", "b"), value, value - half, value + half, np.diag(se**2), gram)
+    np.testing.assert_allclose(iv.sd(), se, rtol=1e-12)
