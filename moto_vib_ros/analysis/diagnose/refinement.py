@@ -39,8 +39,8 @@ from moto_vib_ros.analysis.diagnose.comparisons import Comparison, Path
 from moto_vib_ros.analysis.diagnose.context import Context
 from moto_vib_ros.analysis.diagnose.kinds import kind_of
 from moto_vib_ros.analysis.diagnose.residuals import Split, measured, predict
+from moto_vib_ros.analysis.diagnose.sandwich import block_dof, left_out_score
 from moto_vib_ros.analysis.diagnose.settings import (
-    CR3_MAX_LEVERAGE,
     FIT_NFEV,
     FIT_SPAN_S,
     INTERVAL_BLOCK_S,
@@ -259,29 +259,6 @@ def parameter_intervals(ctx: Context, effect: Effect, span_s: float, extra_cov_z
     ``ctx.model`` held fixed; ``extra_cov_z`` (e.g. the SIMEX correction's) is added in the effect's fit
     space (its scaling moves by the correction, a few per cent: neglected)."""
     return joint_parameter_intervals(ctx, (effect,), span_s, extra_cov_z)[0]
-
-
-def block_dof(gram: np.ndarray, contrasts: np.ndarray) -> np.ndarray:
-    """Satterthwaite degrees of freedom of the block sandwich's variance of each contrast (a column of
-    ``contrasts``): ``(sum_b w_b)^2 / sum_b w_b^2`` with ``w_b = c' gram_b c`` the block's share of the variance
-    under equal noise (Bell & McCaffrey 2002; Imbens & Kolesar 2016). Blocks - 1 when the blocks share a
-    parameter's information equally; fewer when a few blocks carry it (a clock rate, by its end blocks)."""
-    w = np.einsum("ip,bpq,iq->bi", contrasts.T, gram, contrasts.T)
-    dof = np.sum(w, axis=0) ** 2 / np.maximum(np.sum(w**2, axis=0), 1e-300)
-    return np.clip(dof, 1.0, max(gram.shape[0] - 1, 1))
-
-
-def left_out_score(A: np.ndarray, bread: np.ndarray, J_b: np.ndarray, r_b: np.ndarray) -> np.ndarray:
-    """Block ``b``'s score ``J_b' (I - H_bb)^-1 r_b`` with its residual as if the block were left out of the fit
-    (CR3, the jackknife's linear form: Bell & McCaffrey 2002), by Woodbury ``A (A - J_b' J_b)^-1 J_b' r_b``
-    (``A = J' J``). A block that carries nearly all of some parameter's information (leverage above
-    CR3_MAX_LEVERAGE) keeps its plain score ``J_b' r_b``: left out, that parameter is not determined."""
-    A_b = J_b.T @ J_b
-    s_b = J_b.T @ r_b
-    leverage = float(np.max(np.linalg.eigvals(bread @ A_b).real, initial=0.0))
-    if leverage >= CR3_MAX_LEVERAGE:
-        return s_b
-    return A @ np.linalg.lstsq(A - A_b, s_b, rcond=None)[0]  # least squares: a parameter no residual sees
 
 
 # Long: the Jacobian, the block-diagonal map to physical units and the sandwich are one computation.

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal, stats
 
-from moto_vib_ros.analysis.diagnose.refinement import block_dof, left_out_score
+from moto_vib_ros.analysis.diagnose.sandwich import block_dof, left_out_score
 
 
 def _design(rng: np.random.Generator, blocks: int = 8, per_block: int = 40) -> tuple[np.ndarray, np.ndarray]:
