@@ -47,29 +47,28 @@ if what == "pandas":
 elif what == "read_table":
     from moto_vib_ros.recording.lab_formats import read_table
     read_table(path, {columns!r})
-elif what == "floor":
+elif what == "floor":  # only the compression is timed
     from pathlib import Path
-    import zstandard
     from mcap.records import Chunk
     from mcap.stream_reader import StreamReader
     from moto_vib_ros.recording.mcap_blocks import _zstd
-    wall, raw = 0.0, 0
+    from moto_vib_ros.recording.salvage import _decompress
+    spent, raw = 0.0, 0
     for f in sorted(Path(out).glob("*.mcap")):
         with open(f, "rb") as fh:
             for rec in StreamReader(fh, emit_chunks=True).records:
                 if isinstance(rec, Chunk) and rec.compression == "zstd":
-                    data = zstandard.ZstdDecompressor().decompress(rec.data, max_output_size=rec.uncompressed_size)
+                    data = _decompress(rec.compression, rec.data, rec.uncompressed_size, True)
                     raw += len(data)
-                    t0 = time.perf_counter()
+                    t1 = time.perf_counter()
                     _zstd().compress(data)
-                    wall += time.perf_counter() - t0
-    t0 = time.perf_counter() - wall
+                    spent += time.perf_counter() - t1
     extra["raw_gb"] = raw / 1e9
 else:
     from moto_vib_ros.recording.lab_import import import_files, load_mapping
     shutil.rmtree(out, ignore_errors=True)
     import_files([path], [load_mapping(mapping)], out)
-wall = time.perf_counter() - t0
+wall = spent if what == "floor" else time.perf_counter() - t0
 print(json.dumps({{"wall_s": wall, "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, **extra}}))
 """
 
