@@ -569,7 +569,7 @@ def test_a_head_imu_in_g_is_a_warn_in_diagnostics_while_the_ride_runs(tmp_path):
         rp = subprocess.run([sys.executable, "-m", "moto_vib_ros", "replay", str(bag), "--rate", "2",
                              "--duration", "20"], env=env, capture_output=True, text=True, timeout=120, check=False)
         assert rp.returncode == 0, rp.stderr
-        time.sleep(3.5)
+        time.sleep(3.5)  # past stale_after_s (2 s): the last status is stale, the check reads the live ones
     finally:
         out = stop_node(node)
     assert node.returncode == 0 and "Traceback" not in out, out
