@@ -297,7 +297,13 @@ def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s:
     g = int(blocks.max()) + 1
     A = J.T @ J
     bread = np.linalg.pinv(A)
-    scores = np.array([left_out_score(A, bread, J[blocks == b], r0[blocks == b]) for b in range(g)])
+    XB = X @ bread  # each block's score weighs on the physical values through this
+    scores, gram = np.empty((g, z0.size)), np.empty((g, z0.size, z0.size))
+    for b in range(g):
+        J_b, r_b = J[blocks == b], r0[blocks == b]
+        A_b = J_b.T @ J_b
+        scores[b] = left_out_score(A, bread, A_b, J_b.T @ r_b)
+        gram[b] = XB @ A_b @ XB.T  # the Gram of the block's sample weights on the physical values
     # not centred: at a noise-corrected point the scores' shared mean adds about d d' / blocks to the covariance
     # (d the correction), an allowance for the extrapolation's error that grows with the correction (centred,
     # untuned batch 2's neck came out k x 1.014 [1.002, 1.025] beside its damping, true k x 1)
@@ -305,8 +311,6 @@ def joint_parameter_intervals(ctx: Context, effects: tuple[Effect, ...], span_s:
     cov_z = bread @ meat @ bread
     if extra_cov_z is not None:  # of the stacked fit space (e.g. a SIMEX correction's)
         cov_z = cov_z + extra_cov_z
-    G = [J[blocks == b] @ bread @ X.T for b in range(g)]  # each block's sample weights on the physical values
-    gram = np.array([Gb.T @ Gb for Gb in G])
     qs = stats.t.ppf(0.5 + LEVEL / 2, block_dof(gram, np.eye(z0.size)))
     sd_z = np.sqrt(np.maximum(np.diag(cov_z), 0.0))
     x0 = np.concatenate([fit_space.vector(e) for e in build(z0)])

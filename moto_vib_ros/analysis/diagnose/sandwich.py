@@ -21,13 +21,12 @@ def block_dof(gram: np.ndarray, contrasts: np.ndarray) -> np.ndarray:
     return np.clip(dof, 1.0, max(gram.shape[0] - 1, 1))
 
 
-def left_out_score(A: np.ndarray, bread: np.ndarray, J_b: np.ndarray, r_b: np.ndarray) -> np.ndarray:
+def left_out_score(A: np.ndarray, bread: np.ndarray, A_b: np.ndarray, s_b: np.ndarray) -> np.ndarray:
     """Block ``b``'s score ``J_b' (I - H_bb)^-1 r_b`` with its residual as if the block were left out of the fit
-    (CR3, the jackknife's linear form: Bell & McCaffrey 2002), by Woodbury ``A (A - J_b' J_b)^-1 J_b' r_b``
-    (``A = J' J``). A block that carries nearly all of some parameter's information (leverage above
-    CR3_MAX_LEVERAGE) keeps its plain score ``J_b' r_b``: left out, that parameter is not determined."""
-    A_b = J_b.T @ J_b
-    s_b = J_b.T @ r_b
+    (CR3, the jackknife's linear form: Bell & McCaffrey 2002), by Woodbury ``A (A - A_b)^-1 s_b`` from the
+    block's Gram ``A_b = J_b' J_b`` and plain score ``s_b = J_b' r_b`` (``A = J' J``, ``bread`` its
+    pseudo-inverse). A block that carries nearly all of some parameter's information (leverage above
+    CR3_MAX_LEVERAGE) keeps its plain score: left out, that parameter is not determined."""
     leverage = float(np.max(np.linalg.eigvals(bread @ A_b).real, initial=0.0))
     if leverage >= CR3_MAX_LEVERAGE:
         return s_b

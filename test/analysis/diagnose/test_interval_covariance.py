@@ -17,6 +17,11 @@ def _design(rng: np.random.Generator, blocks: int = 8, per_block: int = 40) -> t
     return J, np.arange(t.size) // per_block
 
 
+def _block(J: np.ndarray, r: np.ndarray, sel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A block's Gram ``J_b' J_b`` and plain score ``J_b' r_b``."""
+    return J[sel].T @ J[sel], J[sel].T @ r[sel]
+
+
 def test_the_left_out_score_is_the_refit_without_the_block():
     rng = np.random.default_rng(3)
     J, b = _design(rng)
@@ -28,7 +33,7 @@ def test_the_left_out_score_is_the_refit_without_the_block():
     for k in range(b.max() + 1):
         keep = b != k
         beta_k = np.linalg.lstsq(J[keep], y[keep], rcond=None)[0]
-        np.testing.assert_allclose(bread @ left_out_score(A, bread, J[~keep], r[~keep]), beta - beta_k,
+        np.testing.assert_allclose(bread @ left_out_score(A, bread, *_block(J, r, ~keep)), beta - beta_k,
                                    rtol=1e-9, atol=1e-12)
 
 
@@ -40,7 +45,7 @@ def test_a_block_that_alone_holds_a_parameter_keeps_its_plain_score():
     A = J.T @ J
     bread = np.linalg.inv(A)
     sel = b == 0
-    np.testing.assert_array_equal(left_out_score(A, bread, J[sel], r[sel]), J[sel].T @ r[sel])
+    np.testing.assert_array_equal(left_out_score(A, bread, *_block(J, r, sel)), J[sel].T @ r[sel])
 
 
 def test_a_parameter_no_residual_sees_leaves_the_others_scores_as_without_it():
@@ -50,8 +55,8 @@ def test_a_parameter_no_residual_sees_leaves_the_others_scores_as_without_it():
     seen = J[:, :2]
     blind = np.column_stack([seen, np.zeros(J.shape[0])])  # a parameter the residual does not depend on
     A, A_blind = seen.T @ seen, blind.T @ blind
-    score = left_out_score(A, np.linalg.inv(A), seen[b == 1], r[b == 1])
-    score_blind = left_out_score(A_blind, np.linalg.pinv(A_blind), blind[b == 1], r[b == 1])
+    score = left_out_score(A, np.linalg.inv(A), *_block(seen, r, b == 1))
+    score_blind = left_out_score(A_blind, np.linalg.pinv(A_blind), *_block(blind, r, b == 1))
     np.testing.assert_allclose(score_blind[:2], score, rtol=1e-9)
     assert score_blind[2] == 0.0
 
@@ -91,7 +96,7 @@ def test_a_slopes_interval_covers_over_block_correlated_noise():
         y = J @ np.array([0.0, 1.0]) + e
         beta = bread @ J.T @ y
         r = y - J @ beta
-        s3 = np.array([left_out_score(A, bread, J[b == k], r[b == k]) for k in range(g)])
+        s3 = np.array([left_out_score(A, bread, *_block(J, r, b == k)) for k in range(g)])
         s1 = np.array([J[b == k].T @ r[b == k] for k in range(g)])
         for name, s, q in (("cr3", s3, q_slope), ("plain", s1 * np.sqrt(g / (g - 1)), q_plain)):
             sd = np.sqrt((bread @ s.T @ s @ bread)[1, 1])
