@@ -372,7 +372,21 @@ BURST = _road_publisher("burst_publisher", 6000) + textwrap.dedent("""
         m.point.z = 1e-3 * math.sin(2 * math.pi * 2.0 * k * 1e-3) + 4e-4 * math.sin(2 * math.pi * 11.0 * k * 1e-3)
         pub.publish(m)
     print("sent", flush=True)
-    time.sleep(3.0)
+    # ends once the node holds every sample and its /diagnostics count them taken (not after a fixed wait,
+    # which a busy machine outlasts)
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.duration import Duration
+    pub.wait_for_all_acked(Duration(seconds=60))
+    taken = [0]
+    def on_diagnostics(msg):
+        for st in msg.status:
+            if st.name == "moto_vib: input /road/front":
+                taken[0] = max([taken[0]] + [int(v.value) for v in st.values if v.key == "accepted"])
+    node.create_subscription(DiagnosticArray, "/diagnostics", on_diagnostics, 10)
+    deadline = time.monotonic() + 60.0
+    while taken[0] < n and time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.2)
+    print("taken", taken[0], flush=True)
 """)
 
 
@@ -386,11 +400,12 @@ def test_a_burst_stepped_in_blocks_equals_the_batch_model(tmp_path):
     pub = subprocess.Popen([sys.executable, "-c", BURST, "6000"], env=env, stdout=subprocess.PIPE, text=True)
     try:
         assert pub.stdout.readline().strip() == "sent"
-        pub.wait(timeout=60)
-        time.sleep(1.0)
+        taken = pub.stdout.readline().strip()
+        pub.wait(timeout=150)
     finally:
         pub.kill()
         out = stop_node(node)
+    assert taken == "taken 6000", (taken, out)
     s = load_bag(rec).streams
     front = s[T.ROAD_FRONT]
     assert front.t.size == 6000, out
