@@ -24,7 +24,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import fft, optimize, signal
+
+# scipy.signal, .optimize and .fft are imported where used: 0.5-1 s of start-up the model need not pay
 
 __all__ = ["FILTER_KINDS", "MAX_ORDER", "MAX_UNDO_GAIN", "SensorFilter", "StreamingFilter"]
 
@@ -37,6 +38,7 @@ PAD_TIME_CONSTANTS = 40.0  # zero padding of the FFT realisation, in 1 / (2 pi f
 @functools.lru_cache(maxsize=2 * MAX_ORDER)
 def _prototype(kind: str, order: int) -> tuple[np.ndarray, np.ndarray, float]:
     """The analog low-pass prototype (-3 dB at 1 rad/s) :func:`scipy.signal.butter` / ``bessel`` start from."""
+    from scipy import signal
     z, p, k = signal.buttap(order) if kind == "butterworth" else signal.besselap(order, norm="mag")
     for a in (z, p):
         a.setflags(write=False)
@@ -50,7 +52,7 @@ class SensorFilter:
     Examples
     --------
     >>> f = SensorFilter("butterworth", 2, 20.0)
-    >>> round(abs(f.response(np.array([20.0]))[0]), 4)  # -3 dB at the cutoff
+    >>> round(float(abs(f.response(np.array([20.0]))[0])), 4)  # -3 dB at the cutoff
     0.7071
     >>> round(f.group_delay_s(0.0) * 1e3, 2)  # sqrt(2) / (2 pi 20 Hz), in ms
     11.25
@@ -70,15 +72,18 @@ class SensorFilter:
     @property
     def window_s(self) -> float:
         """A moving average's window [s]: its cascade of ``order`` averages is -3 dB at the cutoff."""
+        from scipy import optimize
         x = optimize.brentq(lambda x: np.sinc(x) ** self.order - math.sqrt(0.5), 1e-6, 1.0)
         return float(x / self.cutoff_hz)
 
     def _analog_zpk(self) -> tuple[np.ndarray, np.ndarray, float]:
+        from scipy import signal
         # scipy's own design, prototype then lp2lp, with the prototype (a Bessel's roots: slow) found once
         return signal.lp2lp_zpk(*_prototype(self.kind, int(self.order)), wo=2 * math.pi * self.cutoff_hz)
 
     def response(self, freq_hz: np.ndarray) -> np.ndarray:
         """Complex analog response at ``freq_hz`` [Hz]."""
+        from scipy import signal
         if self.kind == "moving_average":  # (1/T) int_{t-T}^t: e^{-j pi f T} sinc(f T), ``order`` times
             f, w = np.asarray(freq_hz, float), self.window_s
             return (np.exp(-1j * np.pi * f * w) * np.sinc(f * w)) ** self.order
@@ -95,18 +100,24 @@ class SensorFilter:
         return float(np.sum(-p.real / (p.real**2 + (w - p.imag) ** 2)))
 
     def _on_grid(self, n: int, fs: float) -> tuple[int, np.ndarray]:
+        from scipy import fft
+
         pad = math.ceil(PAD_TIME_CONSTANTS * fs / (2 * math.pi * self.cutoff_hz))
         m = fft.next_fast_len(n + pad, real=True)
         return m, self.response(np.fft.rfftfreq(m, 1.0 / fs))
 
     def apply(self, x: np.ndarray, fs: float) -> np.ndarray:
         """``x`` [any unit] sampled at ``fs`` [Hz] and at rest before its first sample, as the sensor reads it."""
+        from scipy import fft
+
         x = np.asarray(x, float)
         m, h = self._on_grid(x.shape[0], fs)
         return fft.irfft(fft.rfft(x, m, axis=0) * (h if x.ndim == 1 else h[:, None]), m, axis=0)[: x.shape[0]]
 
     def undo(self, x: np.ndarray, fs: float) -> np.ndarray:
         """What the sensor read ``x`` came from, in the analysis band (its gain limited to MAX_UNDO_GAIN)."""
+        from scipy import fft
+
         x = np.asarray(x, float)
         n = x.shape[0]
         m, h = self._on_grid(n, fs)
@@ -143,6 +154,7 @@ class SensorFilter:
         """Second-order sections of the filter as a digital filter at ``fs`` [Hz] designs it (prewarped at
         the cutoff); above 0.45 fs the analog filter by the bilinear transform without prewarping; a moving
         average's FIR (:meth:`fir`)."""
+        from scipy import signal
         if self.kind == "moving_average":
             return signal.tf2sos(self.fir(fs), [1.0])
         if self.cutoff_hz < 0.45 * fs:
@@ -165,10 +177,12 @@ class StreamingFilter:
         self._z[:] = 0.0
 
     def __call__(self, x: float) -> float:
+        from scipy import signal
         y, self._z = signal.sosfilt(self._sos, [x], zi=self._z)
         return float(y[0])
 
     def block(self, x: np.ndarray) -> np.ndarray:
         """Consecutive samples ``x`` at once (the same as one call each)."""
+        from scipy import signal
         y, self._z = signal.sosfilt(self._sos, np.asarray(x, float), zi=self._z)
         return y

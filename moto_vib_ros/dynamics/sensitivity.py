@@ -27,9 +27,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy import optimize
 
-from moto_vib_ros.dsp.iso2631 import weighting_response
 from moto_vib_ros.dynamics.frequency import impedance_solve
 from moto_vib_ros.errors import MotoVibError, UnknownNameError
 from moto_vib_ros.model import Model, assemble
@@ -227,6 +225,8 @@ def _realised_metric(model: Model, metric: str, params: Sequence[str], ride: Roa
         def neg_mag(x: float) -> float:
             return -float(np.abs(value(_responses(model, np.array([x]), [], ones)[0]))[0])
 
+        from scipy import optimize  # here, not at the top: the command line imports METRICS only
+
         f_star = optimize.minimize_scalar(neg_mag, bounds=(lo, hi), method="bounded", options={"xatol": 1e-9}).x
 
         def grad_at(fv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -261,6 +261,8 @@ def _realised_metric(model: Model, metric: str, params: Sequence[str], ride: Roa
         Z, dZ = _responses(model, f, params, w)
         node = seat if metric == "seat_aw" else head
         om2 = (2 * np.pi * f) ** 2
+        from moto_vib_ros.dsp.iso2631 import weighting_response
+
         wk2 = np.abs(weighting_response(f, "Wk")) ** 2
         dens = wk2 * om2**2 * ride.psd(f)
         integrand = dens * np.abs(Z[:, node]) ** 2
@@ -316,6 +318,8 @@ def optimise(model: Model, metric: str, params: Sequence[str], bounds: Sequence[
     def fun(x: np.ndarray) -> tuple[float, np.ndarray]:
         val, g = metric_and_gradient(build(x), metric, params, ride)
         return val, g * scale
+
+    from scipy import optimize
 
     before = fun(p0 / scale)[0]
     res = optimize.minimize(fun, p0 / scale, jac=True, method="L-BFGS-B",

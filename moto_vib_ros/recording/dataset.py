@@ -2,8 +2,10 @@
 
 >>> from moto_vib_ros.recording.dataset import load_bag
 >>> ride = load_bag("bags/iso8608_class_c")            # doctest: +SKIP
->>> ride.streams["/imu/seat"].t, ride.streams["/imu/seat"].v  # stamps [s], values (SI)
->>> ride.report()                                          # rates, gaps, counts per topic
+>>> ride.streams["/imu/seat"].t, ride.streams["/imu/seat"].v  # doctest: +SKIP
+>>> ride.report()                                          # doctest: +SKIP
+
+(``t`` the stamps [s], ``v`` the values in SI units; ``report()`` the rates, gaps and counts per topic.)
 
 A stamp jump (a clock step of the logger or a sensor: back by more than 1 s or on by more than 10 s,
 confirmed by the next samples, the live gate's rule) splits the ride into segments, each on its own
