@@ -20,19 +20,21 @@ Terms = Sequence[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarra
 if importlib.util.find_spec("numba") is not None:
     import numba
 
-    LAW_TYPE = "float64(float64, float64, float64)"  # one type for every law: the loop compiles once per process
+    # Every law is a C function pointer of one type (numba.cfunc, a first-class function in the loop), so the
+    # loop compiles once per process; a jitted law would be a type of its own and recompile it for each plant.
+    LAW_TYPE = "float64(float64, float64, float64)"
 
-    @numba.njit(LAW_TYPE, cache=True)
+    @numba.cfunc(LAW_TYPE, cache=True)
     def _no_law(e, v, t):  # pragma: no cover - compiled
         return 0.0
 
     def _of_time(law: Callable[..., float], timed: bool):  # a law of (e, v) as one of (e, v, t)
         if timed:
-            return numba.njit(LAW_TYPE)(law)
+            return numba.cfunc(LAW_TYPE)(law)
         inner = numba.njit("float64(float64, float64)")(law)
-        return numba.njit(LAW_TYPE)(lambda e, v, t: inner(e, v))
+        return numba.cfunc(LAW_TYPE)(lambda e, v, t: inner(e, v))
 
-    @numba.njit
+    @numba.njit(cache=True)
     def _rhs(A, b, W, CE, CV, EIN, VIN, law0, law1, nl, x, k, tk, out):  # pragma: no cover - compiled
         m = x.size
         for i in range(m):
@@ -52,7 +54,7 @@ if importlib.util.find_spec("numba") is not None:
             for j in range(m):
                 out[j] += W[li, j] * f
 
-    @numba.njit
+    @numba.njit(cache=True)
     def _loop(A, b, W, CE, CV, EIN, VIN, law0, law1, nl, x, h, ts, acc, disp, vel):  # pragma: no cover - compiled
         nt, n = acc.shape
         m = 2 * n
