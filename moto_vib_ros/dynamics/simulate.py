@@ -13,6 +13,8 @@
 # Over 400 lines: the streaming and the batch engines share the exact FOH step and its caches.
 from __future__ import annotations
 
+import hashlib
+import threading
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -104,6 +106,42 @@ def check_inputs(t: np.ndarray, u: np.ndarray, n_inputs: int, input_names: Seque
     return t, u
 
 
+DISCRETISED_CACHE = 64  # distinct (A, B, dt) remembered: a fit integrates the same few bodies hundreds of times
+_discretised: OrderedDict[bytes, tuple[DiscreteFOH, ModalForm | None, np.ndarray | None]] = OrderedDict()
+_discretised_lock = threading.Lock()
+
+
+def _read_only(*arrays: np.ndarray) -> None:
+    for a in arrays:
+        a.setflags(write=False)
+
+
+def discretised(ss: StateSpace, dt: float) -> tuple[DiscreteFOH, ModalForm | None, np.ndarray | None]:
+    """``(FOH step, modal form, exp(lam dt))`` of ``ss`` at step ``dt`` [s], the same values computed once
+    per distinct ``(A, B, dt)`` (its arrays read-only): the matrix exponential and the eigendecomposition
+    cost more than integrating a short span. The modal form is None for a (nearly) defective ``A``."""
+    A, B = np.ascontiguousarray(ss.A, float), np.ascontiguousarray(ss.B, float)
+    key = hashlib.blake2b(np.array([*A.shape, *B.shape, dt]).tobytes() + A.tobytes() + B.tobytes(),
+                          digest_size=20).digest()
+    with _discretised_lock:
+        hit = _discretised.get(key)
+        if hit is not None:
+            _discretised.move_to_end(key)
+            return hit
+    d = discretize_foh(ss, dt)
+    modal = ModalForm.of(ss)  # the stepper's eigendecomposition: Ad = V diag(exp(lam dt)) V^-1
+    lam = None if modal is None else np.exp(modal.lam * dt)
+    _read_only(d.Ad, d.B0, d.B1)
+    if modal is not None and lam is not None:
+        _read_only(modal.lam, modal.V, modal.Vinv_B, modal.Vinv, lam)
+    value = (d, modal, lam)
+    with _discretised_lock:
+        _discretised[key] = value
+        while len(_discretised) > DISCRETISED_CACHE:
+            _discretised.popitem(last=False)
+    return value
+
+
 def simulate(
     ss: StateSpace,
     t: np.ndarray,
@@ -143,11 +181,9 @@ def simulate(
     dt = uniform_step(t, float_resolution=uniform_grid)
     if dt is None:
         return _simulate_stepwise(sel, t, u, x_init)
-    d = discretize_foh(ss, dt)
-    modal = ModalForm.of(ss)  # the stepper's eigendecomposition: Ad = V diag(exp(lam dt)) V^-1
-    if modal is None:  # (nearly) defective: the modal form would lose accuracy
+    d, modal, lam = discretised(ss, dt)
+    if modal is None or lam is None:  # (nearly) defective: the modal form would lose accuracy
         return _simulate_direct(sel, d, t, u, x_init)
-    lam = np.exp(modal.lam * dt)
     if engine == "compiled" or (engine == "auto" and compiled.available(t.size)):
         out = compiled.run_modal(lam, modal.V, modal.Vinv, d.B0, d.B1, sel.C, sel.D, sel.E,
                                  dt, u, x_init, strict=engine == "compiled")

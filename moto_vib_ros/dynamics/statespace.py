@@ -21,7 +21,9 @@ the tyre damper force ``c (u' - z')`` makes the road velocity appear directly. U
 # Over 400 lines: the three realisations share one assembly of the netlist's matrices.
 from __future__ import annotations
 
-from collections.abc import Sequence
+import threading
+from collections import OrderedDict
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -306,10 +308,38 @@ def rider_chain(model: Model) -> tuple[str, ...]:
     return free_nodes_for(model, driving_nodes(model, "imu_seat"))
 
 
+STATE_SPACE_CACHE = 64  # distinct (netlist, mode, forces) remembered: a fit realises the same body again and again
+_state_spaces: OrderedDict[Hashable, StateSpace] = OrderedDict()
+_state_spaces_lock = threading.Lock()
+
+
 def mode_state_space(model: Model, mode: str, node_forces: Sequence[NodeForce] = ()) -> StateSpace:
     """The one place a mode chooses its state space: ``road`` - the full model driven by the road
     displacements; ``imu_seat`` - the rider chain driven by the seat acceleration; ``imu_axles`` - the
-    motorcycle driven by the axle accelerations (front, rear)."""
+    motorcycle driven by the axle accelerations (front, rear).
+
+    Each distinct netlist, mode and set of node forces is assembled once (its arrays read-only)."""
+    try:
+        key: Hashable = (model, mode, tuple((name, np.asarray(v, float).tobytes()) for name, v in node_forces))
+        hash(key)
+    except TypeError:  # an effect holding an unhashable value: assembled each time
+        return _mode_state_space(model, mode, node_forces)
+    with _state_spaces_lock:
+        hit = _state_spaces.get(key)
+        if hit is not None:
+            _state_spaces.move_to_end(key)
+            return hit
+    ss = _mode_state_space(model, mode, node_forces)
+    for a in (ss.A, ss.B, ss.C, ss.D, ss.E):
+        a.setflags(write=False)
+    with _state_spaces_lock:
+        _state_spaces[key] = ss
+        while len(_state_spaces) > STATE_SPACE_CACHE:
+            _state_spaces.popitem(last=False)
+    return ss
+
+
+def _mode_state_space(model: Model, mode: str, node_forces: Sequence[NodeForce]) -> StateSpace:
     driven = driving_nodes(model, mode)
     if not driven:
         return road_state_space(model, node_forces)
