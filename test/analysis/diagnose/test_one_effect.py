@@ -118,8 +118,8 @@ def test_wheelbase_delay_at_a_varying_speed_is_found(tmp_path, speed_law, wheelb
 
 def test_a_varying_speed_not_recorded_is_not_called_explained(tmp_path):
     """The accelerating ride above without its speed topic: no constant delay fits, and a residual 10^4 x
-    above the sensors' floor (but no longer coherent with the front road) must not be classed noise - before
-    that fix the verdict was `explained` at NRMSE 1.0, with a proxy that decoupled the rear tyre."""
+    above the sensors' floor (but not coherent with the front road) must not be classed noise, nor the ride
+    called explained by a proxy that decouples the rear tyre."""
     plant = Plant.paper()  # SYNTHETIC plant netlist of test/support/plants.py (its own M, C, K), RK4 at 2 kHz
     v, x = ramp_speed(4.0, 0.12)
     profile = MultiSine.iso8608(np.random.default_rng(14), "C", 1.0, f_lo=0.05, f_hi=4.0)  # cycles/m
@@ -355,9 +355,9 @@ def test_a_smooth_asymmetric_damper_is_found_as_asymmetric_damping(tmp_path):
 
 
 def test_a_progressive_spring_of_another_shape_is_found_on_its_element(tmp_path):
-    """F = k e (1 + |e| / 3 mm): progressive, but quadratic where the library's law is cubic. Measured at its
-    first run: the cubic law on the right element removes 46 % of the seat error and the verdict stays
-    ``partially_explained`` (what the cubic cannot take is left, and said); the cut asked is 40 %."""
+    """F = k e (1 + |e| / 3 mm): progressive, but quadratic where the library's law is cubic. The cubic law
+    on the right element removes 46 % of the seat error and the verdict stays ``partially_explained`` (what
+    the cubic cannot take is left, and said); the cut asked is 40 %."""
     k = 60000.0
     bag = _element_ride(tmp_path, "rear_suspension", lambda e, v: k * e * abs(e) / 0.003, 63,
                         _rates(500, 400, 400, 200))

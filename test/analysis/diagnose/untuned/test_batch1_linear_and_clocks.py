@@ -1,7 +1,7 @@
-"""First batch of cases written as *untuned* (SYNTHETIC rides, test/support/effect_plants.py) before
-their first run. At that run 1 of 5 passed (the steering-head element); the failures then led to method
-changes (the held-out gain measured above the noise floor, structural screening per path, the joint refit
-with elimination), so these cases are **tuned** now; the untuned ones are the later batches.
+"""First batch of cases written before their first run (SYNTHETIC rides, test/support/effect_plants.py).
+They are **tuned**: the held-out gain above the noise floor, the structural screening per path and the
+joint refit with elimination were developed on them (cases.csv gives each first run); the untuned cases
+are the later batches.
 Each asserts the stated precision: in-library effects within 5 %, structural ones on the right
 element or node pair with k within 30 % and c within 50 %, clean rides untouched."""
 

@@ -1,7 +1,7 @@
 """Second batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/support/effect_plants.py): written
 after the first batch (untuned/test_batch1_linear_and_clocks.py) had been used to change the method, before
-their own first run, and never used to adjust it. The stated precision is asserted; the
-README quotes what they measured at their first run."""
+their own first run, and never used to adjust it. The stated precision is asserted; docs/diagnosis.md
+gives what they measured at their first run."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 after the speed-varying rear tyre, the joint intervals and the noise-class rule, before
 their own first run, and never used to adjust the method - except the braking case, which did and is labelled
 tuned. Roads are profiles over distance met at a varying
-speed (RK4 at 2 kHz) unless said. The stated precision is asserted; the README quotes what they
+speed (RK4 at 2 kHz) unless said. The stated precision is asserted; docs/diagnosis.md gives what they
 measured at their first run."""
 
 from __future__ import annotations
@@ -19,9 +19,8 @@ from support.untuned_cases import T_S, diagnosed, rates, travelled
 
 def test_tuned_braking_with_a_late_seat_clock(tmp_path):
     """Braking 12 -> 6 m/s over the ride, wheelbase 1.35 m (rear road not measured), /imu/seat stamps 12 ms
-    late. TUNED: it failed at its first run (wheelbase 1.429 m, the delay had taken up the seat clock; a proxy
-    element and a -6.4 ms /seat/force clock) and led to refitting the effects already added with each new
-    candidate (Diagnosis.refit_with); it passes since."""
+    late. TUNED: the refit of the effects already added with each new candidate (Diagnosis.refit_with) was
+    developed on it (cases.csv gives its first run)."""
     plant = Plant.paper()
     v, front, rear = travelled(501, "C", ramp_speed(12.0, -0.12), 1.35)
     out = rk4_plant(plant, front, rear, T_S)

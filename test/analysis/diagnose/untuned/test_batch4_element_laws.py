@@ -3,9 +3,9 @@ before their own first run, after the refit of added effects with each candidate
 (Diagnosis.refit_with), and never used to adjust the method. Unlike the earlier batches it has element
 (nonlinear) laws, alone and beside other kinds, one of them not of the library's form; rates 100-2000 Hz.
 The stated precision is asserted (named effects within 5 %, Coulomb 10 % as the README says for
-a law of another width; structural k within 30 %, c within 50 %; masses within 5 % as in batch 3); the README
-quotes what they measured at their first run. The backrest case is untuned no longer (the elements across the
-seat were developed on it), nor the friction case (the friction law was developed on it)."""
+a law of another width; structural k within 30 %, c within 50 %; masses within 5 % as in batch 3);
+docs/diagnosis.md gives what they measured at their first run. The backrest and friction cases are tuned:
+the elements across the seat and the friction law were developed on them."""
 
 from __future__ import annotations
 
@@ -22,13 +22,10 @@ from support.untuned_cases import T_S, by_name, diagnosed, rates, travelled
 def test_untuned4_friction_in_a_suspension_seat(tmp_path):
     """Coulomb friction of 60 N in the seat's suspension (seat_cushion), the plant's law 60 (2/pi) arctan(v /
     4 mm/s) (not the library's tanh); class B road at 15 m/s, every stream at 1 kHz. The plant is RK4 at
-    8 kHz: at its first run it was at 2 kHz, where the law's slope on the 2 kg seat node made RK4 chatter
-    (seat acceleration 3.5 x the 8 kHz solution's in band; rider path NRMSE 4.1 before any effect); that
-    run reported a 59.9 ms seat clock and a friction proxy on the buttocks. No longer untuned: with the plant
-    at 8 kHz it was unexplained (friction smoothed over F h / m = 19 mm/s lost to a damping change, c x 2.97),
-    and the friction's own transition velocity and the integrator's sub-steps were developed for it on
-    this case; batch 6 holds the untuned cases of that method. An arctan approaches its level slowly: the
-    best tanh is 55 N (converged in the integrator's step), so the verdict stays partial."""
+    8 kHz: at 2 kHz the law's slope on the 2 kg seat node makes RK4 chatter (seat acceleration 3.5 x the
+    8 kHz solution's in band). TUNED: the friction's own transition velocity and the integrator's sub-steps
+    were developed on it; batch 6 holds the untuned cases of that method. An arctan approaches its level
+    slowly: the best tanh is 55 N (converged in the integrator's step), so the verdict stays partial."""
     front = MultiSine.iso8608(np.random.default_rng(601), "B", 15.0)
     rear = rear_track(front, 1.25 / 15.0, np.random.default_rng(602), 0.05)
     t = np.arange(0.0, 50.0, 1.0 / 8000.0)
@@ -87,11 +84,9 @@ def test_untuned4_a_wheelbase_an_engine_and_an_early_helmet_clock(tmp_path):
 
 def test_untuned4_a_backrest(tmp_path):
     """A spring-damper between chassis and upper torso (a backrest: 8 kN/m, 300 N s/m); class C at 10 m/s,
-    400/500/500/250 Hz, exact steady state. No longer untuned: at its first run the library had
-    no element across the seat and reported proxies (a seat - upper_torso element, 24.4 kN/m, 712 N s/m, and
-    the seat cushion k x 1.59, c x 1.33; partially_explained); the elements across the seat were developed
-    on it, with the plant's seat force the pad's (eq. 14 less the backrest's share). Batch 5 holds the
-    untuned cases of that method."""
+    400/500/500/250 Hz, exact steady state; the plant's seat force is the pad's (eq. 14 less the backrest's
+    share). TUNED: the elements across the seat were developed on it; batch 5 holds the untuned cases of
+    that method."""
     plant = Plant.paper().element_added("upper_torso", "chassis", 8000.0, 300.0)
     front = MultiSine.iso8608(np.random.default_rng(631), "C", 10.0)
     rear = rear_track(front, 1.25 / 10.0, np.random.default_rng(632), 0.05)

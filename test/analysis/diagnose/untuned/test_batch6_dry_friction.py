@@ -1,7 +1,7 @@
 """Sixth batch of *untuned* cases of `diagnose` (SYNTHETIC rides, test/support/effect_plants.py): dry friction.
 Written and committed before the friction law got its own transition velocity and
 the integrator its sub-steps for it, to be run once after that change and never used to adjust the method.
-First run (before the drift-aware noise class): 2 of 3 passed; the shock-and-clock case failed and is tuned since.
+Of its three cases the shock-and-clock one is tuned (cases.csv gives each first run).
 The plants' laws are not all of the library's tanh form; friction tolerance 10 % (the README's for Coulomb
 friction), a clock 5 %."""
 
@@ -37,11 +37,8 @@ def test_untuned6_friction_in_a_suspension_seat_of_another_shape(tmp_path):
 
 def test_untuned6_strong_shock_friction_and_a_late_helmet_clock(tmp_path):
     """120 N of seal friction in the rear shock, 120 tanh(v / 5 mm/s), with /imu/head stamps 8 ms late;
-    class B at 14 m/s, 400/1000/250/500 Hz, RK4 at 2 kHz. No longer untuned: at its first run friction was
-    116.5 N [112.6, 120.4] but the clock +7.24 ms [6.63, 7.84] (-9.5 %) with a proxy neck change (k x 0.876,
-    c x 1.47), partially_explained, as candidates were not refitted with added effects when an element law
-    was among them; the refit of the others around the laws (Judge.refit_around_laws) was developed on
-    this case."""
+    class B at 14 m/s, 400/1000/250/500 Hz, RK4 at 2 kHz. TUNED: the refit of the other effects around the
+    laws (Judge.refit_around_laws) was developed on it."""
     front = MultiSine.iso8608(np.random.default_rng(671), "B", 14.0)
     rear = rear_track(front, 1.25 / 14.0, np.random.default_rng(672), 0.05)
     out = rk4_plant(Plant.paper(), front, rear, T_S, "rear_suspension", lambda e, v: 120.0 * np.tanh(v / 0.005))
