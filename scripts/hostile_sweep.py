@@ -17,6 +17,7 @@ The inputs are made here from the bundled SYNTHETIC sample ride, in a scratch fo
 Exit status 1 when any run is data loss, silent wrong, a traceback or a hang.
 """
 
+# Over 400 lines: every family of hostile inputs and its judge, in the one script a user runs.
 from __future__ import annotations
 
 import argparse

@@ -1,6 +1,7 @@
 """Time-domain engines against independent references: the FRF (steady-state sines), scipy.signal.lsim
 (random input), a fine uniform grid (irregular dt), and the full model (IMU-driven rider chain)."""
 
+# Over 400 lines: each engine against the same independent references (FRF, lsim, a fine grid).
 from __future__ import annotations
 
 import importlib.util

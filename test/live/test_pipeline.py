@@ -1,5 +1,6 @@
 """The live pipeline without ROS: exact predictions, running spectra, and every kind of bad input."""
 
+# Over 400 lines: the live pipeline's parts, each tested through its one push path.
 from __future__ import annotations
 
 import math

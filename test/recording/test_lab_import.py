@@ -5,6 +5,7 @@ s, road in mm, IMUs in g with gravity, force in kN, speed in km/h), split over t
 own rates, so the imported bag can be compared with the native one sample by sample.
 """
 
+# Over 400 lines: every logger format and each of its refusals, on one set of lab files.
 from __future__ import annotations
 
 import json

@@ -1,5 +1,6 @@
 """End to end with real processes: replay -> node -> recording (ROS 2 Jazzy from the PyPI wheels)."""
 
+# Over 400 lines: every test of the real node and replay processes, sharing their publisher scripts and DDS helpers.
 from __future__ import annotations
 
 import json
