@@ -33,6 +33,7 @@ def _best_of(fn, repeat: int) -> float:
     return best
 
 
+# Long: each figure beside its baseline, printed in the order the docs give them.
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--hours", type=float, default=1.0, help="recording length [h] (default 1)")

@@ -137,6 +137,7 @@ def _rss_mb(pid: int) -> float:
     return float("nan")
 
 
+# Long: one case's processes (load, probe, node or relay), its sampling of CPU and steal, and its report.
 def run_case(kind: str, rate: float, seconds: float, env: dict[str, str], tmp: Path,
              realtime_priority: int = 0, decimation: int = 1, record: bool = True) -> dict[str, float]:
     import rclpy
@@ -286,6 +287,7 @@ def _print_node_details(label: str, n: dict[str, float]) -> None:
               f"{n['node_processing_p50']:.3f} ms, p99 {n['node_processing_p99']:.3f} ms (last 5000)")
 
 
+# Long: the options, the rounds alternating the cases, and the ratios' table.
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seconds", type=float, default=60.0)

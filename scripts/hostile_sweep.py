@@ -360,6 +360,7 @@ def _recovered(bag: Path) -> Check:
     return check
 
 
+# Long: each hostile lab file and its mapping written out beside what is right for it.
 def import_cases(work: Path) -> list[Case]:
     """A lab's CSV and its mapping: duplicate columns, odd numbers, units, times a stamp cannot hold."""
     cases = []

@@ -195,6 +195,7 @@ def test_the_chunk_path_check_compares_with_the_library(monkeypatch):
     assert mcap_blocks.block_path_works()
 
 
+# Long: one table written in each format and its import compared with the CSV's column by column.
 @pytest.mark.parametrize("fmt", ["parquet", "feather", "h5"])
 def test_parquet_feather_and_hdf5_tables_import_as_their_csv_does(tmp_path, capsys, fmt):
     """A 300 s, 400 Hz table (120 000 rows) a lab's pandas script wrote: the same bag as the CSV of the same

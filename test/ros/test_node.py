@@ -53,6 +53,7 @@ def _synthetic_ride(path, duration=30.0, seed=11):
     return write_input_bag(path, streams, "SYNTHETIC test ride")
 
 
+# Long: one ride through replay, node and recorder, every stage's output checked in its order.
 def test_replay_node_recording_end_to_end(tmp_path):
     bag = _synthetic_ride(tmp_path / "ride")
     env = ros_env(1)

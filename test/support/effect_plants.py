@@ -121,6 +121,7 @@ def _steady_state(plant: Plant, front: MultiSine, rear: MultiSine, t: np.ndarray
     return acc, disp, vel
 
 
+# Long: the plant's netlist, its laws' terms and the RK4 loop are one derivation, read top to bottom.
 def rk4_plant(plant: Plant, front: MultiSine | TravelledRoad, rear: MultiSine | TravelledRoad, t: np.ndarray,
               element: str | None = None,
               tension: Tension | None = None, *, tensions: Mapping[str, Tension] | None = None,
@@ -267,6 +268,7 @@ def _coloured(rng: np.random.Generator, n: int, rate: float, std: float) -> np.n
     return std * (white + red) / np.sqrt(2.0)
 
 
+# Long: every stream's sensor model (rate, noise, clock, filter) applied in the order a sensor applies it.
 def write_ride(path: Path, plant: Plant, out: dict[str, np.ndarray], t: np.ndarray, front: MultiSine | TravelledRoad,
                rear: MultiSine | None, rates: dict[str, float], seed: int,
                speed: float | Callable[[np.ndarray], np.ndarray] | None = None,
