@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections import OrderedDict
 from collections.abc import Sequence
 
 import numpy as np
@@ -29,7 +30,8 @@ ROAD_LOWPASS_HZ = 30.0  # zero-phase low-pass of road inputs (order 8: -0.01 dB 
 FLOOR_BAND_LO_HZ = 25.0  # a stream's white noise floor is read above this
 JITTER_TOLERANCE = 1e-3  # sample intervals this uniform (of their median) are a uniform clock
 ROAD_TOPICS = (T.ROAD_FRONT, T.ROAD_REAR)
-CACHE_BYTES = 256 << 20  # evaluated streams kept (an hour at 400 Hz is 11.5 MB a stream): the rest is re-evaluated
+CACHE_BYTES = 64 << 20  # evaluated streams kept, the least recently used dropped first (a fit's span, 64 s at 4 x
+# 400 Hz, is 0.8 MB a stream; an hour's integration passes through 1 MB pieces of 46 MB a stream)
 # A stream's spline is built over the samples a query needs and this many beyond each end: the not-a-knot end
 # conditions' influence falls by 2 - sqrt(3) = 0.27 a knot, to 1e-36 there (the global spline's values)
 SPLINE_MARGIN_KNOTS = 64
@@ -106,7 +108,7 @@ class AlignedRide:
         self.speed_varies = bool(sp is not None and sp.v.size > 1 and np.ptp(sp.v) > 0
                                  and self.speed is not None and self.speed > MIN_SPEED_M_S)
         self._distance: np.ndarray | None = None
-        self._cache: dict[tuple[str, float, int, int, int], np.ndarray] = {}
+        self._cache: OrderedDict[tuple, np.ndarray] = OrderedDict()
         self._cache_bytes = 0
         self._ride = ride
         self._floors: dict[str, float | None] = {}
@@ -127,7 +129,7 @@ class AlignedRide:
         out = copy.copy(self)
         out._splines = dict(self._splines)
         out.means = dict(self.means)
-        out._cache = {}
+        out._cache = OrderedDict()
         out._cache_bytes = 0
         for topic in topics:
             floor = self.noise_density(topic)
@@ -159,12 +161,17 @@ class AlignedRide:
         span = span or slice(0, self.t.size)
         key = (topic, float(offset_s), span.start or 0, span.stop or self.t.size, substeps, drift)
         hit = self._cache.get(key)
-        if hit is None:
-            g = self.grid(span, substeps)
-            hit = self._splines[topic](g + offset_s if drift is None else g + offset_s + drift[0] * (g - drift[1]))
-            if len(self._cache) < 64 and self._cache_bytes + hit.nbytes <= CACHE_BYTES:
-                self._cache[key] = hit
-                self._cache_bytes += hit.nbytes
+        if hit is not None:
+            self._cache.move_to_end(key)
+            return hit
+        g = self.grid(span, substeps)
+        hit = self._splines[topic](g + offset_s if drift is None else g + offset_s + drift[0] * (g - drift[1]))
+        if hit.nbytes <= CACHE_BYTES // 8:
+            hit.flags.writeable = False  # shared by every caller
+            self._cache[key] = hit
+            self._cache_bytes += hit.nbytes
+            while self._cache_bytes > CACHE_BYTES:
+                self._cache_bytes -= self._cache.popitem(last=False)[1].nbytes
         return hit
 
     def rear_times(self, delay_s: float, span: slice | None = None, substeps: int = 1) -> np.ndarray:

@@ -67,6 +67,7 @@ def measured_curves(ride: Ride, centres: np.ndarray, window_s: float = 8.0,
         if inputs is not None and (inputs.filters(x) or inputs.filters(y)):
             value = value * inputs.filter_response(x, est.freq_hz) / inputs.filter_response(y, est.freq_hz)
         curves[q] = FrequencyResponse(est.freq_hz, value, UNITS[q], q, est.coherence, est.n_averages)
+        del al, at  # an hour's pair on the grid (~100 MB) freed before the next pair is put there
     if not curves and errors:
         raise errors[0]
     if "am" in curves:

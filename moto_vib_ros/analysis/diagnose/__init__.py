@@ -32,9 +32,9 @@ A diagnosis is seven stages, each a function of the values the one before made (
    Stages 2-6 repeat while the residual is more than noise.
 7. **finalise** (:mod:`.finalise`, :meth:`.selection.Diagnosis.finalise` -> :class:`.result.DiagnosisResult`):
    the added effects refitted together (one that only trades off removed), their joint intervals, the
-   accepted set never worse than the model given; the verdict, where the residual left lives
-   (:mod:`.locate`), whether one model holds all through the ride (:mod:`.stationarity`) and the found
-   parameters over the ride (:mod:`.tracks`).
+   accepted set never worse than the model given; the verdict and where the residual left lives
+   (:mod:`.locate`). Then, over time (:meth:`.selection.Diagnosis.over_time`): whether one model holds all
+   through the ride (:mod:`.stationarity`) and the found parameters over the ride (:mod:`.tracks`).
 
 A ride whose residual changes part-way is diagnosed part by part, as one model of the whole ride
 (:mod:`.by_regime`, which :func:`diagnose` is). :mod:`.report` writes ``diagnosis.json``, ``report.md``

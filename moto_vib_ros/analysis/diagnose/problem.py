@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import math
+import weakref
 from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
@@ -16,7 +17,7 @@ import numpy as np
 
 from moto_vib_ros import topics as T
 from moto_vib_ros.analysis.diagnose.classify import classify_residual, noise_only_residual_psd
-from moto_vib_ros.analysis.diagnose.comparisons import Comparison, Path
+from moto_vib_ros.analysis.diagnose.comparisons import MEASURED, Comparison, Path
 from moto_vib_ros.analysis.diagnose.context import (
     Context,
 )
@@ -79,12 +80,24 @@ class Problem:
         self._dictionaries: dict[tuple[Any, ...], list[ElementResponses]] = {}
         self._structural: dict[tuple[Any, ...], list[StructuralResponses]] = {}
         self._noise_cost: dict[tuple[Comparison, str], float] = {}  # per comparison and model
+        self._measured: weakref.WeakValueDictionary[tuple[Any, ...], np.ndarray] = weakref.WeakValueDictionary()
         self._curves: dict[tuple, Any] = {}  # measured curves (or the ValueError) per stamp-offset key
         self.sample_period_s = {tp: float(np.median(np.diff(s.t))) for tp, s in ride.streams.items() if s.t.size > 1}
 
     def context(self, model: Model) -> Context:
-        return Context(model, self.data, self.split, self.scorer, measured(model, self.data),
+        return Context(model, self.data, self.split, self.scorer, self.measurements(model),
                        predict(model, self.data))
+
+    def measurements(self, model: Model) -> dict[str, np.ndarray]:
+        """The measured outputs as ``model``'s sensor effects read them, the same arrays for every live context
+        whose sensors read alike (an hour's are 11.5 MB each, and their band-passes as many again)."""
+        key = InputTransform(model).clock_key([MEASURED[k] for k in self.data.measured])
+        got = {k: self._measured.get((key, k)) for k in self.data.measured}
+        if any(v is None for v in got.values()):
+            got = measured(model, self.data)
+            for k, v in got.items():
+                self._measured[(key, k)] = v
+        return got  # type: ignore[return-value]
 
     def errors(self, ctx: Context) -> dict[str, Any]:
         """The error figures on the held-out part (NRMSE of seat, head and force), and per comparison."""
@@ -161,6 +174,7 @@ class Problem:
         stats = {}
         dicts: dict[str, list[ElementResponses]] = {}
         structural: list[Callable[[], list[StructuralResponses]]] = []
+        used: set[tuple[Any, ...]] = set()
         for path, key in PATHS.items():
             side, out = key.path, key.output
             if key not in ctx.pred:
@@ -175,6 +189,7 @@ class Problem:
                 if cache_key not in self._dictionaries:
                     self._dictionaries[cache_key] = element_dictionary(ctx.model, d, stop, realisation, keys)
                 dicts[realisation] = self._dictionaries[cache_key]
+                used.add(cache_key)
                 structural.append(functools.partial(self._structural_dictionary, cache_key, ctx.model, stop,
                                                     realisation, keys))
             # Coherence is taken with the exogenous inputs: on the rider path the seat motion is partly
@@ -190,7 +205,15 @@ class Problem:
                 path, resid, inputs, d.fs, nr[key], noise_only_residual_psd(ctx.model, d, side, out), floors,
                 np.column_stack(lin) if lin else np.zeros((resid.size, 0)),
                 np.column_stack(nl) if nl else np.zeros((resid.size, 0)))
+        # only this characterisation's dictionaries are kept: an earlier model's are 50 MB a path, not asked again
+        self._dictionaries = {k: v for k, v in self._dictionaries.items() if k in used}
+        self._structural = {k: v for k, v in self._structural.items() if k in used}
         return Characterisation(stats, tuple(er for ers in dicts.values() for er in ers), tuple(structural))
+
+    def forget_dictionaries(self) -> None:
+        """Drop the element and structural dictionaries kept for the candidate sources."""
+        self._dictionaries.clear()
+        self._structural.clear()
 
     def _structural_dictionary(self, cache_key: tuple[Any, ...], model: Model, stop: int, realisation: str,
                                keys: list[Comparison]) -> list[StructuralResponses]:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import functools
 import weakref
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -35,6 +36,7 @@ from moto_vib_ros.model.realisation import InputTransform, linear_part
 from moto_vib_ros.model.regimes import regimes
 from moto_vib_ros.recording.dataset import Ride
 
+SCORER_CACHE_BYTES = 64 << 20  # band-passed measurements and predictions kept (an hour's stream is 11.5 MB)
 PREDICT_CHUNK = 1 << 15  # grid samples (82 s at 400 Hz) integrated at a time on the finer grid
 INPUT_TOPICS = (T.ROAD_FRONT, T.ROAD_REAR, T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)
 
@@ -168,7 +170,7 @@ def _integrated(model: Model, data: RideData, stop: int, realisation: str, outpu
         u = drive(span)
         res = simulate_model(model, data.grid(span, n), u, outputs, realisation=realisation, x0=x0,
                              uniform_grid=True, ride_start_s=data.ride_start, u_before=before)
-        parts.append(res.y[::n] if a == 0 else res.y[n::n])
+        parts.append(np.array(res.y[::n] if a == 0 else res.y[n::n]))  # a copy: the view held the fine grid
         if b >= stop - 1:
             break
         x0, a, before = res.final_state, b, u[-2]
@@ -261,18 +263,36 @@ class Scorer:
 
     def __init__(self, data: RideData) -> None:
         self.data = data
-        self._bp: dict[int, tuple[weakref.ref, np.ndarray]] = {}
+        self._bp: OrderedDict[int, tuple[weakref.ref, np.ndarray]] = OrderedDict()
+        self._bp_bytes = 0
 
     def bp(self, x: np.ndarray) -> np.ndarray:
-        """:func:`bandpass` of ``x``, remembered while ``x`` lives: a context's measurements and
-        predictions are scored many times (the arrays are never changed in place)."""
-        hit = self._bp.get(id(x))
+        """:func:`bandpass` of ``x``, remembered while ``x`` lives and among the last SCORER_CACHE_BYTES used:
+        a context's measurements and predictions are scored many times (the arrays are never changed in
+        place), and an hour's band-pass costs 25 ms to make again but 11.5 MB to keep."""
+        key = id(x)
+        hit = self._bp.get(key)
         if hit is not None and hit[0]() is x:
+            self._bp.move_to_end(key)
             return hit[1]
         y = bandpass(x, self.data.fs)
-        key = id(x)
-        self._bp[key] = (weakref.ref(x, lambda _ref: self._bp.pop(key, None)), y)
+        self._forget(key)
+        me = weakref.ref(self)  # not self: a callback holding the scorer would keep it, and its ride, in a cycle
+
+        def gone(_ref: weakref.ref, key: int = key) -> None:
+            if (scorer := me()) is not None:
+                scorer._forget(key)
+
+        self._bp[key] = (weakref.ref(x, gone), y)
+        self._bp_bytes += y.nbytes
+        while self._bp_bytes > SCORER_CACHE_BYTES and len(self._bp) > 1:
+            self._forget(next(iter(self._bp)))
         return y
+
+    def _forget(self, key: int) -> None:
+        hit = self._bp.pop(key, None)
+        if hit is not None:
+            self._bp_bytes -= hit[1].nbytes
 
     def nrmse(self, meas: dict[str, np.ndarray], pred: Predictions, span: slice) -> dict[Comparison, float]:
         out = {}

@@ -7,6 +7,7 @@ the added effects are refitted together and any that only trades off is removed 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -117,14 +118,26 @@ class Diagnosis:
                 char_before = char_before.statistics_only()  # its dictionaries served round 1
                 if char.noise_only:
                     break
-        return self.finalise(base_ctx, char_before, before, model, ctx, char, current, rounds, accepted)
+        result = self.finalise(base_ctx, char_before, before, model, ctx, char, current, rounds, accepted)
+        del char, char_before, ctx  # the last round's dictionaries, before the ride is read again window by window
+        p.forget_dictionaries()
+        return self.over_time(result)
+
+    def over_time(self, result: DiagnosisResult) -> DiagnosisResult:
+        """``result`` with the residual's stationarity before and after, and each found parameter's track."""
+        p = self.problem
+        steady = p.stationarity(result.base_ctx, result.final_ctx)
+        p.progress("parameter tracks")
+        model = result.final_model
+        tracks = parameter_tracks(p.ride, p.base_model, model.effects[len(p.base_model.effects):], p.data.fs)
+        return replace(result, stationarity=steady, tracks=tracks)
 
     def finalise(self, base_ctx: Context, char_before: Characterisation, before: dict[str, Any], model: Model,
                  ctx: Context, char: Characterisation, current: dict[str, Any], rounds: list[Round], accepted: int
                  ) -> DiagnosisResult:
         """The added effects refitted together (and the low-pass forms chosen again), the accepted laws
-        corrected for input noise, never an accepted set worse than the model given; then the verdict, where
-        the residual left lives, its stationarity and the found parameters' tracks."""
+        corrected for input noise, never an accepted set worse than the model given; then the verdict and where
+        the residual left lives."""
         p = self.problem
         joint = len(rounds) >= 2 or accepted > len(rounds)  # several added, or one left of several
         model = reform_lowpasses(p.context, len(p.base_model.effects), model, rounds)
@@ -150,9 +163,6 @@ class Diagnosis:
             verdict = "unexplained"
         location = (locate_residual(ctx, char.stats, list(char.elements), list(char.structural))
                     if verdict in ("unexplained", "partially_explained") else [])
-        steady = p.stationarity(base_ctx, ctx)
-        p.progress("parameter tracks")
-        tracks = parameter_tracks(p.ride, p.base_model, model.effects[len(p.base_model.effects):], p.data.fs)
         return DiagnosisResult(
             bag=p.data.path, synthetic=p.ride.synthetic,
             model_in=p.base_model, final_model=model, analysis_rate_hz=p.data.fs,
@@ -161,4 +171,4 @@ class Diagnosis:
             rounds=rounds, error_before=before, error_after=current, stats_before=char_before.stats,
             stats_after=char.stats, verdict=verdict, base_ctx=base_ctx, final_ctx=ctx,
             measured_curves=p.curves_of(model), segments=p.segments(), residual_location=location,
-            not_reported=self.judge.rejected, stationarity=steady, tracks=tracks)
+            not_reported=self.judge.rejected)

@@ -148,6 +148,7 @@ def parameter_tracks(ride: Ride, base: Model, added: tuple[Effect, ...], fs: flo
                 for v, a, b, e in zip(iv.value, iv.low, iv.high, iv.sd(), strict=True)]
         rows.append((t0 + i * length + WARMUP_S + 0.5 * span_s, vals))
         current = tuple(fit_space.with_fitted(e, f, ctx.data.speed) for e, f in zip(current, fitted, strict=True))
+        del ctx  # a window's streams and splines (~80 MB of an hour's ride) freed before the next is read
     if len(rows) < 2:
         return []
     names = [(e.label, k) for e in added for k in fit_space.fitted_parameters(fit_space.fitted_form(e))]

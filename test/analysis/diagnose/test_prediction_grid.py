@@ -101,3 +101,37 @@ def test_a_grid_at_epoch_stamps_is_uniform_and_its_finer_grid_meets_it(quiet_rid
     assert uniform_step(fine, float_resolution=True) == pytest.approx((data.t[4000] - data.t[0]) / 16000, rel=1e-12)
     jittered = data.t[:4001] + np.random.default_rng(1).normal(0, 1e-5, 4001)
     assert uniform_step(jittered, float_resolution=True) is None
+
+
+def test_a_scorer_remembers_band_passes_within_its_budget_and_frees_its_ride_at_once(quiet_ride, monkeypatch):
+    """The scorer's band-passes are scipy's ``sosfiltfilt`` bit for bit, remembered while their array lives and
+    among the last SCORER_CACHE_BYTES used; with the cycle collector off, the ride it scores is freed as soon
+    as nothing else holds it (a window of an hour's ride is ~80 MB)."""
+    import gc
+    import weakref
+
+    from scipy import signal
+
+    from moto_vib_ros.analysis.diagnose.settings import BAND_HZ
+
+    data = RideData(load_bag(quiet_ride))
+    x = [np.sin(0.01 * (k + 1) * np.arange(data.t.size)) for k in range(3)]
+    monkeypatch.setattr(residuals, "SCORER_CACHE_BYTES", 2 * x[0].nbytes)
+    scorer = Scorer(data)
+    sos = signal.butter(4, BAND_HZ, btype="bandpass", fs=data.fs, output="sos")
+    first = scorer.bp(x[0])
+    assert np.array_equal(first, signal.sosfiltfilt(sos, x[0]))
+    assert scorer.bp(x[0]) is first  # remembered
+    scorer.bp(x[1])
+    scorer.bp(x[2])  # over the budget: the least recently used, x[0]'s, is dropped ...
+    again = scorer.bp(x[0])
+    assert again is not first and np.array_equal(again, first)  # ... and made again, the same
+    del x[2]
+    assert len(scorer._bp) == 1 and scorer._bp_bytes == first.nbytes  # x[2] died: its entry went with it
+    gone = weakref.ref(data)
+    gc.disable()
+    try:
+        del scorer, data
+        assert gone() is None
+    finally:
+        gc.enable()
