@@ -36,7 +36,7 @@ from moto_vib_ros.model.realisation import InputTransform, linear_part
 from moto_vib_ros.model.regimes import regimes
 from moto_vib_ros.recording.dataset import Ride
 
-SCORER_CACHE_BYTES = 64 << 20  # band-passed measurements and predictions kept (an hour's stream is 11.5 MB)
+SCORER_CACHE_BYTES = 128 << 20  # band-passed measurements and predictions kept: a context of an hour is 8 x 11.5 MB
 PREDICT_CHUNK = 1 << 15  # grid samples (82 s at 400 Hz) integrated at a time on the finer grid
 INPUT_TOPICS = (T.ROAD_FRONT, T.ROAD_REAR, T.IMU_SEAT, T.IMU_HEAD, T.SEAT_FORCE)
 
